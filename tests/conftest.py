@@ -1,0 +1,35 @@
+"""Shared fixtures: the datasets folder and the OpenCL device (PoCL unless PYOPENCL_CTX says otherwise)."""
+
+import os
+import pathlib
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def pytest_addoption(parser):
+    parser.addoption("--runslow", action="store_true", default=False, help="run long fuzzing and large-image tests")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--runslow"):
+        return
+    skip = pytest.mark.skip(reason="long run: pass --runslow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> pathlib.Path:
+    """The shared datasets (../shared/data beside the checkout, or $VFRAY_DATA). Missing data is a failure."""
+    path = pathlib.Path(os.environ.get("VFRAY_DATA", REPO.parent / "shared" / "data"))
+    assert path.is_dir(), f"datasets folder not found: {path} (set VFRAY_DATA)"
+    return path
+
+
+@pytest.fixture(scope="session")
+def device_spec() -> str:
+    """The device the suite runs on: $PYOPENCL_CTX if set, else PoCL. No device is a failure, never a skip."""
+    return os.environ.get("PYOPENCL_CTX") or "pocl"
