@@ -1,0 +1,147 @@
+"""OpenCL device selection (`--device SPEC`, PYOPENCL_CTX) and the few device predicates the host needs."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+from .errors import DeviceError
+
+POCL_HINT = "install PoCL for a CPU device: pip install pocl-binary-distribution"
+
+
+def _cl():
+    try:
+        import pyopencl as cl
+    except ImportError as exc:  # pragma: no cover - install problem
+        raise DeviceError(f"pyopencl is not installed: {exc}", "pip install pyopencl") from exc
+    return cl
+
+
+def platforms():
+    cl = _cl()
+    try:
+        return cl.get_platforms()
+    except cl.Error as exc:
+        raise DeviceError(f"no OpenCL platform found ({exc}); {POCL_HINT}") from exc
+
+
+def list_devices() -> list[tuple[str, object, object]]:
+    """Every (SPEC, platform, device) with SPEC in PYOPENCL_CTX style `P:D`."""
+    out = []
+    for p_i, plat in enumerate(platforms()):
+        try:
+            devs = plat.get_devices()
+        except Exception:  # a platform with no devices raises on some ICDs
+            continue
+        for d_i, dev in enumerate(devs):
+            out.append((f"{p_i}:{d_i}", plat, dev))
+    return out
+
+
+def describe(dev) -> str:
+    return f"{dev.name.strip()} [{dev.platform.name.strip()}, {dev.version.strip()}, {dev.max_compute_units} CU]"
+
+
+def find_device(spec: str | None = None):
+    """Resolve SPEC: `P:D` or `P` indices, or a case-insensitive substring of the platform or device name.
+
+    Without SPEC: $PYOPENCL_CTX if set, else PoCL if present, else the first device."""
+    spec = spec if spec not in (None, "") else os.environ.get("PYOPENCL_CTX") or None
+    devices = list_devices()
+    if not devices:
+        raise DeviceError(f"no OpenCL device found; {POCL_HINT}")
+    listing = "; ".join(f"{s} {describe(d)}" for s, _, d in devices)
+    if spec is None:
+        for s, plat, dev in devices:
+            if "portable computing language" in plat.name.lower() or "pocl" in plat.name.lower():
+                return dev
+        return devices[0][2]
+    parts = spec.split(":")
+    if all(p.strip().isdigit() for p in parts if p.strip()) and parts[0].strip():
+        p_i = int(parts[0])
+        d_i = int(parts[1]) if len(parts) > 1 and parts[1].strip() else 0
+        for s, _, dev in devices:
+            if s == f"{p_i}:{d_i}":
+                return dev
+        raise DeviceError(f"unknown device '{spec}'", f"available: {listing}")
+    needle = spec.lower()
+    for s, plat, dev in devices:
+        if needle in dev.name.lower() or needle in plat.name.lower() or (needle == "pocl" and "portable computing" in plat.name.lower()):
+            return dev
+    raise DeviceError(f"unknown device '{spec}'", f"available: {listing}")
+
+
+@dataclasses.dataclass
+class Device:
+    """A context and an in-order profiling queue on one device."""
+
+    device: object
+    context: object
+    queue: object
+
+    @property
+    def name(self) -> str:
+        return self.device.name.strip()
+
+    @property
+    def is_cpu(self) -> bool:
+        cl = _cl()
+        return bool(self.device.type & cl.device_type.CPU)
+
+    @property
+    def compute_units(self) -> int:
+        return int(self.device.max_compute_units)
+
+    @property
+    def local_mem_bytes(self) -> int:
+        return int(self.device.local_mem_size)
+
+    @property
+    def global_mem_bytes(self) -> int:
+        return int(self.device.global_mem_size)
+
+    @property
+    def max_alloc_bytes(self) -> int:
+        return int(self.device.max_mem_alloc_size)
+
+    def preferred_group_size(self) -> int:
+        """Work-group size for 1-D ray kernels: the SIMD width multiple on GPUs, a small group on CPUs."""
+        return 64 if self.is_cpu else 128
+
+    def info(self) -> dict:
+        d = self.device
+        return {
+            "name": self.name,
+            "platform": d.platform.name.strip(),
+            "platform_version": d.platform.version.strip(),
+            "device_version": d.version.strip(),
+            "driver_version": d.driver_version.strip(),
+            "compute_units": self.compute_units,
+            "global_mem_bytes": self.global_mem_bytes,
+            "local_mem_bytes": self.local_mem_bytes,
+        }
+
+
+_CACHE: dict = {}
+
+
+def open_device(spec: str | None = None, *, sub_units: int | None = None) -> Device:
+    """Open (and cache) a Device for SPEC. `sub_units=k` opens a sub-device of k compute units (device fission)."""
+    cl = _cl()
+    dev = find_device(spec)
+    key = (dev.int_ptr, sub_units)
+    if key in _CACHE:
+        return _CACHE[key]
+    if sub_units:
+        try:
+            subs = dev.create_sub_devices([cl.device_partition_property.BY_COUNTS, sub_units,
+                                           cl.device_partition_property.BY_COUNTS_LIST_END])
+        except Exception as exc:
+            raise DeviceError(f"device fission to {sub_units} compute unit(s) is not supported ({exc})", describe(dev)) from exc
+        dev = subs[0]
+    ctx = cl.Context([dev])
+    queue = cl.CommandQueue(ctx, properties=cl.command_queue_properties.PROFILING_ENABLE)
+    out = Device(dev, ctx, queue)
+    _CACHE[key] = out
+    return out

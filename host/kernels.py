@@ -1,0 +1,131 @@
+"""Build the `.cl` programs once per (context, file, options) and launch every kernel through one labelled launcher."""
+
+from __future__ import annotations
+
+import collections
+import importlib.resources
+import pathlib
+import time
+
+import numpy as np
+
+from .errors import BuildError
+
+# Exactness depends on IEEE float semantics: no fast-math, no mad, no denormal flushing (see cl/vf_tet.h).
+BASE_OPTIONS = ("-cl-std=CL1.2",)
+
+
+def cl_dir() -> pathlib.Path:
+    """The folder holding the kernels (works for editable and normal installs)."""
+    return pathlib.Path(str(importlib.resources.files("vfray.cl")))
+
+
+_PROGRAMS: dict = {}
+BUILD_SECONDS: dict = {}
+
+
+def _defines(defines: dict | None) -> tuple[str, ...]:
+    out = []
+    for k, v in sorted((defines or {}).items()):
+        out.append(f"-D{k}" if v is True else f"-D{k}={v}")
+    return tuple(out)
+
+
+def build(context, source: str | pathlib.Path, defines: dict | None = None, include_dirs=()):
+    """Build SOURCE (a file name in vfray/cl or a path) once per context and options; return the cl.Program."""
+    import pyopencl as cl
+
+    path = pathlib.Path(source)
+    if not path.is_absolute() and not path.exists():
+        path = cl_dir() / source
+    options = BASE_OPTIONS + _defines(defines) + tuple(f"-I{d}" for d in (cl_dir(), *include_dirs))
+    # Headers are part of the key so an edited header rebuilds (PoCL's own cache keys on the source only).
+    text = path.read_text()
+    headers = "".join(p.read_text() for p in sorted(cl_dir().glob("*.h")))
+    key = (context.int_ptr, str(path), options, hash(headers))
+    prog = _PROGRAMS.get(key)
+    if prog is None:
+        t0 = time.perf_counter()
+        try:
+            prog = cl.Program(context, text).build(options=list(options))
+        except cl.RuntimeError as exc:
+            log = getattr(exc, "what", lambda: str(exc))()
+            raise BuildError(f"OpenCL build of {path.name} failed:\n{log}", " ".join(options)) from exc
+        BUILD_SECONDS[key] = time.perf_counter() - t0
+        prog._vfray_kernels = {}
+        _PROGRAMS[key] = prog
+    return prog
+
+
+def kernel(program, name: str):
+    """Fetch each cl.Kernel once and keep it (pyopencl creates a new one per attribute access)."""
+    k = program._vfray_kernels.get(name)
+    if k is None:
+        import pyopencl as cl
+
+        k = cl.Kernel(program, name)
+        program._vfray_kernels[name] = k
+    return k
+
+
+class Launcher:
+    """Every enqueue goes through here: it records one event per label so `--stats` and the harness can read device times."""
+
+    def __init__(self, queue):
+        self.queue = queue
+        self.events: dict[str, list] = collections.defaultdict(list)
+        self.counts: collections.Counter = collections.Counter()
+
+    def launch(self, label: str, kern, global_size, local_size, *args, wait_for=None):
+        import pyopencl as cl
+
+        gs = tuple(int(g) for g in np.atleast_1d(global_size))
+        ls = None if local_size is None else tuple(int(x) for x in np.atleast_1d(local_size))
+        if any(g == 0 for g in gs):
+            return None
+        kern.set_args(*args)
+        ev = cl.enqueue_nd_range_kernel(self.queue, kern, gs, ls, wait_for=wait_for)
+        self.events[label].append(ev)
+        self.counts[label] += 1
+        return ev
+
+    def copy(self, label: str, dest, src, *, wait_for=None, is_blocking=False):
+        import pyopencl as cl
+
+        ev = cl.enqueue_copy(self.queue, dest, src, wait_for=wait_for, is_blocking=is_blocking)
+        self.events[label].append(ev)
+        self.counts[label] += 1
+        return ev
+
+    def fill(self, label: str, buf, value, nbytes=None):
+        import pyopencl as cl
+
+        pattern = np.asarray(value)
+        ev = cl.enqueue_fill_buffer(self.queue, buf, pattern, 0, nbytes if nbytes is not None else buf.size)
+        self.events[label].append(ev)
+        self.counts[label] += 1
+        return ev
+
+    def device_seconds(self) -> dict[str, float]:
+        """Summed device execution time per label (profiling events; waits for them)."""
+        out = {}
+        for label, evs in self.events.items():
+            total = 0.0
+            for ev in evs:
+                ev.wait()
+                total += (ev.profile.end - ev.profile.start) * 1e-9
+            out[label] = total
+        return out
+
+    def span_seconds(self, labels) -> float:
+        """Wall time on the device from the first start to the last end among LABELS."""
+        evs = [ev for lab in labels for ev in self.events.get(lab, [])]
+        if not evs:
+            return 0.0
+        for ev in evs:
+            ev.wait()
+        return (max(ev.profile.end for ev in evs) - min(ev.profile.start for ev in evs)) * 1e-9
+
+    def reset(self):
+        self.events.clear()
+        self.counts.clear()
