@@ -1,0 +1,690 @@
+"""Mesh readers (PLOT3D, VTK XML .vts, SLAC NetCDF, HAVS .off, meshio formats) returning a raw tetrahedral `Mesh`."""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import lzma
+import os
+import re
+import xml.etree.ElementTree as ET
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError, MeshError
+
+__all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
+
+PLOT3D_EXTENSIONS = (".bin", ".xyz", ".x", ".p3d")
+VTS_EXTENSIONS = (".vts",)
+NETCDF_EXTENSIONS = (".ncdf", ".nc")
+# Formats read here rather than by meshio; meshio cannot read .vts, the SLAC tables or the HAVS tet .off.
+FORMATS = {
+    "plot3d": PLOT3D_EXTENSIONS,
+    "vts": VTS_EXTENSIONS,
+    "slac-netcdf": NETCDF_EXTENSIONS,
+    "havs-off": (".off",),
+}
+# NAS PLOT3D files are padded to 512-byte blocks (README: blunt.x is bluntfinxyz.bin plus padding).
+_PLOT3D_PAD = 512
+
+
+@dataclass
+class Mesh:
+    """A raw tetrahedral mesh as read: no orientation, validation or adjacency yet (see mesh.prepare)."""
+
+    points: np.ndarray  # (n,3) float64
+    tets: np.ndarray  # (m,4) int64, other cell types already split into tets
+    point_data: dict = field(default_factory=dict)  # name -> (n,) float64
+    source: str = "<arrays>"
+    info: dict = field(default_factory=dict)
+
+
+def load(path, *, q=None, mode=None) -> Mesh:
+    """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file."""
+    source = os.fspath(path)
+    _check_readable(source)
+    ext = _extension(source)
+    if q is not None or ext in PLOT3D_EXTENSIONS:
+        if mode is not None:
+            raise InputError("mode= is for SLAC NetCDF meshes, not PLOT3D", source)
+        return _load_plot3d(source, None if q is None else os.fspath(q))
+    if mode is not None and ext not in NETCDF_EXTENSIONS:
+        raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(NETCDF_EXTENSIONS)}), not '{ext}'", source)
+    if ext in VTS_EXTENSIONS:
+        return _load_vts(source)
+    if ext in NETCDF_EXTENSIONS:
+        return _load_slac(source, None if mode is None else os.fspath(mode))
+    if ext == ".off" and _is_havs_off(source):
+        return _load_havs_off(source)
+    return _load_meshio(source, ext)
+
+
+# ---------------------------------------------------------------------------------------------
+# helpers shared by the readers
+
+
+def _extension(path: str) -> str:
+    name = os.path.basename(path).lower()
+    for double in (".vol.gz", ".post.gz", ".dato.gz"):
+        if name.endswith(double):
+            return double
+    return os.path.splitext(name)[1]
+
+
+def _check_readable(path: str) -> None:
+    if not os.path.exists(path):
+        raise InputError("file not found", path)
+    if os.path.isdir(path):
+        raise InputError("is a directory, not a mesh file", path)
+    if not os.access(path, os.R_OK):
+        raise InputError("file is not readable (permission denied)", path)
+
+
+def _read_bytes(path: str) -> bytes:
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as exc:
+        raise InputError(f"cannot read file: {exc.strerror or exc}", path) from exc
+
+
+def _scalars_from(arrays: dict, n: int, skip_prefixes=()) -> tuple[dict, list]:
+    """Point arrays to float64 scalars: 1 component as is, 2 or 3 components as '<name>_magnitude'."""
+    out, skipped = {}, []
+    for name, arr in arrays.items():
+        arr = np.asarray(arr)
+        if name.startswith(tuple(skip_prefixes)) or arr.dtype.kind not in "fiub" or arr.shape[:1] != (n,):
+            skipped.append(name)
+            continue
+        if arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == 1):
+            out[name] = arr.reshape(n).astype(np.float64)
+        elif arr.ndim == 2 and arr.shape[1] in (2, 3) and arr.dtype.kind == "f":
+            out[f"{name}_magnitude"] = np.sqrt(np.einsum("ij,ij->i", arr, arr, dtype=np.float64))
+        else:
+            skipped.append(name)
+    return out, skipped
+
+
+# ---------------------------------------------------------------------------------------------
+# conforming splits of cells into tetrahedra
+
+
+# Corner c = node(i+a, j+b, k+e) has local index a + 2b + 4e. For a cell of even parity (i+j+k even)
+# the corners with a+b+e even form the central tet and each odd corner makes a tet with its three
+# axis neighbours (README: "How the files relate to the paper's tetrahedral meshes"); odd cells
+# swap the two roles, so that neighbouring cells agree on every face diagonal.
+_FIVE_EVEN = np.array([[0, 3, 5, 6], [1, 0, 3, 5], [2, 3, 0, 6], [4, 5, 6, 0], [7, 6, 5, 3]])
+_FIVE_ODD = np.array([[1, 2, 4, 7], [0, 1, 2, 4], [3, 2, 1, 7], [5, 4, 7, 1], [6, 7, 4, 2]])
+
+
+def split_structured(dims) -> np.ndarray:
+    """Node ids (m,4) of the 5-tet checkerboard split of an ni x nj x nk grid (node = i + ni*(j + nj*k))."""
+    ni, nj, nk = (int(d) for d in dims)
+    if min(ni, nj, nk) < 2:
+        return np.zeros((0, 4), np.int64)
+    ci, cj, ck = np.meshgrid(np.arange(ni - 1), np.arange(nj - 1), np.arange(nk - 1), indexing="ij")
+    # Flatten in the nodes' own order (i fastest) so cell c of the output is cell i + (ni-1)*(j + (nj-1)*k).
+    ci, cj, ck = (a.ravel(order="F") for a in (ci, cj, ck))
+    base = ci + ni * (cj + nj * ck)
+    offs = np.array([a + ni * (b + nj * e) for e in (0, 1) for b in (0, 1) for a in (0, 1)], np.int64)
+    corners = base[:, None] + offs[None, :]  # (cells, 8)
+    odd = ((ci + cj + ck) & 1).astype(bool)
+    local = np.where(odd[:, None, None], _FIVE_ODD[None], _FIVE_EVEN[None])  # (cells, 5, 4)
+    tets = np.take_along_axis(corners[:, None, :], local.reshape(len(base), 20)[:, None, :], axis=2)
+    return tets.reshape(-1, 4)
+
+
+def _cube_index(x, y, z):
+    # VTK hexahedron order: bottom 0-1-2-3 counterclockwise, top 4-5-6-7 above them.
+    return {(0, 0): 0, (1, 0): 1, (1, 1): 2, (0, 1): 3}[(x, y)] + 4 * z
+
+
+_CUBE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]])
+# _HEX_TO_MIN[k][i]: the local vertex that becomes vertex i when vertex k is moved to position 0
+# (reflect the cube across the axes where vertex k has coordinate 1).
+_HEX_TO_MIN = np.array([[_cube_index(*(_CUBE[i] ^ _CUBE[k])) for i in range(8)] for k in range(8)])
+# Rotations about the 0-6 body diagonal that bring the face x=1 (resp. y=1) to the top face z=1.
+_HEX_ROT = np.array(
+    [
+        list(range(8)),
+        [_cube_index(c[2], c[0], c[1]) for c in _CUBE],
+        [_cube_index(c[1], c[2], c[0]) for c in _CUBE],
+    ]
+)
+# With vertex 0 lowest, the three faces at vertex 0 all have their diagonal through it. If a face
+# at vertex 6 also has its diagonal through vertex 6, rotate it to the top: the plane 0-2-6-4 then
+# cuts the hex into two wedges whose third quads are (1,2,6,5) and (2,3,7,6); each wedge splits
+# into 3 tets (case A: the quad's diagonal joins its first and third vertex, case B: the other).
+_HEX_W1 = {True: [[0, 1, 2, 6], [0, 1, 6, 5], [0, 5, 6, 4]], False: [[0, 1, 2, 5], [0, 5, 2, 6], [0, 5, 6, 4]]}
+_HEX_W2 = {True: [[0, 2, 3, 7], [0, 2, 7, 6], [0, 6, 7, 4]], False: [[0, 2, 3, 6], [0, 6, 3, 7], [0, 6, 7, 4]]}
+# No diagonal through vertex 6: the far diagonals 2-5, 2-7, 5-7 and the near ones make the 5-tet split.
+_HEX_FIVE = [[0, 2, 5, 7], [1, 0, 2, 5], [3, 0, 2, 7], [4, 0, 5, 7], [6, 2, 5, 7], [0, 2, 5, 7]]
+
+
+def _diag_through_first(v, a, b, c, d):
+    """For quads (a,b,c,d) in cyclic order: is the diagonal a-c the one through the lowest vertex id?"""
+    return np.minimum(v[:, a], v[:, c]) < np.minimum(v[:, b], v[:, d])
+
+
+def split_hexahedra(hexes: np.ndarray) -> np.ndarray:
+    """Split hexahedra (VTK order) into 5 or 6 tets each, every quad cut along the diagonal through its lowest id (Dompierre et al. 1999)."""
+    hexes = np.asarray(hexes, np.int64)
+    if len(hexes) == 0:
+        return np.zeros((0, 4), np.int64)
+    rows = np.arange(len(hexes))[:, None]
+    v = hexes[rows, _HEX_TO_MIN[np.argmin(hexes, axis=1)]]
+    # Faces at vertex 6: top (4,5,6,7), x=1 (1,2,6,5), y=1 (2,3,7,6); "through 6" pairs 6 with 4, 1, 3.
+    top = _diag_through_first(v, 6, 7, 4, 5)
+    fx = _diag_through_first(v, 6, 5, 1, 2)
+    fy = _diag_through_first(v, 6, 2, 3, 7)
+    rot = np.where(top, 0, np.where(fx, 1, 2))
+    v = v[rows, _HEX_ROT[rot]]
+    w1 = _diag_through_first(v, 1, 2, 6, 5)
+    w2 = _diag_through_first(v, 2, 3, 7, 6)
+    local = np.where(
+        w1[:, None, None],
+        np.array(_HEX_W1[True])[None],
+        np.array(_HEX_W1[False])[None],
+    )
+    local = np.concatenate(
+        [local, np.where(w2[:, None, None], np.array(_HEX_W2[True])[None], np.array(_HEX_W2[False])[None])], axis=1
+    )
+    five = ~(top | fx | fy)
+    local = np.where(five[:, None, None], np.array(_HEX_FIVE)[None], local)
+    tets = np.take_along_axis(v[:, None, :], local.reshape(len(v), 24)[:, None, :], axis=2).reshape(len(v), 6, 4)
+    keep = np.ones((len(v), 6), bool)
+    keep[five, 5] = False  # the 5-tet case fills only five of the six rows
+    return tets[keep]
+
+
+# _WEDGE_TO_MIN[k][i]: the local vertex that becomes vertex i when vertex k is moved to position 0
+# (rotations of the triangle, and the flip that swaps the two triangles).
+_WEDGE_TO_MIN = np.array(
+    [[0, 1, 2, 3, 4, 5], [1, 2, 0, 4, 5, 3], [2, 0, 1, 5, 3, 4], [3, 5, 4, 0, 2, 1], [4, 3, 5, 1, 0, 2], [5, 4, 3, 2, 1, 0]]
+)
+
+
+def split_wedges(wedges: np.ndarray) -> np.ndarray:
+    """Split wedges (VTK order: triangle 0-1-2 below 3-4-5) into 3 tets each by the lowest-id rule."""
+    wedges = np.asarray(wedges, np.int64)
+    if len(wedges) == 0:
+        return np.zeros((0, 4), np.int64)
+    rows = np.arange(len(wedges))[:, None]
+    v = wedges[rows, _WEDGE_TO_MIN[np.argmin(wedges, axis=1)]]
+    # The quads at vertex 0 are cut through it; only the quad (1,2,5,4) has a choice.
+    a = _diag_through_first(v, 1, 2, 5, 4)[:, None, None]
+    local = np.where(
+        a,
+        np.array([[0, 1, 2, 5], [0, 1, 5, 4], [0, 4, 5, 3]])[None],
+        np.array([[0, 1, 2, 4], [0, 4, 2, 5], [0, 4, 5, 3]])[None],
+    )
+    return np.take_along_axis(v[:, None, :], local.reshape(len(v), 12)[:, None, :], axis=2).reshape(-1, 4)
+
+
+def split_pyramids(pyramids: np.ndarray) -> np.ndarray:
+    """Split pyramids (VTK order: base 0-1-2-3, apex 4) into 2 tets each, the base cut through its lowest id."""
+    p = np.asarray(pyramids, np.int64)
+    if len(p) == 0:
+        return np.zeros((0, 4), np.int64)
+    a = _diag_through_first(p, 0, 1, 2, 3)[:, None, None]
+    local = np.where(a, np.array([[0, 1, 2, 4], [0, 2, 3, 4]])[None], np.array([[1, 2, 3, 4], [1, 3, 0, 4]])[None])
+    return np.take_along_axis(p[:, None, :], local.reshape(len(p), 8)[:, None, :], axis=2).reshape(-1, 4)
+
+
+def _structured_mesh(points, dims, point_data, source, info) -> Mesh:
+    tets = split_structured(dims)
+    ncells = len(tets) // 5
+    info.update(dims=tuple(int(d) for d in dims), cells_in={"hexahedron": ncells}, split={"hexahedron": ncells})
+    info["split_rule"] = "5 tets per hex, checkerboard parity"
+    return Mesh(points, tets, point_data, source, info)
+
+
+# ---------------------------------------------------------------------------------------------
+# PLOT3D: big-endian, single block, no record markers, float32 (README "Formats")
+
+
+def _plot3d_header(raw: bytes, path: str, what: str, need, max_pad: int) -> tuple[str, tuple[int, int, int], str]:
+    """Byte order, dims and layout of a PLOT3D file, chosen so that the dims fit the file size (plus < max_pad bytes)."""
+    if len(raw) < 12:
+        raise InputError(f"PLOT3D {what} file is too short ({len(raw)} bytes) to hold its dimensions", path)
+    tried = []
+    for order in (">", "<"):  # the README's files are big-endian; little-endian is accepted if it fits
+        dims = tuple(int(d) for d in np.frombuffer(raw, f"{order}i4", 3))
+        tried.append(dims)
+        if min(dims) <= 0:
+            continue
+        n = dims[0] * dims[1] * dims[2]  # Python ints: no overflow before the size check
+        layouts = need(n)
+        for layout, size in layouts:
+            if len(raw) == size:
+                return order, dims, layout
+        for layout, size in layouts:
+            if size < len(raw) < size + max_pad:
+                return order, dims, layout
+    dims = tried[0]
+    if min(dims) <= 0:
+        raise InputError(f"PLOT3D {what} dimensions {dims} are not positive (not a single-block big-endian PLOT3D file?)", path)
+    n = dims[0] * dims[1] * dims[2]
+    sizes = " or ".join(f"{s:,}" for _, s in need(n))
+    raise InputError(
+        f"PLOT3D {what} dimensions {dims} need {sizes} bytes but the file has {len(raw):,} "
+        "(expected single block, float32, no record markers; truncated?)",
+        path,
+    )
+
+
+def _load_plot3d(path: str, qpath: str | None) -> Mesh:
+    raw = _read_bytes(path)
+    order, dims, layout = _plot3d_header(raw, path, "grid", lambda n: [("plain", 12 + 12 * n), ("iblank", 12 + 16 * n)], _PLOT3D_PAD)
+    n = dims[0] * dims[1] * dims[2]
+    xyz = np.frombuffer(raw, f"{order}f4", 3 * n, offset=12).reshape(3, n)
+    points = np.ascontiguousarray(xyz.T, dtype=np.float64)
+    info = {"format": "plot3d", "byte_order": "big" if order == ">" else "little"}
+    if layout == "iblank":
+        # README pitfall 4: IBLANK -1 marks overlap points, not holes; keep every point, just report.
+        values, counts = np.unique(np.frombuffer(raw, f"{order}i4", n, offset=12 + 12 * n), return_counts=True)
+        info["iblank"] = {int(v): int(c) for v, c in zip(values, counts)}
+    if len(raw) != (12 + 12 * n if layout == "plain" else 12 + 16 * n):
+        info["trailing_bytes"] = len(raw) - (12 + 12 * n if layout == "plain" else 12 + 16 * n)
+    point_data = {}
+    if qpath is not None:
+        _check_readable(qpath)
+        qraw = _read_bytes(qpath)
+        # bluntfinq.bin has 484 trailing zero bytes (pitfall 5), so only a lower bound on the size.
+        qorder, qdims, _ = _plot3d_header(qraw, qpath, "solution (q)", lambda m: [("q", 28 + 20 * m)], len(qraw))
+        if qdims != dims:
+            raise InputError(f"q file dims {qdims} differ from the grid's {dims} ({path})", qpath)
+        head = np.frombuffer(qraw, f"{qorder}f4", 4, offset=12).astype(float)
+        info["q_header"] = dict(zip(("fsmach", "alpha", "re", "time"), head.tolist()))
+        q = np.frombuffer(qraw, f"{qorder}f4", 5 * n, offset=28).reshape(5, n).astype(np.float64)
+        rho, mom, energy = q[0], q[1:4], q[4]
+        with np.errstate(divide="ignore", invalid="ignore"):  # zero density: inf/NaN, caught by prepare()
+            speed = np.sqrt(np.einsum("ij,ij->j", mom, mom)) / rho
+        # VTK functions 100 (density) and 153 (velocity magnitude); pitfall 1 says which to render.
+        point_data = {"density": rho, "velocity_magnitude": speed, "stagnation_energy": energy}
+        info["q_source"] = qpath
+    return _structured_mesh(points, dims, point_data, path, info)
+
+
+# ---------------------------------------------------------------------------------------------
+# VTK XML StructuredGrid (.vts)
+
+_VTK_TYPES = {
+    "Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2", "Int32": "i4", "UInt32": "u4",
+    "Int64": "i8", "UInt64": "u8", "Float32": "f4", "Float64": "f8",
+}  # fmt: skip
+
+
+def _b64chars(nbytes: int) -> int:
+    return -(-nbytes // 3) * 4
+
+
+def _b64(text: bytes, path: str, name: str) -> bytes:
+    try:
+        return base64.b64decode(text, validate=True)
+    except (binascii.Error, ValueError) as exc:
+        raise InputError(f"array '{name}': bad base64 data ({exc})", path) from exc
+
+
+class _VtsDecoder:
+    """Decodes one DataArray's bytes: VTK's block header [nblocks, blocksize, lastsize, csize...], optional compression."""
+
+    def __init__(self, root, path: str):
+        self.path = path
+        order = root.get("byte_order", "LittleEndian")
+        if order not in ("LittleEndian", "BigEndian"):
+            raise InputError(f"unknown byte_order '{order}'", path)
+        self.order = "<" if order == "LittleEndian" else ">"
+        htype = root.get("header_type", "UInt32")
+        if htype not in ("UInt32", "UInt64"):
+            raise InputError(f"unknown header_type '{htype}'", path)
+        self.header = np.dtype(self.order + _VTK_TYPES[htype])
+        comp = root.get("compressor", "")
+        known = {"": None, "vtkZLibDataCompressor": "zlib", "vtkLZMADataCompressor": "lzma"}
+        if comp not in known:
+            raise InputError(f"unsupported compressor '{comp}' (zlib, lzma or none)", path)
+        self.compressor = known[comp]
+
+    def _ints(self, data: bytes, count: int, name: str) -> list[int]:
+        if len(data) < count * self.header.itemsize:
+            raise InputError(f"array '{name}': truncated header", self.path)
+        return [int(x) for x in np.frombuffer(data, self.header, count)]
+
+    def from_base64(self, text: bytes, nbytes: int, name: str) -> bytes:
+        """Header and data may be encoded together (meshio) or separately (VTK): handle both."""
+        text = b"".join(text.split())
+        hs = self.header.itemsize
+        nhead = 1
+        if self.compressor:
+            nhead = 3 + self._ints(_b64(text[: _b64chars(hs)], self.path, name), 1, name)[0]
+            self._check_blocks(nhead - 3, nbytes, len(text), name)
+        hb = nhead * hs
+        hchars = _b64chars(hb)
+        head = _b64(text[:hchars], self.path, name)
+        header = self._ints(head, nhead, name)
+        if hb % 3 == 0 or text[hchars - 1 : hchars] == b"=":
+            body = _b64(text[hchars:], self.path, name)
+        else:
+            body = _b64(text, self.path, name)[hb:]
+        return self._payload(header, body, nbytes, name)
+
+    def from_raw(self, data: bytes, nbytes: int, name: str) -> bytes:
+        hs = self.header.itemsize
+        nhead = 1
+        if self.compressor:
+            nhead = 3 + self._ints(data, 1, name)[0]
+            self._check_blocks(nhead - 3, nbytes, len(data), name)
+        header = self._ints(data, nhead, name)
+        return self._payload(header, data[nhead * hs :], nbytes, name)
+
+    def _check_blocks(self, nblocks: int, nbytes: int, available: int, name: str) -> None:
+        # Sizes first, so a corrupt header can neither allocate nor loop without bound.
+        if nblocks < 0 or nblocks * self.header.itemsize > available or (nblocks == 0) != (nbytes == 0):
+            raise InputError(f"array '{name}': corrupt compression header ({nblocks} blocks)", self.path)
+
+    def _payload(self, header: list[int], body: bytes, nbytes: int, name: str) -> bytes:
+        if not self.compressor:
+            if header[0] != nbytes or len(body) < nbytes:
+                raise InputError(f"array '{name}': header says {header[0]} bytes, expected {nbytes} ({len(body)} present)", self.path)
+            return body[:nbytes]
+        nblocks, block, last, csizes = header[0], header[1], header[2], header[3:]
+        total = 0 if nblocks == 0 else (nblocks - 1) * block + (last if last else block)
+        if total != nbytes or block <= 0 or any(c < 0 for c in csizes) or sum(csizes) > len(body):
+            raise InputError(f"array '{name}': compressed blocks hold {total} bytes of {nbytes}, or are truncated", self.path)
+        out, pos = [], 0
+        for b, csize in enumerate(csizes):
+            want = block if (b < nblocks - 1 or not last) else last
+            try:
+                if self.compressor == "zlib":
+                    d = zlib.decompressobj()
+                else:
+                    d = lzma.LZMADecompressor()
+                chunk = d.decompress(body[pos : pos + csize], want + 1)  # bounded: no zip bombs
+            except (zlib.error, lzma.LZMAError, ValueError, EOFError) as exc:
+                raise InputError(f"array '{name}': block {b} does not decompress ({exc})", self.path) from exc
+            if len(chunk) != want:
+                raise InputError(f"array '{name}': block {b} decompresses to {len(chunk)} bytes, expected {want}", self.path)
+            out.append(chunk)
+            pos += csize
+        return b"".join(out)
+
+
+def _split_appended(raw: bytes, path: str):
+    """Split off <AppendedData>, whose raw bytes are not XML: (xml text, encoding, appended bytes)."""
+    start = raw.find(b"<AppendedData")
+    if start < 0:
+        return raw, None, None
+    m = re.compile(rb"<AppendedData\b([^>]*)>").match(raw, start)
+    if not m:
+        raise InputError("malformed <AppendedData> tag", path)
+    enc = re.search(rb'encoding\s*=\s*"([^"]*)"', m.group(1))
+    encoding = enc.group(1).decode("ascii", "replace") if enc else "raw"
+    underscore = raw.find(b"_", m.end())
+    end = raw.rfind(b"</AppendedData>")
+    if underscore < 0 or end < underscore:
+        raise InputError("appended data is truncated (no '_' marker or no </AppendedData>)", path)
+    return raw[:start] + b"</VTKFile>", encoding, raw[underscore + 1 : end]
+
+
+def _int_attr(el, name: str, path: str, default=None) -> int:
+    value = el.get(name)
+    if value is None:
+        if default is None:
+            raise InputError(f"<{el.tag}> has no {name}", path)
+        return default
+    try:
+        return int(value)
+    except ValueError as exc:
+        raise InputError(f"<{el.tag}> {name}='{value}' is not an integer", path) from exc
+
+
+def _load_vts(path: str) -> Mesh:
+    raw = _read_bytes(path)
+    text, encoding, appended = _split_appended(raw, path)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise InputError(f"not a VTK XML file ({exc})", path) from exc
+    if root.tag != "VTKFile" or root.get("type") != "StructuredGrid":
+        raise InputError(f"not a VTK StructuredGrid file (root <{root.tag}> type={root.get('type')!r})", path)
+    pieces = root.findall("./StructuredGrid/Piece")
+    if len(pieces) != 1:
+        raise InputError(f".vts files with {len(pieces)} pieces are not supported (exactly one)", path)
+    piece = pieces[0]
+    extent = piece.get("Extent") or root.find("StructuredGrid").get("WholeExtent") or ""
+    try:
+        ext = [int(v) for v in extent.split()]
+    except ValueError:
+        ext = []
+    if len(ext) != 6:
+        raise InputError(f"bad Extent '{extent}'", path)
+    dims = tuple(ext[2 * a + 1] - ext[2 * a] + 1 for a in range(3))
+    if min(dims) <= 0:
+        raise InputError(f"Extent '{extent}' gives non-positive dims {dims}", path)
+    n = dims[0] * dims[1] * dims[2]
+    # zlib cannot compress more than ~1032:1, so larger claims cannot be in this file.
+    if n * 12 > 1100 * len(raw) + 4096:
+        raise InputError(f"Extent '{extent}' ({n:,} points) cannot fit in a {len(raw):,}-byte file", path)
+    decoder = _VtsDecoder(root, path)
+    if encoding not in (None, "raw", "base64"):
+        raise InputError(f"unknown AppendedData encoding '{encoding}'", path)
+    offsets = sorted({_int_attr(a, "offset", path) for a in piece.iter("DataArray") if a.get("format") == "appended"})
+    if offsets and appended is None:
+        raise InputError("arrays refer to appended data but there is no <AppendedData>", path)
+
+    def read_array(el) -> np.ndarray:
+        name = el.get("Name", "Points")
+        vtype = el.get("type")
+        if vtype not in _VTK_TYPES:
+            raise InputError(f"array '{name}': unsupported type '{vtype}'", path)
+        ncomp = _int_attr(el, "NumberOfComponents", path, 1)
+        if not 1 <= ncomp <= 64:
+            raise InputError(f"array '{name}': NumberOfComponents={ncomp}", path)
+        dtype = np.dtype(decoder.order + _VTK_TYPES[vtype])
+        count = n * ncomp
+        fmt = el.get("format", "ascii")
+        if fmt == "ascii":
+            tokens = (el.text or "").split()
+            if len(tokens) != count:
+                raise InputError(f"array '{name}': {len(tokens)} ascii values, expected {count}", path)
+            try:
+                values = np.array(tokens, dtype=np.float64 if dtype.kind == "f" else np.int64)
+            except (ValueError, OverflowError) as exc:
+                raise InputError(f"array '{name}': bad ascii value ({exc})", path) from exc
+        else:
+            if fmt == "binary":
+                data = decoder.from_base64((el.text or "").encode("ascii", "replace"), count * dtype.itemsize, name)
+            elif fmt == "appended":
+                off = _int_attr(el, "offset", path)
+                if not 0 <= off < len(appended):
+                    raise InputError(f"array '{name}': offset {off} outside the appended data", path)
+                if encoding == "base64":
+                    nxt = next((o for o in offsets if o > off), len(appended))
+                    data = decoder.from_base64(appended[off:nxt], count * dtype.itemsize, name)
+                else:
+                    data = decoder.from_raw(appended[off:], count * dtype.itemsize, name)
+            else:
+                raise InputError(f"array '{name}': unknown format '{fmt}'", path)
+            values = np.frombuffer(data, dtype, count)
+        return values.reshape(n, ncomp) if ncomp > 1 else values.reshape(n)
+
+    points_el = piece.find("./Points/DataArray")
+    if points_el is None:
+        raise InputError("no <Points> array", path)
+    points = read_array(points_el)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(f"Points have {points.shape[1] if points.ndim == 2 else 1} components, expected 3", path)
+    arrays = {}
+    for el in piece.findall("./PointData/DataArray"):
+        arrays[el.get("Name", f"array{len(arrays)}")] = read_array(el)
+    point_data, skipped = _scalars_from(arrays, n)
+    info = {"format": "vts"}
+    if skipped:
+        info["skipped_point_data"] = skipped
+    cell_arrays = [el.get("Name") for el in piece.findall("./CellData/DataArray")]
+    if cell_arrays:
+        info["ignored_cell_data"] = cell_arrays
+    return _structured_mesh(points.astype(np.float64), dims, point_data, path, info)
+
+
+# ---------------------------------------------------------------------------------------------
+# SLAC Omega3P NetCDF-3 (README "slac_pillbox")
+
+
+def _read_netcdf(path: str, what: str) -> dict:
+    """All variables of a NetCDF-3 file, copied out (mmap=False: no handle outlives the call)."""
+    import scipy.io
+
+    head = _read_bytes(path)[:4]
+    if head[:3] == b"\x89HD" or head == b"\x89HDF":
+        raise InputError(f"{what} is NetCDF-4/HDF5; only NetCDF-3 (classic or 64-bit offset) is supported", path)
+    if head not in (b"CDF\x01", b"CDF\x02"):
+        raise InputError(f"{what} is not a NetCDF-3 file (bad magic {head!r})", path)
+    try:
+        with scipy.io.netcdf_file(path, "r", mmap=False) as f:
+            return {name: np.array(var.data, copy=True) for name, var in f.variables.items()}
+    except Exception as exc:  # scipy raises many types (struct, ValueError, TypeError...) on corrupt headers
+        msg = str(exc).splitlines()[0][:200] if str(exc) else ""
+        raise InputError(f"corrupt NetCDF {what}: {type(exc).__name__}: {msg}", path) from exc
+
+
+def _load_slac(path: str, mode: str | None) -> Mesh:
+    var = _read_netcdf(path, "mesh")
+    coords = var.get("coords")
+    if coords is None or coords.ndim != 2 or coords.shape[1] != 3 or coords.dtype.kind not in "fi":
+        raise InputError("no coords(ncoords, 3) variable: not a SLAC mesh file", path)
+    tables = {k: v for k, v in var.items() if k in ("tetrahedron_interior", "tetrahedron_exterior")}
+    if not tables:
+        raise InputError("no tetrahedron_interior or tetrahedron_exterior table: not a SLAC mesh file", path)
+    parts = []
+    for name, table in tables.items():
+        if table.ndim != 2 or table.shape[1] < 5 or table.dtype.kind not in "iu":
+            raise InputError(f"{name} has shape {table.shape} ({table.dtype}), expected (k, >=5) integers", path)
+        parts.append(table[:, 1:5].astype(np.int64))  # columns: region id, n0..n3, [face flags]
+    tets = np.concatenate(parts)
+    regions = np.concatenate([t[:, 0] for t in tables.values()])
+    ids, counts = np.unique(regions, return_counts=True)
+    info = {
+        "format": "slac-netcdf",
+        "cells_in": {k: len(v) for k, v in tables.items()},
+        "regions": {int(i): int(c) for i, c in zip(ids, counts)},
+        "split": {},
+    }
+    n = len(coords)
+    point_data = {}
+    if mode is not None:
+        _check_readable(mode)
+        mvar = _read_netcdf(mode, "mode file")
+        fields = {k: v for k, v in mvar.items() if k != "coords" and v.ndim >= 1}
+        sized = {k for k, v in fields.items() if v.shape[0] == n}
+        if not sized:
+            have = mvar["coords"].shape[0] if "coords" in mvar and mvar["coords"].ndim else "no"
+            raise InputError(f"mode file has no per-vertex field for the mesh's {n} vertices (it has {have} coords)", mode)
+        # |E| first: it is the natural scalar to render (README), so it is the default.
+        ordered = dict(sorted(((k, fields[k]) for k in sized), key=lambda kv: kv[0] != "efield"))
+        point_data, skipped = _scalars_from(ordered, n)
+        info["mode_source"] = mode
+        for k in ("frequency", "qualityfactor"):
+            if k in mvar and mvar[k].ndim == 0:
+                info[k] = float(mvar[k])
+    return Mesh(coords.astype(np.float64), tets, point_data, path, info)
+
+
+# ---------------------------------------------------------------------------------------------
+# HAVS / VF-Ray .off: "numVerts numTets", then x y z s lines, then v0 v1 v2 v3 lines (README)
+
+
+def _is_havs_off(path: str) -> bool:
+    with open(path, "rb") as f:
+        first = f.read(256).lstrip()
+    return not first.upper().startswith(b"OFF") and re.match(rb"\d+\s+\d+\s*[\r\n]", first) is not None
+
+
+def _load_havs_off(path: str) -> Mesh:
+    tokens = _read_bytes(path).decode("ascii", "replace").split()
+    try:
+        nv, nt = int(tokens[0]), int(tokens[1])
+    except (IndexError, ValueError) as exc:
+        raise InputError("HAVS .off header must be 'numVerts numTets'", path) from exc
+    if len(tokens) < 2 + 4 * nv + 4 * nt:
+        raise InputError(f"HAVS .off file is truncated: {nv} verts and {nt} tets need {2 + 4 * nv + 4 * nt} values, found {len(tokens)}", path)
+    try:
+        verts = np.array(tokens[2 : 2 + 4 * nv], dtype=np.float64).reshape(nv, 4)
+        tets = np.array(tokens[2 + 4 * nv : 2 + 4 * nv + 4 * nt], dtype=np.int64).reshape(nt, 4)
+    except ValueError as exc:
+        raise InputError(f"HAVS .off file has a bad number ({exc})", path) from exc
+    info = {"format": "havs-off", "cells_in": {"tetra": nt}, "split": {}}
+    return Mesh(np.ascontiguousarray(verts[:, :3]), tets, {"scalar": verts[:, 3].copy()}, path, info)
+
+
+# ---------------------------------------------------------------------------------------------
+# everything else through meshio
+
+_SPLITTERS = {"tetra": (4, None), "hexahedron": (8, split_hexahedra), "wedge": (6, split_wedges), "pyramid": (5, split_pyramids)}
+# meshio's higher-order volume cells list their corner nodes first (VTK / Gmsh convention).
+_HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
+_IGNORABLE = re.compile(r"^(vertex|line\d*|triangle\d*|quad\d*|polygon\d*|VTK_LAGRANGE_(CURVE|TRIANGLE|QUADRILATERAL))$")
+
+
+def _meshio_formats() -> str:
+    import meshio
+
+    ours = ", ".join(f"{k} ({'/'.join(v)})" for k, v in FORMATS.items())
+    theirs = ", ".join(sorted(meshio.extension_to_filetypes))
+    return f"ours: {ours}; meshio: {theirs}"
+
+
+def _load_meshio(path: str, ext: str) -> Mesh:
+    import meshio
+
+    if ext not in meshio.extension_to_filetypes:
+        raise InputError(f"unknown mesh format '{ext or '(no extension)'}'; supported: {_meshio_formats()}", path)
+    try:
+        m = meshio.read(path)
+    except Exception as exc:  # meshio raises anything from ReadError to IndexError on corrupt input
+        msg = (str(exc).splitlines() or [""])[0][:200]
+        raise InputError(f"cannot read as {'/'.join(meshio.extension_to_filetypes[ext])}: {type(exc).__name__}: {msg}", path) from exc
+    points = np.asarray(m.points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise MeshError(f"points have shape {points.shape}; a volume mesh needs 3-D points", path)
+    cells_in, split, linearised, ignored = {}, {}, {}, {}
+    blocks, unsupported = [], []
+    for block in m.cells:
+        ctype, data = block.type, np.asarray(block.data)
+        cells_in[ctype] = cells_in.get(ctype, 0) + len(data)
+        base = ctype
+        hm = _HIGHER_ORDER.match(ctype)
+        if hm and hm.group(1) in _SPLITTERS:
+            base = hm.group(1)
+            linearised[ctype] = linearised.get(ctype, 0) + len(data)
+        if base in _SPLITTERS:
+            ncorner, splitter = _SPLITTERS[base]
+            if data.ndim != 2 or data.shape[1] < ncorner:
+                raise MeshError(f"{ctype} cells have {data.shape[-1]} nodes, expected at least {ncorner}", path)
+            corners = data[:, :ncorner].astype(np.int64)
+            if splitter is not None:
+                split[base] = split.get(base, 0) + len(corners)
+                corners = splitter(corners)
+            blocks.append(corners)
+        elif _IGNORABLE.match(ctype):
+            ignored[ctype] = ignored.get(ctype, 0) + len(data)
+        else:
+            unsupported.append(ctype)
+    if unsupported:
+        raise MeshError(f"cell type {', '.join(sorted(set(unsupported)))} cannot be split into tetrahedra", path)
+    if not blocks:
+        found = ", ".join(f"{k}: {v}" for k, v in cells_in.items()) or "none"
+        raise MeshError(f"no volume cells (tetra, hexahedron, wedge, pyramid); cells found: {found}", path)
+    tets = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+    point_data, skipped = _scalars_from(dict(m.point_data), len(points), skip_prefixes=("gmsh:",))
+    info = {"format": "meshio", "cells_in": cells_in, "split": split}
+    if linearised:
+        info["linearised"] = linearised  # higher-order cells reduced to their corners: a visible change
+    if ignored:
+        info["ignored"] = ignored
+    if skipped:
+        info["skipped_point_data"] = skipped
+    return Mesh(points, tets, point_data, path, info)
