@@ -1,0 +1,115 @@
+/* Face parameters and the face-buffer cache (seed §4 face buffer, §6.2 face buffer cache).
+ *
+ * The face parameters of an exit face are what a ray needs to cross it: the plane
+ * n.x = k of the face and the scalar as a linear function g.x + h on it (the plane
+ * equation of the paper's VF-Ray).  Without a cache (VF_CACHE_SIZE == 0) we do not form
+ * them at all: depth and scalar come from barycentric weights the edge tests already
+ * produced, which is cheaper than any cache lookup.  With a cache, a fixed-size hash
+ * table keyed by face id keeps them; a collision overwrites the old entry; a tag (the
+ * visible face or tile set) makes entries of an earlier visible set count as flushed.
+ * Shared caches (several work-items, one table) are guarded by a seqlock on the key. */
+#ifndef VF_CACHE_H
+#define VF_CACHE_H
+#pragma OPENCL FP_CONTRACT OFF
+
+#ifndef VF_CACHE_SIZE
+#define VF_CACHE_SIZE 0
+#endif
+
+#define VF_BARY(px, py, pd, lX, lY, lD, t_out, s_out)                                      \
+    {                                                                                     \
+        const float S_ = lX + lY + lD;                                                    \
+        if (S_ != 0.0f) {                                                                 \
+            t_out = (lX * px.z + lY * py.z + lD * pd.z) / S_;                             \
+            s_out = (lX * px.s + lY * py.s + lD * pd.s) / S_;                             \
+        } else {                                                                          \
+            t_out = (px.z + py.z + pd.z) / 3.0f;                                          \
+            s_out = (px.s + py.s + pd.s) / 3.0f;                                          \
+        }                                                                                 \
+    }
+
+#if VF_CACHE_SIZE == 0
+
+#define VF_CACHE_PARAM
+#define VF_CACHE_ARG
+
+#else
+
+typedef struct {
+    __local volatile int *key;   /* face id, -1 empty, -2 being written */
+    __local int *tag;
+    __local float4 *plane;       /* n.xyz, k */
+    __local float4 *grad;        /* g.xyz, h */
+    int cur_tag;
+} vf_cache;
+
+#define VF_CACHE_PARAM , vf_cache *cache
+#define VF_CACHE_ARG , cache
+
+inline uint cache_slot(int key) { return ((uint)key * 2654435761u) >> (32 - VF_CACHE_LOG2); }
+
+/* Face parameters from the three world-space vertices; false for a zero-area face. */
+inline bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, float4 *grad)
+{
+    const float3 e1 = Y.xyz - X.xyz, e2 = Dv.xyz - X.xyz;
+    const float3 n = cross(e1, e2);
+    const float nn = cam_dot(n, n);
+    if (!(nn > 0.0f)) return false;
+    const float3 g = ((Y.w - X.w) * cross(e2, n) + (Dv.w - X.w) * cross(n, e1)) / nn;
+    *plane = (float4)(n, cam_dot(n, X.xyz));
+    *grad = (float4)(g, X.w - cam_dot(g, X.xyz));
+    return true;
+}
+
+inline bool cache_lookup(vf_cache *c, int key, float4 *plane, float4 *grad)
+{
+    const uint h = cache_slot(key);
+    const int k1 = c->key[h];
+    if (k1 != key || c->tag[h] != c->cur_tag) return false;
+    *plane = c->plane[h];
+    *grad = c->grad[h];
+#ifdef VF_CACHE_SHARED
+    mem_fence(CLK_LOCAL_MEM_FENCE);
+    if (c->key[h] != k1) return false; /* overwritten while we read it */
+#endif
+    return true;
+}
+
+inline void cache_store(vf_cache *c, int key, float4 plane, float4 grad)
+{
+    const uint h = cache_slot(key);
+#ifdef VF_CACHE_SHARED
+    const int old = c->key[h];
+    if (old == -2 || atomic_cmpxchg((__local int *)c->key, old, -2) != old) return; /* another writer */
+    c->tag[h] = c->cur_tag; c->plane[h] = plane; c->grad[h] = grad;
+    mem_fence(CLK_LOCAL_MEM_FENCE);
+    atomic_xchg((__local int *)&c->key[h], key);
+#else
+    c->key[h] = key; c->tag[h] = c->cur_tag; c->plane[h] = plane; c->grad[h] = grad;
+#endif
+}
+
+/* Depth and scalar where the ray crosses the exit face, through the cache. */
+inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int hf, int n,
+                       int ix, int iy, int id, int *hits, int *misses, float *t_out, float *s_out, bool *ok)
+{
+    const int key = (n >= 0 && n < hf) ? n : hf;   /* both half-faces name one face */
+    float4 plane, grad;
+    if (cache_lookup(c, key, &plane, &grad)) {
+        ++*hits;
+    } else {
+        ++*misses;
+        if (!cache_face_params(points[ix], points[iy], points[id], &plane, &grad)) { *ok = false; return; }
+        cache_store(c, key, plane, grad);
+    }
+    const float den = cam_dot(plane.xyz, ray->d);
+    if (den == 0.0f) { *ok = false; return; }
+    const float t = (plane.w - cam_dot(plane.xyz, ray->o)) / den;
+    const float3 x = ray->o + t * ray->d;
+    *t_out = t;
+    *s_out = cam_dot(grad.xyz, x) + grad.w;
+    *ok = true;
+}
+
+#endif
+#endif

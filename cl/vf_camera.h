@@ -1,0 +1,85 @@
+/* Camera rays and the ray-local projection every watertight decision is made in.
+ *
+ * Watertightness (seed §4, FindNextFace) rests on one rule: every decision about an
+ * edge is computed from bitwise identical inputs in every tet that shares it.  We
+ * project each vertex once per ray into a ray-local 2-D frame (the ray is the origin)
+ * with a fixed operation order; FP_CONTRACT is off so no call site fuses differently. */
+#ifndef VF_CAMERA_H
+#define VF_CAMERA_H
+#pragma OPENCL FP_CONTRACT OFF
+
+/* Mirrors vfray.camera.CAMERA_DTYPE (a test checks the layout on the device). */
+typedef struct {
+    float4 origin;   /* ortho: eye moved back behind the mesh; perspective: the eye */
+    float4 right;    /* r = normalize(f x up) */
+    float4 up;       /* u = r x f */
+    float4 forward;  /* f = normalize(center - eye) */
+    float4 scale;    /* (sx, sy, tmin, perspective ? 1 : 0): image half-extents, clip */
+    int4 size;       /* (W, H, 0, 0) */
+} vf_camera;
+
+typedef struct {
+    float3 o, d;     /* origin and unit direction: t is world length along the ray */
+    float3 u, v;     /* ray-local frame; (u, v, -d) is right-handed so CCW = front-facing */
+} vf_ray;
+
+typedef struct { float x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, depth t, scalar */
+
+inline float cam_dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+/* Pixel (i, j) sampled at its centre: x = 2(i+.5)/W - 1, y = 1 - 2(j+.5)/H, row 0 on top. */
+inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
+{
+    const float x = (float)(2 * i + 1) / (float)cam->size.x - 1.0f;
+    const float y = 1.0f - (float)(2 * j + 1) / (float)cam->size.y;
+    const float3 r = cam->right.xyz, u = cam->up.xyz, f = cam->forward.xyz;
+    const float xs = x * cam->scale.x, ys = y * cam->scale.y;
+    vf_ray ray;
+    if (cam->scale.w == 0.0f) {
+        /* orthographic: parallel rays, the camera frame is the ray frame */
+        ray.o = cam->origin.xyz + xs * r + ys * u;
+        ray.d = f;
+        ray.u = r;
+        ray.v = u;
+    } else {
+        ray.o = cam->origin.xyz;
+        ray.d = normalize(f + xs * r + ys * u);
+        /* Gram-Schmidt r against d: never degenerate for a field of view < 180 deg */
+        const float3 uu = normalize(r - cam_dot(r, ray.d) * ray.d);
+        ray.u = uu;
+        ray.v = cross(uu, ray.d);
+    }
+    return ray;
+}
+
+inline vf_pv ray_project(const vf_ray *ray, float4 P)
+{
+    const float3 q = P.xyz - ray->o;
+    vf_pv pv;
+    pv.x = cam_dot(q, ray->u);
+    pv.y = cam_dot(q, ray->v);
+    pv.z = cam_dot(q, ray->d);
+    pv.s = P.w;
+    return pv;
+}
+
+/* Exact sign of the perturbed edge function E(a->b) = (a - p) x (b - p), p = the ray
+ * at (eps, eps^2) in the frame (symbolic perturbation, so no ray lies on an edge line).
+ * a.x*b.y - a.y*b.x is signed exactly: rounding is monotonic, so p != q decides, and
+ * when the rounded products tie, fma gives their exact rounding errors.  The result is
+ * exactly antisymmetric, so edge orientation needs no canonical order.  *e gets the
+ * float value (its sign is right or it is 0), used only as a barycentric weight. */
+inline int tet_esign(vf_pv a, vf_pv b, float *e)
+{
+    const float p = a.x * b.y, q = a.y * b.x;
+    *e = p - q;
+    if (p != q) return p > q ? 1 : -1;
+    const float ep = fma(a.x, b.y, -p), eq = fma(a.y, b.x, -q);
+    if (ep != eq) return ep > eq ? 1 : -1;
+    /* E0 == 0 exactly: E = E0 + eps (a.y - b.y) + eps^2 (b.x - a.x) */
+    if (a.y != b.y) return a.y > b.y ? 1 : -1;
+    if (a.x != b.x) return b.x > a.x ? 1 : -1;
+    return 0; /* edge parallel to the ray: its faces are never crossed */
+}
+
+#endif

@@ -1,0 +1,61 @@
+/* Argument lists and fragment output shared by the entry kernels.
+ *
+ * Non-convex meshes: a pixel's ray may leave and re-enter the mesh, so each (visible
+ * face, pixel) pair yields one fragment (colour, alpha, entry depth) in a per-pixel slot
+ * range counted by scan_count; vf_composite sorts a pixel's fragments by depth and
+ * composites front to back.  No scheduler ever writes a pixel directly: no races. */
+#ifndef VF_FRAME_H
+#define VF_FRAME_H
+#pragma OPENCL FP_CONTRACT OFF
+
+#include "vf_tet.h"
+
+#define VF_STAT_MISSING 3   /* fragments counted by the scan but never traced: must stay 0 */
+#define VF_STAT_REJECTED 4  /* listed rays whose exact entry test failed (host lists only) */
+
+#define VF_MESH_ARGS __global const float4 *points, __global const int4 *tets, __global const int *nbr, int max_steps
+#define VF_TF_ARGS __global const float *tf_s, __global const float4 *tf_v, int tf_K
+#define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
+    __global float4 *frag_c, __global float *frag_z, __global int *frag_k
+#define VF_SETUP_MESH_TF                                  \
+    vf_mesh m; m.points = points; m.tets = tets; m.nbr = nbr; m.max_steps = max_steps; \
+    vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;
+
+inline void frag_write(VF_FRAG_ARGS, __global int *stats, int p, float t_entry, int hf, const vf_acc *acc)
+{
+    const int slot = atomic_inc(&pix_fill[p]);
+    if (slot >= pix_count[p]) { atomic_inc(&stats[VF_STAT_OVERFLOW]); return; }
+    const int idx = pix_off[p] + slot;
+    frag_c[idx] = (float4)(acc->C, -expm1(-acc->tau));
+    frag_z[idx] = t_entry;
+    frag_k[idx] = hf;
+}
+
+/* Does the ray enter through the face with world vertices (outward order) A, B, C? */
+inline bool face_enters(const vf_ray *ray, float4 A, float4 B, float4 C)
+{
+    const vf_pv pa = ray_project(ray, A), pb = ray_project(ray, B), pc = ray_project(ray, C);
+    float e;
+    return tet_esign(pa, pb, &e) == 1 && tet_esign(pb, pc, &e) == 1 && tet_esign(pc, pa, &e) == 1;
+}
+
+inline void face_points(const vf_mesh *m, int hf, float4 *A, float4 *B, float4 *C)
+{
+    const int4 tv = m->tets[hf >> 2];
+    const int g = hf & 3;
+    *A = m->points[vi(tv, VF_FACE[g][0])];
+    *B = m->points[vi(tv, VF_FACE[g][1])];
+    *C = m->points[vi(tv, VF_FACE[g][2])];
+}
+
+/* Cast the ray of pixel p through visible face hf and store its fragment. */
+inline int ray_cast(const vf_mesh *m, const vf_tf *tf, __constant const vf_camera *cam, const vf_ray *ray,
+                    int p, int hf, VF_FRAG_ARGS, __global int *stats VF_CACHE_PARAM)
+{
+    vf_acc acc;
+    const float t_entry = tet_trace(m, tf, ray, cam->scale.z, hf, &acc, stats VF_CACHE_ARG);
+    frag_write(pix_count, pix_off, pix_fill, frag_c, frag_z, frag_k, stats, p, t_entry, hf, &acc);
+    return acc.steps;
+}
+
+#endif

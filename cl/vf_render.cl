@@ -1,0 +1,159 @@
+/* Per-frame stages shared by every scheduler (seed §5.1 kernels 1 and 2, the scan
+ * conversion, the ray-list distribution and the final compositing). */
+#pragma OPENCL FP_CONTRACT OFF
+#include "vf_frame.h"
+
+/* Kernel 1: visible faces.  NDRange: one work-item per boundary face (any group size).
+ * Reads the boundary half-faces; appends the front-facing ones (and those too close to
+ * edge-on to call, or straddling the eye plane) to `visible`.  The exact per-ray test
+ * in scan and trace decides; this is only a conservative cull. */
+__kernel void visible_faces(__constant const vf_camera *cam, __global const float4 *points,
+                            __global const int4 *tets, __global const int *boundary, int nb,
+                            __global int *visible, __global int *nvis)
+{
+    const int gid = get_global_id(0);
+    if (gid >= nb) return;
+    const int hf = boundary[gid];
+    vf_mesh m; m.points = points; m.tets = tets;
+    float4 A, B, C;
+    face_points(&m, hf, &A, &B, &C);
+    const float3 n = cross(B.xyz - A.xyz, C.xyz - A.xyz);
+    const float3 f = cam->forward.xyz;
+    bool keep;
+    if (cam->scale.w == 0.0f) {
+        keep = cam_dot(n, f) <= 1e-5f * length(n);
+    } else {
+        const float3 e = cam->origin.xyz;
+        const float za = cam_dot(A.xyz - e, f), zb = cam_dot(B.xyz - e, f), zc = cam_dot(C.xyz - e, f);
+        const float3 q = A.xyz - e;
+        keep = !(za > 0.0f && zb > 0.0f && zc > 0.0f) || cam_dot(n, q) <= 1e-5f * length(n) * length(q);
+    }
+    if (keep) visible[atomic_inc(nvis)] = hf;
+}
+
+/* image-plane pixel coordinate (continuous, pixel centres at integers) of a point */
+inline float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
+{
+    const float3 q = P - cam->origin.xyz;
+    float X = cam_dot(q, cam->right.xyz), Y = cam_dot(q, cam->up.xyz);
+    const float Z = cam_dot(q, cam->forward.xyz);
+    *zview = Z;
+    if (cam->scale.w != 0.0f) { X /= Z; Y /= Z; }
+    const float W = (float)cam->size.x, H = (float)cam->size.y;
+    return (float2)((X / cam->scale.x + 1.0f) * 0.5f * W - 0.5f, (1.0f - Y / cam->scale.y) * 0.5f * H - 0.5f);
+}
+
+/* Kernel 2: bounding boxes.  One work-item per visible face.  Writes the pixel box
+ * (i0, j0, i1, j1), exclusive ends, one pixel of margin: conservative, the exact
+ * coverage test follows. */
+__kernel void face_bbox(__constant const vf_camera *cam, __global const float4 *points,
+                        __global const int4 *tets, __global const int *visible, int nv,
+                        __global int4 *bbox)
+{
+    const int v = get_global_id(0);
+    if (v >= nv) return;
+    vf_mesh m; m.points = points; m.tets = tets;
+    float4 A, B, C;
+    face_points(&m, visible[v], &A, &B, &C);
+    float za, zb, zc;
+    const float2 a = cam_pixel(cam, A.xyz, &za), b = cam_pixel(cam, B.xyz, &zb), c = cam_pixel(cam, C.xyz, &zc);
+    const int W = cam->size.x, H = cam->size.y;
+    int4 box = (int4)(0, 0, W, H);
+    const bool persp = cam->scale.w != 0.0f;
+    const bool whole = persp && !((za > 0.0f && zb > 0.0f && zc > 0.0f) || (za < 0.0f && zb < 0.0f && zc < 0.0f));
+    if (!whole) {
+        const float lo_x = fmin(a.x, fmin(b.x, c.x)), hi_x = fmax(a.x, fmax(b.x, c.x));
+        const float lo_y = fmin(a.y, fmin(b.y, c.y)), hi_y = fmax(a.y, fmax(b.y, c.y));
+        if (isfinite(lo_x) && isfinite(hi_x) && isfinite(lo_y) && isfinite(hi_y)) {
+            box.x = (int)clamp(floor(lo_x) - 1.0f, 0.0f, (float)W);
+            box.y = (int)clamp(floor(lo_y) - 1.0f, 0.0f, (float)H);
+            box.z = (int)clamp(ceil(hi_x) + 2.0f, 0.0f, (float)W);
+            box.w = (int)clamp(ceil(hi_y) + 2.0f, 0.0f, (float)H);
+        }
+    }
+    bbox[v] = box;
+}
+
+/* Scan conversion (count pass).  One work-item per visible face; sweeps its box and
+ * counts, per pixel, the visible faces whose exact test says the ray enters there
+ * (pix_count, atomics) and per face its visible-set size (face_count). */
+__kernel void scan_count(__constant const vf_camera *cam, __global const float4 *points,
+                         __global const int4 *tets, __global const int *visible, __global const int4 *bbox,
+                         int nv, __global int *pix_count, __global int *face_count)
+{
+    const int v = get_global_id(0);
+    if (v >= nv) return;
+    vf_mesh m; m.points = points; m.tets = tets;
+    float4 A, B, C;
+    face_points(&m, visible[v], &A, &B, &C);
+    const int4 box = bbox[v];
+    const int W = cam->size.x;
+    int cnt = 0;
+    for (int j = box.y; j < box.w; ++j)
+        for (int i = box.x; i < box.z; ++i) {
+            const vf_ray ray = cam_ray(cam, i, j);
+            if (face_enters(&ray, A, B, C)) { atomic_inc(&pix_count[j * W + i]); ++cnt; }
+        }
+    face_count[v] = cnt;
+}
+
+/* Scan conversion (emit pass) for the ray-list distribution: writes the visible set of
+ * face v as (v, pixel) pairs at face_off[v].  One work-item per visible face. */
+__kernel void scan_emit(__constant const vf_camera *cam, __global const float4 *points,
+                        __global const int4 *tets, __global const int *visible, __global const int4 *bbox,
+                        int nv, __global const int *face_off, __global int2 *pairs)
+{
+    const int v = get_global_id(0);
+    if (v >= nv) return;
+    vf_mesh m; m.points = points; m.tets = tets;
+    float4 A, B, C;
+    face_points(&m, visible[v], &A, &B, &C);
+    const int4 box = bbox[v];
+    const int W = cam->size.x;
+    int k = face_off[v];
+    for (int j = box.y; j < box.w; ++j)
+        for (int i = box.x; i < box.z; ++i) {
+            const vf_ray ray = cam_ray(cam, i, j);
+            if (face_enters(&ray, A, B, C)) pairs[k++] = (int2)(v, j * W + i);
+        }
+}
+
+/* Final compositing.  One work-item per pixel.  Sorts the pixel's fragments by entry
+ * depth (ties by face id, so the image does not depend on scheduling order) and
+ * composites them front to back; alpha accumulates as a sum so faint pixels keep
+ * their precision. */
+__kernel void composite(int npix, __global const int *pix_count, __global const int *pix_off,
+                        __global const int *pix_fill, __global const float4 *frag_c,
+                        __global const float *frag_z, __global const int *frag_k,
+                        __global float4 *image, __global int *stats)
+{
+    const int p = get_global_id(0);
+    if (p >= npix) return;
+    const int n = pix_count[p];
+    const int filled = min(pix_fill[p], n);
+    if (filled < n) atomic_add(&stats[VF_STAT_MISSING], n - filled);
+    const int off = pix_off[p];
+    float3 C = (float3)(0.0f);
+    float alpha = 0.0f, T = 1.0f;
+    float lz = -INFINITY;
+    int lk = INT_MIN;
+    for (int r = 0; r < filled; ++r) {
+        int best = -1;
+        float bz = INFINITY;
+        int bk = INT_MAX;
+        for (int q = 0; q < filled; ++q) {
+            const float z = frag_z[off + q];
+            const int k = frag_k[off + q];
+            const bool after = z > lz || (z == lz && k > lk);
+            const bool before = z < bz || (z == bz && k < bk);
+            if (after && before) { best = q; bz = z; bk = k; }
+        }
+        if (best < 0) break;
+        const float4 f = frag_c[off + best];
+        C += T * f.xyz;
+        alpha += T * f.w;
+        T *= 1.0f - f.w;
+        lz = bz; lk = bk;
+    }
+    image[p] = (float4)(C, alpha);
+}

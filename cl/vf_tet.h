@@ -1,0 +1,168 @@
+/* VF-Ray traversal core (seed §4, Algorithm 1) shared by every scheduler's entry kernel.
+ *
+ * A ray enters through a visible face, and FindNextFace picks the exit among the other
+ * three faces of the tet from the signs of the three new edges (new vertex D to the
+ * entry face's A, B, C).  Those signs are exact (vf_camera.h), so for the perturbed ray
+ * exactly two faces of any tet are crossed: the step never loses or doubles a ray, on
+ * shared edges, vertices, zero-volume tets or rays running along edges.  Scalar and depth
+ * at the exit come from barycentric weights on the exit face (the "face parameters",
+ * recomputed here or fetched from the face-buffer cache) and are carried forward, so
+ * adjacent segments meet exactly.  Each segment is integrated exactly (vf_integrate.h). */
+#ifndef VF_TET_H
+#define VF_TET_H
+#pragma OPENCL FP_CONTRACT OFF
+
+#include "vf_camera.h"
+#include "vf_tf.h"
+#include "vf_integrate.h"
+#include "vf_cache.h"
+
+/* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
+#define VF_TAU_STOP 9.21034037f
+
+/* Stats slots written with atomics (host: vfray.render.STAT_*). */
+#define VF_STAT_LOST 0      /* no exit face found: must stay 0 */
+#define VF_STAT_BOUND 1     /* step bound reached */
+#define VF_STAT_OVERFLOW 2  /* more fragments than the scan counted: must stay 0 */
+#define VF_NSTATS 8
+
+/* Face i of a tet is opposite vertex i; outward vertex order for a positive tet
+ * (mirrors vfray.mesh.FACE_VERTS). */
+__constant int VF_FACE[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+
+typedef struct {
+    __global const float4 *points;  /* x, y, z, scalar */
+    __global const int4 *tets;
+    __global const int *nbr;        /* 4 per tet: neighbour*4 + its face, or -1 */
+    int max_steps;
+} vf_mesh;
+
+typedef struct {
+    float3 C;     /* premultiplied colour so far */
+    float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
+    int k;        /* TF interval of the current scalar */
+    int steps;    /* cells visited */
+    int hits, misses;  /* face-buffer cache */
+} vf_acc;
+
+inline int vi(int4 t, int i) { return i == 0 ? t.x : i == 1 ? t.y : i == 2 ? t.z : t.w; }
+
+/* Integrate one segment (t0, s0) -> (t1, s1), s linear in t, split at every TF
+ * breakpoint crossed, each piece exact (Williams-Max).  tmin clips perspective rays. */
+inline void seg_integrate(const vf_tf *tf, vf_acc *acc, float t0, float s0, float t1, float s1, float tmin)
+{
+    if (t1 <= tmin) { acc->k = tf_locate(tf, s1); return; }
+    if (t0 < tmin) {
+        s0 = s0 + (s1 - s0) * ((tmin - t0) / (t1 - t0));
+        t0 = tmin;
+        acc->k = tf_locate(tf, s0);
+    }
+    float ta = t0, sa = s0;
+    float4 va = tf_eval(tf, acc->k, s0);
+    const float ds = s1 - s0, dt = t1 - t0;
+    for (int guard = 0; guard <= tf->K; ++guard) {
+        /* next breakpoint strictly between sa and s1, in the direction of travel */
+        int nk = acc->k;
+        float sb = s1, tb = t1;
+        float4 vb;
+        bool split = false;
+        if (ds > 0.0f && acc->k + 1 < tf->K && tf->s[acc->k + 1] < s1) {
+            nk = acc->k + 1; sb = tf->s[nk]; split = true;
+        } else if (ds < 0.0f && acc->k >= 0 && tf->s[acc->k] > s1 && tf->s[acc->k] < sa) {
+            nk = acc->k - 1; sb = tf->s[acc->k]; split = true;
+        }
+        if (split) {
+            vb = tf->v[ds > 0.0f ? nk : nk + 1];
+            tb = t0 + dt * ((sb - s0) / ds);
+            tb = clamp(tb, ta, t1);
+        } else {
+            if (ds < 0.0f && acc->k >= 0 && tf->s[acc->k] > s1) nk = acc->k - 1; /* breakpoint at sa itself */
+            vb = tf_eval(tf, nk, s1);
+        }
+        const float D = tb - ta;
+        if (D > 0.0f) {
+            const float xf = D * va.w, xb = D * vb.w;
+            const float2 w = ea_weights(xf, xb);
+            const float T = exp(-acc->tau);
+            acc->C += T * (va.xyz * w.x + vb.xyz * w.y);
+            acc->tau += 0.5f * (xf + xb);
+        }
+        acc->k = nk;
+        if (!split) break;
+        ta = tb; sa = sb; va = vb;
+    }
+    if (ds == 0.0f) acc->k = tf_locate(tf, s1);
+}
+
+/* Trace one ray through the mesh from boundary half-face hf (tet*4 + face), which the
+ * caller found covering the ray with the entering (CCW) orientation.  Returns the
+ * entry depth; acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
+inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, float tmin, int hf,
+                       vf_acc *acc, __global int *stats VF_CACHE_PARAM)
+{
+    int T = hf >> 2, g = hf & 3;
+    int4 tv = m->tets[T];
+    int A = vi(tv, VF_FACE[g][0]), B = vi(tv, VF_FACE[g][1]), C = vi(tv, VF_FACE[g][2]);
+    vf_pv pa = ray_project(ray, m->points[A]), pb = ray_project(ray, m->points[B]),
+          pc = ray_project(ray, m->points[C]);
+    float eAB, eBC, eCA;
+    tet_esign(pa, pb, &eAB); tet_esign(pb, pc, &eBC); tet_esign(pc, pa, &eCA);
+    float S = eBC + eCA + eAB;
+    float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
+    float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
+    const float t_entry = t_in;
+    acc->C = (float3)(0.0f);
+    acc->tau = 0.0f;
+    acc->k = tf_locate(tf, s_in);
+    acc->steps = 0;
+    acc->hits = 0;
+    acc->misses = 0;
+    for (;;) {
+        if (acc->steps >= m->max_steps) { atomic_inc(&stats[VF_STAT_BOUND]); break; }
+        acc->steps++;
+        /* FindNextFace: the new vertex D against the entry face (A, B, C), sigma = +1 */
+        const int D = vi(tv, g);
+        const vf_pv pd = ray_project(ray, m->points[D]);
+        float eDA, eDB, eDC;
+        const int sA = tet_esign(pd, pa, &eDA), sB = tet_esign(pd, pb, &eDB), sC = tet_esign(pd, pc, &eDC);
+        int opp, X, Y;           /* vertex opposite the exit face; exit face (X, Y, D) */
+        float lA, lB, lD;        /* barycentric weights on the exit face (X, Y, D) */
+        vf_pv px, py;
+        if (sA == 1 && sB == -1) {          /* exit (A, B, D) */
+            opp = C; X = A; Y = B; px = pa; py = pb; lA = -eDB; lB = eDA; lD = eAB;
+            eBC = -eDB; eCA = eDA;                       /* new (A, B, C) := (A, B, D) */
+        } else if (sB == 1 && sC == -1) {   /* exit (B, C, D) */
+            opp = A; X = B; Y = C; px = pb; py = pc; lA = -eDC; lB = eDB; lD = eBC;
+            eAB = eBC; eBC = -eDC; eCA = eDB;
+            A = B; B = C;
+        } else if (sC == 1 && sA == -1) {   /* exit (C, A, D) */
+            opp = B; X = C; Y = A; px = pc; py = pa; lA = -eDA; lB = eDC; lD = eCA;
+            eAB = eCA; eBC = -eDA; eCA = eDC;
+            const int a0 = A; A = C; B = a0;
+        } else {
+            atomic_inc(&stats[VF_STAT_LOST]);
+            break;
+        }
+        /* exit face parameters: depth and scalar where the ray crosses it */
+        const int loc = tv.x == opp ? 0 : tv.y == opp ? 1 : tv.z == opp ? 2 : 3;
+        const int n = m->nbr[4 * T + loc];
+        float t_out, s_out;
+#if VF_CACHE_SIZE > 0
+        bool ok;
+        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, &acc->hits, &acc->misses, &t_out, &s_out, &ok);
+        if (!ok) VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
+#else
+        VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
+#endif
+        t_out = fmax(t_out, t_in);  /* rays are monotone; guards rounding on slivers */
+        seg_integrate(tf, acc, t_in, s_in, t_out, s_out, tmin);
+        if (acc->tau >= VF_TAU_STOP || n < 0) break;
+        pa = px; pb = py; pc = pd; C = D;
+        t_in = t_out; s_in = s_out;
+        T = n >> 2; g = n & 3;
+        tv = m->tets[T];
+    }
+    return t_entry;
+}
+
+#endif

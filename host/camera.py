@@ -1,0 +1,117 @@
+"""The look-at camera (gluLookAt convention), its default framing, and its device struct."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .errors import CameraError
+
+# Mirrors vf_camera in cl/vf_camera.h (a test checks it on the device).
+CAMERA_DTYPE = np.dtype([
+    ("origin", np.float32, 4), ("right", np.float32, 4), ("up", np.float32, 4),
+    ("forward", np.float32, 4), ("scale", np.float32, 4), ("size", np.int32, 4),
+])
+
+
+@dataclasses.dataclass
+class Camera:
+    """eye, center, up; exactly one of `ortho` (half-height) and `fov` (vertical degrees)."""
+
+    eye: tuple
+    center: tuple
+    up: tuple
+    width: int
+    height: int
+    ortho: float | None = None
+    fov: float | None = None
+
+    def __post_init__(self):
+        self.eye = np.asarray(self.eye, dtype=np.float64).reshape(3)
+        self.center = np.asarray(self.center, dtype=np.float64).reshape(3)
+        self.up = np.asarray(self.up, dtype=np.float64).reshape(3)
+        if not (isinstance(self.width, (int, np.integer)) and isinstance(self.height, (int, np.integer))):
+            raise CameraError("image width and height must be integers", f"{self.width}x{self.height}")
+        if self.width <= 0 or self.height <= 0:
+            raise CameraError("image width and height must be positive", f"{self.width}x{self.height}")
+        if self.width * self.height > 2**31 - 1:
+            raise CameraError("image has more than 2^31 pixels", f"{self.width}x{self.height}")
+        for name in ("eye", "center", "up"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise CameraError(f"--{name} is not finite", str(getattr(self, name)))
+        if (self.ortho is None) == (self.fov is None):
+            raise CameraError("give exactly one of --ortho HALF_HEIGHT and --fov DEGREES")
+        if self.ortho is not None and not (math.isfinite(self.ortho) and self.ortho > 0):
+            raise CameraError("--ortho half-height must be positive", str(self.ortho))
+        if self.fov is not None and not (0 < self.fov < 180):
+            raise CameraError("--fov must lie in (0, 180) degrees", str(self.fov))
+        d = self.center - self.eye
+        if not np.linalg.norm(d) > 0:
+            raise CameraError("--eye equals --center: no view direction", str(self.eye))
+        f = d / np.linalg.norm(d)
+        r = np.cross(f, self.up)
+        if not np.linalg.norm(r) > 1e-9 * max(np.linalg.norm(self.up), 1e-300):
+            raise CameraError("--up is parallel to the view direction", f"up {self.up}, view {f}")
+
+    @property
+    def perspective(self) -> bool:
+        return self.fov is not None
+
+    def frame(self):
+        """(f, r, u): forward, right, true up (gluLookAt)."""
+        f = self.center - self.eye
+        f = f / np.linalg.norm(f)
+        r = np.cross(f, self.up)
+        r = r / np.linalg.norm(r)
+        u = np.cross(r, f)
+        return f, r, u
+
+    def half_extents(self) -> tuple[float, float]:
+        aspect = self.width / self.height
+        h = self.ortho if self.ortho is not None else math.tan(math.radians(self.fov) / 2)
+        return h * aspect, h
+
+    def device_struct(self, bounds=None) -> np.ndarray:
+        """The vf_camera struct.  Orthographic rays start on a plane behind which all of `bounds` lies."""
+        f, r, u = self.frame()
+        sx, sy = self.half_extents()
+        origin = self.eye.copy()
+        tmin = -np.inf
+        if self.perspective:
+            tmin = 0.0
+        elif bounds is not None:
+            lo, hi = np.asarray(bounds, dtype=np.float64)
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            depth = (corners - self.eye) @ f
+            back = min(0.0, depth.min()) - 1e-3 * (np.linalg.norm(hi - lo) + 1.0)
+            origin = self.eye + back * f
+        s = np.zeros(1, CAMERA_DTYPE)
+        s["origin"][0, :3] = origin
+        s["right"][0, :3] = r
+        s["up"][0, :3] = u
+        s["forward"][0, :3] = f
+        s["scale"][0] = (sx, sy, np.float32(tmin) if np.isfinite(tmin) else -np.inf, 1.0 if self.perspective else 0.0)
+        s["size"][0] = (self.width, self.height, 0, 0)
+        return s
+
+    def describe(self) -> dict:
+        return {"eye": self.eye.tolist(), "center": self.center.tolist(), "up": self.up.tolist(),
+                "width": self.width, "height": self.height, "ortho": self.ortho, "fov": self.fov}
+
+
+def default_camera(bounds, width: int, height: int, *, eye=None, center=None, up=None, ortho=None, fov=None) -> Camera:
+    """Frame the whole mesh: orthographic, looking down -z, up +y, half-height = bounding-sphere radius.
+
+    Any given argument overrides its default."""
+    lo, hi = np.asarray(bounds, dtype=np.float64)
+    c = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo)) or 1.0
+    center = c if center is None else center
+    if eye is None:
+        eye = np.asarray(center, dtype=np.float64) + np.array([0.0, 0.0, 2.0 * radius])
+    up = (0.0, 1.0, 0.0) if up is None else up
+    if ortho is None and fov is None:
+        ortho = radius
+    return Camera(eye=eye, center=center, up=up, width=width, height=height, ortho=ortho, fov=fov)

@@ -1,0 +1,115 @@
+"""Transfer functions: JSON in, validated, merged into one breakpoint table for the kernels."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+
+import numpy as np
+
+from .errors import TransferFunctionError
+
+# Cool-to-warm (Moreland 2009) colour map, sampled at 5 points.
+COOL_TO_WARM = [
+    (0.0, 0.230, 0.299, 0.754),
+    (0.25, 0.552, 0.690, 0.996),
+    (0.5, 0.866, 0.866, 0.866),
+    (0.75, 0.956, 0.604, 0.486),
+    (1.0, 0.706, 0.016, 0.150),
+]
+
+
+@dataclasses.dataclass
+class TransferFunction:
+    """Two piecewise-linear functions of the scalar: colour (r, g, b) and extinction tau (per unit length)."""
+
+    color: np.ndarray       # (nc, 4): s, r, g, b
+    extinction: np.ndarray  # (ne, 2): s, tau
+
+    def breakpoints(self) -> tuple[np.ndarray, np.ndarray]:
+        """Merged table: sorted unique s (K,) float32 and (K, 4) float32 (r, g, b, tau) at each.
+
+        Between consecutive merged breakpoints both functions are linear, so the kernel
+        can split each segment at these and integrate every piece exactly."""
+        s = np.unique(np.concatenate([self.color[:, 0], self.extinction[:, 0]]))
+        rgb = np.stack([np.interp(s, self.color[:, 0], self.color[:, k]) for k in (1, 2, 3)], axis=1)
+        tau = np.interp(s, self.extinction[:, 0], self.extinction[:, 1])
+        return s.astype(np.float32), np.concatenate([rgb, tau[:, None]], axis=1).astype(np.float32)
+
+    def evaluate(self, s) -> np.ndarray:
+        """(…, 4) r, g, b, tau at scalar values s (clamped at the ends), float64."""
+        s = np.asarray(s, dtype=np.float64)
+        rgb = [np.interp(s, self.color[:, 0], self.color[:, k]) for k in (1, 2, 3)]
+        return np.stack(rgb + [np.interp(s, self.extinction[:, 0], self.extinction[:, 1])], axis=-1)
+
+    def to_dict(self) -> dict:
+        return {"color": self.color.tolist(), "extinction": self.extinction.tolist()}
+
+
+def _table(data, key: str, width: int, where: str) -> np.ndarray:
+    if key not in data:
+        raise TransferFunctionError(f"transfer function has no '{key}' list", where)
+    rows = data[key]
+    if not isinstance(rows, list) or not rows:
+        raise TransferFunctionError(f"'{key}' must be a non-empty list of [s, ...] entries", where)
+    out = np.empty((len(rows), width))
+    for i, row in enumerate(rows):
+        if not isinstance(row, (list, tuple)) or len(row) != width:
+            raise TransferFunctionError(f"'{key}' entry {i} must have {width} numbers, got {row!r}", where)
+        try:
+            vals = [float(x) for x in row]
+        except (TypeError, ValueError):
+            raise TransferFunctionError(f"'{key}' entry {i} is not numeric: {row!r}", where) from None
+        if not all(math.isfinite(v) for v in vals) or any(isinstance(x, bool) for x in row):
+            raise TransferFunctionError(f"'{key}' entry {i} is not finite: {row!r}", where)
+        out[i] = vals
+    if np.any(np.diff(out[:, 0]) < 0):
+        i = int(np.flatnonzero(np.diff(out[:, 0]) < 0)[0]) + 1
+        raise TransferFunctionError(f"'{key}' entry {i} is out of order (s must not decrease): {rows[i]!r}", where)
+    return out
+
+
+def from_dict(data, where: str = "transfer function") -> TransferFunction:
+    if not isinstance(data, dict):
+        raise TransferFunctionError("transfer function must be a JSON object with 'color' and 'extinction'", where)
+    unknown = set(data) - {"color", "extinction", "comment", "name"}
+    if unknown:
+        raise TransferFunctionError(f"unknown transfer-function keys {sorted(unknown)}", where)
+    color = _table(data, "color", 4, where)
+    ext = _table(data, "extinction", 2, where)
+    if np.any(ext[:, 1] < 0):
+        i = int(np.flatnonzero(ext[:, 1] < 0)[0])
+        raise TransferFunctionError(f"'extinction' entry {i} is negative: {data['extinction'][i]!r}", where)
+    if np.any(color[:, 1:] < 0):
+        i = int(np.flatnonzero(np.any(color[:, 1:] < 0, axis=1))[0])
+        raise TransferFunctionError(f"'color' entry {i} has a negative component: {data['color'][i]!r}", where)
+    # Piecewise linear with coincident s values would be a jump: merge keeps the last.
+    return TransferFunction(color, ext)
+
+
+def load(path) -> TransferFunction:
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise TransferFunctionError(f"cannot read transfer function: {exc.strerror}", str(path)) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise TransferFunctionError(f"transfer function is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", str(path)) from None
+    return from_dict(data, str(path))
+
+
+def default(scalar_range, length_scale: float) -> TransferFunction:
+    """Cool-to-warm colour over the scalar range; extinction ramps up with the scalar so that the
+    top of the range has optical depth about 4 across the mesh (`length_scale`, e.g. its diagonal)."""
+    lo, hi = float(scalar_range[0]), float(scalar_range[1])
+    if not hi > lo:
+        hi = lo + 1.0
+    span = hi - lo
+    color = np.array([[lo + t * span, r, g, b] for t, r, g, b in COOL_TO_WARM])
+    tau_max = 4.0 / max(length_scale, 1e-30)
+    ext = np.array([[lo, 0.0], [lo + 0.15 * span, 0.05 * tau_max], [lo + 0.6 * span, 0.5 * tau_max], [hi, tau_max]])
+    return TransferFunction(color, ext)
