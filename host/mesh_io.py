@@ -626,6 +626,7 @@ def _load_havs_off(path: str) -> Mesh:
 _SPLITTERS = {"tetra": (4, None), "hexahedron": (8, split_hexahedra), "wedge": (6, split_wedges), "pyramid": (5, split_pyramids)}
 # meshio's higher-order volume cells list their corner nodes first (VTK / Gmsh convention).
 _HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
+_LAGRANGE = {f"VTK_LAGRANGE_{k}": v for k, v in (("TETRAHEDRON", "tetra"), ("HEXAHEDRON", "hexahedron"), ("WEDGE", "wedge"), ("PYRAMID", "pyramid"))}
 _IGNORABLE = re.compile(r"^(vertex|line\d*|triangle\d*|quad\d*|polygon\d*|VTK_LAGRANGE_(CURVE|TRIANGLE|QUADRILATERAL))$")
 
 
@@ -657,8 +658,8 @@ def _load_meshio(path: str, ext: str) -> Mesh:
         cells_in[ctype] = cells_in.get(ctype, 0) + len(data)
         base = ctype
         hm = _HIGHER_ORDER.match(ctype)
-        if hm and hm.group(1) in _SPLITTERS:
-            base = hm.group(1)
+        if (hm and hm.group(1) in _SPLITTERS) or ctype in _LAGRANGE:
+            base = hm.group(1) if hm else _LAGRANGE[ctype]
             linearised[ctype] = linearised.get(ctype, 0) + len(data)
         if base in _SPLITTERS:
             ncorner, splitter = _SPLITTERS[base]

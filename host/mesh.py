@@ -1,0 +1,295 @@
+"""Validate a raw Mesh and build the device layout: float32 (x,y,z,s) points, oriented int32 tets, face adjacency."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MeshError
+from .mesh_io import Mesh, load
+
+__all__ = ["FACE_VERTS", "Mesh", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
+
+# Face i is opposite vertex i; listed counter-clockwise seen from outside for a positive tet.
+FACE_VERTS = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
+NAN_POLICIES = ("error", "drop")
+
+
+@dataclass
+class TetMesh:
+    """A mesh ready for the device: every array has the dtype and layout the kernels read."""
+
+    points: np.ndarray  # (n,4) float32: x, y, z, scalar
+    tets: np.ndarray  # (m,4) int32, det[(b-a),(c-a),(d-a)] >= 0
+    nbr: np.ndarray  # (m,4) int32: neighbour tet*4 + its local face, or -1 on the boundary
+    boundary: np.ndarray  # (k,) int32 half-face ids t*4+i with nbr == -1, sorted
+    scalar_name: str
+    scalar_range: tuple
+    bounds: np.ndarray  # (2,3) float64: min corner, max corner
+    counts: dict = field(default_factory=dict)
+    source: str = "<arrays>"
+
+    def summary(self) -> str:
+        c = self.counts
+        return (
+            f"{self.source}: {c['points']:,} points, {c['tets']:,} tets, {c['faces']:,} faces "
+            f"({c['boundary_faces']:,} boundary), scalar {self.scalar_name} in [{self.scalar_range[0]:.6g}, {self.scalar_range[1]:.6g}]"
+        )
+
+
+def signed_volumes6(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """det[(b-a),(c-a),(d-a)] (six times the signed volume) in float64 of the float32-rounded coordinates."""
+    # The device sees float32 coordinates, so orientation is decided on exactly those values.
+    p = np.asarray(points[:, :3], np.float32).astype(np.float64)
+    return _det6(p[np.asarray(tets)])
+
+
+def _det6(corners: np.ndarray) -> np.ndarray:
+    a = corners[:, 0]
+    u, v, w = corners[:, 1] - a, corners[:, 2] - a, corners[:, 3] - a
+    return np.einsum("ij,ij->i", u, np.cross(v, w))
+
+
+def _face_keys(tets: np.ndarray, n_points: int) -> tuple[np.ndarray | None, np.ndarray]:
+    """Per half-face t*4+i: its sorted vertex triple (h,3), and an int64 key packing it when ids fit 21 bits."""
+    tets = tets.astype(np.int64, copy=False)
+    a, b, c = (tets[:, FACE_VERTS[:, j]].ravel() for j in range(3))
+    # min/max arithmetic sorts the triples several times faster than np.sort(axis=1)
+    lo = np.minimum(np.minimum(a, b), c)
+    hi = np.maximum(np.maximum(a, b), c)
+    tri = np.stack([lo, a + b + c - lo - hi, hi], axis=1)
+    if n_points < 2**21:  # three 21-bit ids fit in 63 bits
+        return (lo << 42) | (tri[:, 1] << 21) | hi, tri
+    return None, tri
+
+
+def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tuple[np.ndarray, int]:
+    """Pair the half-faces of `tets` with equal vertex sets: (nbr (m,4) int64, number of unique faces).
+
+    A triangle used by more than two tets is a MeshError naming its vertices and tets.
+    """
+    m = len(tets)
+    key, tri = _face_keys(tets, n_points)
+    if key is not None:
+        order = np.argsort(key, kind="stable")
+        sk = key[order]
+        new = np.empty(len(sk), bool)
+        new[:1] = True
+        np.not_equal(sk[1:], sk[:-1], out=new[1:])
+    else:  # ids too large to pack: lexsort on the three columns instead
+        order = np.lexsort((tri[:, 2], tri[:, 1], tri[:, 0]))
+        st = tri[order]
+        new = np.empty(len(st), bool)
+        new[:1] = True
+        np.any(st[1:] != st[:-1], axis=1, out=new[1:])
+    starts = np.flatnonzero(new)
+    sizes = np.diff(np.append(starts, len(order)))
+    if sizes.size and sizes.max() > 2:
+        bad = np.flatnonzero(sizes > 2)
+        s0 = starts[bad[0]]
+        hfs = np.sort(order[s0 : s0 + sizes[bad[0]]])
+        verts = tuple(int(x) for x in tri[hfs[0]])
+        raise MeshError(
+            f"non-manifold mesh: face {verts} is shared by {len(hfs)} tets {[int(h) // 4 for h in hfs]} "
+            f"({len(bad)} such face{'s' if len(bad) > 1 else ''})",
+            source,
+        )
+    nbr = np.full(4 * m, -1, np.int64)
+    pairs = starts[sizes == 2]
+    h0, h1 = order[pairs], order[pairs + 1]
+    nbr[h0] = h1
+    nbr[h1] = h0
+    return nbr.reshape(m, 4), len(starts)
+
+
+def _choose_scalar(mesh: Mesh, scalar: str | None) -> str:
+    names = list(mesh.point_data)
+    if not names:
+        raise MeshError("the mesh has no point data to render (a PLOT3D grid needs q=, a SLAC mesh mode=)", mesh.source)
+    if scalar is None:
+        # Density is the usual choice (README pitfall 1), whatever its capitalisation (.vts says "Density").
+        return next((n for n in names if n.lower() == "density"), names[0])
+    if scalar in mesh.point_data:
+        return scalar
+    folded = [n for n in names if n.lower() == scalar.lower()]
+    if len(folded) == 1:
+        return folded[0]
+    raise MeshError(f"unknown scalar '{scalar}'; available: {', '.join(names)}", mesh.source)
+
+
+def _as_index_array(tets, source: str) -> np.ndarray:
+    tets = np.asarray(tets)
+    if tets.ndim != 2 or tets.shape[1] != 4:
+        raise MeshError(f"tets have shape {tets.shape}, expected (m, 4)", source)
+    if tets.dtype.kind in "iu":
+        return tets.astype(np.int64)
+    if tets.dtype.kind == "f":
+        bad = ~np.isfinite(tets) | (tets != np.round(tets)) if tets.size else np.zeros(tets.shape, bool)
+        if bad.any():
+            cell = int(np.flatnonzero(bad.any(axis=1))[0])
+            raise MeshError(f"cell {cell} has a non-integer vertex index {tets[cell].tolist()}", source)
+        return tets.astype(np.int64)
+    raise MeshError(f"tets have dtype {tets.dtype}, expected integers", source)
+
+
+def _weld(points: np.ndarray, tol: float) -> np.ndarray:
+    """Representative (lowest index) of each cluster of points joined by links shorter than tol."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    pairs = cKDTree(points).query_pairs(r=tol, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.arange(n)
+    graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    rep = np.full(label.max() + 1, n, np.int64)
+    np.minimum.at(rep, label, np.arange(n))
+    return rep[label]
+
+
+def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None, nan_policy: str = "error") -> TetMesh:
+    """Validate `mesh`, orient its tets and build adjacency. Errors name the file and the first offending cell or point.
+
+    - indices out of range, NaN/inf coordinates or scalar (nan_policy="error"), non-manifold faces,
+      an empty mesh: MeshError. nan_policy="drop" drops the cells that touch such points.
+    - tets with fewer than 4 distinct vertex ids (repeated ids, or collapsed by weld=) are dropped:
+      their faces would pair with each other inside one cell.
+    - inverted tets are reoriented by swapping local vertices 2 and 3.
+    - zero-volume tets (float64 det of the float32 coordinates exactly 0, or two corners at the same
+      float32 position; Blunt Fin has 77, README pitfall 2) are kept and counted: no tolerance, as
+      Blunt Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
+    - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, pitfall 3).
+    - points no tet uses are removed, so bounds and the scalar range are those of the rendered mesh.
+    """
+    src = mesh.source
+    if nan_policy not in NAN_POLICIES:
+        raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, not {nan_policy!r}")
+    points = np.asarray(mesh.points, np.float64)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise MeshError(f"points have shape {points.shape}, expected (n, 3)", src)
+    tets = _as_index_array(mesh.tets, src)
+    n, m = len(points), len(tets)
+    if m == 0:
+        raise MeshError(f"empty mesh: no cells ({n:,} points)", src)
+    if n == 0:
+        raise MeshError(f"mesh has {m:,} cells but no points", src)
+    name = _choose_scalar(mesh, scalar)
+    values = np.asarray(mesh.point_data[name], np.float64)
+    if values.shape != (n,):
+        raise MeshError(f"scalar '{name}' has shape {values.shape}, expected ({n},) for {n} points", src)
+    if n >= 2**31 or 4 * m >= 2**31:
+        raise MeshError(f"{n:,} points / {m:,} tets do not fit the device's int32 indices", src)
+
+    # 1. indices in range: the first bad cell, by index, is what the user needs to find.
+    bad = ((tets < 0) | (tets >= n)).any(axis=1)
+    if bad.any():
+        cell = int(np.flatnonzero(bad)[0])
+        raise MeshError(
+            f"cell {cell} has vertex index out of range [0, {n}): {tets[cell].tolist()} ({int(bad.sum())} bad cells)", src
+        )
+    counts = {"tets_in": m, "dropped_nan": 0, "dropped_collapsed": 0, "welded": 0}
+
+    # 2. non-finite coordinates or scalar at points some cell uses.
+    used = np.zeros(n, bool)
+    used[tets.ravel()] = True
+    p32 = points.astype(np.float32)  # overflow to inf is caught here too: the device sees float32
+    with np.errstate(over="ignore"):
+        v32 = values.astype(np.float32)
+    nonfinite = ~(np.isfinite(p32).all(axis=1) & np.isfinite(v32)) & used
+    if nonfinite.any():
+        if nan_policy == "error":
+            first = int(np.flatnonzero(nonfinite)[0])
+            where = "coordinates" if not np.isfinite(p32[first]).all() else f"scalar '{name}'"
+            raise MeshError(
+                f"{int(nonfinite.sum())} points have NaN/inf coordinates or scalar '{name}' (first: point {first}, "
+                f"{where}; nan_policy='drop' drops their cells)",
+                src,
+            )
+        keep = ~nonfinite[tets].any(axis=1)
+        counts["dropped_nan"] = int(m - keep.sum())
+        tets = tets[keep]
+
+    # 3. optional welding of coincident points, then drop cells left with < 4 distinct ids.
+    if weld is not None:
+        if not weld >= 0:
+            raise ValueError(f"weld tolerance must be >= 0, not {weld!r}")
+        finite = np.isfinite(p32).all(axis=1)
+        rep = np.arange(n)
+        idx = np.flatnonzero(finite)
+        rep[idx] = idx[_weld(points[idx], weld)]
+        counts["welded"] = int((rep != np.arange(n)).sum())
+        tets = rep[tets]
+    s = np.sort(tets, axis=1)
+    distinct = (s[:, 1:] != s[:, :-1]).all(axis=1)
+    counts["dropped_collapsed"] = int(len(tets) - distinct.sum())
+    tets = tets[distinct]
+    counts["dropped_cells"] = counts["dropped_nan"] + counts["dropped_collapsed"]
+    if len(tets) == 0:
+        raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)", src)
+
+    # 4. orientation on the float32 coordinates (README pitfall 6: the 5-tet split mixes signs).
+    corners = p32[tets].astype(np.float64)
+    det = _det6(corners)
+    inverted = det < 0
+    tets[inverted] = tets[inverted][:, [0, 1, 3, 2]]
+    counts["inverted_fixed"] = int(inverted.sum())
+    # Zero volume means det exactly 0 or two coincident corners: with b == c the rounded triple
+    # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, pitfall 2).
+    zero = det == 0
+    for a, b in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)):
+        zero |= (corners[:, a] == corners[:, b]).all(axis=1)
+    counts["degenerate"] = int(zero.sum())
+
+    # 5. adjacency (before compaction, so error messages carry the file's own vertex ids).
+    nbr, nfaces = adjacency(tets, n, src)
+
+    # 6. drop unused points and renumber.
+    used = np.zeros(n, bool)
+    used[tets.ravel()] = True
+    counts["unused_points"] = int(n - used.sum())
+    if counts["unused_points"]:
+        renum = np.cumsum(used) - 1
+        tets = renum[tets]
+        p32, v32 = p32[used], v32[used]
+
+    pts = np.empty((len(p32), 4), np.float32)
+    pts[:, :3] = p32
+    pts[:, 3] = v32
+    flat = nbr.ravel()
+    boundary = np.flatnonzero(flat < 0).astype(np.int32)
+    counts.update(
+        points=len(pts), tets=len(tets), faces=int(nfaces), boundary_faces=len(boundary),
+    )  # fmt: skip
+    info = getattr(mesh, "info", {}) or {}
+    for k in ("format", "split", "cells_in", "linearised", "ignored", "iblank"):
+        if k in info:
+            counts[k] = info[k]
+    return TetMesh(
+        points=np.ascontiguousarray(pts),
+        tets=np.ascontiguousarray(tets, dtype=np.int32),
+        nbr=np.ascontiguousarray(nbr, dtype=np.int32),
+        boundary=boundary,
+        scalar_name=name,
+        scalar_range=(float(pts[:, 3].min()), float(pts[:, 3].max())),
+        bounds=np.array([pts[:, :3].min(axis=0), pts[:, :3].max(axis=0)], np.float64),
+        counts=counts,
+        source=src,
+    )
+
+
+def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) -> TetMesh:
+    """prepare() for in-memory arrays (tests, scripts): points (n,3), tets (m,4), scalar (n,)."""
+    points = np.asarray(points, np.float64)
+    scalar = np.asarray(scalar, np.float64)
+    source = prepare_kwargs.pop("source", "<arrays>")
+    mesh = Mesh(points, np.asarray(tets), {name: scalar}, source, {"format": "arrays"})
+    return prepare(mesh, name, **prepare_kwargs)
+
+
+def load_tet_mesh(path, *, q=None, mode=None, scalar=None, weld=None, nan_policy="error") -> TetMesh:
+    """load() then prepare(): the one call the command line and the benchmarks use."""
+    return prepare(load(os.fspath(path), q=q, mode=mode), scalar, weld=weld, nan_policy=nan_policy)
