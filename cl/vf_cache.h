@@ -20,8 +20,9 @@
     {                                                                                     \
         const float S_ = lX + lY + lD;                                                    \
         if (S_ != 0.0f) {                                                                 \
-            t_out = (lX * px.z + lY * py.z + lD * pd.z) / S_;                             \
-            s_out = (lX * px.s + lY * py.s + lD * pd.s) / S_;                             \
+            const float iS_ = 1.0f / S_;                                                  \
+            t_out = (lX * px.z + lY * py.z + lD * pd.z) * iS_;                            \
+            s_out = (lX * px.s + lY * py.s + lD * pd.s) * iS_;                            \
         } else {                                                                          \
             t_out = (px.z + py.z + pd.z) / 3.0f;                                          \
             s_out = (px.s + py.s + pd.s) / 3.0f;                                          \

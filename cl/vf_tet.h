@@ -39,6 +39,7 @@ typedef struct {
 
 typedef struct {
     float3 C;     /* premultiplied colour so far */
+    float T;      /* transmittance so far (product of the pieces' zeta) */
     float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
     int k;        /* TF interval of the current scalar */
     int steps;    /* cells visited */
@@ -83,8 +84,11 @@ inline void seg_integrate(const vf_tf *tf, vf_acc *acc, float t0, float s0, floa
         if (D > 0.0f) {
             const float xf = D * va.w, xb = D * vb.w;
             const float2 w = ea_weights(xf, xb);
-            const float T = exp(-acc->tau);
-            acc->C += T * (va.xyz * w.x + vb.xyz * w.y);
+            /* T is carried as a product (no exp per piece); its relative rounding, about
+             * 6e-8 a piece, stays far below the image tolerance, and alpha itself comes
+             * from the summed optical depth */
+            acc->C += acc->T * (va.xyz * w.x + vb.xyz * w.y);
+            acc->T *= 1.0f - (w.x + w.y);
             acc->tau += 0.5f * (xf + xb);
         }
         acc->k = nk;
@@ -112,6 +116,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, flo
     float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
     const float t_entry = t_in;
     acc->C = (float3)(0.0f);
+    acc->T = 1.0f;
     acc->tau = 0.0f;
     acc->k = tf_locate(tf, s_in);
     acc->steps = 0;

@@ -49,7 +49,7 @@ def build(context, source: str | pathlib.Path, defines: dict | None = None, incl
         try:
             prog = cl.Program(context, text).build(options=list(options))
         except cl.RuntimeError as exc:
-            log = getattr(exc, "what", lambda: str(exc))()
+            log = str(exc)
             raise BuildError(f"OpenCL build of {path.name} failed:\n{log}", " ".join(options)) from exc
         BUILD_SECONDS[key] = time.perf_counter() - t0
         prog._vfray_kernels = {}

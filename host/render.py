@@ -282,3 +282,24 @@ class Renderer:
 
 def _round(n: int, m: int) -> int:
     return int(math.ceil(max(n, 1) / m) * m)
+
+
+def render(mesh, camera: Camera, tf, scheduler="ray", device=None, **params) -> RenderResult:
+    """One-call rendering for library use: MESH a TetMesh, TF a TransferFunction or its dict,
+    SCHEDULER a name (with PARAMS) or a scheduler object, DEVICE a SPEC or an open Device."""
+    from . import tf as tfmod
+    from .device import open_device
+    from vfray.schedulers import create
+
+    dev = device if isinstance(device, Device) else open_device(device)
+    sched = create(scheduler, **params) if isinstance(scheduler, str) else scheduler
+    tf = tfmod.from_dict(tf) if isinstance(tf, dict) else tf
+    key = id(mesh)
+    r = _RENDERERS.get((key, id(dev)))
+    if r is None or r.mesh is not mesh:
+        r = Renderer(mesh, dev)
+        _RENDERERS[(key, id(dev))] = r
+    return r.render(camera, tf, sched)
+
+
+_RENDERERS: dict = {}

@@ -1,0 +1,221 @@
+"""The command line: `vfray render`, `vfray devices`, `vfray compare`."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import statistics
+import sys
+import time
+import warnings
+
+from .errors import UsageError, VfrayError
+
+DEBUG_ENV = "VFRAY_DEBUG"
+
+
+def bundled_dataset() -> tuple[pathlib.Path, pathlib.Path]:
+    """The bundled default dataset (NASA Blunt Fin PLOT3D grid and solution)."""
+    import importlib.resources
+
+    root = pathlib.Path(str(importlib.resources.files("vfray") / "data"))
+    return root / "bluntfinxyz.bin", root / "bluntfinq.bin"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2
+        raise UsageError(message, self.prog)
+
+
+def _floats3(text_values):
+    return tuple(float(v) for v in text_values)
+
+
+def add_scene_arguments(p: argparse.ArgumentParser) -> None:
+    """Input, camera, transfer function and device flags shared by render and compare."""
+    g = p.add_argument_group("Input")
+    g.add_argument("--q", metavar="Q.bin", help="PLOT3D solution file for a PLOT3D grid")
+    g.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file (NetCDF) for a SLAC mesh")
+    g.add_argument("--scalar", metavar="NAME", help="point-data array to render (default: density, else the first)")
+    g.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
+    g.add_argument("--nan-policy", choices=("error", "drop"), default="error",
+                   help="NaN/inf in points or scalars: refuse (default) or drop the cells touching them")
+    g = p.add_argument_group("Transfer function")
+    g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]}')
+    g = p.add_argument_group("Device")
+    g.add_argument("--device", metavar="SPEC", help="OpenCL device: P:D index or a name substring (see `vfray devices`)")
+    g.add_argument("--max-steps", type=int, metavar="N", help="step bound per ray segment (default: number of tets)")
+
+
+def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Scheduler")
+    g.add_argument("--scheduler", default="ray", metavar="NAME", help="work distributor (`--scheduler help` lists them)")
+    g.add_argument("--face-cache", choices=("none", "hash"), help="face-buffer cache (seed §6.2)")
+    g.add_argument("--cache-size", type=int, metavar="N", help="face-buffer cache entries")
+    g.add_argument("--batch", type=int, metavar="T", help="rays per launch (pixList size t)")
+    g.add_argument("--tiles", type=int, metavar="R", help="tile scheduler: R x R screen tiles")
+    g.add_argument("--group", type=int, metavar="N", help="work-group size")
+
+
+def scheduler_from_args(args):
+    from . import schedulers as S  # noqa: F401  (registers)
+    from vfray.schedulers import create
+
+    params = {k: getattr(args, k) for k in ("face_cache", "cache_size", "batch", "tiles", "group")
+              if getattr(args, k, None) is not None}
+    return create(args.scheduler, **params)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render a mesh to OpenEXR")
+    r.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (.vtu/.vtk/.msh/... via meshio, PLOT3D, .vts, SLAC .ncdf)")
+    add_scene_arguments(r)
+    g = r.add_argument_group("Camera")
+    g.add_argument("--width", type=int, default=512, metavar="W")
+    g.add_argument("--height", type=int, default=512, metavar="H")
+    g.add_argument("--eye", nargs=3, type=float, metavar=("X", "Y", "Z"))
+    g.add_argument("--center", nargs=3, type=float, metavar=("X", "Y", "Z"))
+    g.add_argument("--up", nargs=3, type=float, metavar=("X", "Y", "Z"))
+    proj = g.add_mutually_exclusive_group()
+    proj.add_argument("--ortho", type=float, metavar="HALF_HEIGHT", help="orthographic, image spans +-HALF_HEIGHT vertically")
+    proj.add_argument("--fov", type=float, metavar="DEGREES", help="perspective, vertical field of view")
+    add_scheduler_arguments(r)
+    g = r.add_argument_group("Output")
+    g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
+    g.add_argument("--png", metavar="PREVIEW.png", help="sRGB preview over black")
+    g.add_argument("--stats", metavar="STATS.json", help="timings and counts as JSON")
+    g.add_argument("--repeat", type=int, default=0, metavar="N", help="render N times after a warm-up; report medians")
+    g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+    sub.add_parser("devices", help="list OpenCL devices and the SPEC to pass to --device")
+
+    c = sub.add_parser("compare", help="scheduler comparison study (the paper's tables)")
+    c.add_argument("rest", nargs=argparse.REMAINDER)
+    return p
+
+
+def _log(args, msg: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(msg, file=sys.stderr)
+
+
+def cmd_devices(args) -> int:
+    from .device import describe, list_devices
+
+    for spec, _plat, dev in list_devices():
+        print(f"{spec:6s} {describe(dev)}")
+    return 0
+
+
+def median_stats(runs: list[dict]) -> dict:
+    """The last run's stats with every timing replaced by its median over RUNS."""
+    out = dict(runs[-1])
+    out["timings_s"] = {k: statistics.median(r["timings_s"][k] for r in runs) for k in runs[-1]["timings_s"]}
+    tr = out["timings_s"]["traverse"]
+    out["steps_per_s"] = out["cell_steps"] / tr if tr > 0 else 0.0
+    out["rays_per_s"] = out["rays"] / tr if tr > 0 else 0.0
+    out["repeat"] = len(runs)
+    out["timings_all_s"] = {k: [r["timings_s"][k] for r in runs] for k in runs[-1]["timings_s"]}
+    return out
+
+
+def cmd_render(args) -> int:
+    from . import output
+    from .camera import default_camera
+    from .device import open_device
+    from .mesh import prepare
+    from .mesh_io import load
+    from .render import Renderer
+    from . import tf as tfmod
+
+    if args.scheduler == "help":
+        from vfray.schedulers import describe
+
+        print(describe())
+        return 0
+    out = pathlib.Path(args.output or (pathlib.Path(args.mesh).stem + ".exr"))
+    for path in (out, args.png, args.stats):
+        if path:
+            output.check_writable(path)
+    if args.repeat < 0:
+        raise UsageError("--repeat must be >= 0", str(args.repeat))
+    if args.max_steps is not None and args.max_steps <= 0:
+        raise UsageError("--max-steps must be positive", str(args.max_steps))
+    scheduler = scheduler_from_args(args)
+    device = open_device(args.device)
+
+    t0 = time.perf_counter()
+    raw = load(args.mesh, q=args.q, mode=args.mode)
+    t1 = time.perf_counter()
+    mesh = prepare(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy)
+    t2 = time.perf_counter()
+    _log(args, f"vfray: {mesh.summary()}" if hasattr(mesh, "summary") else f"vfray: {len(mesh.tets)} tets")
+    camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
+                            ortho=args.ortho, fov=args.fov)
+    if args.tf:
+        tf = tfmod.load(args.tf)
+    else:
+        import numpy as np
+
+        tf = tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])))
+    renderer = Renderer(mesh, device, max_steps=args.max_steps)
+    build_s = renderer.warm_build(scheduler)
+    runs = []
+    result = renderer.render(camera, tf, scheduler)  # the warm-up when repeating
+    for _ in range(args.repeat):
+        result = renderer.render(camera, tf, scheduler)
+        runs.append(result.stats)
+    stats = median_stats(runs) if runs else result.stats
+    stats["timings_s"].update(load=t1 - t0, preprocess=t2 - t1, build=build_s)
+    stats = {"device": device.name, "device_info": device.info(), "scheduler": scheduler.label(),
+             "scheduler_params": scheduler.params, "mesh_file": str(args.mesh), "scalar": mesh.scalar_name,
+             "camera": camera.describe(), **stats,
+             "mesh": {k: mesh.counts.get(k, 0) for k in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")}
+             | {k: v for k, v in mesh.counts.items() if k not in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")},
+             "device_mesh_bytes": renderer.device_mesh_bytes,
+             "device_mesh_bytes_per_tet": renderer.device_mesh_bytes / max(len(mesh.tets), 1)}
+
+    attrs = {"software": "vfray", "vfray_scheduler": scheduler.label(), "vfray_device": device.name,
+             "vfray_mesh": str(args.mesh), "vfray_scalar": mesh.scalar_name}
+    output.write_exr(out, result.image, attrs)
+    if args.png:
+        output.write_png(args.png, result.image)
+    if args.stats:
+        output.write_json(args.stats, stats)
+    if stats["rays"] == 0:
+        warnings.warn("nothing of the mesh is in view: wrote an empty image", stacklevel=1)
+        print("vfray: warning: nothing of the mesh is in view; wrote an empty image", file=sys.stderr)
+    if stats["lost_rays"]:
+        print(f"vfray: warning: {stats['lost_rays']} ray(s) not integrated in full {stats['lost_detail']}", file=sys.stderr)
+    ts = stats["timings_s"]
+    _log(args, f"vfray: {out} {camera.width}x{camera.height} on {device.name}, {scheduler.label()}: "
+               f"traverse {ts['traverse']:.3f} s, total {ts['total']:.3f} s, {stats['rays']} rays, "
+               f"{stats['cell_steps']} cell steps ({stats['steps_per_s'] / 1e6:.1f} M/s)")
+    return 0
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    try:
+        if argv[:1] == ["compare"]:
+            from .compare import main as compare_main
+
+            return compare_main(argv[1:])
+        args = build_parser().parse_args(argv)
+        if args.command == "devices":
+            return cmd_devices(args)
+        return cmd_render(args)
+    except VfrayError as exc:
+        if debug:
+            raise
+        print(f"vfray: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("vfray: interrupted", file=sys.stderr)
+        return 130
