@@ -326,7 +326,7 @@ def _b64(text: bytes, path: str, name: str) -> bytes:
     try:
         return base64.b64decode(text, validate=True)
     except (binascii.Error, ValueError) as exc:
-        raise InputError(f"array '{name}': bad base64 data ({exc})", path) from exc
+        raise InputError(f"array {name!r}: bad base64 data ({exc})", path) from exc
 
 
 class _VtsDecoder:
@@ -336,21 +336,21 @@ class _VtsDecoder:
         self.path = path
         order = root.get("byte_order", "LittleEndian")
         if order not in ("LittleEndian", "BigEndian"):
-            raise InputError(f"unknown byte_order '{order}'", path)
+            raise InputError(f"unknown byte_order {order!r}", path)
         self.order = "<" if order == "LittleEndian" else ">"
         htype = root.get("header_type", "UInt32")
         if htype not in ("UInt32", "UInt64"):
-            raise InputError(f"unknown header_type '{htype}'", path)
+            raise InputError(f"unknown header_type {htype!r}", path)
         self.header = np.dtype(self.order + _VTK_TYPES[htype])
         comp = root.get("compressor", "")
         known = {"": None, "vtkZLibDataCompressor": "zlib", "vtkLZMADataCompressor": "lzma"}
         if comp not in known:
-            raise InputError(f"unsupported compressor '{comp}' (zlib, lzma or none)", path)
+            raise InputError(f"unsupported compressor {comp!r} (zlib, lzma or none)", path)
         self.compressor = known[comp]
 
     def _ints(self, data: bytes, count: int, name: str) -> list[int]:
         if len(data) < count * self.header.itemsize:
-            raise InputError(f"array '{name}': truncated header", self.path)
+            raise InputError(f"array {name!r}: truncated header", self.path)
         return [int(x) for x in np.frombuffer(data, self.header, count)]
 
     def from_base64(self, text: bytes, nbytes: int, name: str) -> bytes:
@@ -383,17 +383,19 @@ class _VtsDecoder:
     def _check_blocks(self, nblocks: int, nbytes: int, available: int, name: str) -> None:
         # Sizes first, so a corrupt header can neither allocate nor loop without bound.
         if nblocks < 0 or nblocks * self.header.itemsize > available or (nblocks == 0) != (nbytes == 0):
-            raise InputError(f"array '{name}': corrupt compression header ({nblocks} blocks)", self.path)
+            raise InputError(f"array {name!r}: corrupt compression header ({nblocks} blocks)", self.path)
 
     def _payload(self, header: list[int], body: bytes, nbytes: int, name: str) -> bytes:
         if not self.compressor:
             if header[0] != nbytes or len(body) < nbytes:
-                raise InputError(f"array '{name}': header says {header[0]} bytes, expected {nbytes} ({len(body)} present)", self.path)
+                raise InputError(f"array {name!r}: header says {header[0]} bytes, expected {nbytes} ({len(body)} present)", self.path)
             return body[:nbytes]
         nblocks, block, last, csizes = header[0], header[1], header[2], header[3:]
         total = 0 if nblocks == 0 else (nblocks - 1) * block + (last if last else block)
-        if total != nbytes or block <= 0 or any(c < 0 for c in csizes) or sum(csizes) > len(body):
-            raise InputError(f"array '{name}': compressed blocks hold {total} bytes of {nbytes}, or are truncated", self.path)
+        if total != nbytes or block <= 0:
+            raise InputError(f"array {name!r}: compressed blocks hold {total} bytes, expected {nbytes}", self.path)
+        if sum(csizes) > len(body):
+            raise InputError(f"array {name!r}: compressed data truncated ({len(body)} of {sum(csizes)} bytes)", self.path)
         out, pos = [], 0
         for b, csize in enumerate(csizes):
             want = block if (b < nblocks - 1 or not last) else last
@@ -404,9 +406,9 @@ class _VtsDecoder:
                     d = lzma.LZMADecompressor()
                 chunk = d.decompress(body[pos : pos + csize], want + 1)  # bounded: no zip bombs
             except (zlib.error, lzma.LZMAError, ValueError, EOFError) as exc:
-                raise InputError(f"array '{name}': block {b} does not decompress ({exc})", self.path) from exc
+                raise InputError(f"array {name!r}: block {b} does not decompress ({exc})", self.path) from exc
             if len(chunk) != want:
-                raise InputError(f"array '{name}': block {b} decompresses to {len(chunk)} bytes, expected {want}", self.path)
+                raise InputError(f"array {name!r}: block {b} decompresses to {len(chunk)} bytes, expected {want}", self.path)
             out.append(chunk)
             pos += csize
         return b"".join(out)
@@ -438,7 +440,7 @@ def _int_attr(el, name: str, path: str, default=None) -> int:
     try:
         return int(value)
     except ValueError as exc:
-        raise InputError(f"<{el.tag}> {name}='{value}' is not an integer", path) from exc
+        raise InputError(f"<{el.tag}> {name}={value!r} is not an integer", path) from exc
 
 
 def _load_vts(path: str) -> Mesh:
@@ -446,7 +448,7 @@ def _load_vts(path: str) -> Mesh:
     text, encoding, appended = _split_appended(raw, path)
     try:
         root = ET.fromstring(text)
-    except ET.ParseError as exc:
+    except (ET.ParseError, ValueError, LookupError) as exc:  # LookupError: a bogus encoding= declaration
         raise InputError(f"not a VTK XML file ({exc})", path) from exc
     if root.tag != "VTKFile" or root.get("type") != "StructuredGrid":
         raise InputError(f"not a VTK StructuredGrid file (root <{root.tag}> type={root.get('type')!r})", path)
@@ -460,17 +462,17 @@ def _load_vts(path: str) -> Mesh:
     except ValueError:
         ext = []
     if len(ext) != 6:
-        raise InputError(f"bad Extent '{extent}'", path)
+        raise InputError(f"bad Extent {extent!r}", path)
     dims = tuple(ext[2 * a + 1] - ext[2 * a] + 1 for a in range(3))
     if min(dims) <= 0:
-        raise InputError(f"Extent '{extent}' gives non-positive dims {dims}", path)
+        raise InputError(f"Extent {extent!r} gives non-positive dims {dims}", path)
     n = dims[0] * dims[1] * dims[2]
     # zlib cannot compress more than ~1032:1, so larger claims cannot be in this file.
     if n * 12 > 1100 * len(raw) + 4096:
-        raise InputError(f"Extent '{extent}' ({n:,} points) cannot fit in a {len(raw):,}-byte file", path)
+        raise InputError(f"Extent {extent!r} ({n:,} points) cannot fit in a {len(raw):,}-byte file", path)
     decoder = _VtsDecoder(root, path)
     if encoding not in (None, "raw", "base64"):
-        raise InputError(f"unknown AppendedData encoding '{encoding}'", path)
+        raise InputError(f"unknown AppendedData encoding {encoding!r}", path)
     offsets = sorted({_int_attr(a, "offset", path) for a in piece.iter("DataArray") if a.get("format") == "appended"})
     if offsets and appended is None:
         raise InputError("arrays refer to appended data but there is no <AppendedData>", path)
@@ -479,35 +481,35 @@ def _load_vts(path: str) -> Mesh:
         name = el.get("Name", "Points")
         vtype = el.get("type")
         if vtype not in _VTK_TYPES:
-            raise InputError(f"array '{name}': unsupported type '{vtype}'", path)
+            raise InputError(f"array {name!r}: unsupported type {vtype!r}", path)
         ncomp = _int_attr(el, "NumberOfComponents", path, 1)
         if not 1 <= ncomp <= 64:
-            raise InputError(f"array '{name}': NumberOfComponents={ncomp}", path)
+            raise InputError(f"array {name!r}: NumberOfComponents={ncomp}", path)
         dtype = np.dtype(decoder.order + _VTK_TYPES[vtype])
         count = n * ncomp
         fmt = el.get("format", "ascii")
         if fmt == "ascii":
             tokens = (el.text or "").split()
             if len(tokens) != count:
-                raise InputError(f"array '{name}': {len(tokens)} ascii values, expected {count}", path)
+                raise InputError(f"array {name!r}: {len(tokens)} ascii values, expected {count}", path)
             try:
                 values = np.array(tokens, dtype=np.float64 if dtype.kind == "f" else np.int64)
             except (ValueError, OverflowError) as exc:
-                raise InputError(f"array '{name}': bad ascii value ({exc})", path) from exc
+                raise InputError(f"array {name!r}: bad ascii value ({exc})", path) from exc
         else:
             if fmt == "binary":
                 data = decoder.from_base64((el.text or "").encode("ascii", "replace"), count * dtype.itemsize, name)
             elif fmt == "appended":
                 off = _int_attr(el, "offset", path)
                 if not 0 <= off < len(appended):
-                    raise InputError(f"array '{name}': offset {off} outside the appended data", path)
+                    raise InputError(f"array {name!r}: offset {off} outside the appended data", path)
                 if encoding == "base64":
                     nxt = next((o for o in offsets if o > off), len(appended))
                     data = decoder.from_base64(appended[off:nxt], count * dtype.itemsize, name)
                 else:
                     data = decoder.from_raw(appended[off:], count * dtype.itemsize, name)
             else:
-                raise InputError(f"array '{name}': unknown format '{fmt}'", path)
+                raise InputError(f"array {name!r}: unknown format {fmt!r}", path)
             values = np.frombuffer(data, dtype, count)
         return values.reshape(n, ncomp) if ncomp > 1 else values.reshape(n)
 
@@ -643,11 +645,20 @@ def _load_meshio(path: str, ext: str) -> Mesh:
 
     if ext not in meshio.extension_to_filetypes:
         raise InputError(f"unknown mesh format '{ext or '(no extension)'}'; supported: {_meshio_formats()}", path)
-    try:
-        m = meshio.read(path)
-    except Exception as exc:  # meshio raises anything from ReadError to IndexError on corrupt input
-        msg = (str(exc).splitlines() or [""])[0][:200]
-        raise InputError(f"cannot read as {'/'.join(meshio.extension_to_filetypes[ext])}: {type(exc).__name__}: {msg}", path) from exc
+    # meshio.read() prints and calls sys.exit(1) when every candidate reader fails, so call the
+    # readers one by one; corrupt input raises anything from ReadError to IndexError.
+    from meshio._helpers import reader_map
+
+    formats = meshio.extension_to_filetypes[ext]
+    m, errors = None, []
+    for fmt in formats:
+        try:
+            m = reader_map[fmt](path)
+            break
+        except Exception as exc:
+            errors.append(f"{fmt}: {type(exc).__name__}: {(str(exc).splitlines() or [''])[0][:200]}")
+    if m is None:
+        raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)})", path)
     points = np.asarray(m.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise MeshError(f"points have shape {points.shape}; a volume mesh needs 3-D points", path)

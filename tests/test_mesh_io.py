@@ -1,0 +1,630 @@
+"""Readers: the four real datasets' counts, .vts == PLOT3D, conforming splits of mixed cells, and corrupt input."""
+
+import base64
+import itertools
+import zlib
+
+import meshio
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from vfray.errors import InputError, MeshError, VfrayError
+from vfray.mesh import FACE_VERTS, adjacency, from_arrays, load_tet_mesh, prepare
+from vfray.mesh_io import Mesh, load, split_hexahedra, split_pyramids, split_structured, split_wedges
+
+MODE = "omega3p.l0.m0000.1.3138186e+09.mod"
+
+# README tables: points, tets, unique faces, boundary faces, zero-volume tets, scalar and its range.
+DATASETS = {
+    "blunt_fin": ("blunt_fin/bluntfinxyz.bin", {"q": "blunt_fin/bluntfinq.bin"}, 40_960, 187_395, 381_548, 13_516, 77,
+                  "density", (0.1926, 4.9775)),
+    "lox_post": ("lox_post/postxyz.bin", {"q": "lox_post/postq.bin"}, 109_744, 513_375, 1_040_588, 27_676, 0,
+                 "velocity_magnitude", (0.0, 1.391)),
+    "combustor": ("combustor/combxyz.bin", {"q": "combustor/combq.bin"}, 47_025, 215_040, 437_888, 15_616, 0,
+                  "density", (0.1978, 0.7104)),
+    "slac_pillbox": ("slac_pillbox/Pillbox3TenDSlice.ncdf", {"mode": "slac_pillbox/" + MODE}, 8_645, 31_135, 68_622,
+                     12_704, 0, "efield_magnitude", (1.5e-11, 232.8)),
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def raw_meshes(data_dir):
+    """Each dataset read once per module (LOX Post is the slow one)."""
+    out = {}
+    for name, (path, extra, *_rest) in DATASETS.items():
+        out[name] = load(data_dir / path, **{k: data_dir / v for k, v in extra.items()})
+    return out
+
+
+@pytest.fixture(scope="module")
+def tet_meshes(raw_meshes):
+    return {name: prepare(raw_meshes[name], DATASETS[name][7]) for name in DATASETS}
+
+
+def sorted_faces(tets):
+    return np.sort(tets[:, FACE_VERTS].reshape(-1, 3).astype(np.int64), axis=1)
+
+
+@pytest.mark.parametrize("name", list(DATASETS))
+def test_dataset_counts_match_the_paper(tet_meshes, name):
+    _, _, npts, ntets, nfaces, nboundary, ndegenerate, scalar, (lo, hi) = DATASETS[name]
+    tm = tet_meshes[name]
+    c = tm.counts
+    assert (c["points"], c["tets"], c["faces"], c["boundary_faces"]) == (npts, ntets, nfaces, nboundary)
+    assert tm.points.shape == (npts, 4) and tm.tets.shape == (ntets, 4) and len(tm.boundary) == nboundary
+    assert c["degenerate"] == ndegenerate  # Blunt Fin's collapsed edge gives 77 (README pitfall 2): kept
+    assert tm.scalar_name == scalar
+    assert tm.scalar_range[0] == pytest.approx(lo, abs=1e-3 if lo > 1e-3 else 1e-11)
+    assert tm.scalar_range[1] == pytest.approx(hi, rel=1e-3)
+
+
+@pytest.mark.parametrize("name", list(DATASETS))
+def test_dataset_orientation_and_adjacency(tet_meshes, name):
+    tm = tet_meshes[name]
+    p = tm.points[:, :3].astype(np.float64)
+    a, b, c, d = (p[tm.tets[:, i]] for i in range(4))
+    det = np.einsum("ij,ij->i", b - a, np.cross(c - a, d - a))
+    assert (det >= 0).all()
+    hf = tm.nbr.ravel()
+    inner = np.flatnonzero(hf >= 0)
+    assert (hf[hf[inner]] == inner).all()  # nbr[nbr[t,i]] == t*4+i
+    assert (hf[inner] // 4 != inner // 4).all()
+    faces = sorted_faces(tm.tets)
+    assert (faces[inner] == faces[hf[inner]]).all()  # paired half-faces are the same triangle
+    # boundary = the triangles that occur exactly once, found independently of adjacency()
+    key = (faces[:, 0] * len(tm.points) + faces[:, 1]) * len(tm.points) + faces[:, 2]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    once = np.flatnonzero(counts[inverse] == 1)
+    assert np.array_equal(once, tm.boundary)
+    assert tm.boundary.dtype == np.int32 and (np.diff(tm.boundary) > 0).all()
+
+
+def test_device_layout(tet_meshes):
+    tm = tet_meshes["blunt_fin"]
+    assert tm.points.dtype == np.float32 and tm.points.flags.c_contiguous
+    assert tm.tets.dtype == np.int32 and tm.nbr.dtype == np.int32 and tm.tets.flags.c_contiguous
+    assert tm.bounds.shape == (2, 3)
+    # README ranges: x [-7.816, 14.362], y [0, 8.328], z [0, 5.724]
+    np.testing.assert_allclose(tm.bounds, [[-7.816, 0, 0], [14.362, 8.328, 5.724]], atol=1e-3)
+    assert tm.counts["split"] == {"hexahedron": 37_479}
+    assert tm.summary().startswith(tm.source)
+
+
+def test_plot3d_values(raw_meshes):
+    bf, lox, comb = raw_meshes["blunt_fin"], raw_meshes["lox_post"], raw_meshes["combustor"]
+    assert bf.info["q_header"]["fsmach"] == pytest.approx(2.95)
+    assert bf.info["q_header"]["time"] == pytest.approx(1.3911)
+    assert bf.point_data["velocity_magnitude"].max() == pytest.approx(3.123, abs=1e-3)
+    assert bf.point_data["stagnation_energy"].max() == pytest.approx(25.161, abs=1e-3)
+    assert "iblank" not in bf.info
+    assert lox.info["iblank"] == {1: 105_412, -1: 4_332}  # pitfall 4: detected from size, all points kept
+    assert (lox.point_data["density"] == 1.0).all()  # pitfall 1
+    assert (comb.point_data["stagnation_energy"] == 0).all()
+    assert comb.point_data["density"].min() == pytest.approx(0.1978, abs=1e-4)
+
+
+def test_slac_fields(raw_meshes, data_dir):
+    slac = raw_meshes["slac_pillbox"]
+    assert set(slac.point_data) >= {"efield_magnitude", "bfield_magnitude", "htmag"}
+    assert slac.info["cells_in"] == {"tetrahedron_interior": 19_152, "tetrahedron_exterior": 11_983}
+    bare = load(data_dir / "slac_pillbox/Pillbox3TenDSlice.ncdf")
+    assert bare.point_data == {} and len(bare.tets) == 31_135
+    with pytest.raises(MeshError, match="no point data"):
+        prepare(bare)
+
+
+def test_vts_equals_plot3d(raw_meshes, data_dir):
+    vts = load(data_dir / "blunt_fin/bluntfin.vts")
+    bf = raw_meshes["blunt_fin"]
+    assert vts.info["dims"] == (40, 32, 32) == bf.info["dims"]
+    assert np.array_equal(vts.points, bf.points)
+    assert np.array_equal(vts.point_data["Density"], bf.point_data["density"])
+    assert np.array_equal(vts.point_data["StagnationEnergy"], bf.point_data["stagnation_energy"])
+    assert np.array_equal(vts.tets, bf.tets)
+    assert prepare(vts).scalar_name == "Density"  # the default finds density whatever its case
+
+
+def test_lox_seam_weld(raw_meshes):
+    # Pitfall 3: j=0 and j=75 coincide (1,444 points); the odd cell count means the checkerboard
+    # diagonals disagree across the welded seam, so its triangles stay unpaired boundary faces.
+    tm = prepare(raw_meshes["lox_post"], "velocity_magnitude", weld=1e-6)
+    assert tm.counts["welded"] == 1_444 and tm.counts["points"] == 108_300
+    assert tm.counts["boundary_faces"] == 27_676 and tm.counts["dropped_collapsed"] == 0
+
+
+def test_plot3d_grid_only_and_load_tet_mesh(data_dir):
+    grid = load(data_dir / "combustor/combxyz.bin")
+    assert grid.point_data == {} and len(grid.tets) == 215_040
+    tm = load_tet_mesh(data_dir / "combustor/combxyz.bin", q=data_dir / "combustor/combq.bin", scalar="DENSITY")
+    assert tm.scalar_name == "density"
+
+
+# ---------------------------------------------------------------------------------------------
+# the 5-tet structured split
+
+
+def test_structured_split_conforms_on_odd_and_even_grids():
+    for dims in [(2, 2, 2), (3, 4, 5), (5, 3, 2)]:
+        n = dims[0] * dims[1] * dims[2]
+        i, j, k = np.unravel_index(np.arange(n), dims[::-1])[::-1]
+        pts = np.stack([i, j, k], axis=1).astype(float)
+        tets = split_structured(dims)
+        tm = from_arrays(pts, tets, np.zeros(n))
+        cells = (dims[0] - 1) * (dims[1] - 1) * (dims[2] - 1)
+        quads = 2 * sum((dims[a] - 1) * (dims[b] - 1) for a, b in ((0, 1), (1, 2), (0, 2)))
+        assert tm.counts["tets"] == 5 * cells and tm.counts["boundary_faces"] == 2 * quads
+        assert tm.counts["degenerate"] == 0
+        assert signed_volume(tm).sum() == pytest.approx(cells)
+
+
+def signed_volume(tm):
+    p = tm.points[:, :3].astype(np.float64)
+    a, b, c, d = (p[tm.tets[:, i]] for i in range(4))
+    return np.einsum("ij,ij->i", b - a, np.cross(c - a, d - a)) / 6
+
+
+# ---------------------------------------------------------------------------------------------
+# hexahedron / wedge / pyramid splits: exhaustive over vertex numberings, then through files
+
+CUBE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+HEX_QUADS = [(0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+WEDGE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1]], float)
+WEDGE_QUADS = [(0, 1, 4, 3), (1, 2, 5, 4), (2, 0, 3, 5)]
+WEDGE_TRIS = [(0, 1, 2), (3, 4, 5)]
+PYRAMID = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 1]])
+
+
+def rule_triangles(cells, quads, tris=()):
+    """The triangles each cell's faces must split into: quads cut through their lowest global id."""
+    out = []
+    for q in quads:
+        a, b, c, d = (cells[:, i] for i in q)
+        first = np.minimum(a, c) < np.minimum(b, d)
+        out.append(np.where(first[:, None], np.stack([a, b, c], 1), np.stack([b, c, d], 1)))
+        out.append(np.where(first[:, None], np.stack([a, c, d], 1), np.stack([b, d, a], 1)))
+    out += [cells[:, list(t)] for t in tris]
+    return np.sort(np.concatenate(out), axis=1)
+
+
+@pytest.mark.parametrize(
+    "shape, splitter, quads, tris, per_cell",
+    [
+        (CUBE, split_hexahedra, HEX_QUADS, (), (5, 6)),
+        (WEDGE, split_wedges, WEDGE_QUADS, WEDGE_TRIS, (3,)),
+        (PYRAMID, split_pyramids, [(0, 1, 2, 3)], [(0, 1, 4), (1, 2, 4), (2, 3, 4), (3, 0, 4)], (2,)),
+    ],
+    ids=["hexahedron", "wedge", "pyramid"],
+)
+def test_split_every_vertex_numbering(shape, splitter, quads, tris, per_cell):
+    """For every ranking of a cell's ids: the tets tile the cell and its faces follow the lowest-id rule."""
+    k = len(shape)
+    perms = np.array(list(itertools.permutations(range(k))))  # 8! = 40,320 hexes
+    ncell = len(perms)
+    # cell c's local vertex i gets global id c*k + perms[c, i], at position shape[i] + (2c, 0, 0)
+    cells = np.arange(ncell)[:, None] * k + perms
+    pts = np.zeros((ncell * k, 3))
+    pts[cells.ravel()] = np.tile(shape, (ncell, 1)) + np.repeat(np.arange(ncell) * 2.0, k)[:, None] * [1, 0, 0]
+    tets = splitter(cells)
+    assert set(np.bincount(tets.min(axis=1) // k, minlength=ncell)) <= set(per_cell)
+    tm = from_arrays(pts, tets, np.zeros(len(pts)))
+    assert tm.counts["degenerate"] == 0
+    vol = signed_volume(tm)
+    cell_volume = {8: 1.0, 6: 0.5, 5: 1 / 3}[k]
+    np.testing.assert_allclose(np.bincount(tm.tets.min(axis=1) // k, vol), cell_volume, rtol=1e-6)
+    boundary = np.unique(sorted_faces(tm.tets)[tm.boundary], axis=0)
+    assert np.array_equal(boundary, np.unique(rule_triangles(cells, quads, tris), axis=0))
+
+
+def hex_block(nx, ny, nz, seed=None):
+    """Points and VTK-ordered hexes of an nx*ny*nz block; seed shuffles the global vertex ids."""
+    dims = (nx + 1, ny + 1, nz + 1)
+    n = dims[0] * dims[1] * dims[2]
+    i, j, k = np.unravel_index(np.arange(n), dims[::-1])[::-1]
+    pts = np.stack([i, j, k], 1).astype(float)
+    node = lambda a, b, c: a + dims[0] * (b + dims[1] * c)  # noqa: E731
+    ci, cj, ck = (g.ravel() for g in np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"))
+    hexes = np.stack([node(ci + x, cj + y, ck + z) for x, y, z in CUBE.astype(int)], axis=1)
+    if seed is not None:
+        perm = np.random.default_rng(seed).permutation(n)
+        new_pts = np.empty_like(pts)
+        new_pts[perm] = pts
+        pts, hexes = new_pts, perm[hexes]
+    return pts, hexes
+
+
+def boundary_quads(nx, ny, nz):
+    return 2 * (nx * ny + ny * nz + nx * nz)
+
+
+@pytest.mark.parametrize("seed", [None, 1, 2])
+def test_hex_vtu_split_conforms(tmp_path, seed):
+    nx, ny, nz = 3, 2, 2
+    pts, hexes = hex_block(nx, ny, nz, seed)
+    path = tmp_path / "block.vtu"
+    meshio.write_points_cells(path, pts, [("hexahedron", hexes)], point_data={"T": pts[:, 0], "U": pts})
+    raw = load(path)
+    assert raw.info["split"] == {"hexahedron": 12} and set(raw.point_data) == {"T", "U_magnitude"}
+    tm = prepare(raw)  # a face in > 2 tets would raise
+    assert tm.scalar_name == "T"
+    assert tm.counts["boundary_faces"] == 2 * boundary_quads(nx, ny, nz)  # nothing unpaired inside
+    assert signed_volume(tm).sum() == pytest.approx(nx * ny * nz)
+
+
+def five_tet_split(hexes, central):
+    """A test-local split that ignores the lowest-id rule: the 5-tet split around tet 0-2-5-7 or 1-3-4-6."""
+    if central == "0257":
+        local = [[0, 2, 5, 7], [1, 0, 2, 5], [3, 0, 2, 7], [4, 0, 5, 7], [6, 2, 5, 7]]
+    else:
+        local = [[1, 3, 4, 6], [0, 1, 3, 4], [2, 1, 3, 6], [5, 1, 4, 6], [7, 3, 4, 6]]
+    return hexes[:, local].reshape(-1, 4)
+
+
+def test_non_conforming_split_is_caught_by_adjacency():
+    pts, hexes = hex_block(2, 2, 2)
+    good = split_hexahedra(hexes)
+    nbr, _ = adjacency(good, len(pts))
+    assert (nbr < 0).sum() == 2 * boundary_quads(2, 2, 2)
+    # Hex 0 (the corner cell) with sequential ids has diagonals 1-6, 3-6, 4-6 on its three interior
+    # faces; the 0-2-5-7 split cuts them 2-5, 2-7, 5-7 instead: 3 quads x 4 unpaired triangles.
+    bad = np.concatenate([five_tet_split(hexes[:1], "0257"), split_hexahedra(hexes[1:])])
+    nbr_bad, _ = adjacency(bad, len(pts))
+    assert (nbr_bad < 0).sum() == 2 * boundary_quads(2, 2, 2) + 12
+    tm = from_arrays(pts, bad, np.zeros(len(pts)))
+    assert tm.counts["boundary_faces"] == 2 * boundary_quads(2, 2, 2) + 12
+
+
+def test_wedge_and_pyramid_meshes(tmp_path):
+    nx, ny, nz = 2, 2, 2
+    pts, hexes = hex_block(nx, ny, nz, seed=5)
+    # wedges: every hex cut by its plane 0-2-6-4 (the same plane family everywhere, so conforming)
+    wedges = np.concatenate([hexes[:, [0, 1, 2, 4, 5, 6]], hexes[:, [0, 2, 3, 4, 6, 7]]])
+    path = tmp_path / "wedges.vtu"
+    meshio.write_points_cells(path, pts, [("wedge", wedges)], point_data={"s": pts[:, 2]})
+    tm = load_tet_mesh(path)
+    assert tm.counts["split"] == {"wedge": 16} and tm.counts["tets"] == 48
+    assert tm.counts["boundary_faces"] == 2 * boundary_quads(nx, ny, nz)
+    assert signed_volume(tm).sum() == pytest.approx(8)
+    # pyramids: each hex's six faces to a centre point
+    centres = len(pts) + np.arange(len(hexes))
+    pts2 = np.vstack([pts, pts[hexes].mean(axis=1)])
+    pyr = np.concatenate([np.column_stack([hexes[:, list(q)], centres]) for q in HEX_QUADS])
+    path = tmp_path / "pyramids.vtu"
+    meshio.write_points_cells(path, pts2, [("pyramid", pyr)], point_data={"s": pts2[:, 2]})
+    tm = load_tet_mesh(path)
+    assert tm.counts["split"] == {"pyramid": 48} and tm.counts["tets"] == 96
+    assert tm.counts["boundary_faces"] == 2 * boundary_quads(nx, ny, nz)
+    assert signed_volume(tm).sum() == pytest.approx(8)
+
+
+def test_mixed_row_of_cells(tmp_path):
+    """hex | 6 pyramids | 2 wedges | hex, glued by quads: every shared quad gets one diagonal."""
+    pts, hexes = hex_block(4, 1, 1, seed=3)
+    h0, h1, h2, h3 = hexes
+    centre = len(pts)
+    pts = np.vstack([pts, pts[h1].mean(axis=0)])
+    cells = [
+        ("hexahedron", np.array([h0, h3])),
+        ("pyramid", np.array([np.append(h1[list(q)], centre) for q in HEX_QUADS])),
+        ("wedge", np.array([h2[[0, 1, 5, 3, 2, 6]], h2[[0, 5, 4, 3, 6, 7]]])),  # cut by plane 0-5-6-3
+        ("triangle", np.array([[0, 1, 2]])),  # surface cells are ignored next to volume cells
+    ]
+    path = tmp_path / "mixed.vtu"
+    meshio.write_points_cells(path, pts, cells, point_data={"s": np.arange(len(pts), dtype=float)})
+    tm = load_tet_mesh(path)
+    assert tm.counts["split"] == {"hexahedron": 2, "pyramid": 6, "wedge": 2}
+    assert tm.counts["ignored"] == {"triangle": 1}
+    assert tm.counts["boundary_faces"] == 2 * boundary_quads(4, 1, 1)
+    assert signed_volume(tm).sum() == pytest.approx(4)
+
+
+def test_tetra_and_higher_order_cells(tmp_path):
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0], [1, 1, 1]])
+    mids = (pts[[0, 1, 2, 0, 1, 2]] + pts[[1, 2, 0, 3, 3, 3]]) / 2  # tetra10 edge nodes, VTK order
+    allpts = np.vstack([pts, mids])
+    cells = [("tetra", np.array([[1, 2, 3, 4]])), ("tetra10", np.array([[0, 1, 2, 3, *range(5, 11)]]))]
+    path = tmp_path / "quadratic.vtu"
+    meshio.write_points_cells(path, allpts, cells, point_data={"s": allpts[:, 0]})
+    raw = load(path)
+    assert raw.info["linearised"] == {"tetra10": 1}
+    tm = prepare(raw)
+    assert tm.counts["tets"] == 2 and tm.counts["faces"] == 7
+    assert tm.counts["unused_points"] == 6  # the edge nodes are not rendered
+
+
+def test_unsupported_cells(tmp_path):
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    path = tmp_path / "poly.vtu"
+    meshio.write_points_cells(path, pts, [("polyhedron4", [[[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]])])
+    with pytest.raises(MeshError, match=r"polyhedron4 cannot be split.*poly\.vtu"):
+        load(path)
+    path = tmp_path / "polygons.vtu"
+    meshio.write_points_cells(path, pts, [("polygon", [[0, 1, 2, 3]]), ("triangle", [[0, 1, 3]])])
+    with pytest.raises(MeshError, match=r"no volume cells.*polygon: 1.*polygons\.vtu"):
+        load(path)
+
+
+def test_havs_off(tmp_path):
+    path = tmp_path / "two.off"
+    path.write_text("5 2\n0 0 0 0.5\n1 0 0 1\n0 1 0 2\n0 0 1 3\n1 1 1 4\n0 1 2 3\n1 2 3 4\n")
+    tm = load_tet_mesh(path)
+    assert tm.counts["tets"] == 2 and tm.scalar_name == "scalar" and tm.scalar_range == (0.5, 4.0)
+    path.write_text("5 9\n0 0 0 0.5\n")
+    with pytest.raises(InputError, match="truncated"):
+        load(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# small synthetic files in every encoding
+
+
+def small_grid(ni=3, nj=4, nk=2, seed=0):
+    rng = np.random.default_rng(seed)
+    n = ni * nj * nk
+    i, j, k = np.unravel_index(np.arange(n), (nk, nj, ni))[::-1]
+    xyz = np.stack([i, j, k], 1) + 0.1 * rng.random((n, 3))
+    q = rng.random((5, n)) + [[1], [0], [0], [0], [0]]
+    return (ni, nj, nk), xyz.astype(np.float32), q.astype(np.float32)
+
+
+def write_plot3d(tmp_path, dims, xyz, q=None, iblank=None, order=">", qpad=0):
+    grid = tmp_path / "g.xyz"
+    parts = [np.array(dims, f"{order}i4").tobytes(), xyz.T.astype(f"{order}f4").tobytes()]
+    if iblank is not None:
+        parts.append(np.asarray(iblank, f"{order}i4").tobytes())
+    grid.write_bytes(b"".join(parts))
+    if q is None:
+        return grid, None
+    qfile = tmp_path / "g.q"
+    head = np.array(dims, f"{order}i4").tobytes() + np.array([0.5, 0, 1e6, 2], f"{order}f4").tobytes()
+    qfile.write_bytes(head + q.astype(f"{order}f4").tobytes() + bytes(qpad))
+    return grid, qfile
+
+
+def vts_bytes(dims, arrays, mode="zlib", block=64, header="UInt32"):
+    """A .vts in one of: zlib (VTK style, base64 appended), zlib-inline, raw, raw-zlib, binary, ascii."""
+    hdt = "<u4" if header == "UInt32" else "<u8"
+
+    def encode(arr):
+        data = arr.astype(arr.dtype.newbyteorder("<")).tobytes()
+        if "zlib" in mode:
+            chunks = [data[i : i + block] for i in range(0, len(data), block)]
+            comp = [zlib.compress(c) for c in chunks]
+            last = len(chunks[-1]) if len(chunks[-1]) != block else 0
+            head = np.array([len(chunks), block, last, *map(len, comp)], hdt).tobytes()
+            if mode == "raw-zlib":
+                return head + b"".join(comp)
+            return base64.b64encode(head) + base64.b64encode(b"".join(comp))
+        head = np.array([len(data)], hdt).tobytes()
+        return head + data if mode == "raw" else base64.b64encode(head + data)
+
+    ext = f"0 {dims[0] - 1} 0 {dims[1] - 1} 0 {dims[2] - 1}"
+    appended, xml = b"", []
+    for name, arr in arrays.items():
+        ncomp = arr.shape[1] if arr.ndim == 2 else 1
+        attrs = f'type="Float32" NumberOfComponents="{ncomp}"' + (f' Name="{name}"' if name != "Points" else "")
+        if mode == "ascii":
+            body, fmt = " ".join(map(repr, arr.ravel().tolist())), 'format="ascii"'
+        elif mode in ("binary", "zlib-inline"):
+            body, fmt = encode(arr).decode(), 'format="binary"'
+        else:
+            body, fmt = "", f'format="appended" offset="{len(appended)}"'
+            appended += encode(arr)
+        xml.append((name, f"<DataArray {attrs} {fmt}>{body}</DataArray>"))
+    comp = ' compressor="vtkZLibDataCompressor"' if "zlib" in mode else ""
+    pd = "".join(x for n, x in xml if n != "Points")
+    pts = "".join(x for n, x in xml if n == "Points")
+    text = (
+        f'<?xml version="1.0"?>\n<VTKFile type="StructuredGrid" version="1.0" byte_order="LittleEndian" '
+        f'header_type="{header}"{comp}>\n<StructuredGrid WholeExtent="{ext}"><Piece Extent="{ext}">'
+        f"<PointData>{pd}</PointData><Points>{pts}</Points></Piece></StructuredGrid>\n"
+    ).encode()
+    if appended:
+        enc = "raw" if mode.startswith("raw") else "base64"
+        text += f'<AppendedData encoding="{enc}">\n_'.encode() + appended + b"\n</AppendedData>\n"
+    return text + b"</VTKFile>\n"
+
+
+@pytest.mark.parametrize("mode", ["zlib", "zlib-inline", "raw", "raw-zlib", "binary", "ascii"])
+@pytest.mark.parametrize("header", ["UInt32", "UInt64"])
+def test_vts_encodings(tmp_path, mode, header):
+    dims, xyz, q = small_grid()
+    mom = q[1:4].T.copy()
+    path = tmp_path / "g.vts"
+    for block in (64, 7, 32, 10_000):  # blocks with a partial last one, exact multiples (32), one block
+        path.write_bytes(vts_bytes(dims, {"Density": q[0], "Momentum": mom, "Points": xyz}, mode, block, header))
+        m = load(path)
+        assert np.array_equal(m.points, xyz.astype(np.float64))
+        assert np.array_equal(m.point_data["Density"], q[0].astype(np.float64))
+        np.testing.assert_allclose(m.point_data["Momentum_magnitude"], np.linalg.norm(mom.astype(float), axis=1))
+        assert m.tets.shape == (5 * 2 * 3 * 1, 4)
+
+
+def test_plot3d_variants(tmp_path):
+    dims, xyz, q = small_grid()
+    n = len(xyz)
+    grid, qf = write_plot3d(tmp_path, dims, xyz, q, qpad=484)  # bluntfinq.bin-style padding
+    m = load(grid, q=qf)
+    assert np.array_equal(m.points, xyz.astype(np.float64)) and np.array_equal(m.point_data["density"], q[0])
+    np.testing.assert_allclose(m.point_data["velocity_magnitude"], np.linalg.norm(q[1:4], axis=0) / q[0], rtol=1e-6)
+    grid, qf = write_plot3d(tmp_path, dims, xyz, q, iblank=np.where(np.arange(n) % 3, 1, -1))
+    assert load(grid, q=qf).info["iblank"] == {-1: 8, 1: 16}
+    grid, qf = write_plot3d(tmp_path, dims, xyz, q, order="<")
+    m2 = load(grid, q=qf)
+    assert m2.info["byte_order"] == "little" and np.array_equal(m2.points, m.points)
+    grid.write_bytes(grid.read_bytes() + bytes(100))  # NAS-style block padding after the grid
+    assert load(grid).info["trailing_bytes"] == 100
+
+
+# ---------------------------------------------------------------------------------------------
+# errors: missing, unknown, mismatched, garbage, truncated, corrupted
+
+
+def test_missing_and_unknown(tmp_path, data_dir):
+    with pytest.raises(InputError, match=r"file not found \(.*nope\.vtu\)"):
+        load(tmp_path / "nope.vtu")
+    with pytest.raises(InputError, match="is a directory"):
+        load(tmp_path)
+    odd = tmp_path / "mesh.foo"
+    odd.write_text("hello")
+    with pytest.raises(InputError, match=r"unknown mesh format '\.foo'.*plot3d.*\.vts.*\.vtu.*mesh\.foo") as err:
+        load(odd)
+    assert "\n" not in str(err.value)
+    with pytest.raises(InputError, match=r"file not found \(.*nope\.q\)"):
+        load(data_dir / "blunt_fin/bluntfinxyz.bin", q=tmp_path / "nope.q")
+    with pytest.raises(InputError, match="mode= is for SLAC"):
+        load(data_dir / "blunt_fin/bluntfin.vts", mode=data_dir / "slac_pillbox" / MODE)
+
+
+def test_q_dims_differ_from_grid(data_dir):
+    with pytest.raises(InputError, match=r"q file dims \(57, 33, 25\) differ from the grid's \(40, 32, 32\).*combq\.bin"):
+        load(data_dir / "blunt_fin/bluntfinxyz.bin", q=data_dir / "combustor/combq.bin")
+
+
+def test_netcdf_errors(tmp_path, data_dir):
+    import scipy.io
+
+    mesh = data_dir / "slac_pillbox/Pillbox3TenDSlice.ncdf"
+    bad_mode = tmp_path / "short.mod"
+    with scipy.io.netcdf_file(bad_mode, "w") as f:
+        f.createDimension("ncoord", 10)
+        f.createDimension("xyz", 3)
+        f.createVariable("efield", "d", ("ncoord", "xyz"))[:] = 1.0
+    with pytest.raises(InputError, match=r"no per-vertex field for the mesh's 8645 vertices.*short\.mod"):
+        load(mesh, mode=bad_mode)
+    with pytest.raises(InputError, match=r"no coords.*not a SLAC mesh.*short\.ncdf"):
+        load(bad_mode.rename(tmp_path / "short.ncdf"))
+    h5 = tmp_path / "v4.nc"
+    h5.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(100))
+    with pytest.raises(InputError, match="NetCDF-4/HDF5"):
+        load(h5)
+
+
+@pytest.mark.parametrize("ext", [".bin", ".vts", ".ncdf", ".vtu", ".vtk", ".off", ".msh"])
+@pytest.mark.parametrize("seed", range(3))
+def test_random_bytes(tmp_path, ext, seed):
+    rng = np.random.default_rng(seed)
+    path = tmp_path / f"junk{ext}"
+    path.write_bytes(rng.integers(0, 256, int(rng.integers(0, 5000)), dtype=np.uint8).tobytes())
+    with pytest.raises(InputError) as err:
+        load(path)
+    assert path.name in str(err.value)
+
+
+def test_empty_and_tiny_files(tmp_path):
+    for ext in (".bin", ".vts", ".ncdf", ".vtu"):
+        for content in (b"", b"\x00", b"CDF\x01", b"<VTKFile", bytes(12)):
+            path = tmp_path / f"tiny{ext}"
+            path.write_bytes(content)
+            with pytest.raises(InputError):
+                load(path)
+
+
+def test_truncated_plot3d(tmp_path, data_dir):
+    for name in ("bluntfinxyz.bin", "bluntfinq.bin"):
+        raw = (data_dir / "blunt_fin" / name).read_bytes()
+        for cut in (0, 5, 11, 12, 27, 28, 4000, len(raw) // 2, len(raw) - 485 - 4):
+            path = tmp_path / ("cut.bin" if name.endswith("xyz.bin") else "cut.q")
+            path.write_bytes(raw[:cut])
+            with pytest.raises(InputError, match=r"PLOT3D .*(too short|need|not positive)"):
+                if name.endswith("xyz.bin"):
+                    load(path)
+                else:
+                    load(data_dir / "blunt_fin/bluntfinxyz.bin", q=path)
+
+
+def test_truncated_vts(tmp_path, data_dir):
+    raw = (data_dir / "blunt_fin/bluntfin.vts").read_bytes()
+    path = tmp_path / "cut.vts"
+    for cut in (10, 500, 1000, 2000, len(raw) // 3, len(raw) - 200, len(raw) - 17):
+        path.write_bytes(raw[:cut])
+        with pytest.raises(InputError):
+            load(path)
+
+
+def test_huge_dims_are_refused_before_reading(tmp_path):
+    path = tmp_path / "huge.bin"
+    path.write_bytes(np.array([100_000, 100_000, 100_000], ">i4").tobytes() + bytes(1000))
+    with pytest.raises(InputError, match="need"):
+        load(path)
+    dims, xyz, q = small_grid()
+    text = vts_bytes(dims, {"Density": q[0], "Points": xyz}).replace(b'"0 2 0 3 0 1"', b'"0 99999 0 99999 0 99"')
+    path = tmp_path / "huge.vts"
+    path.write_bytes(text)
+    with pytest.raises(InputError, match="cannot fit"):
+        load(path)
+
+
+FUZZ = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def corruptions(size):
+    """Byte edits (position, value) plus an optional cut length."""
+    return st.tuples(
+        st.lists(st.tuples(st.integers(0, size - 1), st.integers(0, 255)), min_size=1, max_size=8),
+        st.one_of(st.none(), st.integers(0, size)),
+    )
+
+
+def corrupt(data, edits):
+    changes, cut = edits
+    b = bytearray(data)
+    for pos, val in changes:
+        b[pos] = val
+    return bytes(b if cut is None else b[:cut])
+
+
+def _loads_or_input_error(path, **kw):
+    try:
+        mesh = load(path, **kw)
+    except InputError:
+        return
+    try:
+        prepare(mesh)  # NaN, non-manifold... from corrupted numbers: MeshError is fine too
+    except VfrayError:
+        pass
+
+
+_DIMS, _XYZ, _Q = small_grid()
+_GRID_BYTES = np.array(_DIMS, ">i4").tobytes() + _XYZ.T.astype(">f4").tobytes()
+_Q_BYTES = np.array(_DIMS, ">i4").tobytes() + bytes(16) + _Q.astype(">f4").tobytes()
+_VTS_BYTES = vts_bytes(_DIMS, {"Density": _Q[0], "Momentum": _Q[1:4].T.copy(), "Points": _XYZ}, "zlib", 64)
+
+
+@FUZZ
+@given(edits=corruptions(len(_GRID_BYTES)), qedits=corruptions(len(_Q_BYTES)))
+def test_fuzz_plot3d(tmp_path, edits, qedits):
+    grid, q = tmp_path / "f.bin", tmp_path / "f.q"
+    grid.write_bytes(corrupt(_GRID_BYTES, edits))
+    q.write_bytes(corrupt(_Q_BYTES, qedits))
+    _loads_or_input_error(grid, q=q)
+
+
+@FUZZ
+@given(edits=corruptions(len(_VTS_BYTES)))
+def test_fuzz_vts(tmp_path, edits):
+    path = tmp_path / "f.vts"
+    path.write_bytes(corrupt(_VTS_BYTES, edits))
+    _loads_or_input_error(path)
+
+
+def test_corrupt_netcdf_header(tmp_path, data_dir):
+    raw = (data_dir / "slac_pillbox/Pillbox3TenDSlice.ncdf").read_bytes()
+    rng = np.random.default_rng(7)
+    path = tmp_path / "c.ncdf"
+    for _ in range(30):
+        b = bytearray(raw[:4096] if rng.random() < 0.3 else raw)
+        for pos in rng.integers(4, 600, 4):  # the header: dims, variable shapes and offsets
+            b[pos] = int(rng.integers(0, 256))
+        path.write_bytes(bytes(b))
+        try:
+            load(path)
+        except InputError:
+            pass
+
+
+def test_mesh_dataclass_from_loader(raw_meshes):
+    m = raw_meshes["combustor"]
+    assert isinstance(m, Mesh) and m.points.dtype == np.float64 and m.tets.dtype == np.int64
+    assert m.info["format"] == "plot3d" and m.source.endswith("combxyz.bin")
