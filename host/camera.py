@@ -115,3 +115,19 @@ def default_camera(bounds, width: int, height: int, *, eye=None, center=None, up
     if ortho is None and fov is None:
         ortho = radius
     return Camera(eye=eye, center=center, up=up, width=width, height=height, ortho=ortho, fov=fov)
+
+
+def project_pixels(camera: Camera, points: np.ndarray) -> np.ndarray:
+    """(n, 2) continuous pixel coordinates (column, row; centres at integers) of world points (float64).
+
+    The same mapping as cam_pixel in cl/vf_render.cl; only used for grouping, never for coverage."""
+    f, r, u = camera.frame()
+    sx, sy = camera.half_extents()
+    q = np.asarray(points, dtype=np.float64)[:, :3] - camera.eye
+    X, Y = q @ r, q @ u
+    if camera.perspective:
+        Z = q @ f
+        with np.errstate(divide="ignore", invalid="ignore"):
+            X, Y = X / Z, Y / Z
+    W, H = camera.width, camera.height
+    return np.stack([(X / sx + 1) * 0.5 * W - 0.5, (1 - Y / sy) * 0.5 * H - 0.5], axis=1)

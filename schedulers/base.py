@@ -85,6 +85,47 @@ class SchedulerBase:
     def empty_stats(self) -> dict:
         return {"cell_steps": 0, "launches": 0}
 
+    # -- face-buffer cache plumbing shared by the entry kernels ---------------
+    def cache_args(self, frame, tables: int = 1) -> tuple:
+        """__local (key, tag, plane, grad) arrays for `tables` hash tables, plus the hit/miss counters."""
+        if not self.cached:
+            return ()
+        import numpy as np
+        import pyopencl as cl
+
+        from vfray.errors import DeviceError
+
+        e = self.cache_entries * tables
+        need = e * (4 + 4 + 16 + 16)
+        if need > frame.device.local_mem_bytes:
+            raise DeviceError(f"face-buffer cache needs {need} bytes of local memory, the device has "
+                              f"{frame.device.local_mem_bytes}", "lower --cache-size or --group")
+        if getattr(self, "_cache_frame", None) is not frame:
+            self._cache_frame = frame
+            self._cache_buf = frame.buffer(8, np.zeros(2, np.int32))
+        return (cl.LocalMemory(4 * e), cl.LocalMemory(4 * e), cl.LocalMemory(16 * e), cl.LocalMemory(16 * e),
+                self._cache_buf)
+
+    def cache_stats(self, frame) -> dict:
+        if not self.cached or getattr(self, "_cache_frame", None) is not frame:
+            return {}
+        import numpy as np
+        import pyopencl as cl
+
+        hm = np.empty(2, np.int32)
+        cl.enqueue_copy(frame.renderer.queue, hm, self._cache_buf, is_blocking=True)
+        total = int(hm[0]) + int(hm[1])
+        return {"cache_hits": int(hm[0]), "cache_misses": int(hm[1]), "cache_hit_rate": hm[0] / total if total else 0.0}
+
+    def read_work(self, frame, buf, n: int):
+        import numpy as np
+        import pyopencl as cl
+
+        out = np.empty(n, np.int32)
+        if n:
+            cl.enqueue_copy(frame.renderer.queue, out, buf, is_blocking=True)
+        return out
+
 
 REGISTRY: dict[str, type] = {}
 

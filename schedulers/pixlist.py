@@ -1,0 +1,161 @@
+"""`pixlist`: VFRay-CPU-GPU (seed §5.2) — the host scan-converts visible faces into pixLists, overlapped with the device."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from vfray.render import summarize
+
+from .base import SchedulerBase, register
+from .ray import launch_ray_list
+
+CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
+
+
+def host_visible_sets(frame, tol: float = 1e-5):
+    """Yield (visible-face index, pixel) int32 pairs of every visible set, face by face, in chunks.
+
+    Vectorised NumPy in float64 over every pixel of a run of bounding boxes.  The test is
+    conservative (edge functions >= -tol * their magnitude): the device repeats the exact
+    test on each listed ray and skips the few extra ones (`rejected`), so the host never
+    decides coverage and no ray can be lost to host/device rounding differences."""
+    cam = frame.camera
+    s = frame.camera.device_struct(frame.renderer.mesh.bounds)[0]
+    origin = s["origin"][:3].astype(np.float64)
+    r, u, f = (s[k][:3].astype(np.float64) for k in ("right", "up", "forward"))
+    sx, sy = float(s["scale"][0]), float(s["scale"][1])
+    W, H = cam.width, cam.height
+    mesh = frame.renderer.mesh
+    pts = mesh.points[:, :3].astype(np.float64)
+    hf = frame.visible
+    tv = mesh.tets[hf >> 2]
+    from vfray.mesh import FACE_VERTS
+
+    fv = FACE_VERTS[hf & 3]
+    ids = np.take_along_axis(tv, fv, axis=1)                  # (nv, 3) outward order
+    P = pts[ids]                                              # (nv, 3, 3)
+    box = frame.bbox.astype(np.int64)
+    bw = np.maximum(box[:, 2] - box[:, 0], 0)
+    area = bw * np.maximum(box[:, 3] - box[:, 1], 0)
+    area[frame.face_count == 0] = 0                           # the device scan found nothing there
+    cum = np.cumsum(area)
+    nv = len(hf)
+    a = 0
+    while a < nv:
+        b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + CHUNK_PIXELS, side="right"))
+        b = min(max(b, a + 1), nv)
+        ar = area[a:b]
+        total = int(ar.sum())
+        if total:
+            face = np.repeat(np.arange(a, b), ar)
+            starts = np.repeat(np.cumsum(ar) - ar, ar)
+            local = np.arange(total) - starts
+            i = box[face, 0] + local % bw[face]
+            j = box[face, 1] + local // bw[face]
+            x = (2 * i + 1) / W - 1.0
+            y = 1.0 - (2 * j + 1) / H
+            if cam.perspective:
+                d = f + (x * sx)[:, None] * r + (y * sy)[:, None] * u
+                d /= np.linalg.norm(d, axis=1, keepdims=True)
+                o = origin[None, :]
+                uu = r[None, :] - (d @ r)[:, None] * d
+                uu /= np.linalg.norm(uu, axis=1, keepdims=True)
+                vv = np.cross(uu, d)
+            else:
+                o = origin + (x * sx)[:, None] * r + (y * sy)[:, None] * u
+                uu, vv = r[None, :], u[None, :]
+            q = P[face] - o[:, None, :]                       # (n, 3 vertices, 3)
+            px = np.einsum("nvk,nk->nv", q, np.broadcast_to(uu, (total, 3)))
+            py = np.einsum("nvk,nk->nv", q, np.broadcast_to(vv, (total, 3)))
+            ok = np.ones(total, bool)
+            for k in range(3):                                # the three edges (a->b, b->c, c->a)
+                ax, ay, bx, by = px[:, k], py[:, k], px[:, (k + 1) % 3], py[:, (k + 1) % 3]
+                e = ax * by - ay * bx
+                ok &= e >= -tol * (np.abs(ax * by) + np.abs(ay * bx) + 1e-300)
+            yield face[ok].astype(np.int32), (j[ok] * W + i[ok]).astype(np.int32)
+        a = b
+
+
+@register
+class PixListScheduler(SchedulerBase):
+    """The host scan-converts visible faces into pixLists of at least t rays; one work-item casts one ray.
+
+    Seed §5.2 (VFRay-CPU-GPU).  Lists are double-buffered on the device and copied and
+    launched without blocking, so the host builds list k+1 while the device renders list k;
+    the stats report how much host time that hid.  With `face_cache=hash` the work-group
+    shares a face-buffer cache tagged by visible face (VFRay-Cell-Pixel, §6.2).
+
+    | parameter | default | meaning |
+    |---|---|---|
+    | batch | 0 (auto) | t: rays per pixList = work-items per launch (CPU 2^16, GPU 2048 per compute unit) |
+    | group | 0 (auto) | work-group size |
+    | face_cache | none | `hash`: cache shared by the work-group |
+    | cache_size | 64 | hash-table entries |
+    """
+
+    name = "pixlist"
+    PARAMS = {
+        "batch": (int, 0, "t: rays per pixList and launch (0: from the device)"),
+        "group": (int, 0, "work-group size (0: device default)"),
+    }
+
+    def programs(self):
+        return [("vf_trace.cl", self.cache_defines())]
+
+    def trace(self, frame) -> dict:
+        import pyopencl as cl
+
+        dev = frame.device
+        group = self.params["group"] or dev.preferred_group_size()
+        t = self.params["batch"] or ((1 << 16) if dev.is_cpu else 2048 * dev.compute_units)
+        t = max(group, -(-t // group) * group)
+        r = frame.renderer
+        lists = [r.pooled(f"pixlist{k}", 8 * t) for k in (0, 1)]        # double-buffered device lists
+        works = [r.pooled(f"pixwork{k}", 4 * t) for k in (0, 1)]
+        keep = [None, None]
+        work_host, work_events = [], []
+        t_wall = time.perf_counter()
+        host_s = 0.0
+        pending, pending_n, k = [], 0, 0
+        gen = host_visible_sets(frame)
+        done = False
+        while not done or pending_n:
+            h0 = time.perf_counter()
+            while pending_n < t and not done:              # (3) build the next pixList
+                try:
+                    fc, pc = next(gen)
+                except StopIteration:
+                    done = True
+                    break
+                if fc.size:
+                    pending.append(np.stack([fc, pc], axis=1))
+                    pending_n += fc.size
+            if not pending_n:
+                host_s += time.perf_counter() - h0
+                break
+            allp = np.concatenate(pending) if len(pending) > 1 else pending[0]
+            lst, rest = np.ascontiguousarray(allp[:t]), allp[t:]   # surplus carried to the next list
+            pending, pending_n = ([rest] if rest.size else []), len(rest)
+            host_s += time.perf_counter() - h0
+            slot = k % 2
+            keep[slot] = lst                                # alive until its copy has run
+            # (1) copy the list, (2) launch; the in-order queue keeps list k-2's kernel ahead of this copy
+            ev_copy = frame.launcher.copy("upload", lists[slot], lst, is_blocking=False)
+            ev = launch_ray_list(self, frame, lists[slot], 0, len(lst), works[slot], group=group, wait_for=[ev_copy])
+            wh = np.empty(len(lst), np.int32)
+            work_events.append(cl.enqueue_copy(r.queue, wh, works[slot], is_blocking=False, wait_for=[ev]))
+            work_host.append(wh)
+            k += 1
+        cl.wait_for_events(work_events) if work_events else None
+        wall = time.perf_counter() - t_wall
+        busy = sum((e.profile.end - e.profile.start) * 1e-9 for e in frame.launcher.events.get("traverse", []))
+        work = np.concatenate(work_host) if work_host else np.zeros(0, np.int32)
+        exposed = max(0.0, wall - busy)
+        hidden = min(host_s, max(0.0, host_s - exposed))
+        return {"cell_steps": int(work.sum(dtype=np.int64)), "launches": k, "pixlist_size": t,
+                "work_unit": "work-item (one ray)",
+                "work_per_item": {"cell_steps": summarize(work), "pixels": summarize(np.ones(len(work), np.int32))},
+                "host_s": host_s, "device_s": busy, "wall_s": wall, "host_hidden_s": hidden,
+                "overlap": hidden / host_s if host_s > 0 else 0.0, **self.cache_stats(frame)}
