@@ -68,7 +68,7 @@ def _face_keys(tets: np.ndarray, n_points: int) -> tuple[np.ndarray | None, np.n
 def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tuple[np.ndarray, int]:
     """Pair the half-faces of `tets` with equal vertex sets: (nbr (m,4) int64, number of unique faces).
 
-    A triangle used by more than two tets is a MeshError naming its vertices and tets.
+    A triangle used by more than two tets, or two tets with the same vertices, is a MeshError.
     """
     m = len(tets)
     key, tri = _face_keys(tets, n_points)
@@ -101,7 +101,19 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
     h0, h1 = order[pairs], order[pairs + 1]
     nbr[h0] = h1
     nbr[h1] = h0
-    return nbr.reshape(m, 4), len(starts)
+    nbr = nbr.reshape(m, 4)
+    # Two faces of a tet span all four of its vertices, so two tets that share two faces are the
+    # same cell twice: every face of the pair would look interior, and rays would loop between them.
+    other = np.where(nbr >= 0, nbr // 4, -1 - np.arange(4))
+    dup = np.zeros(m, bool)
+    for i in range(3):
+        for j in range(i + 1, 4):
+            dup |= other[:, i] == other[:, j]
+    if dup.any():
+        t = int(np.flatnonzero(dup)[0])
+        u = int(next(x for x in other[t] if x >= 0 and (other[t] == x).sum() > 1))
+        raise MeshError(f"cells {min(t, u)} and {max(t, u)} have the same four vertices ({int(dup.sum())} duplicated cells)", source)
+    return nbr, len(starts)
 
 
 def _choose_scalar(mesh: Mesh, scalar: str | None) -> str:
@@ -196,8 +208,8 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     # 2. non-finite coordinates or scalar at points some cell uses.
     used = np.zeros(n, bool)
     used[tets.ravel()] = True
-    p32 = points.astype(np.float32)  # overflow to inf is caught here too: the device sees float32
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow to inf is caught below: the device sees float32
+        p32 = points.astype(np.float32)
         v32 = values.astype(np.float32)
     nonfinite = ~(np.isfinite(p32).all(axis=1) & np.isfinite(v32)) & used
     if nonfinite.any():
