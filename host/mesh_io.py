@@ -47,7 +47,9 @@ def load(path, *, q=None, mode=None) -> Mesh:
     source = os.fspath(path)
     _check_readable(source)
     ext = _extension(source)
-    if q is not None or ext in PLOT3D_EXTENSIONS:
+    if q is not None and ext not in PLOT3D_EXTENSIONS and _known_other_format(ext):
+        raise InputError(f"q= is for PLOT3D grids ({'/'.join(PLOT3D_EXTENSIONS)}), not '{ext}'", source)
+    if q is not None or ext in PLOT3D_EXTENSIONS:  # a q file makes any other name a PLOT3D grid
         if mode is not None:
             raise InputError("mode= is for SLAC NetCDF meshes, not PLOT3D", source)
         return _load_plot3d(source, None if q is None else os.fspath(q))
@@ -72,6 +74,12 @@ def _extension(path: str) -> str:
         if name.endswith(double):
             return double
     return os.path.splitext(name)[1]
+
+
+def _known_other_format(ext: str) -> bool:
+    import meshio
+
+    return ext in VTS_EXTENSIONS + NETCDF_EXTENSIONS or ext in meshio.extension_to_filetypes
 
 
 def _check_readable(path: str) -> None:
@@ -132,9 +140,7 @@ def split_structured(dims) -> np.ndarray:
     offs = np.array([a + ni * (b + nj * e) for e in (0, 1) for b in (0, 1) for a in (0, 1)], np.int64)
     corners = base[:, None] + offs[None, :]  # (cells, 8)
     odd = ((ci + cj + ck) & 1).astype(bool)
-    local = np.where(odd[:, None, None], _FIVE_ODD[None], _FIVE_EVEN[None])  # (cells, 5, 4)
-    tets = np.take_along_axis(corners[:, None, :], local.reshape(len(base), 20)[:, None, :], axis=2)
-    return tets.reshape(-1, 4)
+    return _gather(corners, np.where(odd[:, None, None], _FIVE_ODD[None], _FIVE_EVEN[None]))
 
 
 def _cube_index(x, y, z):
@@ -157,11 +163,12 @@ _HEX_ROT = np.array(
 # With vertex 0 lowest, the three faces at vertex 0 all have their diagonal through it. If a face
 # at vertex 6 also has its diagonal through vertex 6, rotate it to the top: the plane 0-2-6-4 then
 # cuts the hex into two wedges whose third quads are (1,2,6,5) and (2,3,7,6); each wedge splits
-# into 3 tets (case A: the quad's diagonal joins its first and third vertex, case B: the other).
-_HEX_W1 = {True: [[0, 1, 2, 6], [0, 1, 6, 5], [0, 5, 6, 4]], False: [[0, 1, 2, 5], [0, 5, 2, 6], [0, 5, 6, 4]]}
-_HEX_W2 = {True: [[0, 2, 3, 7], [0, 2, 7, 6], [0, 6, 7, 4]], False: [[0, 2, 3, 6], [0, 6, 3, 7], [0, 6, 7, 4]]}
-# No diagonal through vertex 6: the far diagonals 2-5, 2-7, 5-7 and the near ones make the 5-tet split.
-_HEX_FIVE = [[0, 2, 5, 7], [1, 0, 2, 5], [3, 0, 2, 7], [4, 0, 5, 7], [6, 2, 5, 7], [0, 2, 5, 7]]
+# into 3 tets, [0] when that quad's diagonal joins its 1st and 3rd vertex, [1] otherwise.
+_HEX_W1 = np.array([[[0, 1, 2, 6], [0, 1, 6, 5], [0, 5, 6, 4]], [[0, 1, 2, 5], [0, 5, 2, 6], [0, 5, 6, 4]]])
+_HEX_W2 = np.array([[[0, 2, 3, 7], [0, 2, 7, 6], [0, 6, 7, 4]], [[0, 2, 3, 6], [0, 6, 3, 7], [0, 6, 7, 4]]])
+# No diagonal through vertex 6: the far diagonals 2-5, 2-7, 5-7 and the near ones make the 5-tet
+# split (the sixth row is a placeholder, dropped).
+_HEX_FIVE = np.array([[0, 2, 5, 7], [1, 0, 2, 5], [3, 0, 2, 7], [4, 0, 5, 7], [6, 2, 5, 7], [0, 2, 5, 7]])
 
 
 def _diag_through_first(v, a, b, c, d):
@@ -169,8 +176,16 @@ def _diag_through_first(v, a, b, c, d):
     return np.minimum(v[:, a], v[:, c]) < np.minimum(v[:, b], v[:, d])
 
 
+def _gather(v: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Tets (rows of `local`, per cell) as global ids: v[c, local[c, t, j]]."""
+    return np.take_along_axis(v[:, None, :], local.reshape(len(v), -1)[:, None, :], axis=2).reshape(-1, 4)
+
+
 def split_hexahedra(hexes: np.ndarray) -> np.ndarray:
-    """Split hexahedra (VTK order) into 5 or 6 tets each, every quad cut along the diagonal through its lowest id (Dompierre et al. 1999)."""
+    """Split hexahedra (VTK order) into 5 or 6 tets each, every quad cut along the diagonal through its lowest id.
+
+    The rule of Dompierre et al. (1999): neighbours sharing a quad cut it alike, so the split conforms.
+    """
     hexes = np.asarray(hexes, np.int64)
     if len(hexes) == 0:
         return np.zeros((0, 4), np.int64)
@@ -180,24 +195,15 @@ def split_hexahedra(hexes: np.ndarray) -> np.ndarray:
     top = _diag_through_first(v, 6, 7, 4, 5)
     fx = _diag_through_first(v, 6, 5, 1, 2)
     fy = _diag_through_first(v, 6, 2, 3, 7)
-    rot = np.where(top, 0, np.where(fx, 1, 2))
-    v = v[rows, _HEX_ROT[rot]]
-    w1 = _diag_through_first(v, 1, 2, 6, 5)
-    w2 = _diag_through_first(v, 2, 3, 7, 6)
-    local = np.where(
-        w1[:, None, None],
-        np.array(_HEX_W1[True])[None],
-        np.array(_HEX_W1[False])[None],
-    )
-    local = np.concatenate(
-        [local, np.where(w2[:, None, None], np.array(_HEX_W2[True])[None], np.array(_HEX_W2[False])[None])], axis=1
-    )
+    v = v[rows, _HEX_ROT[np.where(top, 0, np.where(fx, 1, 2))]]
+    w1 = (~_diag_through_first(v, 1, 2, 6, 5)).astype(int)
+    w2 = (~_diag_through_first(v, 2, 3, 7, 6)).astype(int)
+    local = np.concatenate([_HEX_W1[w1], _HEX_W2[w2]], axis=1)  # (cells, 6, 4)
     five = ~(top | fx | fy)
-    local = np.where(five[:, None, None], np.array(_HEX_FIVE)[None], local)
-    tets = np.take_along_axis(v[:, None, :], local.reshape(len(v), 24)[:, None, :], axis=2).reshape(len(v), 6, 4)
+    local[five] = _HEX_FIVE
     keep = np.ones((len(v), 6), bool)
-    keep[five, 5] = False  # the 5-tet case fills only five of the six rows
-    return tets[keep]
+    keep[five, 5] = False
+    return _gather(v, local)[keep.ravel()]
 
 
 # _WEDGE_TO_MIN[k][i]: the local vertex that becomes vertex i when vertex k is moved to position 0
@@ -205,6 +211,10 @@ def split_hexahedra(hexes: np.ndarray) -> np.ndarray:
 _WEDGE_TO_MIN = np.array(
     [[0, 1, 2, 3, 4, 5], [1, 2, 0, 4, 5, 3], [2, 0, 1, 5, 3, 4], [3, 5, 4, 0, 2, 1], [4, 3, 5, 1, 0, 2], [5, 4, 3, 2, 1, 0]]
 )
+
+
+# [0]: quad (1,2,5,4) cut 1-5; [1]: cut 2-4
+_WEDGE_TETS = np.array([[[0, 1, 2, 5], [0, 1, 5, 4], [0, 4, 5, 3]], [[0, 1, 2, 4], [0, 4, 2, 5], [0, 4, 5, 3]]])
 
 
 def split_wedges(wedges: np.ndarray) -> np.ndarray:
@@ -215,13 +225,12 @@ def split_wedges(wedges: np.ndarray) -> np.ndarray:
     rows = np.arange(len(wedges))[:, None]
     v = wedges[rows, _WEDGE_TO_MIN[np.argmin(wedges, axis=1)]]
     # The quads at vertex 0 are cut through it; only the quad (1,2,5,4) has a choice.
-    a = _diag_through_first(v, 1, 2, 5, 4)[:, None, None]
-    local = np.where(
-        a,
-        np.array([[0, 1, 2, 5], [0, 1, 5, 4], [0, 4, 5, 3]])[None],
-        np.array([[0, 1, 2, 4], [0, 4, 2, 5], [0, 4, 5, 3]])[None],
-    )
-    return np.take_along_axis(v[:, None, :], local.reshape(len(v), 12)[:, None, :], axis=2).reshape(-1, 4)
+    b = (~_diag_through_first(v, 1, 2, 5, 4)).astype(int)
+    return _gather(v, _WEDGE_TETS[b])
+
+
+# [0]: base cut 0-2; [1]: cut 1-3
+_PYRAMID_TETS = np.array([[[0, 1, 2, 4], [0, 2, 3, 4]], [[1, 2, 3, 4], [1, 3, 0, 4]]])
 
 
 def split_pyramids(pyramids: np.ndarray) -> np.ndarray:
@@ -229,9 +238,8 @@ def split_pyramids(pyramids: np.ndarray) -> np.ndarray:
     p = np.asarray(pyramids, np.int64)
     if len(p) == 0:
         return np.zeros((0, 4), np.int64)
-    a = _diag_through_first(p, 0, 1, 2, 3)[:, None, None]
-    local = np.where(a, np.array([[0, 1, 2, 4], [0, 2, 3, 4]])[None], np.array([[1, 2, 3, 4], [1, 3, 0, 4]])[None])
-    return np.take_along_axis(p[:, None, :], local.reshape(len(p), 8)[:, None, :], axis=2).reshape(-1, 4)
+    b = (~_diag_through_first(p, 0, 1, 2, 3)).astype(int)
+    return _gather(p, _PYRAMID_TETS[b])
 
 
 def _structured_mesh(points, dims, point_data, source, info) -> Mesh:

@@ -473,6 +473,8 @@ def test_missing_and_unknown(tmp_path, data_dir):
     assert "\n" not in str(err.value)
     with pytest.raises(InputError, match=r"file not found \(.*nope\.q\)"):
         load(data_dir / "blunt_fin/bluntfinxyz.bin", q=tmp_path / "nope.q")
+    with pytest.raises(InputError, match=r"q= is for PLOT3D grids .*bluntfin\.vts"):
+        load(data_dir / "blunt_fin/bluntfin.vts", q=data_dir / "blunt_fin/bluntfinq.bin")
     with pytest.raises(InputError, match="mode= is for SLAC"):
         load(data_dir / "blunt_fin/bluntfin.vts", mode=data_dir / "slac_pillbox" / MODE)
 

@@ -156,7 +156,7 @@ def test_duplicate_cells():
     with pytest.raises(MeshError, match=r"cells 0 and 1 have the same four vertices \(2 duplicated cells\).*test\.vtu"):
         # an isolated pair: no face is shared three times, every face looks interior
         prepare(mesh(tets=np.array([[0, 1, 2, 3], [3, 2, 1, 0]])))
-    # a weld that makes two cells coincide is caught the same way
+    # a weld that makes a cell coincide with another is caught too (here: a face in three cells)
     pts = np.vstack([PTS, PTS[4] + 1e-9])
     tets = np.array([[0, 1, 2, 3], [4, 1, 3, 2], [5, 1, 3, 2]])
     with pytest.raises(MeshError, match="non-manifold"):
