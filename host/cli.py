@@ -8,7 +8,6 @@ import pathlib
 import statistics
 import sys
 import time
-import warnings
 
 from .errors import UsageError, VfrayError
 
@@ -124,6 +123,16 @@ def median_stats(runs: list[dict]) -> dict:
     return out
 
 
+def _check_camera_args(args) -> None:
+    """Refuse a bad view before any loading: the same checks Camera makes, on what was given."""
+    from .camera import Camera
+
+    full = args.eye is not None and args.center is not None  # else the mesh decides the frame
+    Camera(eye=args.eye if full else (0.0, 0.0, 1.0), center=args.center if full else (0.0, 0.0, 0.0),
+           up=(args.up or (0.0, 1.0, 0.0)) if full else (0.0, 1.0, 0.0), width=args.width, height=args.height,
+           ortho=args.ortho if args.ortho is not None or args.fov is not None else 1.0, fov=args.fov)
+
+
 def cmd_render(args) -> int:
     from . import output
     from .camera import default_camera
@@ -147,6 +156,7 @@ def cmd_render(args) -> int:
     if args.max_steps is not None and args.max_steps <= 0:
         raise UsageError("--max-steps must be positive", str(args.max_steps))
     scheduler = scheduler_from_args(args)
+    _check_camera_args(args)
     device = open_device(args.device)
 
     t0 = time.perf_counter()
@@ -154,7 +164,6 @@ def cmd_render(args) -> int:
     t1 = time.perf_counter()
     mesh = prepare(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy)
     t2 = time.perf_counter()
-    _log(args, f"vfray: {mesh.summary()}" if hasattr(mesh, "summary") else f"vfray: {len(mesh.tets)} tets")
     camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
                             ortho=args.ortho, fov=args.fov)
     if args.tf:
@@ -188,11 +197,11 @@ def cmd_render(args) -> int:
     if args.stats:
         output.write_json(args.stats, stats)
     if stats["rays"] == 0:
-        warnings.warn("nothing of the mesh is in view: wrote an empty image", stacklevel=1)
         print("vfray: warning: nothing of the mesh is in view; wrote an empty image", file=sys.stderr)
     if stats["lost_rays"]:
         print(f"vfray: warning: {stats['lost_rays']} ray(s) not integrated in full {stats['lost_detail']}", file=sys.stderr)
     ts = stats["timings_s"]
+    _log(args, f"vfray: {mesh.summary()}")
     _log(args, f"vfray: {out} {camera.width}x{camera.height} on {device.name}, {scheduler.label()}: "
                f"traverse {ts['traverse']:.3f} s, total {ts['total']:.3f} s, {stats['rays']} rays, "
                f"{stats['cell_steps']} cell steps ({stats['steps_per_s'] / 1e6:.1f} M/s)")

@@ -15,7 +15,7 @@ from vfray.errors import UsageError
 # name -> (type, default, help); shared by every scheduler
 CACHE_PARAMS = {
     "face_cache": (str, "none", "face-buffer cache: none | hash (seed §6.2)"),
-    "cache_size": (int, 64, "entries of the hash table (rounded up to a power of two)"),
+    "cache_size": (int, 256, "entries of the hash table (rounded up to a power of two)"),
 }
 
 

@@ -23,7 +23,7 @@ class FaceScheduler(SchedulerBase):
     | batch | 0 (auto: all) | visible faces per launch (GPU watchdogs) |
     | group | 0 (auto) | work-group size (with the cache: group x cache_size tables must fit in local memory) |
     | face_cache | none | `hash`: per-work-item face-buffer cache |
-    | cache_size | 64 | hash-table entries |
+    | cache_size | 256 | hash-table entries |
     """
 
     name = "face"

@@ -92,7 +92,7 @@ class PixListScheduler(SchedulerBase):
     | batch | 0 (auto) | t: rays per pixList = work-items per launch (CPU 2^16, GPU 2048 per compute unit) |
     | group | 0 (auto) | work-group size |
     | face_cache | none | `hash`: cache shared by the work-group |
-    | cache_size | 64 | hash-table entries |
+    | cache_size | 256 | hash-table entries |
     """
 
     name = "pixlist"

@@ -31,7 +31,7 @@ class RayScheduler(SchedulerBase):
     | batch | 0 (auto: 2^20) | rays per launch: short launches keep GPU watchdogs happy |
     | group | 0 (auto) | work-group size |
     | face_cache | none | `hash`: a face-buffer cache shared by the work-group, tagged per visible face |
-    | cache_size | 64 | hash-table entries |
+    | cache_size | 256 | hash-table entries |
     """
 
     name = "ray"

@@ -63,7 +63,7 @@ class TileScheduler(SchedulerBase):
     | group | 0 (auto) | work-items per group |
     | batch | 0 (auto: all) | sets per launch (GPU watchdogs) |
     | face_cache | none | `hash`: cache shared by the group, kept across the set |
-    | cache_size | 64 | hash-table entries |
+    | cache_size | 256 | hash-table entries |
     """
 
     name = "tile"

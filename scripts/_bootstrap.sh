@@ -13,7 +13,11 @@ STAMP="$VENV/.vfray-installed"
 WANT="$(cat "$REPO/setup.cfg" "$REPO/pyproject.toml" | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ] || ! "$VENV/bin/python" -c "import vfray" 2>/dev/null; then
     echo "vfray: installing vfray and its dependencies into $VENV" >&2
-    "$VENV/bin/python" -m pip install --quiet --upgrade pip >&2
-    "$VENV/bin/python" -m pip install --quiet -e "$REPO[test]" >&2
+    LOG="$VENV/install.log"
+    if ! { "$VENV/bin/python" -m pip install --upgrade pip && "$VENV/bin/python" -m pip install -e "$REPO[test]"; } >"$LOG" 2>&1; then
+        tail -n 30 "$LOG" >&2
+        echo "vfray: installation failed; full log in $LOG" >&2
+        exit 1
+    fi
     echo "$WANT" > "$STAMP"
 fi

@@ -1,0 +1,113 @@
+"""The command line end to end: outputs, stats keys, errors as one line, no partial files."""
+
+import json
+import subprocess
+import sys
+
+import meshio
+import numpy as np
+import pytest
+
+import meshgen
+from vfray.cli import main
+from vfray.output import read_exr
+
+STATS_KEYS = {"device", "scheduler", "width", "height", "timings_s", "rays", "segments", "cell_steps",
+              "steps_per_s", "lost_rays", "mesh", "device_mesh_bytes"}
+TIMING_KEYS = {"load", "preprocess", "build", "visible_faces", "scan", "traverse", "readback", "total"}
+MESH_KEYS = {"points", "tets", "boundary_faces", "inverted_fixed", "degenerate"}
+
+
+@pytest.fixture(scope="module")
+def small_vtu(tmp_path_factory):
+    pts, tets = meshgen.grid_mesh(3, 3, 3)
+    s = pts[:, 0] + pts[:, 1] ** 2
+    path = tmp_path_factory.mktemp("mesh") / "grid.vtu"
+    meshio.write(str(path), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": s}))
+    return path
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_render_writes_exr_png_stats(small_vtu, tmp_path, capsys):
+    exr, png, st = tmp_path / "o.exr", tmp_path / "o.png", tmp_path / "s.json"
+    code, _, err = run(["render", small_vtu, "-o", exr, "--png", png, "--stats", st, "--width", 32, "--height", 24,
+                        "--repeat", 2, "--device", "pocl"], capsys)
+    assert code == 0, err
+    img = read_exr(exr)
+    assert img.shape == (24, 32, 4) and img.dtype == np.float32
+    assert img[..., 3].max() > 0.05 and np.all(img[..., 3] <= 1) and np.all(img[..., :3] >= 0)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    stats = json.loads(st.read_text())
+    assert STATS_KEYS <= set(stats)
+    assert TIMING_KEYS <= set(stats["timings_s"])
+    assert MESH_KEYS <= set(stats["mesh"])
+    assert stats["mesh"]["tets"] == 162 and stats["lost_rays"] == 0 and stats["repeat"] == 2
+    assert stats["rays"] == int(np.count_nonzero(img[..., 3] > 0))
+
+
+def test_every_scheduler_from_the_command_line(small_vtu, tmp_path, capsys):
+    images = {}
+    for sched in ("ray", "pixlist", "face", "tile"):
+        out = tmp_path / f"{sched}.exr"
+        code, _, err = run(["render", small_vtu, "-o", out, "--width", 20, "--height", 20, "--scheduler", sched,
+                            "--face-cache", "hash", "--quiet"], capsys)
+        assert code == 0, err
+        images[sched] = read_exr(out)
+    for sched, img in images.items():
+        assert np.abs(img - images["ray"]).max() <= 1e-5, sched
+
+
+def test_scheduler_help(capsys):
+    code, out, _ = run(["render", "x.vtu", "--scheduler", "help"], capsys)
+    assert code == 0
+    for name in ("ray", "pixlist", "face", "tile"):
+        assert f"{name}:" in out
+
+
+@pytest.mark.parametrize("args,code,needle", [
+    (["render", "{m}", "--scheduler", "nope"], 2, "unknown scheduler 'nope'"),
+    (["render", "{m}", "--scheduler", "face", "--tiles", "4"], 2, "unknown option(s) tiles"),
+    (["render", "{m}", "--device", "no-such-device"], 1, "unknown device 'no-such-device'"),
+    (["render", "{m}", "--fov", "190"], 1, "--fov must lie in (0, 180)"),
+    (["render", "{m}", "--width", "0"], 1, "width and height must be positive"),
+    (["render", "{m}", "--eye", "1", "1", "1", "--center", "1", "1", "1"], 1, "--eye equals --center"),
+    (["render", "{m}", "--eye", "0", "0", "5", "--center", "0", "0", "0", "--up", "0", "0", "1"], 1, "parallel"),
+    (["render", "{m}", "-o", "/nonexistent/dir/x.exr"], 1, "output folder does not exist"),
+    (["render", "{m}", "--bogus-flag"], 2, "unrecognized arguments"),
+])
+def test_errors_are_one_line(small_vtu, tmp_path, capsys, args, code, needle):
+    args = [a.replace("{m}", str(small_vtu)) for a in args]
+    if "-o" not in args:
+        args += ["-o", str(tmp_path / "x.exr")]
+    got, _, err = run(args, capsys)
+    assert got == code
+    assert err.startswith("vfray: ") and needle in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.glob("*.exr")) and not list(tmp_path.glob(".*"))  # nothing written, not even a temp
+
+
+def test_bad_tf_is_an_error_naming_the_entry(small_vtu, tmp_path, capsys):
+    tf = tmp_path / "tf.json"
+    tf.write_text(json.dumps({"color": [[0, 1, 0, 0], [1, 0, 1, 0]], "extinction": [[0, 1], [1, -2]]}))
+    code, _, err = run(["render", small_vtu, "--tf", tf, "-o", tmp_path / "x.exr"], capsys)
+    assert code == 1 and "'extinction' entry 1 is negative" in err
+
+
+def test_nothing_in_view_writes_empty_image(small_vtu, tmp_path, capsys):
+    out = tmp_path / "e.exr"
+    code, _, err = run(["render", small_vtu, "-o", out, "--eye", "50", "0", "5", "--center", "50", "0", "0",
+                        "--ortho", "1", "--width", 8, "--height", 8], capsys)
+    assert code == 0 and "nothing of the mesh is in view" in err
+    assert np.all(read_exr(out) == 0)
+
+
+def test_devices_and_module_entry(capsys):
+    code, out, _ = run(["devices"], capsys)
+    assert code == 0 and "0:0" in out
+    p = subprocess.run([sys.executable, "-m", "vfray", "devices"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0 and "0:0" in p.stdout
