@@ -32,7 +32,7 @@ DAW_Y_ASYM = 5.0         # pieces on [0.5, 5), y*F(y) = q(1/y^2) above
 DAW_DEG, DAW_SMALL_DEG, DAW_ASYM_DEG = 7, 4, 5
 
 # ea_weights regimes by s = (x_f + x_b)/2 (see the measured errors in tests/test_integrate.py).
-EA_S_POLY = 0.125        # bivariate Taylor series, no transcendental call
+EA_S_POLY = 0.25          # bivariate Taylor series, no transcendental call
 EA_SERIES_TOL = 1e-8     # drop a series term whose largest relative contribution at s = EA_S_POLY is below this
 EA_GAUSS = ((1.0, 6), (2.0, 8))  # (upper s, Gauss-Legendre node count); closed forms above
 
@@ -51,16 +51,15 @@ def split_hi_lo(v: float) -> tuple[float, float]:
     return hi, float(np.float32(v - hi))
 
 
-def fit_poly(f, lo: float, hi: float, deg: int, centre: float = 0.0, var=lambda x: x):
-    """Near-minimax (weighted least squares on Chebyshev points) fit of f in powers of var(x) - centre, relative weighting."""
+def fit_poly(f, lo: float, hi: float, deg: int, centre: float):
+    """Near-minimax fit of f on [lo, hi] in powers of x - centre: least squares on Chebyshev points, weighted by 1/f (relative)."""
     k = np.arange(16 * deg + 16)
     x = lo + (hi - lo) * (np.cos(np.pi * (k + 0.5) / len(k)) + 1) / 2
     y = f(x)
-    t = var(x) - centre
-    p = Polynomial.fit(t, y, deg, w=1 / np.abs(y))
+    p = Polynomial.fit(x - centre, y, deg, w=1 / np.abs(y))
     c = p.convert(domain=[-1, 1], window=[-1, 1]).coef
     xs = np.linspace(lo, hi, 4001)
-    err = np.max(np.abs(np.polyval(c[::-1], var(xs) - centre) / f(xs) - 1))
+    err = np.max(np.abs(np.polyval(c[::-1], xs - centre) / f(xs) - 1))
     return c, err
 
 
@@ -197,7 +196,7 @@ def _series(kmax: int):
     return alpha, D
 
 
-def ea_series(report: list) -> tuple[str, list, dict]:
+def ea_series(report: list) -> str:
     s0 = EA_S_POLY
     alpha, D = _series(16)
     # Term s^j delta^m contributes at most |c| s0^(j+m) (|delta| <= s); weights are >= s/3.
@@ -238,7 +237,7 @@ def ea_series(report: list) -> tuple[str, list, dict]:
     lines.append(f"    return (s * s) * ({horner(polys[0], 's')}) + delta * D;")
     lines.append("}")
     report.append(f"ea series s<={s0}: {n_terms} coefficients (alpha {na}, D {[len(p) for p in polys]})")
-    return "\n".join(lines), polys, {"alpha": [float(alpha[(j, 0)]) for j in range(1, na + 1)]}
+    return "\n".join(lines)
 
 
 def ea_gauss(report: list) -> str:
@@ -283,7 +282,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     report: list = []
     sp = special_tables(report)
-    series, _, _ = ea_series(report)
+    series = ea_series(report)
     gauss = ea_gauss(report)
     targets = {CL / "vf_special.h": {"erfcx": sp["erfcx"], "dawson": sp["dawson"]},
                CL / "vf_integrate.h": {"ea_series": series, "ea_gauss": gauss}}

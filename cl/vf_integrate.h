@@ -1,0 +1,166 @@
+/* Exact emission-absorption integral over one piece of a ray segment on which extinction
+ * and colour are linear in t (Williams & Max 1992, "A volume density optical model";
+ * the same integral as VTK's vtkUnstructuredGridLinearRayIntegrator).
+ *
+ * With x_f = D tau_f, x_b = D tau_b (optical depths at the piece's ends, D its length) the
+ * optical depth from the front to the fraction u of the piece is
+ *   phi(u) = x_f u + (x_b - x_f) u^2 / 2,   phi(1) = s = (x_f + x_b)/2,   zeta = e^-s,
+ * and integrating C = int c tau T dt by parts gives
+ *   C = c_f w_f + c_b w_b,  w_f = 1 - Psi,  w_b = Psi - zeta,  Psi = int_0^1 e^-phi(u) du,
+ *   w_f = int_0^1 (1-u) phi'(u) e^-phi(u) du,  w_b = int_0^1 u phi'(u) e^-phi(u) du,
+ * so the piece's opacity is w_f + w_b = 1 - zeta.  Nothing is sampled: the regimes below
+ * all evaluate this integral to a few float32 ulps (measured <= 4e-7 relative, 2e-7
+ * absolute: tests/test_integrate.py), chosen by s:
+ *   s <= 1/4   bivariate Taylor series, no transcendental call, ~1 exp's time (most steps);
+ *   s <= 1, 2  Gauss-Legendre, 6 or 8 nodes, on the positive integrands above, 1 exp per
+ *              node: the integrand is entire, so the rule converges geometrically;
+ *   s > 2      closed forms in erfcx / Dawson (vf_special.h): 1 exp, 1 sqrt.
+ * The closed forms cancel for thin pieces (Psi -> 1 and w ~ s: relative error ~ 1e-6/s in
+ * float32, 1.6e-5 at s = 1/8), which is why the series and the quadrature exist. */
+#ifndef VF_INTEGRATE_H
+#define VF_INTEGRATE_H
+#pragma OPENCL FP_CONTRACT OFF
+
+#include "vf_special.h"
+
+/* BEGIN GENERATED ea_series (scripts/gen_special_coeffs.py) */
+#define EA_S_POLY 2.500000000e-01f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_POLY dropped */
+/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 7 terms; s + ... leaves one rounding on the leading term */
+inline float ea_series_alpha(float s)
+{
+    return s + s * (s * (-5.000000000e-01f + s * (1.666666716e-01f + s * (-4.166666791e-02f + s * (8.333333768e-03f + s * (-1.388888923e-03f + s * (1.984127011e-04f)))))));
+}
+/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 27 terms */
+inline float ea_series_D(float s, float delta)
+{
+    float D = -6.012506219e-06f;
+    D = (-1.322751341e-04f + s * (6.613756705e-05f + s * (-1.803751729e-05f))) + delta * D;
+    D = (-2.380952472e-03f + s * (1.190476236e-03f + s * (-3.306878207e-04f + s * (6.613756705e-05f)))) + delta * D;
+    D = (-3.333333507e-02f + s * (1.666666754e-02f + s * (-4.761904944e-03f + s * (9.920635493e-04f + s * (-1.653439103e-04f + s * (2.314814810e-05f)))))) + delta * D;
+    D = (-3.333333433e-01f + s * (1.666666716e-01f + s * (-5.000000075e-02f + s * (1.111111138e-02f + s * (-1.984127099e-03f + s * (2.976190590e-04f + s * (-3.858024866e-05f))))))) + delta * D;
+    return (s * s) * (1.666666716e-01f + s * (-8.333333582e-02f + s * (2.500000037e-02f + s * (-5.555555690e-03f + s * (9.920635493e-04f + s * (-1.488095295e-04f)))))) + delta * D;
+}
+/* END GENERATED ea_series */
+
+/* BEGIN GENERATED ea_gauss (scripts/gen_special_coeffs.py) */
+/* node i: (u - u^2/2, u^2/2, 1 - u, u); weight i: (W (1-u), W u), W the Gauss-Legendre weight on [0,1] */
+__constant float4 EA_GL_NODE[14] = {
+    (float4)(3.319519758e-02f, 5.700458423e-04f, 9.662347436e-01f, 3.376524150e-02f),
+    (float4)(1.550479233e-01f, 1.434738468e-02f, 8.306046724e-01f, 1.693953127e-01f),
+    (float4)(3.082278073e-01f, 7.246259600e-02f, 6.193096042e-01f, 3.806903958e-01f),
+    (float4)(4.275374115e-01f, 1.917721927e-01f, 3.806903958e-01f, 6.193096042e-01f),
+    (float4)(4.856526256e-01f, 3.449520767e-01f, 1.693953127e-01f, 8.306046724e-01f),
+    (float4)(4.994299412e-01f, 4.668048024e-01f, 3.376524150e-02f, 9.662347436e-01f),
+    (float4)(1.965796016e-02f, 1.971119345e-04f, 9.801449180e-01f, 1.985507086e-02f),
+    (float4)(9.649869800e-02f, 5.168064963e-03f, 8.983332515e-01f, 1.016667634e-01f),
+    (float4)(2.090938538e-01f, 2.813993767e-02f, 7.627661824e-01f, 2.372337878e-01f),
+    (float4)(3.249353170e-01f, 8.334737271e-02f, 5.917173028e-01f, 4.082826674e-01f),
+    (float4)(4.166526198e-01f, 1.750646979e-01f, 4.082826674e-01f, 5.917173028e-01f),
+    (float4)(4.718600512e-01f, 2.909061313e-01f, 2.372337878e-01f, 7.627661824e-01f),
+    (float4)(4.948319495e-01f, 4.035013020e-01f, 1.016667634e-01f, 8.983332515e-01f),
+    (float4)(4.998028874e-01f, 4.803420305e-01f, 1.985507086e-02f, 9.801449180e-01f),
+};
+__constant float2 EA_GL_WEIGHT[14] = {
+    (float2)(8.276984096e-02f, 2.892406657e-03f),
+    (float2)(1.498251259e-01f, 3.055565804e-02f),
+    (float2)(1.448917985e-01f, 8.906517178e-02f),
+    (float2)(8.906517178e-02f, 1.448917985e-01f),
+    (float2)(3.055565804e-02f, 1.498251259e-01f),
+    (float2)(2.892406657e-03f, 8.276984096e-02f),
+    (float2)(4.960931838e-02f, 1.004949911e-03f),
+    (float2)(9.988613427e-02f, 1.130437944e-02f),
+    (float2)(1.196424142e-01f, 3.721090779e-02f),
+    (float2)(1.073031351e-01f, 7.403875142e-02f),
+    (float2)(7.403875142e-02f, 1.073031351e-01f),
+    (float2)(3.721090779e-02f, 1.196424142e-01f),
+    (float2)(1.130437944e-02f, 9.988613427e-02f),
+    (float2)(1.004949911e-03f, 4.960931838e-02f),
+};
+#define EA_GL0_S 1.000000000e+00f   /* s <= this: 6 nodes from EA_GL_NODE[0] */
+#define EA_GL0_FIRST 0
+#define EA_GL0_N 6
+#define EA_GL1_S 2.000000000e+00f   /* s <= this: 8 nodes from EA_GL_NODE[6] */
+#define EA_GL1_FIRST 6
+#define EA_GL1_N 8
+/* END GENERATED ea_gauss */
+
+#define EA_SQRTPI_2 0.886226925f   /* sqrt(pi)/2 */
+
+
+/* 1 - zeta = 1 - exp(-(x_f+x_b)/2) as -expm1: no cancellation for thin pieces (x ~ 1e-12) */
+inline float ea_alpha(float x_f, float x_b)
+{
+    return -expm1(-0.5f * (x_f + x_b));
+}
+
+/* Thin piece, s <= EA_S_POLY.  In s and delta = (x_b - x_f)/2, phi(u) = s u - delta u(1-u);
+ * the series of alpha = w_f + w_b and of D = w_f - w_b (derived in the generator) need 34
+ * coefficients in all, against ~50 for w_f and w_b separately at the same truncation
+ * (the delta^m terms carry (m!)^2/(2m+1)! and die fast).  w_f, w_b >= alpha/3 here, so
+ * (alpha +- D)/2 does not cancel.  Cost: ~40 mul + ~40 add, no transcendental, no table. */
+inline float2 ea_weights_series(float x_f, float x_b, float s)
+{
+    const float alpha = ea_series_alpha(s);
+    const float D = ea_series_D(s, 0.5f * x_b - 0.5f * x_f);
+    return (float2)(0.5f * (alpha + D), 0.5f * (alpha - D));
+}
+
+/* Moderate piece: n-point Gauss-Legendre on w_f = int (1-u) phi' e^-phi, w_b = int u phi' e^-phi.
+ * phi and phi' are written with non-negative node coefficients (EA_GL_NODE) so neither cancels. */
+inline float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
+{
+    float wf = 0.0f, wb = 0.0f;
+    for (int i = first; i < first + n; ++i) {
+        const float4 g = EA_GL_NODE[i];
+        const float2 W = EA_GL_WEIGHT[i];
+        const float phi = x_f * g.x + x_b * g.y;
+        const float e = (x_f * g.z + x_b * g.w) * exp(-phi);   /* phi'(u) e^-phi(u) */
+        wf += W.x * e;
+        wb += W.y * e;
+    }
+    return (float2)(wf, wb);
+}
+
+/* Thick piece, s > 2: zeta < 0.14 and Psi <= sqrt(pi)/(2 sqrt s) < 0.63 (phi(u) >= s u^2), so
+ * 1 - Psi and Psi - zeta lose at most ~2 bits; measured <= 4e-7 relative.
+ * tau increasing, a = (x_b - x_f)/2, x0 = x_f/(2 sqrt a), x1 = sqrt a + x0:
+ *   Psi = sqrt(pi)/(2 sqrt a) [erfcx(x0) - zeta erfcx(x1)]   (erfcx decreasing: bracket >= (1-zeta) erfcx(x0));
+ * tau decreasing, a' = (x_f - x_b)/2, y0 = x_b/(2 sqrt a'), y1 = sqrt a' + y0:
+ *   Psi = [F(y1) - zeta F(y0)] / sqrt a';
+ * equal: Psi = (1 - zeta)/x.  Nearly equal ends stay accurate: x0, y0 grow like 1/sqrt a and
+ * the scaled functions follow their asymptotic tails.  Cost: exp, sqrt, 2 div, 2 special functions. */
+inline float2 ea_weights_closed(float x_f, float x_b, float s)
+{
+    const float zeta = exp(-s);
+    float psi;
+    if (x_b > x_f) {
+        const float ra = sqrt(0.5f * x_b - 0.5f * x_f);
+        const float x0 = (0.5f * x_f) / ra;
+        psi = EA_SQRTPI_2 * ((sf_erfcx(x0) - zeta * sf_erfcx(ra + x0)) / ra);
+    } else if (x_b < x_f) {
+        const float ra = sqrt(0.5f * x_f - 0.5f * x_b);
+        const float y0 = (0.5f * x_b) / ra;
+        psi = (sf_dawson(ra + y0) - zeta * sf_dawson(y0)) / ra;
+    } else {
+        psi = (1.0f - zeta) / x_f;
+    }
+    return (float2)(1.0f - psi, psi - zeta);
+}
+
+/* (w_f, w_b) for x_f, x_b >= 0 (+inf allowed: the piece is opaque at its front, (1, 0)).
+ * Premultiplied colour c_f w_f + c_b w_b, opacity w_f + w_b = 1 - zeta (to ~1 ulp of ea_alpha).
+ * Both in [0, 1]; NaN in gives NaN out. */
+inline float2 ea_weights(float x_f, float x_b)
+{
+    /* one rounding, and denormals survive; x_f + x_b overflows only past 1.7e38, where inf -> (1, 0) is right */
+    const float s = 0.5f * (x_f + x_b);
+    float2 w;
+    if (s <= EA_S_POLY) w = ea_weights_series(x_f, x_b, s);
+    else if (s <= EA_GL0_S) w = ea_weights_gauss(x_f, x_b, EA_GL0_FIRST, EA_GL0_N);
+    else if (s <= EA_GL1_S) w = ea_weights_gauss(x_f, x_b, EA_GL1_FIRST, EA_GL1_N);
+    else if (s < INFINITY) w = ea_weights_closed(x_f, x_b, s);
+    else return isnan(s) ? (float2)(s, s) : (float2)(1.0f, 0.0f);
+    return clamp(w, 0.0f, 1.0f);
+}
+
+#endif
