@@ -15,6 +15,7 @@ __all__ = ["FACE_VERTS", "Mesh", "TetMesh", "prepare", "from_arrays", "load_tet_
 # Face i is opposite vertex i; listed counter-clockwise seen from outside for a positive tet.
 FACE_VERTS = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 NAN_POLICIES = ("error", "drop")
+_PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
 
 
 @dataclass
@@ -52,17 +53,14 @@ def _det6(corners: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", u, np.cross(v, w))
 
 
-def _face_keys(tets: np.ndarray, n_points: int) -> tuple[np.ndarray | None, np.ndarray]:
-    """Per half-face t*4+i: its sorted vertex triple (h,3), and an int64 key packing it when ids fit 21 bits."""
+def _face_triples(tets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sorted vertex ids (lo, mid, hi) of every half-face t*4+i."""
     tets = tets.astype(np.int64, copy=False)
     a, b, c = (tets[:, FACE_VERTS[:, j]].ravel() for j in range(3))
     # min/max arithmetic sorts the triples several times faster than np.sort(axis=1)
     lo = np.minimum(np.minimum(a, b), c)
     hi = np.maximum(np.maximum(a, b), c)
-    tri = np.stack([lo, a + b + c - lo - hi, hi], axis=1)
-    if n_points < 2**21:  # three 21-bit ids fit in 63 bits
-        return (lo << 42) | (tri[:, 1] << 21) | hi, tri
-    return None, tri
+    return lo, a + b + c - lo - hi, hi
 
 
 def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tuple[np.ndarray, int]:
@@ -71,26 +69,28 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
     A triangle used by more than two tets, or two tets with the same vertices, is a MeshError.
     """
     m = len(tets)
-    key, tri = _face_keys(tets, n_points)
-    if key is not None:
+    lo, mid, hi = _face_triples(tets)
+    if n_points < 2**21:  # three 21-bit ids pack into one int64 key: one argsort
+        key = (lo << 42) | (mid << 21) | hi
         order = np.argsort(key, kind="stable")
         sk = key[order]
         new = np.empty(len(sk), bool)
         new[:1] = True
         np.not_equal(sk[1:], sk[:-1], out=new[1:])
     else:  # ids too large to pack: lexsort on the three columns instead
-        order = np.lexsort((tri[:, 2], tri[:, 1], tri[:, 0]))
-        st = tri[order]
-        new = np.empty(len(st), bool)
+        order = np.lexsort((hi, mid, lo))
+        new = np.zeros(len(order), bool)
         new[:1] = True
-        np.any(st[1:] != st[:-1], axis=1, out=new[1:])
+        for col in (lo, mid, hi):
+            sc = col[order]
+            new[1:] |= sc[1:] != sc[:-1]
     starts = np.flatnonzero(new)
     sizes = np.diff(np.append(starts, len(order)))
     if sizes.size and sizes.max() > 2:
         bad = np.flatnonzero(sizes > 2)
         s0 = starts[bad[0]]
         hfs = np.sort(order[s0 : s0 + sizes[bad[0]]])
-        verts = tuple(int(x) for x in tri[hfs[0]])
+        verts = (int(lo[hfs[0]]), int(mid[hfs[0]]), int(hi[hfs[0]]))
         raise MeshError(
             f"non-manifold mesh: face {verts} is shared by {len(hfs)} tets {[int(h) // 4 for h in hfs]} "
             f"({len(bad)} such face{'s' if len(bad) > 1 else ''})",
@@ -104,11 +104,11 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
     nbr = nbr.reshape(m, 4)
     # Two faces of a tet span all four of its vertices, so two tets that share two faces are the
     # same cell twice: every face of the pair would look interior, and rays would loop between them.
-    other = np.where(nbr >= 0, nbr // 4, -1 - np.arange(4))
+    other = nbr >> 2  # the neighbour tet; -1 stays -1 on the boundary
     dup = np.zeros(m, bool)
     for i in range(3):
         for j in range(i + 1, 4):
-            dup |= other[:, i] == other[:, j]
+            dup |= (other[:, i] == other[:, j]) & (other[:, i] >= 0)
     if dup.any():
         t = int(np.flatnonzero(dup)[0])
         u = int(next(x for x in other[t] if x >= 0 and (other[t] == x).sum() > 1))
@@ -172,8 +172,8 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
       their faces would pair with each other inside one cell.
     - inverted tets are reoriented by swapping local vertices 2 and 3.
     - zero-volume tets (float64 det of the float32 coordinates exactly 0, or two corners at the same
-      float32 position; Blunt Fin has 77, README pitfall 2) are kept and counted: no tolerance, as
-      Blunt Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
+      float32 position; Blunt Fin has 77, README pitfall 2) are kept and counted. No tolerance: Blunt
+      Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
     - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, pitfall 3).
     - points no tet uses are removed, so bounds and the scalar range are those of the rendered mesh.
     """
@@ -235,24 +235,32 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         rep[idx] = idx[_weld(points[idx], weld)]
         counts["welded"] = int((rep != np.arange(n)).sum())
         tets = rep[tets]
-    s = np.sort(tets, axis=1)
-    distinct = (s[:, 1:] != s[:, :-1]).all(axis=1)
+    distinct = np.ones(len(tets), bool)
+    for a, b in _PAIRS:
+        distinct &= tets[:, a] != tets[:, b]
     counts["dropped_collapsed"] = int(len(tets) - distinct.sum())
     tets = tets[distinct]
     counts["dropped_cells"] = counts["dropped_nan"] + counts["dropped_collapsed"]
     if len(tets) == 0:
         raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)", src)
 
+    used = np.zeros(n, bool)
+    used[tets.ravel()] = True
+
     # 4. orientation on the float32 coordinates (README pitfall 6: the 5-tet split mixes signs).
-    corners = p32[tets].astype(np.float64)
-    det = _det6(corners)
+    p64 = p32.astype(np.float64)
+    det = _det6(p64[tets])
     inverted = det < 0
     tets[inverted] = tets[inverted][:, [0, 1, 3, 2]]
     counts["inverted_fixed"] = int(inverted.sum())
     # Zero volume means det exactly 0 or two coincident corners: with b == c the rounded triple
-    # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, pitfall 2).
-    zero = det == 0
-    for a, b in ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)):
+    # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, pitfall 2). That
+    # rounding error is below 1e-12 * diagonal^3, so only cells under that bound need the check.
+    diag = float(np.linalg.norm(p32[used].max(axis=0).astype(np.float64) - p32[used].min(axis=0)))
+    cand = np.flatnonzero(np.abs(det) <= 1e-12 * diag**3)
+    corners = p64[tets[cand]]
+    zero = det[cand] == 0
+    for a, b in _PAIRS:
         zero |= (corners[:, a] == corners[:, b]).all(axis=1)
     counts["degenerate"] = int(zero.sum())
 
@@ -260,8 +268,6 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     nbr, nfaces = adjacency(tets, n, src)
 
     # 6. drop unused points and renumber.
-    used = np.zeros(n, bool)
-    used[tets.ravel()] = True
     counts["unused_points"] = int(n - used.sum())
     if counts["unused_points"]:
         renum = np.cumsum(used) - 1

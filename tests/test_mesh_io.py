@@ -57,7 +57,7 @@ def test_dataset_counts_match_the_paper(tet_meshes, name):
     assert c["degenerate"] == ndegenerate  # Blunt Fin's collapsed edge gives 77 (README pitfall 2): kept
     assert tm.scalar_name == scalar
     assert tm.scalar_range[0] == pytest.approx(lo, abs=1e-3 if lo > 1e-3 else 1e-11)
-    assert tm.scalar_range[1] == pytest.approx(hi, rel=1e-3)
+    assert tm.scalar_range[1] == pytest.approx(hi, rel=1e-4, abs=1e-3)
 
 
 @pytest.mark.parametrize("name", list(DATASETS))
