@@ -171,7 +171,7 @@ def cmd_render(args) -> int:
     else:
         import numpy as np
 
-        tf = tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])))
+        tf = tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
     renderer = Renderer(mesh, device, max_steps=args.max_steps)
     build_s = renderer.warm_build(scheduler)
     runs = []

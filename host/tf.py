@@ -102,14 +102,21 @@ def load(path) -> TransferFunction:
     return from_dict(data, str(path))
 
 
-def default(scalar_range, length_scale: float) -> TransferFunction:
-    """Cool-to-warm colour over the scalar range; extinction ramps up with the scalar so that the
-    top of the range has optical depth about 4 across the mesh (`length_scale`, e.g. its diagonal)."""
+def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
+    """An informative default: cool-to-warm colour over the 1st-99th percentile of VALUES (the
+    mesh's scalars; the range when not given), and an extinction that rises with the percentile
+    rank, so the rare high values glow through a faint body; optical depth about 6 across the
+    mesh (`length_scale`, e.g. its diagonal) at the top."""
     lo, hi = float(scalar_range[0]), float(scalar_range[1])
-    if not hi > lo:
-        hi = lo + 1.0
-    span = hi - lo
-    color = np.array([[lo + t * span, r, g, b] for t, r, g, b in COOL_TO_WARM])
-    tau_max = 4.0 / max(length_scale, 1e-30)
-    ext = np.array([[lo, 0.0], [lo + 0.15 * span, 0.05 * tau_max], [lo + 0.6 * span, 0.5 * tau_max], [hi, tau_max]])
+    if values is not None and np.size(values):
+        q = np.percentile(np.asarray(values, dtype=np.float64), [1, 5, 25, 50, 75, 95, 99])
+    else:
+        q = lo + (hi - lo) * np.array([0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99])
+    if not q[-1] > q[0]:
+        q = q[0] + np.linspace(0.0, 1.0, len(q))
+    q = np.maximum.accumulate(q)
+    span = q[-1] - q[0]
+    color = np.array([[q[0] + t * span, r, g, b] for t, r, g, b in COOL_TO_WARM])
+    tau_max = 6.0 / max(length_scale, 1e-30)
+    ext = np.column_stack([q, tau_max * np.array([0.0, 0.01, 0.03, 0.08, 0.2, 0.6, 1.0])])
     return TransferFunction(color, ext)
