@@ -286,7 +286,8 @@ def _plot3d_header(raw: bytes, path: str, what: str, need, max_pad: int) -> tupl
 
 def _load_plot3d(path: str, qpath: str | None) -> Mesh:
     raw = _read_bytes(path)
-    order, dims, layout = _plot3d_header(raw, path, "grid", lambda n: [("plain", 12 + 12 * n), ("iblank", 12 + 16 * n)], _PLOT3D_PAD)
+    layouts = lambda n: [("plain", 12 + 12 * n), ("iblank", 12 + 16 * n)]  # noqa: E731  (pitfall 4)
+    order, dims, layout = _plot3d_header(raw, path, "grid", layouts, _PLOT3D_PAD)
     n = dims[0] * dims[1] * dims[2]
     xyz = np.frombuffer(raw, f"{order}f4", 3 * n, offset=12).reshape(3, n)
     points = np.ascontiguousarray(xyz.T, dtype=np.float64)
@@ -636,7 +637,12 @@ def _load_havs_off(path: str) -> Mesh:
 _SPLITTERS = {"tetra": (4, None), "hexahedron": (8, split_hexahedra), "wedge": (6, split_wedges), "pyramid": (5, split_pyramids)}
 # meshio's higher-order volume cells list their corner nodes first (VTK / Gmsh convention).
 _HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
-_LAGRANGE = {f"VTK_LAGRANGE_{k}": v for k, v in (("TETRAHEDRON", "tetra"), ("HEXAHEDRON", "hexahedron"), ("WEDGE", "wedge"), ("PYRAMID", "pyramid"))}
+_LAGRANGE = {
+    "VTK_LAGRANGE_TETRAHEDRON": "tetra",
+    "VTK_LAGRANGE_HEXAHEDRON": "hexahedron",
+    "VTK_LAGRANGE_WEDGE": "wedge",
+    "VTK_LAGRANGE_PYRAMID": "pyramid",
+}
 _IGNORABLE = re.compile(r"^(vertex|line\d*|triangle\d*|quad\d*|polygon\d*|VTK_LAGRANGE_(CURVE|TRIANGLE|QUADRILATERAL))$")
 
 
