@@ -81,7 +81,7 @@ inline void cache_store(vf_cache *c, int key, float4 plane, float4 grad)
     const uint h = cache_slot(key);
 #ifdef VF_CACHE_SHARED
     const int old = c->key[h];
-    if (old == -2 || atomic_cmpxchg((__local int *)c->key, old, -2) != old) return; /* another writer */
+    if (old == -2 || atomic_cmpxchg((__local int *)&c->key[h], old, -2) != old) return; /* another writer */
     c->tag[h] = c->cur_tag; c->plane[h] = plane; c->grad[h] = grad;
     mem_fence(CLK_LOCAL_MEM_FENCE);
     atomic_xchg((__local int *)&c->key[h], key);
