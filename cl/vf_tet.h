@@ -41,61 +41,80 @@ typedef struct {
     float3 C;     /* premultiplied colour so far */
     float T;      /* transmittance so far (product of the pieces' zeta) */
     float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
-    int k;        /* TF interval of the current scalar */
     int steps;    /* cells visited */
     int hits, misses;  /* face-buffer cache */
+    /* the TF interval holding the current scalar, kept in registers so a segment that
+     * crosses no breakpoint (most of them) touches no TF memory */
+    int k;             /* s_k <= s < s_{k+1}; -1 below the first breakpoint */
+    float blo, bhi;    /* the interval's bounds (+-inf at the ends) */
+    float slo, inv;    /* lerp origin and 1/(s_{k+1} - s_k), 0 where the TF is clamped */
+    float4 vlo, vhi;   /* (r, g, b, tau) at the interval's ends */
 } vf_acc;
 
 inline int vi(int4 t, int i) { return i == 0 ? t.x : i == 1 ? t.y : i == 2 ? t.z : t.w; }
 
-/* Integrate one segment (t0, s0) -> (t1, s1), s linear in t, split at every TF
- * breakpoint crossed, each piece exact (Williams-Max).  tmin clips perspective rays. */
-inline void seg_integrate(const vf_tf *tf, vf_acc *acc, float t0, float s0, float t1, float s1, float tmin)
+inline void tf_enter(const vf_tf *tf, vf_acc *a, int k)
 {
-    if (t1 <= tmin) { acc->k = tf_locate(tf, s1); return; }
+    a->k = k;
+    a->blo = k >= 0 ? tf->s[k] : -INFINITY;
+    a->bhi = k + 1 < tf->K ? tf->s[k + 1] : INFINITY;
+    if (k >= 0 && k + 1 < tf->K) {
+        a->vlo = tf->v[k]; a->vhi = tf->v[k + 1];
+        a->slo = a->blo; a->inv = 1.0f / (a->bhi - a->blo);
+    } else {
+        a->vlo = a->vhi = tf->v[k < 0 ? 0 : tf->K - 1];
+        a->slo = 0.0f; a->inv = 0.0f;
+    }
+}
+
+inline float4 tf_at(const vf_acc *a, float s)
+{
+    const float w = clamp((s - a->slo) * a->inv, 0.0f, 1.0f);
+    return a->vlo + w * (a->vhi - a->vlo);
+}
+
+/* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */
+inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
+{
+    if (!(D > 0.0f)) return;
+    const float xf = D * va.w, xb = D * vb.w;
+    const float2 w = ea_weights(xf, xb);
+    /* T is carried as a product (no exp per piece); its relative rounding, about 6e-8 a
+     * piece, stays far below the image tolerance, and alpha comes from the summed depth */
+    a->C += a->T * (va.xyz * w.x + vb.xyz * w.y);
+    a->T *= 1.0f - (w.x + w.y);
+    a->tau += 0.5f * (xf + xb);
+}
+
+/* Integrate one segment (t0, s0) -> (t1, s1), s linear in t, split at every TF
+ * breakpoint crossed.  tmin clips perspective rays at the eye. */
+inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float t1, float s1, float tmin)
+{
+    if (t1 <= tmin) {                       /* behind the eye: only keep the interval current */
+        if (!(s1 >= a->blo && s1 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s1));
+        return;
+    }
     if (t0 < tmin) {
         s0 = s0 + (s1 - s0) * ((tmin - t0) / (t1 - t0));
         t0 = tmin;
-        acc->k = tf_locate(tf, s0);
+        if (!(s0 >= a->blo && s0 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s0));
     }
-    float ta = t0, sa = s0;
-    float4 va = tf_eval(tf, acc->k, s0);
+    float ta = t0;
+    float4 va = tf_at(a, s0);
     const float ds = s1 - s0, dt = t1 - t0;
     for (int guard = 0; guard <= tf->K; ++guard) {
-        /* next breakpoint strictly between sa and s1, in the direction of travel */
-        int nk = acc->k;
-        float sb = s1, tb = t1;
-        float4 vb;
-        bool split = false;
-        if (ds > 0.0f && acc->k + 1 < tf->K && tf->s[acc->k + 1] < s1) {
-            nk = acc->k + 1; sb = tf->s[nk]; split = true;
-        } else if (ds < 0.0f && acc->k >= 0 && tf->s[acc->k] > s1 && tf->s[acc->k] < sa) {
-            nk = acc->k - 1; sb = tf->s[acc->k]; split = true;
+        if (s1 >= a->blo && s1 < a->bhi) {  /* the rest lies in this interval */
+            acc_piece(a, t1 - ta, va, tf_at(a, s1));
+            return;
         }
-        if (split) {
-            vb = tf->v[ds > 0.0f ? nk : nk + 1];
-            tb = t0 + dt * ((sb - s0) / ds);
-            tb = clamp(tb, ta, t1);
-        } else {
-            if (ds < 0.0f && acc->k >= 0 && tf->s[acc->k] > s1) nk = acc->k - 1; /* breakpoint at sa itself */
-            vb = tf_eval(tf, nk, s1);
-        }
-        const float D = tb - ta;
-        if (D > 0.0f) {
-            const float xf = D * va.w, xb = D * vb.w;
-            const float2 w = ea_weights(xf, xb);
-            /* T is carried as a product (no exp per piece); its relative rounding, about
-             * 6e-8 a piece, stays far below the image tolerance, and alpha itself comes
-             * from the summed optical depth */
-            acc->C += acc->T * (va.xyz * w.x + vb.xyz * w.y);
-            acc->T *= 1.0f - (w.x + w.y);
-            acc->tau += 0.5f * (xf + xb);
-        }
-        acc->k = nk;
-        if (!split) break;
-        ta = tb; sa = sb; va = vb;
+        const bool up = s1 >= a->bhi;       /* cross the breakpoint in the direction of travel */
+        const float sb = up ? a->bhi : a->blo;
+        const float tb = clamp(t0 + dt * ((sb - s0) / ds), ta, t1);
+        const float4 vb = tf->v[up ? a->k + 1 : a->k];  /* the breakpoint's own value */
+        acc_piece(a, tb - ta, va, vb);
+        tf_enter(tf, a, up ? a->k + 1 : a->k - 1);
+        ta = tb; va = vb;
     }
-    if (ds == 0.0f) acc->k = tf_locate(tf, s1);
 }
 
 /* Trace one ray through the mesh from boundary half-face hf (tet*4 + face), which the
@@ -118,7 +137,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, flo
     acc->C = (float3)(0.0f);
     acc->T = 1.0f;
     acc->tau = 0.0f;
-    acc->k = tf_locate(tf, s_in);
+    tf_enter(tf, acc, tf_locate(tf, s_in));
     acc->steps = 0;
     acc->hits = 0;
     acc->misses = 0;
