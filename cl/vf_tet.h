@@ -149,24 +149,22 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, flo
         const vf_pv pd = ray_project(ray, m->points[D]);
         float eDA, eDB, eDC;
         const int sA = tet_esign(pd, pa, &eDA), sB = tet_esign(pd, pb, &eDB), sC = tet_esign(pd, pc, &eDC);
-        int opp, X, Y;           /* vertex opposite the exit face; exit face (X, Y, D) */
-        float lA, lB, lD;        /* barycentric weights on the exit face (X, Y, D) */
-        vf_pv px, py;
-        if (sA == 1 && sB == -1) {          /* exit (A, B, D) */
-            opp = C; X = A; Y = B; px = pa; py = pb; lA = -eDB; lB = eDA; lD = eAB;
-            eBC = -eDB; eCA = eDA;                       /* new (A, B, C) := (A, B, D) */
-        } else if (sB == 1 && sC == -1) {   /* exit (B, C, D) */
-            opp = A; X = B; Y = C; px = pb; py = pc; lA = -eDC; lB = eDB; lD = eBC;
-            eAB = eBC; eBC = -eDC; eCA = eDB;
-            A = B; B = C;
-        } else if (sC == 1 && sA == -1) {   /* exit (C, A, D) */
-            opp = B; X = C; Y = A; px = pc; py = pa; lA = -eDA; lB = eDC; lD = eCA;
-            eAB = eCA; eBC = -eDA; eCA = eDC;
-            const int a0 = A; A = C; B = a0;
-        } else {
-            atomic_inc(&stats[VF_STAT_LOST]);
-            break;
-        }
+        /* exactly one of the three holds for the perturbed ray (vf_camera.h); selects, not
+         * branches: the exit face is data-dependent and would mispredict every step */
+        const bool e0 = sA == 1 && sB == -1;   /* exit (A, B, D), opposite C */
+        const bool e1 = sB == 1 && sC == -1;   /* exit (B, C, D), opposite A */
+        const bool e2 = sC == 1 && sA == -1;   /* exit (C, A, D), opposite B */
+        if (!(e0 || e1 || e2)) { atomic_inc(&stats[VF_STAT_LOST]); break; }
+        const int opp = e0 ? C : e1 ? A : B;
+        const int X = e0 ? A : e1 ? B : C, Y = e0 ? B : e1 ? C : A;
+        const vf_pv px = e0 ? pa : e1 ? pb : pc, py = e0 ? pb : e1 ? pc : pa;
+        /* barycentric weights on the exit face (X, Y, D): the edge function of the opposite edge */
+        const float lA = e0 ? -eDB : e1 ? -eDC : -eDA;   /* E(Y -> D) */
+        const float lB = e0 ? eDA : e1 ? eDB : eDC;      /* E(D -> X) */
+        const float lD = e0 ? eAB : e1 ? eBC : eCA;      /* E(X -> Y) */
+        /* the exit face becomes the entry face (A, B, C) := (X, Y, D) */
+        eAB = lD; eBC = lA; eCA = lB;
+        A = X; B = Y;
         /* exit face parameters: depth and scalar where the ray crosses it */
         const int loc = tv.x == opp ? 0 : tv.y == opp ? 1 : tv.z == opp ? 2 : 3;
         const int n = m->nbr[4 * T + loc];
