@@ -42,6 +42,24 @@ inline float ea_series_D(float s, float delta)
 }
 /* END GENERATED ea_series */
 
+/* BEGIN GENERATED ea_series_thin (scripts/gen_special_coeffs.py) */
+#define EA_S_THIN 3.125000000e-02f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_THIN dropped */
+/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 5 terms; s + ... leaves one rounding on the leading term */
+inline float ea_series_alpha_thin(float s)
+{
+    return s + s * (s * (-5.000000000e-01f + s * (1.666666716e-01f + s * (-4.166666791e-02f + s * (8.333333768e-03f)))));
+}
+/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 14 terms */
+inline float ea_series_D_thin(float s, float delta)
+{
+    float D = -1.322751341e-04f;
+    D = (-2.380952472e-03f + s * (1.190476236e-03f)) + delta * D;
+    D = (-3.333333507e-02f + s * (1.666666754e-02f + s * (-4.761904944e-03f))) + delta * D;
+    D = (-3.333333433e-01f + s * (1.666666716e-01f + s * (-5.000000075e-02f + s * (1.111111138e-02f)))) + delta * D;
+    return (s * s) * (1.666666716e-01f + s * (-8.333333582e-02f + s * (2.500000037e-02f + s * (-5.555555690e-03f)))) + delta * D;
+}
+/* END GENERATED ea_series_thin */
+
 /* BEGIN GENERATED ea_gauss (scripts/gen_special_coeffs.py) */
 /* node i: (u - u^2/2, u^2/2, 1 - u, u); weight i: (W (1-u), W u), W the Gauss-Legendre weight on [0,1] */
 __constant float4 EA_GL_NODE[14] = {
@@ -105,6 +123,14 @@ inline float2 ea_weights_series(float x_f, float x_b, float s)
     return (float2)(0.5f * (alpha + D), 0.5f * (alpha - D));
 }
 
+/* The same series truncated for s <= EA_S_THIN, the common case of a thin cell. */
+inline float2 ea_weights_series_thin(float x_f, float x_b, float s)
+{
+    const float alpha = ea_series_alpha_thin(s);
+    const float D = ea_series_D_thin(s, 0.5f * x_b - 0.5f * x_f);
+    return (float2)(0.5f * (alpha + D), 0.5f * (alpha - D));
+}
+
 /* Moderate piece: n-point Gauss-Legendre on w_f = int (1-u) phi' e^-phi, w_b = int u phi' e^-phi.
  * phi and phi' are written with non-negative node coefficients (EA_GL_NODE) so neither cancels. */
 inline float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
@@ -155,7 +181,8 @@ inline float2 ea_weights(float x_f, float x_b)
     /* one rounding, and denormals survive; x_f + x_b overflows only past 1.7e38, where inf -> (1, 0) is right */
     const float s = 0.5f * (x_f + x_b);
     float2 w;
-    if (s <= EA_S_POLY) w = ea_weights_series(x_f, x_b, s);
+    if (s <= EA_S_THIN) w = ea_weights_series_thin(x_f, x_b, s);
+    else if (s <= EA_S_POLY) w = ea_weights_series(x_f, x_b, s);
     else if (s <= EA_GL0_S) w = ea_weights_gauss(x_f, x_b, EA_GL0_FIRST, EA_GL0_N);
     else if (s <= EA_GL1_S) w = ea_weights_gauss(x_f, x_b, EA_GL1_FIRST, EA_GL1_N);
     else if (s < INFINITY) w = ea_weights_closed(x_f, x_b, s);

@@ -33,6 +33,7 @@ DAW_DEG, DAW_SMALL_DEG, DAW_ASYM_DEG = 7, 4, 5
 
 # ea_weights regimes by s = (x_f + x_b)/2 (see the measured errors in tests/test_integrate.py).
 EA_S_POLY = 0.25          # bivariate Taylor series, no transcendental call
+EA_S_THIN = 1.0 / 32.0    # a shorter series for the thin pieces most cell steps are (about 3x fewer terms)
 EA_SERIES_TOL = 1e-8     # drop a series term whose largest relative contribution at s = EA_S_POLY is below this
 EA_GAUSS = ((1.0, 6), (2.0, 8))  # (upper s, Gauss-Legendre node count); closed forms above
 
@@ -196,8 +197,7 @@ def _series(kmax: int):
     return alpha, D
 
 
-def ea_series(report: list) -> str:
-    s0 = EA_S_POLY
+def ea_series(report: list, s0: float = EA_S_POLY, suffix: str = "", macro: str = "EA_S_POLY") -> str:
     alpha, D = _series(16)
     # Term s^j delta^m contributes at most |c| s0^(j+m) (|delta| <= s); weights are >= s/3.
     keep = lambda c: {k: v for k, v in c.items() if v != 0 and 3 * abs(float(v)) * s0 ** sum(k) > EA_SERIES_TOL * s0}
@@ -221,14 +221,14 @@ def ea_series(report: list) -> str:
         return expr
 
     lines = [
-        f"#define EA_S_POLY {f32(s0)}   /* s <= this: series; terms below {EA_SERIES_TOL:g} of the weight at s = EA_S_POLY dropped */",
+        f"#define {macro} {f32(s0)}   /* s <= this: series; terms below {EA_SERIES_TOL:g} of the weight at s = {macro} dropped */",
         f"/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, {na} terms; s + ... leaves one rounding on the leading term */",
-        "inline float ea_series_alpha(float s)",
+        f"inline float ea_series_alpha{suffix}(float s)",
         "{",
         f"    return s + s * (s * ({horner([float(alpha[(j, 0)]) for j in range(2, na + 1)], 's')}));",
         "}",
         f"/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; {n_terms - na} terms */",
-        "inline float ea_series_D(float s, float delta)",
+        f"inline float ea_series_D{suffix}(float s, float delta)",
         "{",
         f"    float D = {horner(polys[mmax], 's')};",
     ]
@@ -283,9 +283,10 @@ def main(argv=None) -> int:
     report: list = []
     sp = special_tables(report)
     series = ea_series(report)
+    thin = ea_series(report, EA_S_THIN, "_thin", "EA_S_THIN")
     gauss = ea_gauss(report)
     targets = {CL / "vf_special.h": {"erfcx": sp["erfcx"], "dawson": sp["dawson"]},
-               CL / "vf_integrate.h": {"ea_series": series, "ea_gauss": gauss}}
+               CL / "vf_integrate.h": {"ea_series": series, "ea_series_thin": thin, "ea_gauss": gauss}}
     stale = []
     for path, blocks in targets.items():
         text = path.read_text()
