@@ -155,6 +155,9 @@ def cmd_render(args) -> int:
         raise UsageError("--repeat must be >= 0", str(args.repeat))
     if args.max_steps is not None and args.max_steps <= 0:
         raise UsageError("--max-steps must be positive", str(args.max_steps))
+    from . import progress
+
+    progress.QUIET = args.quiet
     scheduler = scheduler_from_args(args)
     _check_camera_args(args)
     device = open_device(args.device)

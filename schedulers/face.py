@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vfray import kernels
+from vfray.progress import wait_events
 from vfray.render import summarize
 
 from .base import SchedulerBase, register
@@ -20,7 +21,7 @@ class FaceScheduler(SchedulerBase):
 
     | parameter | default | meaning |
     |---|---|---|
-    | batch | 0 (auto: all) | visible faces per launch (GPU watchdogs) |
+    | batch | 0 (auto) | visible faces per launch (auto: all up to 4096, else an eighth; GPU watchdogs) |
     | group | 0 (auto) | work-group size (with the cache: group x cache_size tables must fit in local memory) |
     | face_cache | none | `hash`: per-work-item face-buffer cache |
     | cache_size | 256 | hash-table entries |
@@ -28,7 +29,7 @@ class FaceScheduler(SchedulerBase):
 
     name = "face"
     PARAMS = {
-        "batch": (int, 0, "visible faces per launch (0: all in one)"),
+        "batch": (int, 0, "visible faces per launch (0: auto)"),
         "group": (int, 0, "work-group size (0: auto)"),
     }
 
@@ -41,7 +42,8 @@ class FaceScheduler(SchedulerBase):
         if self.cached:  # one table per work-item must fit in local memory
             while group > 1 and group * self.cache_entries * 40 > frame.device.local_mem_bytes:
                 group //= 2
-        batch = self.params["batch"] or nv
+        # several launches for big frames: progress, and short launches for GPU watchdogs
+        batch = self.params["batch"] or max(4096, -(-nv // 8))
         kern = kernels.kernel(frame.program("vf_trace_face.cl", self.cache_defines()), "trace_faces")
         work_pix = frame.renderer.pooled("work_pix", 4 * nv)
         work_steps = frame.renderer.pooled("work_steps", 4 * nv)
@@ -50,6 +52,7 @@ class FaceScheduler(SchedulerBase):
             frame.launch("traverse", kern, -(-m // group) * group, group, frame.cam_buf, *frame.mesh_args(),
                          *frame.tf_args(), frame.visible_buf, frame.bbox_buf, np.int32(start), np.int32(m),
                          *frame.frag_args(), work_pix, work_steps, frame.stats_buf, *self.cache_args(frame, group))
+        wait_events("traverse", frame.launcher.events["traverse"])
         pix = self.read_work(frame, work_pix, nv)
         steps = self.read_work(frame, work_steps, nv)
         return {"cell_steps": int(steps.sum(dtype=np.int64)), "launches": frame.launcher.counts["traverse"],

@@ -6,6 +6,8 @@ import time
 
 import numpy as np
 
+from vfray import progress
+from vfray.progress import Progress
 from vfray.render import summarize
 
 from .base import SchedulerBase, register
@@ -120,6 +122,7 @@ class PixListScheduler(SchedulerBase):
         host_s = 0.0
         pending, pending_n, k = [], 0, 0
         gen = host_visible_sets(frame)
+        bar = Progress("traverse (pixLists)", -(-frame.n_frags // t), enabled=False if progress.QUIET else None)
         done = False
         while not done or pending_n:
             h0 = time.perf_counter()
@@ -148,7 +151,10 @@ class PixListScheduler(SchedulerBase):
             work_events.append(cl.enqueue_copy(r.queue, wh, works[slot], is_blocking=False, wait_for=[ev]))
             work_host.append(wh)
             k += 1
-        cl.wait_for_events(work_events) if work_events else None
+            bar.update(k)
+        if work_events:
+            cl.wait_for_events(work_events)
+        bar.close()
         wall = time.perf_counter() - t_wall
         busy = sum((e.profile.end - e.profile.start) * 1e-9 for e in frame.launcher.events.get("traverse", []))
         work = np.concatenate(work_host) if work_host else np.zeros(0, np.int32)

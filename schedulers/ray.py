@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from vfray import kernels
+from vfray.progress import wait_events
 from vfray.render import summarize
 
 from .base import SchedulerBase, register
@@ -59,6 +60,7 @@ class RayScheduler(SchedulerBase):
                      np.int32(nv), off_buf, pairs_buf)
         for start in range(0, n, batch):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)
+        wait_events("traverse", frame.launcher.events["traverse"])
         work = self.read_work(frame, work_buf, n)
         return {"cell_steps": int(work.sum(dtype=np.int64)), "launches": frame.launcher.counts["traverse"],
                 "work_unit": "work-item (one ray)",

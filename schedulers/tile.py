@@ -6,6 +6,7 @@ import numpy as np
 
 from vfray import kernels
 from vfray.camera import project_pixels
+from vfray.progress import wait_events
 from vfray.render import summarize
 
 from .base import SchedulerBase, register
@@ -61,7 +62,7 @@ class TileScheduler(SchedulerBase):
     | tiles | 0 (auto: W/32) | R: the screen is divided into R x R tiles |
     | sets | 0 (auto: R x R) | number of face sets (work-groups) |
     | group | 0 (auto) | work-items per group |
-    | batch | 0 (auto: all) | sets per launch (GPU watchdogs) |
+    | batch | 0 (auto) | sets per launch (auto: all up to 256, else an eighth; GPU watchdogs) |
     | face_cache | none | `hash`: cache shared by the group, kept across the set |
     | cache_size | 256 | hash-table entries |
     """
@@ -71,7 +72,7 @@ class TileScheduler(SchedulerBase):
         "tiles": (int, 0, "R: R x R screen tiles (0: image width / 32)"),
         "sets": (int, 0, "face sets = work-groups (0: R x R)"),
         "group": (int, 0, "work-items per group (0: auto)"),
-        "batch": (int, 0, "sets per launch (0: all in one)"),
+        "batch": (int, 0, "sets per launch (0: auto)"),
     }
 
     def programs(self):
@@ -95,12 +96,13 @@ class TileScheduler(SchedulerBase):
         kern = kernels.kernel(frame.program("vf_trace_tile.cl", self.cache_defines()), "trace_sets")
         work_pix = r.pooled("work_pix", 4 * ns * group)
         work_steps = r.pooled("work_steps", 4 * ns * group)
-        batch = self.params["batch"] or ns
+        batch = self.params["batch"] or max(256, -(-ns // 8))
         for s0 in range(0, ns, batch):
             m = min(batch, ns - s0)
             frame.launch("traverse", kern, m * group, group, frame.cam_buf, *frame.mesh_args(), *frame.tf_args(),
                          frame.visible_buf, frame.bbox_buf, faces_buf, start_buf, np.int32(s0), *frame.frag_args(),
                          work_pix, work_steps, frame.stats_buf, *self.cache_args(frame), wait_for=None)
+        wait_events("traverse", frame.launcher.events["traverse"])
         # work is written per (set, work-item): sum per group
         pix = self.read_work(frame, work_pix, ns * group).reshape(-1, group).sum(axis=1)
         steps = self.read_work(frame, work_steps, ns * group).reshape(-1, group).sum(axis=1)
