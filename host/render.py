@@ -221,6 +221,11 @@ class Renderer:
         n_frags = int(pix_off[-1] + pix_count[-1]) if npix else 0
         if n_frags >= 2**31:
             raise DeviceError(f"{n_frags} ray segments exceed the 2^31 fragment limit", f"{W}x{H}")
+        # per-pixel counts, offsets, fill and the image; 24 bytes per fragment; the ray lists
+        need = npix * (12 + 16) + n_frags * (24 + 12) + self.device_mesh_bytes
+        if need > self.device.global_mem_bytes:
+            raise DeviceError(f"this frame needs about {need} bytes of device memory ({n_frags} ray segments at "
+                              f"{W}x{H}), the device has {self.device.global_mem_bytes}", "use a smaller image")
         pix_off_buf = self.pooled("pix_off", 4 * npix)
         launcher.copy("upload", pix_off_buf, pix_off.astype(np.int32))
         pix_fill_buf = self.pooled("pix_fill", 4 * npix)
