@@ -1,8 +1,8 @@
 /* Face parameters and the face-buffer cache (seed §4 face buffer, §6.2 face buffer cache).
  *
- * The face parameters of an exit face are what a ray needs to cross it: the plane
- * n.x = k of the face and the scalar as a linear function g.x + h on it (the plane
- * equation of the paper's VF-Ray).  Without a cache (VF_CACHE_SIZE == 0) we do not form
+ * The face parameters of an exit face are what a ray needs to cross it: the face's normal
+ * n and the scalar's gradient g in its plane (the plane equation of the paper's VF-Ray,
+ * held relative to a vertex).  Without a cache (VF_CACHE_SIZE == 0) we do not form
  * them at all: depth and scalar come from barycentric weights the edge tests already
  * produced, which is cheaper than any cache lookup.  With a cache, a fixed-size hash
  * table keyed by face id keeps them; a collision overwrites the old entry; a tag (the
@@ -49,7 +49,8 @@ typedef struct {
 
 inline uint cache_slot(int key) { return ((uint)key * 2654435761u) >> (32 - VF_CACHE_LOG2); }
 
-/* Face parameters from the three world-space vertices; false for a zero-area face. */
+/* Face parameters from the three world-space vertices: the normal n and the scalar
+ * gradient g in the face's plane; false for a zero-area face. */
 inline bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, float4 *grad)
 {
     const float3 e1 = Y.xyz - X.xyz, e2 = Dv.xyz - X.xyz;
@@ -57,8 +58,8 @@ inline bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, floa
     const float nn = cam_dot(n, n);
     if (!(nn > 0.0f)) return false;
     const float3 g = ((Y.w - X.w) * cross(e2, n) + (Dv.w - X.w) * cross(n, e1)) / nn;
-    *plane = (float4)(n, cam_dot(n, X.xyz));
-    *grad = (float4)(g, X.w - cam_dot(g, X.xyz));
+    *plane = (float4)(n, nn);
+    *grad = (float4)(g, 0.0f);
     return true;
 }
 
@@ -90,9 +91,13 @@ inline void cache_store(vf_cache *c, int key, float4 plane, float4 grad)
 #endif
 }
 
-/* Depth and scalar where the ray crosses the exit face, through the cache. */
+/* Depth and scalar where the ray crosses the exit face, through the cache.  Evaluated
+ * relative to the face's vertex X as the ray sees it (px: its frame coordinates), so the
+ * result keeps its precision far from the origin: with X - o = x u + y v + z d,
+ * t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.  Faces seen
+ * nearly edge-on fall back to the barycentric path (*ok = false). */
 inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int hf, int n,
-                       int ix, int iy, int id, int *hits, int *misses, float *t_out, float *s_out, bool *ok)
+                       int ix, int iy, int id, vf_pv px, int *hits, int *misses, float *t_out, float *s_out, bool *ok)
 {
     const int key = (n >= 0 && n < hf) ? n : hf;   /* both half-faces name one face */
     float4 plane, grad;
@@ -103,12 +108,12 @@ inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *po
         if (!cache_face_params(points[ix], points[iy], points[id], &plane, &grad)) { *ok = false; return; }
         cache_store(c, key, plane, grad);
     }
-    const float den = cam_dot(plane.xyz, ray->d);
-    if (den == 0.0f) { *ok = false; return; }
-    const float t = (plane.w - cam_dot(plane.xyz, ray->o)) / den;
-    const float3 x = ray->o + t * ray->d;
-    *t_out = t;
-    *s_out = cam_dot(grad.xyz, x) + grad.w;
+    const float nd = cam_dot(plane.xyz, ray->d);
+    if (!(nd * nd > 1e-2f * plane.w)) { *ok = false; return; }  /* |cos| < 0.1: too oblique */
+    /* dt = t - z from X's own frame offsets: no difference of two large depths */
+    const float dt = (px.x * cam_dot(plane.xyz, ray->u) + px.y * cam_dot(plane.xyz, ray->v)) / nd;
+    *t_out = px.z + dt;
+    *s_out = px.s + dt * cam_dot(grad.xyz, ray->d) - px.x * cam_dot(grad.xyz, ray->u) - px.y * cam_dot(grad.xyz, ray->v);
     *ok = true;
 }
 

@@ -21,6 +21,8 @@ typedef struct {
 typedef struct {
     float3 o, d;     /* origin and unit direction: t is world length along the ray */
     float3 u, v;     /* ray-local frame; (u, v, -d) is right-handed so CCW = front-facing */
+    float3 oz;       /* where depths are measured from (the entry point once traversal
+                        starts): cell lengths stay precise however far the eye is */
 } vf_ray;
 
 typedef struct { float x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, depth t, scalar */
@@ -49,6 +51,7 @@ inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
         ray.u = uu;
         ray.v = cross(uu, ray.d);
     }
+    ray.oz = ray.o;
     return ray;
 }
 
@@ -58,7 +61,7 @@ inline vf_pv ray_project(const vf_ray *ray, float4 P)
     vf_pv pv;
     pv.x = cam_dot(q, ray->u);
     pv.y = cam_dot(q, ray->v);
-    pv.z = cam_dot(q, ray->d);
+    pv.z = cam_dot(P.xyz - ray->oz, ray->d);  /* x, y above decide topology; z only measures */
     pv.s = P.w;
     return pv;
 }

@@ -120,10 +120,12 @@ inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float 
 /* Trace one ray through the mesh from boundary half-face hf (tet*4 + face), which the
  * caller found covering the ray with the entering (CCW) orientation.  Returns the
  * entry depth; acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
-inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, float tmin, int hf,
+inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int hf,
                        vf_acc *acc, __global int *stats VF_CACHE_PARAM)
 {
     int T = hf >> 2, g = hf & 3;
+    vf_ray rz = *ray0;                 /* the same ray, depths re-based on its entry point */
+    const vf_ray *ray = ray0;
     int4 tv = m->tets[T];
     int A = vi(tv, VF_FACE[g][0]), B = vi(tv, VF_FACE[g][1]), C = vi(tv, VF_FACE[g][2]);
     vf_pv pa = ray_project(ray, m->points[A]), pb = ray_project(ray, m->points[B]),
@@ -134,6 +136,14 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, flo
     float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
     float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
     const float t_entry = t_in;
+    /* Re-base depths on the entry point: (P - oz).d is then small along the whole segment,
+     * so differences of depths (cell lengths) keep float32 precision.  x and y, which make
+     * every topological decision, still come from the original origin (bitwise as in scan). */
+    rz.oz = ray0->o + t_entry * ray0->d;
+    ray = &rz;
+    pa = ray_project(ray, m->points[A]); pb = ray_project(ray, m->points[B]); pc = ray_project(ray, m->points[C]);
+    t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
+    tmin -= t_entry;
     acc->C = (float3)(0.0f);
     acc->T = 1.0f;
     acc->tau = 0.0f;
@@ -171,7 +181,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray, flo
         float t_out, s_out;
 #if VF_CACHE_SIZE > 0
         bool ok;
-        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, &acc->hits, &acc->misses, &t_out, &s_out, &ok);
+        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &acc->hits, &acc->misses, &t_out, &s_out, &ok);
         if (!ok) VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
 #else
         VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);

@@ -73,8 +73,10 @@ class Camera:
         h = self.ortho if self.ortho is not None else math.tan(math.radians(self.fov) / 2)
         return h * aspect, h
 
-    def device_struct(self, bounds=None) -> np.ndarray:
-        """The vf_camera struct.  Orthographic rays start on a plane behind which all of `bounds` lies."""
+    def device_struct(self, bounds=None, shift=None) -> np.ndarray:
+        """The vf_camera struct.  Orthographic rays start on a plane behind which all of `bounds` lies.
+
+        `shift` is subtracted from every position (the device holds the mesh centred on it)."""
         f, r, u = self.frame()
         sx, sy = self.half_extents()
         origin = self.eye.copy()
@@ -84,11 +86,13 @@ class Camera:
         elif bounds is not None:
             lo, hi = np.asarray(bounds, dtype=np.float64)
             corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            # the plane just behind the mesh: depths t then start near 0, so float32 keeps
+            # the differences of depths (cell lengths) precise
             depth = (corners - self.eye) @ f
-            back = min(0.0, depth.min()) - 1e-3 * (np.linalg.norm(hi - lo) + 1.0)
+            back = depth.min() - 1e-3 * np.linalg.norm(hi - lo) - 1e-30
             origin = self.eye + back * f
         s = np.zeros(1, CAMERA_DTYPE)
-        s["origin"][0, :3] = origin
+        s["origin"][0, :3] = origin - (0.0 if shift is None else np.asarray(shift, dtype=np.float64))
         s["right"][0, :3] = r
         s["up"][0, :3] = u
         s["forward"][0, :3] = f

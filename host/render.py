@@ -105,7 +105,11 @@ class Renderer:
         ntets = int(mesh.tets.shape[0])
         # A straight line crosses a convex cell once, so no ray can take more steps than there are tets.
         self.max_steps = int(max_steps if max_steps is not None else max(ntets, 1))
-        points = np.ascontiguousarray(mesh.points, dtype=np.float32)
+        # The device holds the mesh centred on its bounding box: float32 positions (and the
+        # depths and face planes computed from them) keep their precision far from the origin.
+        self.shift = 0.5 * (np.asarray(mesh.bounds[0], np.float64) + np.asarray(mesh.bounds[1], np.float64))
+        points = np.array(mesh.points, dtype=np.float32)
+        points[:, :3] = (mesh.points[:, :3].astype(np.float64) - self.shift).astype(np.float32)
         tets = np.ascontiguousarray(mesh.tets, dtype=np.int32)
         nbr = np.ascontiguousarray(mesh.nbr, dtype=np.int32).reshape(-1)
         boundary = np.ascontiguousarray(mesh.boundary, dtype=np.int32)
@@ -122,6 +126,9 @@ class Renderer:
         self.n_boundary = int(boundary.size)
         self.build_seconds = 0.0
         self._pool: dict = {}
+
+    def camera_struct(self, camera: Camera) -> np.ndarray:
+        return camera.device_struct(self.mesh.bounds, self.shift)
 
     # -- buffers and programs -------------------------------------------------
     def buffer(self, nbytes: int, host=None):
@@ -172,7 +179,7 @@ class Renderer:
         t_frame = time.perf_counter()
         prog = self.program("vf_render.cl")
 
-        cam_host = camera.device_struct(self.mesh.bounds)
+        cam_host = self.camera_struct(camera)
         cam_buf = cl.Buffer(self.ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=cam_host)
         bs, bv = tf.breakpoints()
         tf_s = self.buffer(bs.nbytes, bs)

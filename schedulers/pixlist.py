@@ -24,13 +24,13 @@ def host_visible_sets(frame, tol: float = 1e-5):
     test on each listed ray and skips the few extra ones (`rejected`), so the host never
     decides coverage and no ray can be lost to host/device rounding differences."""
     cam = frame.camera
-    s = frame.camera.device_struct(frame.renderer.mesh.bounds)[0]
+    s = frame.renderer.camera_struct(frame.camera)[0]
     origin = s["origin"][:3].astype(np.float64)
     r, u, f = (s[k][:3].astype(np.float64) for k in ("right", "up", "forward"))
     sx, sy = float(s["scale"][0]), float(s["scale"][1])
     W, H = cam.width, cam.height
     mesh = frame.renderer.mesh
-    pts = mesh.points[:, :3].astype(np.float64)
+    pts = mesh.points[:, :3].astype(np.float64) - frame.renderer.shift
     hf = frame.visible
     tv = mesh.tets[hf >> 2]
     from vfray.mesh import FACE_VERTS
