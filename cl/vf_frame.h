@@ -48,13 +48,16 @@ inline void face_points(const vf_mesh *m, int hf, float4 *A, float4 *B, float4 *
     *C = m->points[vi(tv, VF_FACE[g][2])];
 }
 
-/* Cast the ray of pixel p through visible face hf and store its fragment. */
+/* Cast the ray of pixel p through visible face hf and store its fragment; returns the
+ * cell steps and adds the face-buffer cache hits and misses. */
 inline int ray_cast(const vf_mesh *m, const vf_tf *tf, __constant const vf_camera *cam, const vf_ray *ray,
-                    int p, int hf, VF_FRAG_ARGS, __global int *stats VF_CACHE_PARAM)
+                    int p, int hf, VF_FRAG_ARGS, __global int *stats VF_CACHE_PARAM, int *hits, int *misses)
 {
     vf_acc acc;
     const float t_entry = tet_trace(m, tf, ray, cam->scale.z, hf, &acc, stats VF_CACHE_ARG);
     frag_write(pix_count, pix_off, pix_fill, frag_c, frag_z, frag_k, stats, p, t_entry, hf, &acc);
+    *hits += acc.hits;
+    *misses += acc.misses;
     return acc.steps;
 }
 

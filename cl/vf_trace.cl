@@ -24,7 +24,9 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     const int gid = get_global_id(0);
     VF_SETUP_MESH_TF
 #if VF_CACHE_SIZE > 0
-    vf_cache cache; cache.key = c_key; cache.tag = c_tag; cache.plane = c_plane; cache.grad = c_grad;
+    vf_cache cache_;
+    vf_cache *cache = &cache_;
+    cache->key = c_key; cache->tag = c_tag; cache->plane = c_plane; cache->grad = c_grad;
     for (int e = get_local_id(0); e < VF_CACHE_SIZE; e += get_local_size(0)) c_key[e] = -1;
     barrier(CLK_LOCAL_MEM_FENCE);
 #endif
@@ -36,16 +38,14 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     float4 A, B, C;
     face_points(&m, hf, &A, &B, &C);
     if (!face_enters(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[base + gid] = 0; return; }
+    int hits = 0, misses = 0;
 #if VF_CACHE_SIZE > 0
-    cache.cur_tag = pr.x;
-    vf_acc acc;
-    const float t_entry = tet_trace(&m, &tf, &ray, cam->scale.z, hf, &acc, stats, &cache);
-    frag_write(pix_count, pix_off, pix_fill, frag_c, frag_z, frag_k, stats, pr.y, t_entry, hf, &acc);
-    atomic_add(&cache_stats[0], acc.hits);
-    atomic_add(&cache_stats[1], acc.misses);
-    work[base + gid] = acc.steps;
-#else
+    cache->cur_tag = pr.x;   /* entries of another visible set count as flushed */
+#endif
     work[base + gid] = ray_cast(&m, &tf, cam, &ray, pr.y, hf, pix_count, pix_off, pix_fill, frag_c, frag_z,
-                                frag_k, stats);
+                                frag_k, stats VF_CACHE_ARG, &hits, &misses);
+#if VF_CACHE_SIZE > 0
+    atomic_add(&cache_stats[0], hits);
+    atomic_add(&cache_stats[1], misses);
 #endif
 }

@@ -26,26 +26,20 @@ __kernel void trace_faces(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_A
     const int W = cam->size.x;
 #if VF_CACHE_SIZE > 0
     const int o = get_local_id(0) * VF_CACHE_SIZE;
-    vf_cache cache; cache.key = c_key + o; cache.tag = c_tag + o; cache.plane = c_plane + o; cache.grad = c_grad + o;
-    cache.cur_tag = v;
-    for (int e = 0; e < VF_CACHE_SIZE; ++e) cache.key[e] = -1;   /* flush: a new visible set */
-    int hits = 0, misses = 0;
+    vf_cache cache_;
+    vf_cache *cache = &cache_;
+    cache->key = c_key + o; cache->tag = c_tag + o; cache->plane = c_plane + o; cache->grad = c_grad + o;
+    cache->cur_tag = v;
+    for (int e = 0; e < VF_CACHE_SIZE; ++e) cache->key[e] = -1;   /* flush: a new visible set */
 #endif
-    int pix = 0, steps = 0;
+    int pix = 0, steps = 0, hits = 0, misses = 0;
     for (int j = box.y; j < box.w; ++j)
         for (int i = box.x; i < box.z; ++i) {
             const vf_ray ray = cam_ray(cam, i, j);
             if (!face_enters(&ray, A, B, C)) continue;
             ++pix;
-#if VF_CACHE_SIZE > 0
-            vf_acc acc;
-            const float t_entry = tet_trace(&m, &tf, &ray, cam->scale.z, hf, &acc, stats, &cache);
-            frag_write(pix_count, pix_off, pix_fill, frag_c, frag_z, frag_k, stats, j * W + i, t_entry, hf, &acc);
-            steps += acc.steps; hits += acc.hits; misses += acc.misses;
-#else
             steps += ray_cast(&m, &tf, cam, &ray, j * W + i, hf, pix_count, pix_off, pix_fill, frag_c, frag_z,
-                              frag_k, stats);
-#endif
+                              frag_k, stats VF_CACHE_ARG, &hits, &misses);
         }
     work_pix[v] = pix;
     work_steps[v] = steps;

@@ -24,14 +24,15 @@ __kernel void trace_sets(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     const int lid = get_local_id(0), L = get_local_size(0);
     VF_SETUP_MESH_TF
 #if VF_CACHE_SIZE > 0
-    vf_cache cache; cache.key = c_key; cache.tag = c_tag; cache.plane = c_plane; cache.grad = c_grad;
-    cache.cur_tag = set;
+    vf_cache cache_;
+    vf_cache *cache = &cache_;
+    cache->key = c_key; cache->tag = c_tag; cache->plane = c_plane; cache->grad = c_grad;
+    cache->cur_tag = set;
     for (int e = lid; e < VF_CACHE_SIZE; e += L) c_key[e] = -1;  /* flush: a new set */
     barrier(CLK_LOCAL_MEM_FENCE);
-    int hits = 0, misses = 0;
 #endif
     const int W = cam->size.x;
-    int pix = 0, steps = 0;
+    int pix = 0, steps = 0, hits = 0, misses = 0;
     const int f0 = set_start[set], f1 = set_start[set + 1];
     for (int q = f0; q < f1; ++q) {
         const int v = set_faces[q];
@@ -45,15 +46,8 @@ __kernel void trace_sets(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
             const vf_ray ray = cam_ray(cam, i, j);
             if (!face_enters(&ray, A, B, C)) continue;
             ++pix;
-#if VF_CACHE_SIZE > 0
-            vf_acc acc;
-            const float t_entry = tet_trace(&m, &tf, &ray, cam->scale.z, hf, &acc, stats, &cache);
-            frag_write(pix_count, pix_off, pix_fill, frag_c, frag_z, frag_k, stats, j * W + i, t_entry, hf, &acc);
-            steps += acc.steps; hits += acc.hits; misses += acc.misses;
-#else
             steps += ray_cast(&m, &tf, cam, &ray, j * W + i, hf, pix_count, pix_off, pix_fill, frag_c, frag_z,
-                              frag_k, stats);
-#endif
+                              frag_k, stats VF_CACHE_ARG, &hits, &misses);
         }
     }
     work_pix[set * L + lid] = pix;
