@@ -1,0 +1,142 @@
+"""`vfray compare`: the study harness on a tiny generated mesh — outputs, fields, tables, CSV, interruption and resume."""
+
+import csv
+import json
+
+import meshio
+import numpy as np
+import pytest
+
+import meshgen
+from vfray import compare
+from vfray.schedulers import names
+from vfray.errors import InputError, UsageError
+
+META_KEYS = {"date", "device", "host_cpu", "packages", "sizes", "schedulers", "repeat", "baseline_method",
+             "load_average_start", "load_average_end"}
+DEVICE_KEYS = {"name", "platform", "platform_version", "device_version", "driver_version", "compute_units"}
+RECORD_KEYS = {"dataset", "size", "label", "scheduler", "cache", "units", "compute_units", "repeat", "build_s",
+               "traverse_median_s", "traverse_min_s", "traverse_max_s", "total_median_s", "total_min_s", "total_max_s",
+               "rays", "cell_steps", "rays_per_s", "steps_per_s", "imbalance", "work_min", "work_mean", "work_max",
+               "cache_hit_rate", "overlap", "device_mesh_bytes", "bytes_per_tet", "peak_device_bytes", "lost_rays",
+               "cpu_util", "work_histogram"}
+TABLES = ("face vs pixlist", "Speedups over the sequential baseline", "pixlist without and with the face-buffer cache",
+          "VFRay-Cell-Face vs VFRay-Cell-Tile", "Target check", "Every configuration")
+
+
+@pytest.fixture(scope="module")
+def tiny_mesh(tmp_path_factory):
+    """A block with a through-hole (non-convex: rays enter twice) as .vtu, scalar f."""
+    pts, tets = meshgen.block_with_hole(n=3, nz=2)
+    s = pts[:, 0] + pts[:, 1] ** 2 + 0.5 * pts[:, 2]
+    path = tmp_path_factory.mktemp("mesh") / "holey.vtu"
+    meshio.write(str(path), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": s}))
+    return path
+
+
+def study(mesh, out, device_spec, *extra):
+    args = ["--datasets", "none", "--mesh", mesh, "--scalar", "f", "--repeat", "1", "--device", device_spec,
+            "-o", out, "--quiet", *extra]
+    return compare.main([str(a) for a in args])
+
+
+def test_full_study_on_tiny_mesh(tiny_mesh, tmp_path, device_spec):
+    out = tmp_path / "study"
+    assert study(tiny_mesh, out, device_spec, "--sizes", "24,32") == 0
+    for name in ("results.json", "results.csv", "tables.md", "time_holey.png", "speedup.png", "imbalance.png",
+                 "image_holey.exr", "image_holey.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+
+    doc = json.loads((out / "results.json").read_text())
+    assert META_KEYS <= set(doc["meta"]), META_KEYS - set(doc["meta"])
+    assert DEVICE_KEYS <= set(doc["meta"]["device"])
+    assert {"vfray", "numpy", "pyopencl"} <= set(doc["meta"]["packages"])
+    assert doc["datasets"]["holey"]["tets"] == 16 * 6 and doc["datasets"]["holey"]["preprocess_s"] >= 0
+    recs = doc["records"]
+    main = [r for r in recs if r["units"] == "all"]
+    assert len(main) == 2 * 2 * len(names())  # sizes x caches x schedulers
+    for r in recs:
+        assert RECORD_KEYS <= set(r), RECORD_KEYS - set(r)
+        assert r["lost_rays"] == 0, r
+        assert r["traverse_min_s"] <= r["traverse_median_s"] <= r["traverse_max_s"]
+        assert r["rays"] > 0 and r["cell_steps"] > 0
+        assert r["peak_device_bytes"] > r["device_mesh_bytes"] > 0
+        assert (r["cache_hit_rate"] is not None) == (r["cache"] == "hash")
+        assert (r["overlap"] is not None) == (r["scheduler"] == "pixlist")
+        assert r["work_histogram"] is None or sum(r["work_histogram"]["counts"]) == r["work_units"]
+    # every scheduler traced the same rays and cell steps
+    for size in (24, 32):
+        same = {(r["rays"], r["cell_steps"]) for r in main if r["size"] == size}
+        assert len(same) == 1, same
+    # one sequential baseline per size, on one compute unit, honestly obtained
+    base = [r for r in recs if r["units"] == "1"]
+    assert sorted(r["size"] for r in base) == [24, 32]
+    assert all(r["compute_units"] == 1 for r in base)
+    assert doc["meta"]["baseline_method"]
+
+    text = (out / "tables.md").read_text()
+    for title in TABLES:
+        assert title in text, title
+    assert "| 24 × 24 |" in text and "| 32 × 32 |" in text
+
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == len(recs)
+    assert rows[0]["device"] == doc["meta"]["device"]["name"] and rows[0]["driver_version"] and rows[0]["pyopencl"]
+    for row in rows:
+        float(row["traverse_median_s"]), float(row["steps_per_s"]), int(row["lost_rays"])
+
+
+def test_interrupted_study_keeps_its_results_and_resumes(tiny_mesh, tmp_path, device_spec, monkeypatch):
+    out = tmp_path / "study"
+    real = compare.measure
+    calls = []
+
+    def flaky(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(compare, "measure", flaky)
+    code = study(tiny_mesh, out, device_spec, "--sizes", "16", "--schedulers", "ray,face,tile", "--caches", "none",
+                 "--no-baseline")
+    assert code == 130
+    first = json.loads((out / "results.json").read_text())["records"]
+    assert [r["label"] for r in first] == ["ray", "face"]  # what finished before the interrupt
+    assert "Every configuration" in (out / "tables.md").read_text()
+
+    monkeypatch.setattr(compare, "measure", real)
+    assert study(tiny_mesh, out, device_spec, "--sizes", "16", "--schedulers", "ray,face,tile", "--caches", "none",
+                 "--no-baseline", "--resume") == 0
+    again = json.loads((out / "results.json").read_text())["records"]
+    assert [r["label"] for r in again] == ["ray", "face", "tile"]
+    assert [r["finished"] for r in again[:2]] == [r["finished"] for r in first]  # kept, not re-run
+
+
+def test_target_camera_is_the_issue_view():
+    bounds = np.array([[-7.816, 0.0, 0.0], [14.362, 8.328, 5.724]])
+    cam = compare.camera_for(compare.VIEWS["bluntfin"], bounds, 512)
+    f, _r, u = cam.frame()
+    np.testing.assert_allclose(f, [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(u, [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(cam.center, bounds.mean(axis=0))
+    assert cam.ortho == pytest.approx(0.5 * 22.178) and not cam.perspective
+    assert (cam.width, cam.height) == (512, 512)
+
+
+def test_fit_view_fills_the_image():
+    bounds = np.array([[-1.0, 0.0, -10.0], [1.0, 2.0, 10.0]])
+    cam = compare.camera_for(compare.View((0, 0, 1), (0, 1, 0), "fit"), bounds, 64)
+    assert cam.ortho == pytest.approx(0.51 * 2.0)
+
+
+def test_usage_errors(tmp_path):
+    with pytest.raises(UsageError, match="unknown dataset"):
+        compare.main(["--datasets", "bluntfin,nosuch", "-o", str(tmp_path)])
+    with pytest.raises(UsageError, match="unknown scheduler"):
+        compare.main(["--schedulers", "warp", "-o", str(tmp_path)])
+    with pytest.raises(UsageError, match="--sizes"):
+        compare.main(["--sizes", "big", "-o", str(tmp_path)])
+    with pytest.raises(InputError, match="file not found"):
+        compare.main(["--data", str(tmp_path), "--datasets", "slac", "-o", str(tmp_path / "o")])
