@@ -78,7 +78,11 @@ inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
 {
     if (!(D > 0.0f)) return;
     const float xf = D * va.w, xb = D * vb.w;
+#ifdef VF_PROFILE_NO_WEIGHTS   /* profiling only (scripts/profile): what the exact weights cost */
+    const float2 w = (float2)(0.25f * (xf + xb));
+#else
     const float2 w = ea_weights(xf, xb);
+#endif
     /* T is carried as a product (no exp per piece); its relative rounding, about 6e-8 a
      * piece, stays far below the image tolerance, and alpha comes from the summed depth */
     a->C += a->T * (va.xyz * w.x + vb.xyz * w.y);
@@ -187,7 +191,11 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
 #endif
         t_out = fmax(t_out, t_in);  /* rays are monotone; guards rounding on slivers */
+#ifdef VF_PROFILE_NO_INTEGRATION   /* profiling only (scripts/profile): traversal alone */
+        acc->tau += 1e-6f * (t_out - t_in);
+#else
         seg_integrate(tf, acc, t_in, s_in, t_out, s_out, tmin);
+#endif
         if (acc->tau >= VF_TAU_STOP || n < 0) break;
         pa = px; pb = py; pc = pd; C = D;
         t_in = t_out; s_in = s_out;

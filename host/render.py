@@ -96,7 +96,7 @@ class RenderResult:
 class Renderer:
     """A mesh resident on one device; renders frames with any scheduler."""
 
-    def __init__(self, mesh, device: Device, *, max_steps: int | None = None):
+    def __init__(self, mesh, device: Device, *, max_steps: int | None = None, defines: dict | None = None):
         cl = _cl()
         self.mesh = mesh
         self.device = device
@@ -125,6 +125,7 @@ class Renderer:
         self.boundary_buf = cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=boundary) if boundary.size else None
         self.n_boundary = int(boundary.size)
         self.build_seconds = 0.0
+        self.defines = dict(defines or {})  # added to every program (e.g. the profiling knobs)
         self._pool: dict = {}
 
     def camera_struct(self, camera: Camera) -> np.ndarray:
@@ -152,7 +153,7 @@ class Renderer:
 
     def program(self, source: str, defines: dict | None = None):
         before = len(kernels.BUILD_SECONDS)
-        prog = kernels.build(self.ctx, source, defines)
+        prog = kernels.build(self.ctx, source, {**self.defines, **(defines or {})})
         if len(kernels.BUILD_SECONDS) > before:
             self.build_seconds += list(kernels.BUILD_SECONDS.values())[-1]
         return prog
