@@ -33,6 +33,7 @@ ALL_DATASETS = ("bluntfin", "loxpost", "combustor", "slac")
 ALL_CACHES = ("none", "hash")
 IMAGE_SIZE = 1024           # the per-dataset image is rendered at the largest size <= this
 HONEST_CPU_UTIL = 1.3       # a 1-CU CPU run using more CPU-seconds per second than this is not sequential
+CONTENDED_CPU = 0.25        # other processes using more CPU-seconds per second than this spoil a timing
 TARGET = {"dataset": "bluntfin", "size": 512, "traverse_s": 0.05, "speedup": 1.8, "bytes_per_tet": 40.0}
 
 
@@ -205,6 +206,16 @@ def peak_device_bytes(renderer, sched_stats: dict, scheduler: str) -> int:
     return int(renderer.device_mesh_bytes) + pooled + extra
 
 
+def _host_busy_s() -> float | None:
+    """CPU-seconds all processes have used (from /proc/stat); None off Linux."""
+    try:
+        f = pathlib.Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
+        user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in f[:8])
+        return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def measure(renderer, camera, tf, cfg: Config, repeat: int, want_image: bool = False) -> tuple[dict, np.ndarray | None]:
     """Build, warm up once, then REPEAT timed renders of one configuration; return (record, image)."""
     sched = cfg.create()
@@ -215,12 +226,16 @@ def measure(renderer, camera, tf, cfg: Config, repeat: int, want_image: bool = F
     if work is not None and int(np.asarray(work, np.int64).sum()) != warm.stats["cell_steps"]:
         work = None
     runs, cpu, wall = [], 0.0, 0.0
+    busy0, own0 = _host_busy_s(), sum(os.times()[:2])
     for _ in range(max(1, repeat)):
         c0, w0 = time.process_time(), time.perf_counter()
         res = renderer.render(camera, tf, sched)
         cpu += time.process_time() - c0
         wall += time.perf_counter() - w0
         runs.append(res.stats)
+    busy1, own1 = _host_busy_s(), sum(os.times()[:2])
+    # CPU the rest of the machine took while we timed: a shared machine makes timings noisy
+    others = max(0.0, (busy1 - busy0) - (own1 - own0)) / wall if busy0 is not None and wall > 0 else None
     last = runs[-1]
     tr = _spread([r["timings_s"]["traverse"] for r in runs])
     tot = _spread([r["timings_s"]["total"] for r in runs])
@@ -260,6 +275,7 @@ def measure(renderer, camera, tf, cfg: Config, repeat: int, want_image: bool = F
         "peak_device_bytes": peak_device_bytes(renderer, {**ss, "visible_faces": last["visible_faces"]}, cfg.scheduler),
         "lost_rays": last["lost_rays"], "lost_detail": last["lost_detail"],
         "cpu_util": cpu / wall if wall > 0 else 0.0,
+        "others_cpu": others, "contended": bool(others is not None and others > CONTENDED_CPU),
     }
     return rec, (res.image if want_image else None)
 
@@ -272,7 +288,7 @@ CSV_COLUMNS = [
     "visible_faces", "max_depth_complexity", "launches", "work_unit", "imbalance", "work_min", "work_mean",
     "work_max", "work_units", "pixels_imbalance", "cache_hit_rate", "cache_hits", "cache_misses", "overlap",
     "host_s", "host_hidden_s", "tile_sets", "device_mesh_bytes", "bytes_per_tet", "peak_device_bytes",
-    "lost_rays", "cpu_util", "busy_threads", "finished",
+    "lost_rays", "cpu_util", "others_cpu", "contended", "busy_threads", "finished",
 ]
 # the study's own facts, repeated on every CSV row so each row stands alone
 CSV_META = ["device", "platform", "opencl_version", "driver_version", "host_cpu", "vfray", "numpy", "pyopencl", "date"]
@@ -319,10 +335,15 @@ def package_versions() -> dict:
 
 
 def git_commit() -> str | None:
+    """The checkout's commit, with `+modified: files` when tracked files differ from it (None outside git)."""
     repo = pathlib.Path(__file__).resolve().parent.parent
     try:
         r = subprocess.run(["git", "-C", str(repo), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
-        return r.stdout.strip() or None if r.returncode == 0 else None
+        if r.returncode != 0 or not r.stdout.strip():
+            return None
+        d = subprocess.run(["git", "-C", str(repo), "diff", "--name-only", "HEAD"], capture_output=True, text=True, timeout=5)
+        dirty = " ".join(d.stdout.split())
+        return r.stdout.strip() + (f" +modified: {dirty}" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return None
 
@@ -361,7 +382,8 @@ class Results:
             self.meta["resumed_from"] = old.get("meta", {}).get("date")
 
     def done(self) -> set:
-        return {record_key(r) for r in self.records}
+        """Keys of the finished configurations; a contended one counts as not done, so --resume re-measures it."""
+        return {record_key(r) for r in self.records if not r.get("contended")}
 
     def add(self, rec: dict) -> None:
         rec["finished"] = datetime.datetime.now().isoformat(timespec="seconds")
@@ -564,6 +586,10 @@ class Study:
         self.results.meta["study_s"] = time.perf_counter() - t0
         self.results.save()
         write_report(self.out, self.results)
+        busy = [r for r in self.results.records if r.get("contended")]
+        if busy:
+            print(f"vfray: warning: {len(busy)} configuration(s) were timed while other processes used the CPU "
+                  "(marked † in tables.md); --resume re-measures them", file=sys.stderr)
         lost = [r for r in self.results.records if r["lost_rays"]]
         for r in lost:
             print(f"vfray: warning: {r['dataset']} {r['size']}^2 {r['label']} lost {r['lost_rays']} ray(s) {r['lost_detail']}",
@@ -727,7 +753,7 @@ def _cell(results, ds, size, label, key="traverse_median_s") -> str:
     r = _find(results, ds, size, label)
     if r is None:
         return "–"
-    mark = " ‡" if r["lost_rays"] else ""
+    mark = (" ‡" if r["lost_rays"] else "") + (" †" if r.get("contended") else "")
     return _fmt_s(r[key]) + mark
 
 
@@ -781,7 +807,8 @@ def speedups(doc) -> list[dict]:
             out.append({"dataset": d, "size": s, "label": b["label"], "baseline_s": b["traverse_median_s"],
                         "best_s": best["traverse_median_s"], "speedup": b["traverse_median_s"] / best["traverse_median_s"],
                         "method": b["baseline_method"], "baseline_cpu_util": b["cpu_util"],
-                        "best_cpu_util": best["cpu_util"], "units": best["compute_units"]})
+                        "best_cpu_util": best["cpu_util"], "units": best["compute_units"],
+                        "contended": bool(b.get("contended") or best.get("contended"))})
     return out
 
 
@@ -798,7 +825,8 @@ def speedup_table(doc) -> str:
              head, "|---" * (1 + 2 * len(dss)) + "|"]
     for s in _sizes(doc["records"]):
         row = [_fmt_s(get[(d, s)]["baseline_s"]) if (d, s) in get else "–" for d in dss]
-        row += [f"{get[(d, s)]['speedup']:.2f}×" if (d, s) in get else "–" for d in dss]
+        row += [f"{get[(d, s)]['speedup']:.2f}×" + (" †" if get[(d, s)]["contended"] else "") if (d, s) in get else "–"
+                for d in dss]
         lines.append(f"| {s} × {s} | " + " | ".join(row) + " |")
     lines += ["", "Best configuration per cell: " + "; ".join(
         f"{_ds_label(doc, x['dataset'])} {x['size']}²: {x['label']}" for x in sp) + "."]
@@ -814,18 +842,19 @@ def all_table(doc) -> str:
     lines = ["### Every configuration", "",
              "| dataset | size | configuration | CUs | traverse median [min, max] s | total median s | Mrays/s | "
              "Msteps/s | work unit | work min / mean / max | imbalance | hit rate | overlap | mesh B/tet | "
-             "peak device MiB | lost |",
-             "|---" * 16 + "|"]
+             "peak device MiB | others' CPU | lost |",
+             "|---" * 17 + "|"]
     for r in doc["records"]:
         hr = "–" if r.get("cache_hit_rate") is None else f"{100 * r['cache_hit_rate']:.1f} %"
         ov = "–" if r.get("overlap") is None else f"{100 * r['overlap']:.0f} %"
         unit = r["work_unit"].split(" (")[0]
+        oc = "–" if r.get("others_cpu") is None else f"{r['others_cpu']:.2f}" + (" †" if r.get("contended") else "")
         lines.append(
             f"| {_ds_label(doc, r['dataset'])} | {r['size']} | {r['label']} | {r['compute_units']} | "
             f"{r['traverse_median_s']:.3f} [{r['traverse_min_s']:.3f}, {r['traverse_max_s']:.3f}] | "
             f"{r['total_median_s']:.3f} | {r['rays_per_s'] / 1e6:.2f} | {r['steps_per_s'] / 1e6:.1f} | {unit} | "
             f"{r['work_min']} / {r['work_mean']:.0f} / {r['work_max']} | {r['imbalance']:.2f} | {hr} | {ov} | "
-            f"{r['bytes_per_tet']:.1f} | {r['peak_device_bytes'] / 2**20:.1f} | "
+            f"{r['bytes_per_tet']:.1f} | {r['peak_device_bytes'] / 2**20:.1f} | {oc} | "
             f"{'**' + str(r['lost_rays']) + '**' if r['lost_rays'] else 0} |")
     return "\n".join(lines) + "\n"
 
@@ -877,7 +906,8 @@ def write_report(out: pathlib.Path, results: Results) -> None:
             f"repeat {m['repeat']} (median of the timed runs after one warm-up); "
             f"load average {m['load_average_start'][0]:.2f} at the start, {m['load_average_end'][0]:.2f} at the end.", "",
             "Times are the traversal stage (the scheduler's work: VF-Ray's ray casting) in seconds; kernel builds "
-            "and mesh preprocessing are excluded and listed in results.json. ‡ = rays were lost (must never happen).", ""]
+            "and mesh preprocessing are excluded and listed in results.json. ‡ = rays were lost (must never happen); "
+            f"† = other processes used more than {CONTENDED_CPU} CPU while it was timed (`--resume` re-measures it).", ""]
     tc, _ = target_check(doc)
     parts = [
         "\n".join(head),

@@ -19,7 +19,7 @@ RECORD_KEYS = {"dataset", "size", "label", "scheduler", "cache", "units", "compu
                "traverse_median_s", "traverse_min_s", "traverse_max_s", "total_median_s", "total_min_s", "total_max_s",
                "rays", "cell_steps", "rays_per_s", "steps_per_s", "imbalance", "work_min", "work_mean", "work_max",
                "cache_hit_rate", "overlap", "device_mesh_bytes", "bytes_per_tet", "peak_device_bytes", "lost_rays",
-               "cpu_util", "work_histogram"}
+               "cpu_util", "others_cpu", "contended", "work_histogram"}
 TABLES = ("face vs pixlist", "Speedups over the sequential baseline", "pixlist without and with the face-buffer cache",
           "VFRay-Cell-Face vs VFRay-Cell-Tile", "Target check", "Every configuration")
 
