@@ -49,6 +49,7 @@ typedef struct {
     float blo, bhi;    /* the interval's bounds (+-inf at the ends) */
     float slo, inv;    /* lerp origin and 1/(s_{k+1} - s_k), 0 where the TF is clamped */
     float4 vlo, vhi;   /* (r, g, b, tau) at the interval's ends */
+    float4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
 } vf_acc;
 
 inline int vi(int4 t, int i) { return i == 0 ? t.x : i == 1 ? t.y : i == 2 ? t.z : t.w; }
@@ -96,19 +97,22 @@ inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float 
 {
     if (t1 <= tmin) {                       /* behind the eye: only keep the interval current */
         if (!(s1 >= a->blo && s1 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s1));
+        a->v = tf_at(a, s1);
         return;
     }
     if (t0 < tmin) {
         s0 = s0 + (s1 - s0) * ((tmin - t0) / (t1 - t0));
         t0 = tmin;
         if (!(s0 >= a->blo && s0 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s0));
+        a->v = tf_at(a, s0);
     }
     float ta = t0;
-    float4 va = tf_at(a, s0);
+    float4 va = a->v;
     const float ds = s1 - s0, dt = t1 - t0;
     for (int guard = 0; guard <= tf->K; ++guard) {
         if (s1 >= a->blo && s1 < a->bhi) {  /* the rest lies in this interval */
-            acc_piece(a, t1 - ta, va, tf_at(a, s1));
+            a->v = tf_at(a, s1);
+            acc_piece(a, t1 - ta, va, a->v);
             return;
         }
         const bool up = s1 >= a->bhi;       /* cross the breakpoint in the direction of travel */
@@ -152,6 +156,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     acc->T = 1.0f;
     acc->tau = 0.0f;
     tf_enter(tf, acc, tf_locate(tf, s_in));
+    acc->v = tf_at(acc, s_in);
     acc->steps = 0;
     acc->hits = 0;
     acc->misses = 0;
