@@ -387,7 +387,11 @@ class Results:
 
     def add(self, rec: dict) -> None:
         rec["finished"] = datetime.datetime.now().isoformat(timespec="seconds")
-        self.records = [r for r in self.records if record_key(r) != record_key(rec)] + [rec]
+        if rec["units"] == "1":  # one baseline per dataset x size: a re-measured one may be of another best config
+            same = lambda r: (r["dataset"], int(r["size"]), r["units"]) == (rec["dataset"], int(rec["size"]), "1")  # noqa: E731
+        else:
+            same = lambda r: record_key(r) == record_key(rec)  # noqa: E731
+        self.records = [r for r in self.records if not same(r)] + [rec]
         self.save()
 
     def find(self, dataset, size, label, units="all") -> dict | None:
@@ -449,10 +453,10 @@ def load_dataset(ds: Dataset, paths: dict):
 
 
 def transfer_function(mesh):
-    """The default TF of `vfray render` (cool-to-warm; optical depth about 4 across the box diagonal)."""
+    """The default TF of `vfray render` (cool-to-warm over the scalar's percentiles, scaled to the box diagonal)."""
     from . import tf as tfmod
 
-    return tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])))
+    return tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
 
 
 def _thread_ticks() -> dict | None:

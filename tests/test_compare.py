@@ -99,6 +99,7 @@ def test_interrupted_study_keeps_its_results_and_resumes(tiny_mesh, tmp_path, de
         return real(*args, **kwargs)
 
     monkeypatch.setattr(compare, "measure", flaky)
+    monkeypatch.setattr(compare, "CONTENDED_CPU", float("inf"))  # a busy machine must not make --resume re-measure here
     code = study(tiny_mesh, out, device_spec, "--sizes", "16", "--schedulers", "ray,face,tile", "--caches", "none",
                  "--no-baseline")
     assert code == 130
@@ -112,6 +113,21 @@ def test_interrupted_study_keeps_its_results_and_resumes(tiny_mesh, tmp_path, de
     again = json.loads((out / "results.json").read_text())["records"]
     assert [r["label"] for r in again] == ["ray", "face", "tile"]
     assert [r["finished"] for r in again[:2]] == [r["finished"] for r in first]  # kept, not re-run
+
+
+def test_resume_re_measures_contended_timings(tmp_path):
+    meta = {"device": {"name": "dev", "platform": "p", "device_version": "v", "driver_version": "d"}, "host_cpu": "cpu",
+            "packages": {}, "date": "now"}
+    rec = {"dataset": "d", "size": 16, "label": "ray", "units": "all"}
+    res = compare.Results(tmp_path, dict(meta), resume=False)
+    res.add(dict(rec, contended=False))
+    res.add(dict(rec, label="face", contended=True))
+    res.add(dict(rec, units="1", contended=False))
+    res.add(dict(rec, label="face", units="1", contended=False))  # replaces the baseline of another config
+    again = compare.Results(tmp_path, dict(meta), resume=True)
+    assert again.done() == {("d", 16, "ray", "all"), ("d", 16, "face", "1")}
+    with pytest.raises(UsageError, match="measured on"):
+        compare.Results(tmp_path, dict(meta, device={"name": "other"}), resume=True)
 
 
 def test_target_camera_is_the_issue_view():
