@@ -12,7 +12,7 @@
 
 __kernel void trace_sets(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_ARGS,
                          __global const int *visible, __global const int4 *bbox,
-                         __global const int *set_faces, __global const int *set_start, int base_set,
+                         __global const int4 *set_faces, __global const int *set_start, int base_set,
                          VF_FRAG_ARGS, __global int *work_pix, __global int *work_steps, __global int *stats
 #if VF_CACHE_SIZE > 0
                          , __local int *c_key, __local int *c_tag, __local float4 *c_plane, __local float4 *c_grad,
@@ -35,14 +35,15 @@ __kernel void trace_sets(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     int pix = 0, steps = 0, hits = 0, misses = 0;
     const int f0 = set_start[set], f1 = set_start[set + 1];
     for (int q = f0; q < f1; ++q) {
-        const int v = set_faces[q];
+        const int4 e = set_faces[q];   /* (visible face, first row, end row): big faces are split by rows */
+        const int v = e.x;
         const int hf = visible[v];
         float4 A, B, C;
         face_points(&m, hf, &A, &B, &C);
         const int4 box = bbox[v];
-        const int bw = box.z - box.x, area = bw * (box.w - box.y);
+        const int bw = box.z - box.x, area = bw * (e.z - e.y);
         for (int k = lid; k < area; k += L) {
-            const int i = box.x + k % bw, j = box.y + k / bw;
+            const int i = box.x + k % bw, j = e.y + k / bw;
             const vf_ray ray = cam_ray(cam, i, j);
             if (!face_enters(&ray, A, B, C)) continue;
             ++pix;

@@ -23,13 +23,17 @@ def _morton(i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return out
 
 
-def tile_sets(first_px: np.ndarray, face_count: np.ndarray, width: int, height: int, tiles: int, n_sets: int):
+def tile_sets(first_px: np.ndarray, face_count: np.ndarray, bbox: np.ndarray, width: int, height: int,
+              tiles: int, n_sets: int):
     """Group visible faces into sets of similar pixel count (seed §6.4, Figure 2).
 
     Each face belongs to the R x R screen tile of its first vertex; faces are ordered by
     tile (Morton order) and the sequence is cut where the running pixel count crosses a
-    multiple of total / n_sets.  Faces that cover no pixel are left out.
-    Returns (set_faces, set_start) with set k = set_faces[set_start[k]:set_start[k+1]]."""
+    multiple of total / n_sets.  A face whose visible set is larger than that target is
+    first cut into bands of bounding-box rows (pixels assumed even over the rows), so one
+    huge face cannot dominate a set.  Faces that cover no pixel are left out.
+    Returns (entries, set_start): entries (n, 4) int32 rows (visible face, row0, row1, 0),
+    set k = entries[set_start[k]:set_start[k+1]]."""
     live = np.flatnonzero(face_count > 0)
     R = max(1, int(tiles))
     px = np.nan_to_num(first_px[live], nan=0.0, posinf=0.0, neginf=0.0)
@@ -38,15 +42,27 @@ def tile_sets(first_px: np.ndarray, face_count: np.ndarray, width: int, height: 
     order = live[np.argsort(_morton(ti, tj), kind="stable")]
     counts = face_count[order].astype(np.int64)
     total = int(counts.sum())
-    n_sets = max(1, min(int(n_sets), len(order)))
+    n_sets = max(1, int(n_sets))
     if total == 0:
-        return order.astype(np.int32), np.zeros(1, np.int32)
-    start_pos = np.cumsum(counts) - counts           # pixels before each face
-    set_of = np.minimum(start_pos * n_sets // total, n_sets - 1)
+        return np.zeros((0, 4), np.int32), np.zeros(1, np.int32)
+    target = max(1, total // n_sets)
+    # row bands: a face of c pixels over h rows becomes ceil(c / target) bands (at most h)
+    j0, j1 = bbox[order, 1].astype(np.int64), bbox[order, 3].astype(np.int64)
+    h = np.maximum(j1 - j0, 1)
+    nb = np.minimum(-(-counts // target), h)
+    face = np.repeat(order, nb)
+    k = np.arange(int(nb.sum())) - np.repeat(np.cumsum(nb) - nb, nb)
+    nbr = np.repeat(nb, nb)
+    hr, base = np.repeat(h, nb), np.repeat(j0, nb)
+    r0, r1 = base + hr * k // nbr, base + hr * (k + 1) // nbr
+    cnt = np.repeat(counts, nb) * (r1 - r0) // hr                 # pixels, estimated per band
+    start_pos = np.cumsum(cnt) - cnt
+    set_of = np.minimum(start_pos * n_sets // max(int(cnt.sum()), 1), n_sets - 1)
     set_start = np.searchsorted(set_of, np.arange(n_sets + 1), side="left").astype(np.int32)
     keep = np.r_[True, np.diff(set_start[:-1]) > 0]  # drop empty sets
     set_start = np.r_[set_start[:-1][keep], set_start[-1]].astype(np.int32)
-    return order.astype(np.int32), set_start
+    entries = np.stack([face, r0, r1, np.zeros_like(face)], axis=1).astype(np.int32)
+    return entries, set_start
 
 
 @register
@@ -87,7 +103,7 @@ class TileScheduler(SchedulerBase):
         hf = frame.visible
         first = tets[hf >> 2, FACE_FIRST[hf & 3]]
         first_px = project_pixels(frame.camera, r.mesh.points[first])
-        set_faces, set_start = tile_sets(first_px, frame.face_count, frame.width, frame.height, R, n_sets)
+        set_faces, set_start = tile_sets(first_px, frame.face_count, frame.bbox, frame.width, frame.height, R, n_sets)
         ns = len(set_start) - 1
         if ns <= 0:
             return self.empty_stats()
