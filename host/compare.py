@@ -288,7 +288,7 @@ CSV_COLUMNS = [
     "visible_faces", "max_depth_complexity", "launches", "work_unit", "imbalance", "work_min", "work_mean",
     "work_max", "work_units", "pixels_imbalance", "cache_hit_rate", "cache_hits", "cache_misses", "overlap",
     "host_s", "host_hidden_s", "tile_sets", "device_mesh_bytes", "bytes_per_tet", "peak_device_bytes",
-    "lost_rays", "cpu_util", "others_cpu", "contended", "busy_threads", "finished",
+    "lost_rays", "cpu_util", "others_cpu", "contended", "busy_threads", "code", "finished",
 ]
 # the study's own facts, repeated on every CSV row so each row stands alone
 CSV_META = ["device", "platform", "opencl_version", "driver_version", "host_cpu", "vfray", "numpy", "pyopencl", "date"]
@@ -382,11 +382,15 @@ class Results:
             self.meta["resumed_from"] = old.get("meta", {}).get("date")
 
     def done(self) -> set:
-        """Keys of the finished configurations; a contended one counts as not done, so --resume re-measures it."""
-        return {record_key(r) for r in self.records if not r.get("contended")}
+        """Keys of the finished configurations.  One timed on a busy machine, or by another commit of
+        the code, counts as not done, so --resume re-measures it."""
+        code = self.meta.get("code")
+        return {record_key(r) for r in self.records
+                if not r.get("contended") and (code is None or r.get("code") in (None, code))}
 
     def add(self, rec: dict) -> None:
         rec["finished"] = datetime.datetime.now().isoformat(timespec="seconds")
+        rec["code"] = self.meta.get("code")
         if rec["units"] == "1":  # one baseline per dataset x size: a re-measured one may be of another best config
             same = lambda r: (r["dataset"], int(r["size"]), r["units"]) == (rec["dataset"], int(rec["size"]), "1")  # noqa: E731
         else:
@@ -569,6 +573,7 @@ class Study:
             "argv": sys.argv[1:] if args.argv is None else args.argv,
             "device": self.device.info(), "host_cpu": host_cpu(), "host_cpus": os.cpu_count(),
             "packages": package_versions(), "git_commit": git_commit(),
+            "code": (git_commit() or "").split(" ")[0] or None,
             "sizes": args.sizes, "schedulers": [c.label for c in self.configs], "repeat": args.repeat,
             "quick": args.quick, "baseline": not args.no_baseline, "baseline_method": None,
             "load_average_start": list(os.getloadavg()),
@@ -613,8 +618,9 @@ class Study:
 
         args, res = self.args, self.results
         todo = [(s, c) for s in args.sizes for c in self.configs if (ds.key, s, c.label, "all") not in done]
-        base_done = {(k[0], k[1]) for k in done if k[3] == "1"}
-        need_base = not args.no_baseline and any((ds.key, s) not in base_done for s in args.sizes)
+        labels = [c.label for c in self.configs]
+        need_base = not args.no_baseline and any(
+            (ds.key, s, best_label(res, ds.key, s, labels), "1") not in done for s in args.sizes)
         have_image = (self.out / f"image_{ds.key}.png").exists()
         if not todo and not need_base and have_image:
             self.progress.step(len(args.sizes) * (len(self.configs) + (0 if args.no_baseline else 1)))
@@ -677,14 +683,11 @@ class Study:
         labels = [c.label for c in self.configs]
         runs = []
         for size in self.args.sizes:
-            if any(k[0] == ds.key and k[1] == size and k[3] == "1" for k in done):
+            best = best_label(res, ds.key, size, labels)
+            if best is None or (ds.key, size, best, "1") in done:  # the best's own 1-CU run is there
                 self.progress.step()
                 continue
-            best = best_label(res, ds.key, size, labels)
-            if best is not None:
-                runs.append((size, next(c for c in self.configs if c.label == best)))
-            else:
-                self.progress.step()
+            runs.append((size, next(c for c in self.configs if c.label == best)))
         if not runs:
             return
         method = self.baseline_mode
