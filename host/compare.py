@@ -288,7 +288,7 @@ CSV_COLUMNS = [
     "visible_faces", "max_depth_complexity", "launches", "work_unit", "imbalance", "work_min", "work_mean",
     "work_max", "work_units", "pixels_imbalance", "cache_hit_rate", "cache_hits", "cache_misses", "overlap",
     "host_s", "host_hidden_s", "tile_sets", "device_mesh_bytes", "bytes_per_tet", "peak_device_bytes",
-    "lost_rays", "cpu_util", "others_cpu", "contended", "busy_threads", "code", "finished",
+    "lost_rays", "cpu_util", "others_cpu", "contended", "busy_threads", "paired_traverse_median_s", "code", "finished",
 ]
 # the study's own facts, repeated on every CSV row so each row stands alone
 CSV_META = ["device", "platform", "opencl_version", "driver_version", "host_cpu", "vfray", "numpy", "pyopencl", "date"]
@@ -379,6 +379,9 @@ class Results:
                                  "use another -o DIR")
             self.records = old.get("records", [])
             self.datasets = old.get("datasets", {})
+            for k in ("baseline_method", "baseline_fission_note", "baseline_fission_threads"):
+                if old.get("meta", {}).get(k) is not None:
+                    self.meta[k] = old["meta"][k]
             self.meta["resumed_from"] = old.get("meta", {}).get("date")
 
     def done(self) -> set:
@@ -699,10 +702,30 @@ class Study:
                    "repeat": self.args.repeat, "runs": [(s, c.scheduler, c.cache) for s, c in runs]}
             job["dataset"]["view"] = dataclasses.asdict(ds.view)
             for rec in baseline_in_subprocess(job, self.out):
-                res.add({"dataset": ds.key, "units": "1", "baseline_method": "POCL_MAX_PTHREAD_COUNT=1", **rec})
+                rec = {"dataset": ds.key, "units": "1", "baseline_method": "POCL_MAX_PTHREAD_COUNT=1", **rec}
+                res.add(self._paired(ds, mesh, tf, rec))
                 self.progress.step()
         elif method == "unavailable":
             self.progress.step(len(runs))
+
+    def _paired(self, ds, mesh, tf, base: dict) -> dict:
+        """BASE (a 1-CU record) plus the same configuration re-timed on the whole device right after it.
+
+        Timings on a shared machine drift by tens of percent over minutes; the speedup is taken
+        between two runs seconds apart, not between runs of different passes."""
+        from .render import Renderer
+
+        if getattr(self, "_pair_renderer", (None, None))[0] != ds.key:
+            self._pair_renderer = (ds.key, Renderer(mesh, self.device))
+        cfg = Config(base["scheduler"], base["cache"])
+        self.progress.show(ds.key, base["size"], f"{cfg.label} again on all CUs (paired with 1 CU)")
+        rec, _ = measure(self._pair_renderer[1], camera_for(ds.view, mesh.bounds, base["size"]), tf, cfg, self.args.repeat)
+        base["paired_traverse_median_s"] = rec["traverse_median_s"]
+        base["paired_traverse_all_s"] = rec["traverse_all_s"]
+        base["paired_compute_units"] = rec["compute_units"]
+        base["paired_others_cpu"] = rec["others_cpu"]
+        base["contended"] = bool(base.get("contended") or rec["contended"])
+        return base
 
     def _baseline_fission(self, ds, mesh, tf, runs) -> str:
         """Try a 1-CU sub-device; keep it only if it really runs on one CPU thread (CPU time / wall time)."""
@@ -737,7 +760,7 @@ class Study:
                     f" ({ds.label} {size}², {cfg.label}): not a sequential run, so it was not used")
                 return self._fallback()
             res.meta["baseline_method"] = "fission (a 1-CU sub-device)"
-            res.add({"dataset": ds.key, "units": "1", "baseline_method": "fission", **rec})
+            res.add(self._paired(ds, mesh, tf, {"dataset": ds.key, "units": "1", "baseline_method": "fission", **rec}))
             self.progress.step()
         return "fission"
 
@@ -811,8 +834,9 @@ def speedups(doc) -> list[dict]:
             best = _find(doc["records"], d, s, b["label"])
             if best is None:
                 continue
+            all_s = b.get("paired_traverse_median_s") or best["traverse_median_s"]
             out.append({"dataset": d, "size": s, "label": b["label"], "baseline_s": b["traverse_median_s"],
-                        "best_s": best["traverse_median_s"], "speedup": b["traverse_median_s"] / best["traverse_median_s"],
+                        "best_s": all_s, "speedup": b["traverse_median_s"] / all_s,
                         "method": b["baseline_method"], "baseline_cpu_util": b["cpu_util"],
                         "best_cpu_util": best["cpu_util"], "units": best["compute_units"],
                         "contended": bool(b.get("contended") or best.get("contended"))})
@@ -828,7 +852,8 @@ def speedup_table(doc) -> str:
             + " | ".join(f"speedup<br>{_ds_label(doc, d)}" for d in dss) + " |")
     lines = ["### Speedups over the sequential baseline (Table 3)", "",
              "Traversal medians (s) of the best configuration on one compute unit, and its speedup "
-             "(1-CU median / all-CU median); the configuration is named under the table.", "",
+             "(1-CU median / the median of the same configuration re-timed on all compute units right after "
+             "it); the configuration is named under the table.", "",
              head, "|---" * (1 + 2 * len(dss)) + "|"]
     for s in _sizes(doc["records"]):
         row = [_fmt_s(get[(d, s)]["baseline_s"]) if (d, s) in get else "–" for d in dss]
@@ -837,7 +862,8 @@ def speedup_table(doc) -> str:
         lines.append(f"| {s} × {s} | " + " | ".join(row) + " |")
     lines += ["", "Best configuration per cell: " + "; ".join(
         f"{_ds_label(doc, x['dataset'])} {x['size']}²: {x['label']}" for x in sp) + "."]
-    method = doc["meta"].get("baseline_method")
+    methods = sorted({r["baseline_method"] for r in doc["records"] if r["units"] == "1" and r.get("baseline_method")})
+    method = doc["meta"].get("baseline_method") or ", ".join(methods) or "none"
     lines += ["", f"Baseline method: {method}."]
     if doc["meta"].get("baseline_fission_note"):
         lines += [f"Device fission: {doc['meta']['baseline_fission_note']}."]

@@ -71,7 +71,8 @@ def test_full_study_on_tiny_mesh(tiny_mesh, tmp_path, device_spec):
     # one sequential baseline per size, on one compute unit, honestly obtained
     base = [r for r in recs if r["units"] == "1"]
     assert sorted(r["size"] for r in base) == [24, 32]
-    assert all(r["compute_units"] == 1 for r in base)
+    assert all(r["compute_units"] == 1 and r["paired_compute_units"] > 1 for r in base)
+    assert all(r["paired_traverse_median_s"] > 0 for r in base)
     assert doc["meta"]["baseline_method"]
 
     text = (out / "tables.md").read_text()
