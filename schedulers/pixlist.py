@@ -72,10 +72,13 @@ def host_visible_sets(frame, tol: float = 1e-5):
             px = np.einsum("nvk,nk->nv", q, np.broadcast_to(uu, (total, 3)))
             py = np.einsum("nvk,nk->nv", q, np.broadcast_to(vv, (total, 3)))
             ok = np.ones(total, bool)
+            qn = np.linalg.norm(q, axis=2)                    # distance of each vertex from the ray origin
             for k in range(3):                                # the three edges (a->b, b->c, c->a)
                 ax, ay, bx, by = px[:, k], py[:, k], px[:, (k + 1) % 3], py[:, (k + 1) % 3]
                 e = ax * by - ay * bx
-                ok &= e >= -tol * (np.abs(ax * by) + np.abs(ay * bx) + 1e-300)
+                # slack scaled by |a||b| (not by the products, which vanish when the edge's
+                # line passes through the ray and would make the test exact, i.e. wrong)
+                ok &= e >= -tol * (qn[:, k] * qn[:, (k + 1) % 3] + 1e-300)
             yield face[ok].astype(np.int32), (j[ok] * W + i[ok]).astype(np.int32)
         a = b
 
