@@ -61,7 +61,8 @@ inline void tf_enter(const vf_tf *tf, vf_acc *a, int k)
     a->bhi = k + 1 < tf->K ? tf->s[k + 1] : INFINITY;
     if (k >= 0 && k + 1 < tf->K) {
         a->vlo = tf->v[k]; a->vhi = tf->v[k + 1];
-        a->slo = a->blo; a->inv = 1.0f / (a->bhi - a->blo);
+        a->slo = a->blo;
+        a->inv = a->bhi > a->blo ? 1.0f / (a->bhi - a->blo) : 0.0f;  /* zero width: a TF step */
     } else {
         a->vlo = a->vhi = tf->v[k < 0 ? 0 : tf->K - 1];
         a->slo = 0.0f; a->inv = 0.0f;

@@ -26,7 +26,7 @@ inline float4 tf_eval(const vf_tf *tf, int k, float s)
     if (k < 0) return tf->v[0];
     if (k >= tf->K - 1) return tf->v[tf->K - 1];
     const float s0 = tf->s[k], s1 = tf->s[k + 1];
-    const float w = clamp((s - s0) / (s1 - s0), 0.0f, 1.0f);
+    const float w = s1 > s0 ? clamp((s - s0) / (s1 - s0), 0.0f, 1.0f) : 1.0f;  /* zero width: a step */
     const float4 a = tf->v[k], b = tf->v[k + 1];
     return a + w * (b - a);
 }

@@ -29,14 +29,24 @@ class TransferFunction:
     extinction: np.ndarray  # (ne, 2): s, tau
 
     def breakpoints(self) -> tuple[np.ndarray, np.ndarray]:
-        """Merged table: sorted unique s (K,) float32 and (K, 4) float32 (r, g, b, tau) at each.
+        """Merged table: non-decreasing s (K,) float32 and (K, 4) float32 (r, g, b, tau) at each.
 
         Between consecutive merged breakpoints both functions are linear, so the kernel
-        can split each segment at these and integrate every piece exactly."""
-        s = np.unique(np.concatenate([self.color[:, 0], self.extinction[:, 0]]))
-        rgb = np.stack([np.interp(s, self.color[:, 0], self.color[:, k]) for k in (1, 2, 3)], axis=1)
-        tau = np.interp(s, self.extinction[:, 0], self.extinction[:, 1])
-        return s.astype(np.float32), np.concatenate([rgb, tau[:, None]], axis=1).astype(np.float32)
+        can split each segment at these and integrate every piece exactly.  A control
+        point repeated in either function is a step: the table then holds s twice, with
+        the values from the left and from the right (a zero-width interval between)."""
+        su = np.unique(np.concatenate([self.color[:, 0], self.extinction[:, 0]]))
+        cl, cr = _one_sided(self.color, su)
+        el, er = _one_sided(self.extinction, su)
+        left = np.concatenate([cl, el], axis=1)
+        right = np.concatenate([cr, er], axis=1)
+        step = np.any(left != right, axis=1)
+        s = np.repeat(su, np.where(step, 2, 1))
+        vals = np.empty((len(s), 4))
+        pos = np.cumsum(np.where(step, 2, 1)) - 1          # index of each s's right value
+        vals[pos] = right
+        vals[pos - step] = left                             # == pos where there is no step
+        return s.astype(np.float32), vals.astype(np.float32)
 
     def evaluate(self, s) -> np.ndarray:
         """(…, 4) r, g, b, tau at scalar values s (clamped at the ends), float64."""
@@ -46,6 +56,19 @@ class TransferFunction:
 
     def to_dict(self) -> dict:
         return {"color": self.color.tolist(), "extinction": self.extinction.tolist()}
+
+
+def _one_sided(table: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Values of the piecewise-linear TABLE (s, values...) at S from the left and from the right
+    (they differ only where a control point is repeated: a step), clamped beyond the ends."""
+    x, y = table[:, 0], table[:, 1:]
+    lo = np.clip(np.searchsorted(x, s, side="left"), 0, len(x) - 1)      # first control point >= s
+    hi = np.clip(np.searchsorted(x, s, side="right") - 1, 0, len(x) - 1)  # last control point <= s
+    interp = np.stack([np.interp(s, x, y[:, k]) for k in range(y.shape[1])], axis=1)
+    at = x[lo] == s
+    left = np.where(at[:, None], y[lo], interp)
+    right = np.where((x[hi] == s)[:, None], y[hi], interp)
+    return left, right
 
 
 def _table(data, key: str, width: int, where: str) -> np.ndarray:
@@ -85,7 +108,7 @@ def from_dict(data, where: str = "transfer function") -> TransferFunction:
     if np.any(color[:, 1:] < 0):
         i = int(np.flatnonzero(np.any(color[:, 1:] < 0, axis=1))[0])
         raise TransferFunctionError(f"'color' entry {i} has a negative component: {data['color'][i]!r}", where)
-    # Piecewise linear with coincident s values would be a jump: merge keeps the last.
+    # A repeated s is a step (left value, right value); breakpoints() keeps both sides.
     return TransferFunction(color, ext)
 
 
