@@ -11,6 +11,11 @@ import xml.etree.ElementTree as ET
 import zlib
 from dataclasses import dataclass, field
 
+import contextlib
+import io
+import logging
+import warnings
+
 import numpy as np
 
 from .errors import InputError, MeshError
@@ -664,13 +669,23 @@ def _load_meshio(path: str, ext: str) -> Mesh:
     from meshio._helpers import reader_map
 
     formats = meshio.extension_to_filetypes[ext]
-    m, errors = None, []
+    m, errors, notes = None, [], []
     for fmt in formats:
+        # meshio prints its own warnings (and logs them); keep them for our one-line messages
+        out, err = io.StringIO(), io.StringIO()
         try:
-            m = reader_map[fmt](path)
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                logging.disable(logging.WARNING)
+                try:
+                    m = reader_map[fmt](path)
+                finally:
+                    logging.disable(logging.NOTSET)
+            notes += [ln.strip() for ln in (out.getvalue() + err.getvalue()).splitlines() if ln.strip()]
             break
         except Exception as exc:
-            errors.append(f"{fmt}: {type(exc).__name__}: {(str(exc).splitlines() or [''])[0][:200]}")
+            msg = (str(exc).splitlines() or [""])[0][:200] or "the file is malformed"
+            errors.append(f"{fmt}: {type(exc).__name__}: {msg}")
     if m is None:
         raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)})", path)
     points = np.asarray(m.points, dtype=np.float64)
@@ -713,4 +728,6 @@ def _load_meshio(path: str, ext: str) -> Mesh:
         info["ignored"] = ignored
     if skipped:
         info["skipped_point_data"] = skipped
+    if notes:
+        info["reader_notes"] = notes  # what meshio printed (e.g. cells it could not read)
     return Mesh(points, tets, point_data, path, info)
