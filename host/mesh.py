@@ -163,6 +163,25 @@ def _weld(points: np.ndarray, tol: float) -> np.ndarray:
     return rep[label]
 
 
+def _flat_tets_to_flip(tets: np.ndarray, nbr: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """Zero-volume tets whose shared faces wind like their proper neighbours' (a majority vote)."""
+    is_flat = np.zeros(len(tets), bool)
+    is_flat[flat] = True
+    votes = np.zeros(len(flat), np.int64)
+    for i in range(4):
+        hn = nbr[flat, i]
+        ok = hn >= 0
+        ok[ok] &= ~is_flat[hn[ok] >> 2]
+        t, h = flat[ok], hn[ok]
+        a, b, c = (tets[t, FACE_VERTS[i, k]] for k in range(3))
+        fv = FACE_VERTS[h & 3]
+        a2, b2, c2 = (tets[h >> 2][np.arange(len(h)), fv[:, k]] for k in range(3))
+        # opposite winding: (a2, b2, c2) is a rotation of (c, b, a)
+        opposite = ((a2 == c) & (b2 == b)) | ((a2 == b) & (b2 == a)) | ((a2 == a) & (b2 == c))
+        votes[ok] += np.where(opposite, 1, -1)
+    return flat[votes < 0]
+
+
 def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None, nan_policy: str = "error") -> TetMesh:
     """Validate `mesh`, orient its tets and build adjacency. Errors name the file and the first offending cell or point.
 
@@ -266,6 +285,15 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
 
     # 5. adjacency (before compaction, so error messages carry the file's own vertex ids).
     nbr, nfaces = adjacency(tets, n, src)
+    # A zero-volume tet has no orientation of its own, but its boundary faces must face out of
+    # the mesh: orient it so each face it shares with a proper tet winds opposite to that tet's.
+    flat = cand[zero]
+    if flat.size:
+        flip = _flat_tets_to_flip(tets, nbr, flat)
+        if flip.size:
+            tets[flip] = tets[flip][:, [0, 1, 3, 2]]
+            nbr, nfaces = adjacency(tets, n, src)
+        counts["degenerate_reoriented"] = int(flip.size)
 
     # 6. drop unused points and renumber.
     counts["unused_points"] = int(n - used.sum())
