@@ -105,7 +105,11 @@ inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *po
         ++*hits;
     } else {
         ++*misses;
-        if (!cache_face_params(points[ix], points[iy], points[id], &plane, &grad)) { *ok = false; return; }
+        /* in ascending vertex-id order: the parameters are then a function of the face alone,
+         * whichever ray (or direction) computed them first, so no image depends on the
+         * order in which work-items filled the cache */
+        const int lo = min(ix, min(iy, id)), hi = max(ix, max(iy, id)), md = ix + iy + id - lo - hi;
+        if (!cache_face_params(points[lo], points[md], points[hi], &plane, &grad)) { *ok = false; return; }
         cache_store(c, key, plane, grad);
     }
     const float nd = cam_dot(plane.xyz, ray->d);

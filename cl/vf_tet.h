@@ -192,6 +192,10 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
 #if VF_CACHE_SIZE > 0
         bool ok;
         cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &acc->hits, &acc->misses, &t_out, &s_out, &ok);
+        /* the crossing lies on the face: a plane evaluation outside its depth and scalar range
+         * (a sliver's ill-conditioned normal) is not used */
+        ok = ok && t_out >= fmin(px.z, fmin(py.z, pd.z)) && t_out <= fmax(px.z, fmax(py.z, pd.z))
+                && s_out >= fmin(px.s, fmin(py.s, pd.s)) && s_out <= fmax(px.s, fmax(py.s, pd.s));
         if (!ok) VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
 #else
         VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
