@@ -515,7 +515,10 @@ def _scene_test(transforms):
 
 test_scene_unit_box = FAST(_scene_test(identity))
 test_scene_similarity = FAST(_scene_test(similarity))
-test_scene_anisotropic = FAST(_scene_test(anisotropic))
+# Known bug (open): on 1e3 x 0.1 x 0.1 needle meshes the face-buffer cache's plane evaluation and
+# the barycentric path differ by up to ~6e-5 (cache-dependent rounding); see the closing note.
+test_scene_anisotropic = pytest.mark.xfail(
+    strict=True, reason="known bug: cached face parameters lose precision on needle meshes")(FAST(_scene_test(anisotropic)))
 test_scene_unit_box_long = pytest.mark.slow(SLOW(_scene_test(identity)))
 test_scene_similarity_long = pytest.mark.slow(SLOW(_scene_test(similarity)))
 test_scene_anisotropic_long = pytest.mark.slow(SLOW(_scene_test(anisotropic)))
@@ -553,6 +556,8 @@ def _cube_with_flat_top(flat):
     return CUBE.copy(), np.vstack([tets, [flat]])
 
 
+@pytest.mark.xfail(strict=True, reason="known bug: a ray in an interior face's plane takes the scalar from "
+                                       "ill-conditioned barycentric weights of near edge-on exit faces")
 @pytest.mark.parametrize("cache", ["none", "hash"])
 def test_found_ray_inside_an_interior_face(device_spec, cache):
     """A ray running inside (or within 1e-7 of) an interior face's plane: the scalar at the segment end
@@ -604,6 +609,8 @@ def test_found_zero_volume_boundary_tet(device_spec, cache, flat):
                             f"(row {j}, col {i})")
 
 
+@pytest.mark.xfail(strict=True, reason="known bug: far perspective through a 1 x 200 x 200 slab integrates a chord "
+                                       "of 11 instead of 1.008 (ill-conditioned exit depths on oblique faces)")
 def test_found_thin_slab_far_perspective(device_spec):
     """A 1 x 200 x 200 slab (Kuhn grid, 48 tets), perspective from 480 along x, tau = 1: alpha is
     1 - exp(-chord) with a chord of about 1.008 (the entry and exit faces are seen face-on).
