@@ -407,9 +407,12 @@ class Results:
                 return r
         return None
 
+    def doc(self) -> dict:
+        return {"meta": self.meta, "datasets": self.datasets, "records": self.records}
+
     def save(self) -> None:
         self.meta["load_average_end"] = list(os.getloadavg())
-        doc = {"meta": self.meta, "datasets": self.datasets, "records": self.records}
+        doc = self.doc()
         _atomic_write(self.path, json.dumps(doc, indent=1, default=_json_default) + "\n")
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS + CSV_META, extrasaction="ignore")
@@ -597,7 +600,7 @@ class Study:
             self.progress.close()
         self.results.meta["study_s"] = time.perf_counter() - t0
         self.results.save()
-        write_report(self.out, self.results)
+        write_report(self.out, self.results.doc())
         busy = [r for r in self.results.records if r.get("contended")]
         if busy:
             print(f"vfray: warning: {len(busy)} configuration(s) were timed while other processes used the CPU "
@@ -799,11 +802,10 @@ def _sizes(results) -> list[int]:
 
 
 def _datasets(doc) -> list[str]:
-    seen = []
-    for r in doc["records"]:
-        if r["dataset"] not in seen:
-            seen.append(r["dataset"])
-    return seen
+    """Datasets with records, in the study's order (re-measured records do not reorder them)."""
+    have = {r["dataset"] for r in doc["records"]}
+    order = [k for k in doc.get("datasets", {}) if k in have]
+    return order + sorted(have - set(order))
 
 
 def _ds_label(doc, key) -> str:
@@ -877,7 +879,8 @@ def all_table(doc) -> str:
              "Msteps/s | work unit | work min / mean / max | imbalance | hit rate | overlap | mesh B/tet | "
              "peak device MiB | others' CPU | lost |",
              "|---" * 17 + "|"]
-    for r in doc["records"]:
+    rank = {d: i for i, d in enumerate(_datasets(doc))}
+    for r in sorted(doc["records"], key=lambda r: (rank[r["dataset"]], r["units"] != "all", int(r["size"]), r["label"])):
         hr = "–" if r.get("cache_hit_rate") is None else f"{100 * r['cache_hit_rate']:.1f} %"
         ov = "–" if r.get("overlap") is None else f"{100 * r['overlap']:.0f} %"
         unit = r["work_unit"].split(" (")[0]
@@ -926,8 +929,8 @@ def _miss(x) -> str:
     return f"{v / t:.1f}× over" if v > t else f"{t / v:.1f}× short"
 
 
-def write_report(out: pathlib.Path, results: Results) -> None:
-    doc = {"meta": results.meta, "datasets": results.datasets, "records": results.records}
+def write_report(out: pathlib.Path, doc: dict) -> None:
+    """tables.md and the plots from a results document {meta, datasets, records}."""
     if not doc["records"]:
         return
     m = doc["meta"]
@@ -1095,6 +1098,7 @@ def build_parser():
     g = p.add_argument_group("Output")
     g.add_argument("-o", "--output", default="compare-out", metavar="DIR", help="output folder (default compare-out)")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    g.add_argument("--tables-only", action="store_true", help="measure nothing: rewrite tables.md and the plots from DIR/results.json")
     p.add_argument("--baseline-worker", metavar="JOB", help=argparse.SUPPRESS)
     return p
 
@@ -1108,6 +1112,13 @@ def main(argv=None) -> int:
     args.argv = argv
     if args.baseline_worker:
         return baseline_worker(args.baseline_worker, args.output)
+    if args.tables_only:
+        path = pathlib.Path(args.output) / "results.json"
+        if not path.is_file():
+            raise InputError("no results.json to make tables from", str(path))
+        doc = json.loads(path.read_text())
+        write_report(path.parent, doc)
+        return 0
     args.sizes = _sizes_arg(args.sizes) if args.sizes else list(QUICK_SIZES if args.quick else DEFAULT_SIZES)
     args.repeat = args.repeat if args.repeat is not None else (QUICK_REPEAT if args.quick else 5)
     if args.repeat < 1:

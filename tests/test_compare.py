@@ -80,6 +80,10 @@ def test_full_study_on_tiny_mesh(tiny_mesh, tmp_path, device_spec):
         assert title in text, title
     assert "| 24 × 24 |" in text and "| 32 × 32 |" in text
 
+    (out / "tables.md").unlink()
+    assert compare.main(["--tables-only", "-o", str(out)]) == 0  # remade from results.json, nothing measured
+    assert (out / "tables.md").read_text() == text
+
     with open(out / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == len(recs)
