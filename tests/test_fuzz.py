@@ -517,8 +517,9 @@ test_scene_unit_box = FAST(_scene_test(identity))
 test_scene_similarity = FAST(_scene_test(similarity))
 # Known bug (open): on 1e3 x 0.1 x 0.1 needle meshes the face-buffer cache's plane evaluation and
 # the barycentric path differ by up to ~6e-5 (cache-dependent rounding); see the closing note.
+# Not strict: whether the property's examples reach such a mesh varies between runs.
 test_scene_anisotropic = pytest.mark.xfail(
-    strict=True, reason="known bug: cached face parameters lose precision on needle meshes")(FAST(_scene_test(anisotropic)))
+    strict=False, reason="known bug: cached face parameters lose precision on needle meshes")(FAST(_scene_test(anisotropic)))
 test_scene_unit_box_long = pytest.mark.slow(SLOW(_scene_test(identity)))
 test_scene_similarity_long = pytest.mark.slow(SLOW(_scene_test(similarity)))
 test_scene_anisotropic_long = pytest.mark.slow(SLOW(_scene_test(anisotropic)))
