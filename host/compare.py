@@ -926,7 +926,7 @@ def target_check(doc) -> tuple[str, list[dict]]:
 
 def _miss(x) -> str:
     v, t = x["value"], x["target"]
-    return f"{v / t:.1f}× over" if v > t else f"{t / v:.1f}× short"
+    return f"{v / t:.2f}× over" if v > t else f"{t / v:.2f}× short"
 
 
 def write_report(out: pathlib.Path, doc: dict) -> None:
