@@ -49,7 +49,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Scheduler")
-    g.add_argument("--scheduler", default="ray", metavar="NAME", help="work distributor (`--scheduler help` lists them)")
+    g.add_argument("--scheduler", default="tile", metavar="NAME", help="work distributor (`--scheduler help` lists them)")
     g.add_argument("--face-cache", choices=("none", "hash"), help="face-buffer cache (seed §6.2)")
     g.add_argument("--cache-size", type=int, metavar="N", help="face-buffer cache entries")
     g.add_argument("--batch", type=int, metavar="T", help="rays per launch (pixList size t)")
