@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from .errors import DeviceError, InputError, UsageError
+from .output import _json_default
 
 DEFAULT_SIZES = (512, 1024, 2048, 4096)
 QUICK_SIZES = (256, 512)
@@ -352,14 +353,6 @@ def _atomic_write(path: pathlib.Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
-
-
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
 
 
 class Results:
