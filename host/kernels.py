@@ -39,12 +39,14 @@ def build(context, source: str | pathlib.Path, defines: dict | None = None, incl
     if not path.is_absolute() and not path.exists():
         path = cl_dir() / source
     options = BASE_OPTIONS + _defines(defines) + tuple(f"-I{d}" for d in (cl_dir(), *include_dirs))
-    # Headers are part of the key so an edited header rebuilds (PoCL's own cache keys on the source only).
-    text = path.read_text()
-    headers = "".join(p.read_text() for p in sorted(cl_dir().glob("*.h")))
-    key = (context.int_ptr, str(path), options, hash(headers))
+    # Headers are part of the key so an edited header rebuilds (PoCL's own cache keys on the
+    # source only); their stat signature is enough to notice an edit without reading them.
+    headers = tuple((p.name, st.st_mtime_ns, st.st_size) for p in sorted(cl_dir().glob("*.h")) for st in [p.stat()])
+    st = path.stat()
+    key = (context.int_ptr, str(path), st.st_mtime_ns, st.st_size, options, headers)
     prog = _PROGRAMS.get(key)
     if prog is None:
+        text = path.read_text()
         t0 = time.perf_counter()
         try:
             prog = cl.Program(context, text).build(options=list(options))
