@@ -74,12 +74,15 @@ __kernel void face_bbox(__constant const vf_camera *cam, __global const float4 *
     bbox[v] = box;
 }
 
-/* Scan conversion (count pass).  One work-item per visible face; sweeps its box and
- * counts, per pixel, the visible faces whose exact test says the ray enters there
- * (pix_count, atomics) and per face its visible-set size (face_count). */
-__kernel void scan_count(__constant const vf_camera *cam, __global const float4 *points,
+/* Scan conversion.  One work-item per visible face; sweeps its box with the exact entry
+ * test.  Count pass (emit == 0): per pixel, the visible faces whose ray enters there
+ * (pix_count, atomics) and per face its visible-set size (face_count).  Emit pass
+ * (emit != 0, the ray-list distribution): the visible set of face v as (v, pixel) pairs
+ * at face_off[v].  One sweep for both, so the two passes see exactly the same pixels. */
+__kernel void scan_faces(__constant const vf_camera *cam, __global const float4 *points,
                          __global const int4 *tets, __global const int *visible, __global const int4 *bbox,
-                         int nv, __global int *pix_count, __global int *face_count)
+                         int nv, int emit, __global int *pix_count, __global int *face_count,
+                         __global const int *face_off, __global int2 *pairs)
 {
     const int v = get_global_id(0);
     if (v >= nv) return;
@@ -88,34 +91,16 @@ __kernel void scan_count(__constant const vf_camera *cam, __global const float4 
     face_points(&m, visible[v], &A, &B, &C);
     const int4 box = bbox[v];
     const int W = cam->size.x;
-    int cnt = 0;
+    int k = emit ? face_off[v] : 0;
     for (int j = box.y; j < box.w; ++j)
         for (int i = box.x; i < box.z; ++i) {
             const vf_ray ray = cam_ray(cam, i, j);
-            if (face_enters(&ray, A, B, C)) { atomic_inc(&pix_count[j * W + i]); ++cnt; }
+            if (!face_enters(&ray, A, B, C)) continue;
+            if (emit) pairs[k] = (int2)(v, j * W + i);
+            else atomic_inc(&pix_count[j * W + i]);
+            ++k;
         }
-    face_count[v] = cnt;
-}
-
-/* Scan conversion (emit pass) for the ray-list distribution: writes the visible set of
- * face v as (v, pixel) pairs at face_off[v].  One work-item per visible face. */
-__kernel void scan_emit(__constant const vf_camera *cam, __global const float4 *points,
-                        __global const int4 *tets, __global const int *visible, __global const int4 *bbox,
-                        int nv, __global const int *face_off, __global int2 *pairs)
-{
-    const int v = get_global_id(0);
-    if (v >= nv) return;
-    vf_mesh m; m.points = points; m.tets = tets;
-    float4 A, B, C;
-    face_points(&m, visible[v], &A, &B, &C);
-    const int4 box = bbox[v];
-    const int W = cam->size.x;
-    int k = face_off[v];
-    for (int j = box.y; j < box.w; ++j)
-        for (int i = box.x; i < box.z; ++i) {
-            const vf_ray ray = cam_ray(cam, i, j);
-            if (face_enters(&ray, A, B, C)) pairs[k++] = (int2)(v, j * W + i);
-        }
+    if (!emit) face_count[v] = k;
 }
 
 /* Final compositing.  One work-item per pixel.  Sorts the pixel's fragments by entry

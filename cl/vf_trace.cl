@@ -1,5 +1,5 @@
 /* Ray-list distribution: one work-item casts one ray of a (visible face, pixel) list,
- * built on the device by scan_emit (scheduler `ray`) or on the host (`pixlist`, seed
+ * built on the device by scan_faces (scheduler `ray`) or on the host (`pixlist`, seed
  * §5.2).  NDRange: n work-items (any group size; a multiple of it is padded).  Reads the
  * mesh, TF and list; writes one fragment per ray and the ray's cell steps in `work`.
  * With VF_CACHE_SIZE > 0 the work-group shares one face-buffer cache in __local memory,

@@ -209,14 +209,15 @@ class Renderer:
         npix = W * H
         bbox_buf = self.pooled("bbox", 16 * max(nv, 1))
         face_count_buf = self.pooled("face_count", 4 * max(nv, 1))
+        self.face_count_buf = face_count_buf
         pix_count_buf = self.pooled("pix_count", 4 * npix)
         launcher.fill("scan", pix_count_buf, np.int32(0), 4 * npix)
         if nv:
             launcher.launch("bbox", kernels.kernel(prog, "face_bbox"), _round(nv, 64), 64,
                             cam_buf, self.points_buf, self.tets_buf, vis_buf, np.int32(nv), bbox_buf)
-            launcher.launch("scan", kernels.kernel(prog, "scan_count"), _round(nv, 16), 16,
-                            cam_buf, self.points_buf, self.tets_buf, vis_buf, bbox_buf, np.int32(nv),
-                            pix_count_buf, face_count_buf)
+            launcher.launch("scan", kernels.kernel(prog, "scan_faces"), _round(nv, 16), 16,
+                            cam_buf, self.points_buf, self.tets_buf, vis_buf, bbox_buf, np.int32(nv), np.int32(0),
+                            pix_count_buf, face_count_buf, face_count_buf, bbox_buf)  # the last two: emit only
         pix_count = np.empty(npix, np.int32)
         launcher.copy("readback", pix_count, pix_count_buf, is_blocking=True)
         bbox = np.zeros((nv, 4), np.int32)

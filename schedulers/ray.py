@@ -24,7 +24,7 @@ def launch_ray_list(sched, frame, pairs_buf, base: int, n: int, work_buf, *, gro
 class RayScheduler(SchedulerBase):
     """One work-item per ray of every visible face's visible set, the ray list built on the device.
 
-    The foundation's distribution: scan_emit writes each visible set as (face, pixel)
+    The foundation's distribution: the emit pass of scan_faces writes each visible set as (face, pixel)
     pairs, then trace_rays casts one ray per work-item, in launches of at most `batch`.
 
     | parameter | default | meaning |
@@ -55,9 +55,10 @@ class RayScheduler(SchedulerBase):
         pairs_buf = frame.renderer.pooled("pairs", 8 * n)
         work_buf = frame.renderer.pooled("work", 4 * n)
         prog = frame.program("vf_render.cl")
-        frame.launch("scan_emit", kernels.kernel(prog, "scan_emit"), -(-nv // 16) * 16, 16, frame.cam_buf,
-                     frame.renderer.points_buf, frame.renderer.tets_buf, frame.visible_buf, frame.bbox_buf,
-                     np.int32(nv), off_buf, pairs_buf)
+        r = frame.renderer
+        frame.launch("scan_emit", kernels.kernel(prog, "scan_faces"), -(-nv // 16) * 16, 16, frame.cam_buf,
+                     r.points_buf, r.tets_buf, frame.visible_buf, frame.bbox_buf, np.int32(nv), np.int32(1),
+                     frame.pix_count_buf, r.face_count_buf, off_buf, pairs_buf)
         for start in range(0, n, batch):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)
         wait_events("traverse", frame.launcher.events["traverse"])

@@ -33,3 +33,11 @@ def data_dir() -> pathlib.Path:
 def device_spec() -> str:
     """The device the suite runs on: $PYOPENCL_CTX if set, else PoCL. No device is a failure, never a skip."""
     return os.environ.get("PYOPENCL_CTX") or "pocl"
+
+
+@pytest.fixture(scope="session")
+def dev(device_spec):
+    """The opened device (context and profiling queue)."""
+    from vfray.device import open_device
+
+    return open_device(device_spec)

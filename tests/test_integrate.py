@@ -73,13 +73,6 @@ def ea_weights(x_f, x_b):
 # ----------------------------------------------------------------------------- device
 
 @pytest.fixture(scope="module")
-def dev(device_spec):
-    from vfray.device import open_device
-
-    return open_device(device_spec)
-
-
-@pytest.fixture(scope="module")
 def prog(dev):
     from vfray.kernels import build
 

@@ -8,16 +8,10 @@ import pytest
 
 import reference
 from vfray.camera import CAMERA_DTYPE, Camera
-from vfray.device import open_device
 from vfray.kernels import build, kernel
 from vfray.tf import from_dict
 
 TWINS = __import__("pathlib").Path(__file__).parent / "kernels" / "twins.cl"
-
-
-@pytest.fixture(scope="module")
-def dev(device_spec):
-    return open_device(device_spec)
 
 
 @pytest.fixture(scope="module")
