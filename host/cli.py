@@ -27,10 +27,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message, self.prog)
 
 
-def _floats3(text_values):
-    return tuple(float(v) for v in text_values)
-
-
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     """Input, camera, transfer function and device flags shared by render and compare."""
     g = p.add_argument_group("Input")
@@ -48,21 +44,28 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
+    """`--scheduler` and one flag per scheduler parameter, generated from the registry's parameter tables."""
+    from .schedulers import all_params, names
+
     g = p.add_argument_group("Scheduler")
     g.add_argument("--scheduler", default="tile", metavar="NAME", help="work distributor (`--scheduler help` lists them)")
-    g.add_argument("--face-cache", choices=("none", "hash"), help="face-buffer cache (seed §6.2)")
-    g.add_argument("--cache-size", type=int, metavar="N", help="face-buffer cache entries")
-    g.add_argument("--batch", type=int, metavar="T", help="rays per launch (pixList size t)")
-    g.add_argument("--tiles", type=int, metavar="R", help="tile scheduler: R x R screen tiles")
-    g.add_argument("--group", type=int, metavar="N", help="work-group size")
+    for name, owners in all_params().items():
+        p0 = owners[0][1]
+        helps = dict.fromkeys(q.help for _, q in owners)
+        if len(helps) > 1:
+            text = "; ".join(f"{n}: {q.help}" for n, q in owners)
+        elif len(owners) < len(names()):
+            text = f"{', '.join(n for n, _ in owners)}: {p0.help}"
+        else:
+            text = p0.help
+        g.add_argument(p0.flag, dest=name, type=p0.type, choices=p0.choices or None, metavar=p0.metavar,
+                       help=text.replace("%", "%%"))
 
 
 def scheduler_from_args(args):
-    from . import schedulers as S  # noqa: F401  (registers)
-    from vfray.schedulers import create
+    from .schedulers import all_params, create
 
-    params = {k: getattr(args, k) for k in ("face_cache", "cache_size", "batch", "tiles", "group")
-              if getattr(args, k, None) is not None}
+    params = {k: getattr(args, k) for k in all_params() if getattr(args, k, None) is not None}
     return create(args.scheduler, **params)
 
 
@@ -72,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     r = sub.add_parser("render", help="render a mesh to OpenEXR")
-    r.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (.vtu/.vtk/.msh/... via meshio, PLOT3D, .vts, SLAC .ncdf)")
+    r.add_argument("mesh", metavar="MESH", nargs="?", help="tetrahedral mesh (.vtu/.vtk/.msh/... via meshio, PLOT3D, .vts, SLAC .ncdf)")
     add_scene_arguments(r)
     g = r.add_argument_group("Camera")
     g.add_argument("--width", type=int, default=512, metavar="W")
@@ -147,6 +150,8 @@ def cmd_render(args) -> int:
 
         print(describe())
         return 0
+    if args.mesh is None:
+        raise UsageError("the following arguments are required: MESH", "vfray render")
     out = pathlib.Path(args.output or (pathlib.Path(args.mesh).stem + ".exr"))
     for path in (out, args.png, args.stats):
         if path:

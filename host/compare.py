@@ -154,32 +154,6 @@ class Config:
         return create(self.scheduler, face_cache=self.cache)
 
 
-@contextlib.contextmanager
-def capture_work(sched):
-    """Collect the per-work-unit arrays the scheduler summarises (for the imbalance histogram).
-
-    Schedulers return only min/mean/max of their work arrays; until they return the arrays,
-    this wraps `summarize` in the scheduler's module for one render.  The first array is the
-    cell steps per work unit (each scheduler summarises cell steps before pixels); the caller
-    checks its sum against the frame's cell steps and drops it on a mismatch."""
-    mod = sys.modules.get(type(sched).__module__)
-    orig = getattr(mod, "summarize", None)
-    seen: list = []
-    if orig is None:
-        yield seen
-        return
-
-    def spy(values):
-        seen.append(np.array(values, copy=True))
-        return orig(values)
-
-    mod.summarize = spy
-    try:
-        yield seen
-    finally:
-        mod.summarize = orig
-
-
 HIST_EDGES = np.concatenate([[0.0], np.logspace(-3, 3, 49)])  # work / mean; the first bin holds idle units
 
 
@@ -200,11 +174,10 @@ def peak_device_bytes(renderer, sched_stats: dict, scheduler: str) -> int:
 
     The pool only grows, so after a configuration it holds the largest frame's buffers;
     per-frame buffers under 1 KiB (camera, TF, counters) are not counted."""
-    pooled = sum(int(b.size) for b in getattr(renderer, "_pool", {}).values())
     extra = 0
     if scheduler == "tile":
         extra = 4 * (int(sched_stats.get("visible_faces", 0)) + int(sched_stats.get("sets", 0)) + 1)
-    return int(renderer.device_mesh_bytes) + pooled + extra
+    return renderer.device_bytes() + extra
 
 
 def _host_busy_s() -> float | None:
@@ -221,11 +194,8 @@ def measure(renderer, camera, tf, cfg: Config, repeat: int, want_image: bool = F
     """Build, warm up once, then REPEAT timed renders of one configuration; return (record, image)."""
     sched = cfg.create()
     build_s = renderer.warm_build(sched)
-    with capture_work(sched) as seen:
-        warm = renderer.render(camera, tf, sched)
-    work = seen[0] if seen else None
-    if work is not None and int(np.asarray(work, np.int64).sum()) != warm.stats["cell_steps"]:
-        work = None
+    warm = renderer.render(camera, tf, sched)
+    work = warm.work.cell_steps  # per work unit, for the imbalance histogram
     runs, cpu, wall = [], 0.0, 0.0
     busy0, own0 = _host_busy_s(), sum(os.times()[:2])
     for _ in range(max(1, repeat)):

@@ -71,12 +71,17 @@ def kernel(program, name: str):
 
 
 class Launcher:
-    """Every enqueue goes through here: it records one event per label so `--stats` and the harness can read device times."""
+    """Every enqueue and readback goes through here: one event per label, so `--stats` and the harness read device times."""
 
     def __init__(self, queue):
         self.queue = queue
         self.events: dict[str, list] = collections.defaultdict(list)
         self.counts: collections.Counter = collections.Counter()
+
+    def _record(self, label: str, ev):
+        self.events[label].append(ev)
+        self.counts[label] += 1
+        return ev
 
     def launch(self, label: str, kern, global_size, local_size, *args, wait_for=None):
         import pyopencl as cl
@@ -86,27 +91,25 @@ class Launcher:
         if any(g == 0 for g in gs):
             return None
         kern.set_args(*args)
-        ev = cl.enqueue_nd_range_kernel(self.queue, kern, gs, ls, wait_for=wait_for)
-        self.events[label].append(ev)
-        self.counts[label] += 1
-        return ev
+        return self._record(label, cl.enqueue_nd_range_kernel(self.queue, kern, gs, ls, wait_for=wait_for))
 
-    def copy(self, label: str, dest, src, *, wait_for=None, is_blocking=False):
+    def upload(self, label: str, buf, host, *, wait_for=None, is_blocking=False):
+        """Host array -> device buffer (the array must stay alive until the copy has run)."""
         import pyopencl as cl
 
-        ev = cl.enqueue_copy(self.queue, dest, src, wait_for=wait_for, is_blocking=is_blocking)
-        self.events[label].append(ev)
-        self.counts[label] += 1
-        return ev
+        return self._record(label, cl.enqueue_copy(self.queue, buf, host, wait_for=wait_for, is_blocking=is_blocking))
+
+    def read(self, label: str, host, buf, *, wait_for=None, is_blocking=True):
+        """Device buffer -> host array; blocking unless asked otherwise (then wait on the returned event)."""
+        import pyopencl as cl
+
+        return self._record(label, cl.enqueue_copy(self.queue, host, buf, wait_for=wait_for, is_blocking=is_blocking))
 
     def fill(self, label: str, buf, value, nbytes=None):
         import pyopencl as cl
 
-        pattern = np.asarray(value)
-        ev = cl.enqueue_fill_buffer(self.queue, buf, pattern, 0, nbytes if nbytes is not None else buf.size)
-        self.events[label].append(ev)
-        self.counts[label] += 1
-        return ev
+        nbytes = nbytes if nbytes is not None else buf.size
+        return self._record(label, cl.enqueue_fill_buffer(self.queue, buf, np.asarray(value), 0, nbytes))
 
     def device_seconds(self) -> dict[str, float]:
         """Summed device execution time per label (profiling events; waits for them)."""
@@ -118,16 +121,3 @@ class Launcher:
                 total += (ev.profile.end - ev.profile.start) * 1e-9
             out[label] = total
         return out
-
-    def span_seconds(self, labels) -> float:
-        """Wall time on the device from the first start to the last end among LABELS."""
-        evs = [ev for lab in labels for ev in self.events.get(lab, [])]
-        if not evs:
-            return 0.0
-        for ev in evs:
-            ev.wait()
-        return (max(ev.profile.end for ev in evs) - min(ev.profile.start for ev in evs)) * 1e-9
-
-    def reset(self):
-        self.events.clear()
-        self.counts.clear()

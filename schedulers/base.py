@@ -1,70 +1,122 @@
-"""The work-distributor Protocol, the registry, and `create(name, **params)`.
+"""The work-distributor contract: the Protocol, the parameter table, the work record, the registry and `create`.
 
 A scheduler decides how the rays of the visible sets are handed to the device's
-work-items (seed §5–§6).  The frame (host/render.py) has already found the visible
-faces, their bounding boxes and the per-pixel fragment slots; the scheduler launches
-the traversal through `frame.launch` and returns its statistics.  Every scheduler
-writes the same fragments, so every scheduler gives the same image."""
+work-items (seed §5–§6).  The renderer has already found the visible faces, their
+bounding boxes and the per-pixel fragment slots; the scheduler sees them only through
+the `Frame` (vfray.frame), launches the traversal through `frame.launch`, and returns a
+`Work` record of what each work unit did; the base class turns that into statistics.
+Every scheduler writes the same fragments, so every scheduler gives the same image.
+
+A new scheduler is one module here (a `SchedulerBase` subclass with `name`, `PARAMS`,
+`programs` and `trace`, decorated with `@register`), its entry kernel in cl/, and one
+line in `schedulers/__init__.py`."""
 
 from __future__ import annotations
 
-from typing import ClassVar, Protocol, runtime_checkable
+import dataclasses
+from typing import ClassVar, Protocol
 
-from vfray.errors import UsageError
+import numpy as np
 
-# name -> (type, default, help); shared by every scheduler
-CACHE_PARAMS = {
-    "face_cache": (str, "none", "face-buffer cache: none | hash (seed §6.2)"),
-    "cache_size": (int, 256, "entries of the hash table (rounded up to a power of two)"),
-}
+from vfray.errors import DeviceError, UsageError
+from vfray.stats import summarize
 
 
-@runtime_checkable
+@dataclasses.dataclass(frozen=True)
+class Param:
+    """One scheduler parameter: it drives `--scheduler help`, the docstring, the command-line flag and the study."""
+
+    name: str
+    type: type
+    default: object
+    help: str
+    choices: tuple = ()
+    study: tuple = ()        # values `vfray compare` sweeps (empty: the default only)
+    metavar: str | None = None
+
+    @property
+    def flag(self) -> str:
+        return "--" + self.name.replace("_", "-")
+
+
+# Shared by every scheduler: the face-buffer cache (seed §6.2).
+CACHE_PARAMS = (
+    Param("face_cache", str, "none", "face-buffer cache (seed §6.2)", choices=("none", "hash"), study=("none", "hash")),
+    Param("cache_size", int, 256, "entries of the hash table (rounded up to a power of two)", metavar="N"),
+)
+
+
+@dataclasses.dataclass
+class Work:
+    """What one trace did, per work unit (a ray, a visible face, a tile set): cell steps and pixels."""
+
+    unit: str                      # e.g. "work-item (one ray)"
+    cell_steps: np.ndarray
+    pixels: np.ndarray
+    launches: int
+    extras: dict = dataclasses.field(default_factory=dict)   # the scheduler's own figures
+
+    @classmethod
+    def empty(cls, unit: str = "") -> Work:
+        return cls(unit, np.zeros(0, np.int32), np.zeros(0, np.int32), 0)
+
+
 class Scheduler(Protocol):
+    """What the renderer, the command line and the study call on a scheduler."""
+
     name: ClassVar[str]
+    PARAMS: ClassVar[tuple]
     params: dict
 
     def programs(self) -> list[tuple[str, dict]]:
         """(source, defines) of every program this scheduler launches, to build them before timing."""
 
-    def trace(self, frame) -> dict:
-        """Launch the traversal of every visible set; return stats (cell_steps, launches, work per work-item...)."""
+    def trace(self, frame) -> Work:
+        """Launch the traversal of every visible set through `frame`; return the work each unit did."""
 
-    def empty_stats(self) -> dict:
-        """Stats of a frame with nothing to trace."""
+    def statistics(self, work: Work, frame) -> dict:
+        """The frame's `scheduler_stats`, built from WORK (and the cache counters)."""
+
+    def label(self) -> str:
+        """Short configuration name: the scheduler, `+hash` with the cache, other non-default parameters."""
+
+
+PROTOCOL_METHODS = ("programs", "trace", "statistics", "label")
 
 
 class SchedulerBase:
-    """Parameter checking and the face-buffer cache option shared by every scheduler."""
+    """Parameter checking, statistics and the face-buffer cache plumbing shared by every scheduler."""
 
     name: ClassVar[str] = ""
-    PARAMS: ClassVar[dict] = {}
+    PARAMS: ClassVar[tuple] = ()
 
     def __init__(self, **params):
-        spec = {**self.all_params()}
+        spec = self.all_params()
         unknown = sorted(set(params) - set(spec))
         if unknown:
             raise UsageError(f"unknown option(s) {', '.join(unknown)} for scheduler '{self.name}'",
                              f"valid: {', '.join(sorted(spec))}")
         self.params = {}
-        for key, (typ, default, _help) in spec.items():
-            value = params.get(key, default)
+        for key, p in spec.items():
+            value = params.get(key, p.default)
             if value is not None:
                 try:
-                    value = typ(value)
+                    value = p.type(value)
                 except (TypeError, ValueError):
-                    raise UsageError(f"option {key} of scheduler '{self.name}' must be {typ.__name__}", repr(value)) from None
+                    raise UsageError(f"option {key} of scheduler '{self.name}' must be {p.type.__name__}",
+                                     repr(value)) from None
+            if p.choices and value not in p.choices:
+                what = "face cache" if key == "face_cache" else f"{key} of scheduler '{self.name}'"
+                raise UsageError(f"unknown {what} '{value}'", f"valid: {', '.join(p.choices)}")
             self.params[key] = value
-        if self.params["face_cache"] not in ("none", "hash"):
-            raise UsageError(f"unknown face cache '{self.params['face_cache']}'", "valid: none, hash")
         size = self.params["cache_size"]
         if not 1 <= size <= 1 << 16:
             raise UsageError("cache_size must lie in 1..65536", str(size))
         self.cache_log2 = max(1, (size - 1).bit_length())
 
     @classmethod
-    def all_params(cls) -> dict:
-        return {**CACHE_PARAMS, **cls.PARAMS}
+    def all_params(cls) -> dict[str, Param]:
+        return {p.name: p for p in (*CACHE_PARAMS, *cls.PARAMS)}
 
     @property
     def cached(self) -> bool:
@@ -80,59 +132,81 @@ class SchedulerBase:
         return {"VF_CACHE_SIZE": self.cache_entries, "VF_CACHE_LOG2": self.cache_log2}
 
     def label(self) -> str:
-        return f"{self.name}+{self.params['face_cache']}" if self.cached else self.name
+        spec = self.all_params()
+        out = f"{self.name}+{self.params['face_cache']}" if self.cached else self.name
+        rest = [f"{k}={v}" for k, v in self.params.items() if k != "face_cache" and v != spec[k].default]
+        return out + (f"[{','.join(rest)}]" if rest else "")
 
-    def empty_stats(self) -> dict:
-        return {"cell_steps": 0, "launches": 0}
+    def statistics(self, work: Work, frame) -> dict:
+        return {"cell_steps": int(np.asarray(work.cell_steps).sum(dtype=np.int64)), "launches": work.launches,
+                "work_unit": work.unit,
+                "work_per_item": {"cell_steps": summarize(work.cell_steps), "pixels": summarize(work.pixels)},
+                **work.extras, **self.cache_stats(frame)}
 
     # -- face-buffer cache plumbing shared by the entry kernels ---------------
     def cache_args(self, frame, tables: int = 1) -> tuple:
         """__local (key, tag, plane, grad) arrays for `tables` hash tables, plus the hit/miss counters."""
         if not self.cached:
             return ()
-        import numpy as np
         import pyopencl as cl
-
-        from vfray.errors import DeviceError
 
         e = self.cache_entries * tables
         need = e * (4 + 4 + 16 + 16)
         if need > frame.device.local_mem_bytes:
             raise DeviceError(f"face-buffer cache needs {need} bytes of local memory, the device has "
                               f"{frame.device.local_mem_bytes}", "lower --cache-size or --group")
-        if getattr(self, "_cache_frame", None) is not frame:
-            self._cache_frame = frame
-            self._cache_buf = frame.buffer(8, np.zeros(2, np.int32))
         return (cl.LocalMemory(4 * e), cl.LocalMemory(4 * e), cl.LocalMemory(16 * e), cl.LocalMemory(16 * e),
-                self._cache_buf)
+                frame.counter("cache", 2))
 
     def cache_stats(self, frame) -> dict:
-        if not self.cached or getattr(self, "_cache_frame", None) is not frame:
+        hm = frame.read_counter("cache", 2) if self.cached else None
+        if hm is None:
             return {}
-        import numpy as np
-        import pyopencl as cl
-
-        hm = np.empty(2, np.int32)
-        cl.enqueue_copy(frame.renderer.queue, hm, self._cache_buf, is_blocking=True)
         total = int(hm[0]) + int(hm[1])
         return {"cache_hits": int(hm[0]), "cache_misses": int(hm[1]), "cache_hit_rate": hm[0] / total if total else 0.0}
 
-    def read_work(self, frame, buf, n: int):
-        import numpy as np
-        import pyopencl as cl
-
+    @staticmethod
+    def read_work(frame, buf, n: int) -> np.ndarray:
+        """Per-work-unit int32 counts written by the traversal kernel."""
         out = np.empty(n, np.int32)
         if n:
-            cl.enqueue_copy(frame.renderer.queue, out, buf, is_blocking=True)
+            frame.read("readback", out, buf)
         return out
 
 
 REGISTRY: dict[str, type] = {}
 
 
+def param_table(cls) -> str:
+    """The markdown parameter table of CLS, as its docstring shows it."""
+    rows = ["| parameter | default | meaning |", "|---|---|---|"]
+    for p in cls.all_params().values():
+        choices = f" ({' / '.join(p.choices)})" if p.choices else ""
+        rows.append(f"| {p.name} | {p.default} | {p.help}{choices} |")
+    return "\n".join(rows)
+
+
 def register(cls):
-    if not cls.name or cls.name in REGISTRY:
-        raise ValueError(f"scheduler name '{cls.name}' is empty or taken")
+    """Class decorator: check CLS against the Protocol, add it to the registry, append its parameter table to its docstring."""
+    missing = [m for m in PROTOCOL_METHODS if not callable(getattr(cls, m, None))]
+    if missing:
+        raise TypeError(f"scheduler class {cls.__name__} does not implement {', '.join(missing)} "
+                        "(the Scheduler protocol in vfray.schedulers.base)")
+    if not getattr(cls, "name", "") or not isinstance(cls.name, str):
+        raise TypeError(f"scheduler class {cls.__name__} has no name")
+    if cls.name in REGISTRY:
+        raise ValueError(f"scheduler name '{cls.name}' is taken")
+    params = getattr(cls, "PARAMS", None)
+    if not isinstance(params, tuple) or not all(isinstance(p, Param) for p in params):
+        raise TypeError(f"scheduler class {cls.__name__}: PARAMS must be a tuple of Param")
+    for p in cls.all_params().values():  # one flag per name on the command line: one type per name
+        for other in REGISTRY.values():
+            q = other.all_params().get(p.name)
+            if q is not None and q.type is not p.type:
+                raise TypeError(f"parameter {p.name} is {p.type.__name__} in '{cls.name}' but {q.type.__name__} "
+                                f"in '{other.name}'")
+    table = "\n".join("    " + row for row in param_table(cls).splitlines())
+    cls.__doc__ = f"{(cls.__doc__ or '').rstrip()}\n\n{table}\n"
     REGISTRY[cls.name] = cls
     return cls
 
@@ -147,12 +221,42 @@ def create(name: str, **params):
     return REGISTRY[name](**params)
 
 
+def all_params() -> dict[str, list[tuple[str, Param]]]:
+    """Every parameter name of the registry -> [(scheduler, Param)], in a stable order (the cache's first)."""
+    out: dict = {}
+    for n in names():
+        for p in REGISTRY[n].all_params().values():
+            out.setdefault(p.name, []).append((n, p))
+    return out
+
+
+def configurations(schedulers=None, **fixed) -> list[tuple[str, dict]]:
+    """(name, params) of every configuration the study runs: each scheduler with every combination of its
+    parameters' `study` values; FIXED parameters (given by the caller) replace a parameter's sweep where the
+    scheduler takes it."""
+    import itertools
+
+    out = []
+    for n in schedulers or names():
+        spec = create(n).all_params()  # unknown names raise UsageError here
+        axes = []
+        for p in spec.values():
+            if p.name in fixed:
+                axes.append([(p.name, fixed[p.name])])
+            elif p.study:
+                axes.append([(p.name, v) for v in p.study])
+        for combo in itertools.product(*axes):
+            out.append((n, dict(combo)))
+    return out
+
+
 def describe() -> str:
-    """Text for `--scheduler help`: each scheduler's docstring and parameters."""
+    """Text for `--scheduler help`: each scheduler's summary line and parameter table."""
     out = []
     for n in names():
         cls = REGISTRY[n]
         out.append(f"{n}: {(cls.__doc__ or '').strip().splitlines()[0]}")
-        for key, (typ, default, help_) in cls.all_params().items():
-            out.append(f"    {key}={default!s:<8} {help_}")
+        for p in cls.all_params().values():
+            choices = f" ({' | '.join(p.choices)})" if p.choices else ""
+            out.append(f"    {p.name + '=' + str(p.default):<16} {p.help}{choices}")
     return "\n".join(out)

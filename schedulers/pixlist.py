@@ -7,43 +7,44 @@ import time
 import numpy as np
 
 from vfray import progress
+from vfray.mesh import FACE_VERTS
 from vfray.progress import Progress
-from vfray.render import summarize
 
-from .base import SchedulerBase, register
+from .base import Param, SchedulerBase, Work, register
 from .ray import launch_ray_list
 
 CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
 
 
-def host_visible_sets(frame, tol: float = 1e-5):
+def face_vertices(frame) -> np.ndarray:
+    """(nv, 3, 3) float64 vertices of each visible face, outward order, in the device's centred frame."""
+    hf = frame.visible
+    ids = np.take_along_axis(frame.mesh.host.tets[hf >> 2], FACE_VERTS[hf & 3], axis=1)
+    return frame.mesh.centred_points()[ids]
+
+
+def host_visible_sets(cam_struct, P: np.ndarray, bbox: np.ndarray, face_count: np.ndarray, tol: float = 1e-5):
     """Yield (visible-face index, pixel) int32 pairs of every visible set, face by face, in chunks.
 
-    Vectorised NumPy in float64 over every pixel of a run of bounding boxes.  The test is
-    conservative (edge functions >= -tol * their magnitude): the device repeats the exact
-    test on each listed ray and skips the few extra ones (`rejected`), so the host never
-    decides coverage and no ray can be lost to host/device rounding differences."""
-    cam = frame.camera
-    s = frame.renderer.camera_struct(frame.camera)[0]
+    CAM_STRUCT is the device camera (CAMERA_DTYPE), P the faces' vertices in its frame
+    (face_vertices), BBOX their pixel boxes and FACE_COUNT the device scan's visible-set
+    sizes (faces with none are skipped).  Vectorised NumPy in float64 over every pixel of
+    a run of bounding boxes.  The test is conservative (edge functions >= -tol * their
+    magnitude): the device repeats the exact test on each listed ray and skips the few
+    extra ones (`rejected`), so the host never decides coverage and no ray can be lost to
+    host/device rounding differences."""
+    s = np.asarray(cam_struct).reshape(-1)[0]
     origin = s["origin"][:3].astype(np.float64)
     r, u, f = (s[k][:3].astype(np.float64) for k in ("right", "up", "forward"))
     sx, sy = float(s["scale"][0]), float(s["scale"][1])
-    W, H = cam.width, cam.height
-    mesh = frame.renderer.mesh
-    pts = mesh.points[:, :3].astype(np.float64) - frame.renderer.shift
-    hf = frame.visible
-    tv = mesh.tets[hf >> 2]
-    from vfray.mesh import FACE_VERTS
-
-    fv = FACE_VERTS[hf & 3]
-    ids = np.take_along_axis(tv, fv, axis=1)                  # (nv, 3) outward order
-    P = pts[ids]                                              # (nv, 3, 3)
-    box = frame.bbox.astype(np.int64)
+    perspective = s["scale"][3] != 0
+    W, H = int(s["size"][0]), int(s["size"][1])
+    box = np.asarray(bbox).astype(np.int64)
     bw = np.maximum(box[:, 2] - box[:, 0], 0)
     area = bw * np.maximum(box[:, 3] - box[:, 1], 0)
-    area[frame.face_count == 0] = 0                           # the device scan found nothing there
+    area[np.asarray(face_count) == 0] = 0                           # the device scan found nothing there
     cum = np.cumsum(area)
-    nv = len(hf)
+    nv = len(P)
     a = 0
     while a < nv:
         b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + CHUNK_PIXELS, side="right"))
@@ -58,7 +59,7 @@ def host_visible_sets(frame, tol: float = 1e-5):
             j = box[face, 1] + local // bw[face]
             x = (2 * i + 1) / W - 1.0
             y = 1.0 - (2 * j + 1) / H
-            if cam.perspective:
+            if perspective:
                 d = f + (x * sx)[:, None] * r + (y * sy)[:, None] * u
                 d /= np.linalg.norm(d, axis=1, keepdims=True)
                 o = origin[None, :]
@@ -90,42 +91,33 @@ class PixListScheduler(SchedulerBase):
     Seed §5.2 (VFRay-CPU-GPU).  Lists are double-buffered on the device and copied and
     launched without blocking, so the host builds list k+1 while the device renders list k;
     the stats report how much host time that hid.  With `face_cache=hash` the work-group
-    shares a face-buffer cache tagged by visible face (VFRay-Cell-Pixel, §6.2).
-
-    | parameter | default | meaning |
-    |---|---|---|
-    | batch | 0 (auto) | t: rays per pixList = work-items per launch (CPU 2^16, GPU 2048 per compute unit) |
-    | group | 0 (auto) | work-group size |
-    | face_cache | none | `hash`: cache shared by the work-group |
-    | cache_size | 256 | hash-table entries |
-    """
+    shares a face-buffer cache tagged by visible face (VFRay-Cell-Pixel, §6.2)."""
 
     name = "pixlist"
-    PARAMS = {
-        "batch": (int, 0, "t: rays per pixList and launch (0: from the device)"),
-        "group": (int, 0, "work-group size (0: device default)"),
-    }
+    PARAMS = (
+        Param("batch", int, 0, "t: rays per pixList = work-items per launch (0: from the device: CPU 2^16, GPU 2048 "
+              "per compute unit)", metavar="T"),
+        Param("group", int, 0, "work-group size (0: device default)", metavar="N"),
+    )
 
     def programs(self):
         return [("vf_trace.cl", self.cache_defines())]
 
-    def trace(self, frame) -> dict:
-        import pyopencl as cl
-
+    def trace(self, frame) -> Work:
         dev = frame.device
         group = self.params["group"] or dev.preferred_group_size()
         t = self.params["batch"] or ((1 << 16) if dev.is_cpu else 2048 * dev.compute_units)
         t = max(group, -(-t // group) * group)
-        r = frame.renderer
-        lists = [r.pooled(f"pixlist{k}", 8 * t) for k in (0, 1)]        # double-buffered device lists
-        works = [r.pooled(f"pixwork{k}", 4 * t) for k in (0, 1)]
+        lists = [frame.pooled(f"pixlist{k}", 8 * t) for k in (0, 1)]        # double-buffered device lists
+        works = [frame.pooled(f"pixwork{k}", 4 * t) for k in (0, 1)]
         keep = [None, None]
         work_host, work_events = [], []
         t_wall = time.perf_counter()
         host_s = 0.0
         pending, pending_n, k = [], 0, 0
-        gen = host_visible_sets(frame)
-        bar = Progress("traverse (pixLists)", -(-frame.n_frags // t), enabled=False if progress.QUIET else None)
+        gen = host_visible_sets(frame.cam_struct, face_vertices(frame), frame.bbox, frame.face_count)
+        host_s += time.perf_counter() - t_wall
+        bar = Progress("traverse (pixLists)", -(-frame.frags.n // t), enabled=False if progress.QUIET else None)
         done = False
         while not done or pending_n:
             h0 = time.perf_counter()
@@ -148,23 +140,21 @@ class PixListScheduler(SchedulerBase):
             slot = k % 2
             keep[slot] = lst                                # alive until its copy has run
             # (1) copy the list, (2) launch; the in-order queue keeps list k-2's kernel ahead of this copy
-            ev_copy = frame.launcher.copy("upload", lists[slot], lst, is_blocking=False)
+            ev_copy = frame.upload("upload", lists[slot], lst)
             ev = launch_ray_list(self, frame, lists[slot], 0, len(lst), works[slot], group=group, wait_for=[ev_copy])
             wh = np.empty(len(lst), np.int32)
-            work_events.append(cl.enqueue_copy(r.queue, wh, works[slot], is_blocking=False, wait_for=[ev]))
+            work_events.append(frame.read("readback", wh, works[slot], is_blocking=False, wait_for=[ev]))
             work_host.append(wh)
             k += 1
             bar.update(k)
-        if work_events:
-            cl.wait_for_events(work_events)
+        for ev in work_events:
+            ev.wait()
         bar.close()
         wall = time.perf_counter() - t_wall
         busy = sum((e.profile.end - e.profile.start) * 1e-9 for e in frame.launcher.events.get("traverse", []))
         work = np.concatenate(work_host) if work_host else np.zeros(0, np.int32)
         exposed = max(0.0, wall - busy)
         hidden = min(host_s, max(0.0, host_s - exposed))
-        return {"cell_steps": int(work.sum(dtype=np.int64)), "launches": k, "pixlist_size": t,
-                "work_unit": "work-item (one ray)",
-                "work_per_item": {"cell_steps": summarize(work), "pixels": summarize(np.ones(len(work), np.int32))},
-                "host_s": host_s, "device_s": busy, "wall_s": wall, "host_hidden_s": hidden,
-                "overlap": hidden / host_s if host_s > 0 else 0.0, **self.cache_stats(frame)}
+        return Work("work-item (one ray)", work, np.ones(len(work), np.int32), k,
+                    {"pixlist_size": t, "host_s": host_s, "device_s": busy, "wall_s": wall, "host_hidden_s": hidden,
+                     "overlap": hidden / host_s if host_s > 0 else 0.0})

@@ -6,17 +6,16 @@ import numpy as np
 
 from vfray import kernels
 from vfray.progress import wait_events
-from vfray.render import summarize
 
-from .base import SchedulerBase, register
+from .base import Param, SchedulerBase, Work, register
 
 
 def launch_ray_list(sched, frame, pairs_buf, base: int, n: int, work_buf, *, group: int, wait_for=None):
     """One launch of trace_rays over pairs[base : base+n]; returns its event."""
     kern = kernels.kernel(frame.program("vf_trace.cl", sched.cache_defines()), "trace_rays")
     gs = -(-n // group) * group
-    return frame.launch("traverse", kern, gs, group, frame.cam_buf, *frame.mesh_args(), *frame.tf_args(),
-                        frame.visible_buf, pairs_buf, np.int32(base), np.int32(n), *frame.frag_args(),
+    return frame.launch("traverse", kern, gs, group, frame.cam_buf, *frame.mesh.args(), *frame.tf.args(),
+                        frame.visible_buf, pairs_buf, np.int32(base), np.int32(n), *frame.frags.args(),
                         work_buf, frame.stats_buf, *sched.cache_args(frame), wait_for=wait_for)
 
 
@@ -25,45 +24,34 @@ class RayScheduler(SchedulerBase):
     """One work-item per ray of every visible face's visible set, the ray list built on the device.
 
     The foundation's distribution: the emit pass of scan_faces writes each visible set as (face, pixel)
-    pairs, then trace_rays casts one ray per work-item, in launches of at most `batch`.
-
-    | parameter | default | meaning |
-    |---|---|---|
-    | batch | 0 (auto: 2^20) | rays per launch: short launches keep GPU watchdogs happy |
-    | group | 0 (auto) | work-group size |
-    | face_cache | none | `hash`: a face-buffer cache shared by the work-group, tagged per visible face |
-    | cache_size | 256 | hash-table entries |
-    """
+    pairs, then trace_rays casts one ray per work-item, in launches of at most `batch`.  With
+    `face_cache=hash` the work-group shares a face-buffer cache tagged per visible face."""
 
     name = "ray"
-    PARAMS = {
-        "batch": (int, 0, "rays per launch (0: auto, 2^20)"),
-        "group": (int, 0, "work-group size (0: device default)"),
-    }
+    PARAMS = (
+        Param("batch", int, 0, "rays per launch (0: auto, 2^20; short launches keep GPU watchdogs happy)", metavar="T"),
+        Param("group", int, 0, "work-group size (0: device default)", metavar="N"),
+    )
 
     def programs(self):
         return [("vf_trace.cl", self.cache_defines())]
 
-    def trace(self, frame) -> dict:
+    def trace(self, frame) -> Work:
         nv = len(frame.visible)
-        n = frame.n_frags
+        n = frame.frags.n
         group = self.params["group"] or frame.device.preferred_group_size()
         batch = max(group, (self.params["batch"] or (1 << 20)) // group * group)
         face_off = np.zeros(nv, np.int32)
         np.cumsum(frame.face_count[:-1], out=face_off[1:])
         off_buf = frame.buffer(face_off.nbytes, face_off)
-        pairs_buf = frame.renderer.pooled("pairs", 8 * n)
-        work_buf = frame.renderer.pooled("work", 4 * n)
+        pairs_buf = frame.pooled("pairs", 8 * n)
+        work_buf = frame.pooled("work", 4 * n)
         prog = frame.program("vf_render.cl")
-        r = frame.renderer
         frame.launch("scan_emit", kernels.kernel(prog, "scan_faces"), -(-nv // 16) * 16, 16, frame.cam_buf,
-                     r.points_buf, r.tets_buf, frame.visible_buf, frame.bbox_buf, np.int32(nv), np.int32(1),
-                     frame.pix_count_buf, r.face_count_buf, off_buf, pairs_buf)
+                     frame.mesh.points, frame.mesh.tets, frame.visible_buf, frame.bbox_buf, np.int32(nv), np.int32(1),
+                     frame.frags.pix_count, frame.face_count_buf, off_buf, pairs_buf)
         for start in range(0, n, batch):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)
         wait_events("traverse", frame.launcher.events["traverse"])
         work = self.read_work(frame, work_buf, n)
-        return {"cell_steps": int(work.sum(dtype=np.int64)), "launches": frame.launcher.counts["traverse"],
-                "work_unit": "work-item (one ray)",
-                "work_per_item": {"cell_steps": summarize(work), "pixels": summarize(np.ones(n, np.int32))},
-                **self.cache_stats(frame)}
+        return Work("work-item (one ray)", work, np.ones(n, np.int32), frame.launcher.counts["traverse"])

@@ -6,13 +6,10 @@ import numpy as np
 
 from vfray import kernels
 from vfray.camera import project_pixels
+from vfray.mesh import FACE_VERTS
 from vfray.progress import wait_events
-from vfray.render import summarize
 
-from .base import SchedulerBase, register
-
-FACE_FIRST = np.array([1, 0, 0, 0])  # local index of the first vertex of face g (vfray.mesh.FACE_VERTS[:, 0])
-
+from .base import Param, SchedulerBase, Work, register
 
 def _morton(i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Interleave the bits of tile coordinates so consecutive tiles stay close on screen."""
@@ -71,58 +68,45 @@ class TileScheduler(SchedulerBase):
 
     Seed §6.4 (VFRay-Cell-Tile).  The group's work-items stride over each face's box in
     turn; with `face_cache=hash` the group shares one face-buffer cache in __local memory,
-    kept across the whole set and flushed between sets.
-
-    | parameter | default | meaning |
-    |---|---|---|
-    | tiles | 0 (auto: W/32) | R: the screen is divided into R x R tiles |
-    | sets | 0 (auto: R x R) | number of face sets (work-groups) |
-    | group | 0 (auto) | work-items per group |
-    | batch | 0 (auto) | sets per launch (auto: all up to 256, else an eighth; GPU watchdogs) |
-    | face_cache | none | `hash`: cache shared by the group, kept across the set |
-    | cache_size | 256 | hash-table entries |
-    """
+    kept across the whole set and flushed between sets."""
 
     name = "tile"
-    PARAMS = {
-        "tiles": (int, 0, "R: R x R screen tiles (0: image width / 32)"),
-        "sets": (int, 0, "face sets = work-groups (0: R x R)"),
-        "group": (int, 0, "work-items per group (0: auto)"),
-        "batch": (int, 0, "sets per launch (0: auto)"),
-    }
+    PARAMS = (
+        Param("tiles", int, 0, "R: the screen is divided into R x R tiles (0: image width / 32)", metavar="R"),
+        Param("sets", int, 0, "face sets = work-groups (0: R x R)", metavar="S"),
+        Param("group", int, 0, "work-items per group (0: auto)", metavar="N"),
+        Param("batch", int, 0, "sets per launch (0: auto: all up to 256, else an eighth; GPU watchdogs)", metavar="T"),
+    )
 
     def programs(self):
         return [("vf_trace_tile.cl", self.cache_defines())]
 
-    def trace(self, frame) -> dict:
-        r = frame.renderer
+    def trace(self, frame) -> Work:
         R = self.params["tiles"] or max(1, frame.width // 32)
         n_sets = self.params["sets"] or R * R
         group = self.params["group"] or (32 if frame.device.is_cpu else 64)
-        tets = r.mesh.tets
+        mesh = frame.mesh.host
         hf = frame.visible
-        first = tets[hf >> 2, FACE_FIRST[hf & 3]]
-        first_px = project_pixels(frame.camera, r.mesh.points[first])
+        first = mesh.tets[hf >> 2, FACE_VERTS[hf & 3, 0]]
+        first_px = project_pixels(frame.camera, mesh.points[first])
         set_faces, set_start = tile_sets(first_px, frame.face_count, frame.bbox, frame.width, frame.height, R, n_sets)
+        unit = f"work-group ({group} work-items, one tile set)"
         ns = len(set_start) - 1
         if ns <= 0:
-            return self.empty_stats()
+            return Work.empty(unit)
         faces_buf = frame.buffer(set_faces.nbytes, set_faces)
         start_buf = frame.buffer(set_start.nbytes, set_start)
         kern = kernels.kernel(frame.program("vf_trace_tile.cl", self.cache_defines()), "trace_sets")
-        work_pix = r.pooled("work_pix", 4 * ns * group)
-        work_steps = r.pooled("work_steps", 4 * ns * group)
+        work_pix = frame.pooled("work_pix", 4 * ns * group)
+        work_steps = frame.pooled("work_steps", 4 * ns * group)
         batch = self.params["batch"] or max(256, -(-ns // 8))
         for s0 in range(0, ns, batch):
             m = min(batch, ns - s0)
-            frame.launch("traverse", kern, m * group, group, frame.cam_buf, *frame.mesh_args(), *frame.tf_args(),
-                         frame.visible_buf, frame.bbox_buf, faces_buf, start_buf, np.int32(s0), *frame.frag_args(),
-                         work_pix, work_steps, frame.stats_buf, *self.cache_args(frame), wait_for=None)
+            frame.launch("traverse", kern, m * group, group, frame.cam_buf, *frame.mesh.args(), *frame.tf.args(),
+                         frame.visible_buf, frame.bbox_buf, faces_buf, start_buf, np.int32(s0), *frame.frags.args(),
+                         work_pix, work_steps, frame.stats_buf, *self.cache_args(frame))
         wait_events("traverse", frame.launcher.events["traverse"])
         # work is written per (set, work-item): sum per group
         pix = self.read_work(frame, work_pix, ns * group).reshape(-1, group).sum(axis=1)
         steps = self.read_work(frame, work_steps, ns * group).reshape(-1, group).sum(axis=1)
-        return {"cell_steps": int(steps.sum(dtype=np.int64)), "launches": frame.launcher.counts["traverse"],
-                "work_unit": f"work-group ({group} work-items, one tile set)", "tiles": R, "sets": ns,
-                "work_per_item": {"cell_steps": summarize(steps), "pixels": summarize(pix)},
-                **self.cache_stats(frame)}
+        return Work(unit, steps, pix, frame.launcher.counts["traverse"], {"tiles": R, "sets": ns})

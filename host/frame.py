@@ -1,0 +1,157 @@
+"""What a scheduler may touch in one frame, grouped the way the kernels take it: mesh, transfer function, fragments.
+
+The renderer builds a `Frame` after the per-frame stages every scheduler shares (visible
+faces, bounding boxes, scan conversion: seed §5.1 kernels 1 and 2); the scheduler's
+traversal sees only this object, never the renderer behind it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .camera import Camera
+from .device import Device
+from .errors import DeviceError
+from .kernels import Launcher
+
+
+class BufferPool:
+    """Device buffers of one renderer: per-frame ones, and named ones reused across frames (grown when a frame needs more)."""
+
+    def __init__(self, device: Device):
+        self.device = device
+        self._named: dict = {}
+
+    def buffer(self, nbytes: int, host=None):
+        import pyopencl as cl
+
+        nbytes = max(int(nbytes), 4)
+        if nbytes > self.device.max_alloc_bytes:
+            raise DeviceError(f"a frame buffer needs {nbytes} bytes, the device allows {self.device.max_alloc_bytes} "
+                              "per buffer (use a smaller image)", self.device.name)
+        mf = cl.mem_flags
+        if host is not None:
+            return cl.Buffer(self.device.context, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(host))
+        return cl.Buffer(self.device.context, mf.READ_WRITE, nbytes)
+
+    def pooled(self, name: str, nbytes: int):
+        buf = self._named.get(name)
+        if buf is None or buf.size < nbytes:
+            buf = self.buffer(max(nbytes, 4))
+            self._named[name] = buf
+        return buf
+
+    def nbytes(self) -> int:
+        """Bytes held by the reused buffers: after a frame, that frame's largest need."""
+        return sum(int(b.size) for b in self._named.values())
+
+
+@dataclasses.dataclass(frozen=True)
+class DeviceMesh:
+    """The mesh on the device (the kernels' VF_MESH_ARGS) and the host arrays it was uploaded from."""
+
+    points: object          # float4 (x, y, z, scalar), centred on the bounding box
+    tets: object            # int4
+    nbr: object             # int, 4 per tet: neighbour * 4 + its face, or -1
+    max_steps: int          # step bound per ray segment
+    host: object            # the TetMesh
+    shift: np.ndarray       # float64 centring shift: device position = world position - shift
+
+    def args(self) -> tuple:
+        return (self.points, self.tets, self.nbr, np.int32(self.max_steps))
+
+    def centred_points(self) -> np.ndarray:
+        """(n, 3) float64 positions in the device's centred frame."""
+        return self.host.points[:, :3].astype(np.float64) - self.shift
+
+
+@dataclasses.dataclass(frozen=True)
+class TFTable:
+    """The merged breakpoint table of the transfer function (the kernels' VF_TF_ARGS)."""
+
+    s: object   # K float breakpoints
+    v: object   # K float4 (r, g, b, tau)
+    k: int
+
+    def args(self) -> tuple:
+        return (self.s, self.v, np.int32(self.k))
+
+
+@dataclasses.dataclass(frozen=True)
+class Fragments:
+    """Per-pixel fragment slots counted by the scan (the kernels' VF_FRAG_ARGS): one per (visible face, pixel)."""
+
+    pix_count: object
+    pix_off: object
+    pix_fill: object
+    c: object   # float4 colour, alpha
+    z: object   # entry depth
+    k: object   # visible half-face (depth ties)
+    n: int      # fragments in the frame
+
+    def args(self) -> tuple:
+        return (self.pix_count, self.pix_off, self.pix_fill, self.c, self.z, self.k)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Frame:
+    """One frame's inputs to the traversal; a scheduler launches and reads back only through it."""
+
+    camera: Camera
+    cam_buf: object
+    cam_struct: np.ndarray       # the host copy of cam_buf (CAMERA_DTYPE)
+    mesh: DeviceMesh
+    tf: TFTable
+    frags: Fragments
+    visible: np.ndarray          # (nv,) boundary half-faces that may be entered, sorted
+    visible_buf: object
+    bbox: np.ndarray             # (nv, 4) int32 pixel boxes (i0, j0, i1, j1), exclusive ends
+    bbox_buf: object
+    face_count: np.ndarray       # (nv,) visible-set size of each visible face
+    face_count_buf: object
+    stats_buf: object            # int32 VF_STAT_* slots (vfray.stats)
+    device: Device
+    launcher: Launcher
+    pool: BufferPool
+    build: object                # (source, defines) -> cl.Program, built once and cached
+    counters: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def width(self) -> int:
+        return self.camera.width
+
+    @property
+    def height(self) -> int:
+        return self.camera.height
+
+    def program(self, source: str, defines: dict | None = None):
+        return self.build(source, defines)
+
+    def launch(self, label, kern, global_size, local_size, *args, wait_for=None):
+        return self.launcher.launch(label, kern, global_size, local_size, *args, wait_for=wait_for)
+
+    def read(self, label: str, host, buf, **kw):
+        return self.launcher.read(label, host, buf, **kw)
+
+    def upload(self, label: str, buf, host, **kw):
+        return self.launcher.upload(label, buf, host, **kw)
+
+    def buffer(self, nbytes: int, host=None):
+        return self.pool.buffer(nbytes, host)
+
+    def pooled(self, name: str, nbytes: int):
+        return self.pool.pooled(name, nbytes)
+
+    def counter(self, name: str, n: int):
+        """A zeroed int32[n] device counter for this frame (made on first use), read back with read_counter."""
+        if name not in self.counters:
+            self.counters[name] = self.pool.buffer(4 * n, np.zeros(n, np.int32))
+        return self.counters[name]
+
+    def read_counter(self, name: str, n: int) -> np.ndarray | None:
+        if name not in self.counters:
+            return None
+        out = np.empty(n, np.int32)
+        self.read("readback", out, self.counters[name])
+        return out
