@@ -4,13 +4,11 @@ import numpy as np
 import pytest
 
 import reference
+from helpers import TOL, assert_image_close, configs
 from vfray.camera import Camera
 from vfray.mesh import load_tet_mesh
 from vfray.render import render
 from vfray import tf as tfmod
-import vfray.schedulers as S
-
-from test_render import TOL, assert_image_close, configs
 
 DATASETS = {
     "bluntfin": ("blunt_fin/bluntfinxyz.bin", dict(q="blunt_fin/bluntfinq.bin"), "density"),

@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 
 import meshgen
 import reference
+from helpers import TOL
 from vfray.camera import Camera
 from vfray.cli import main
 from vfray.mesh import from_arrays
@@ -31,7 +32,6 @@ from vfray.output import read_exr
 from vfray.render import render
 import vfray.schedulers as S
 
-TOL = 2e-4    # max abs error per channel against the reference (issue: foundation)
 SAME = 1e-5   # max abs difference between schedulers (they write the same fragments)
 EPS32 = float(np.finfo(np.float32).eps)
 # Float32 headroom (see f32_slack): roundings per ray point times the number of places along a ray

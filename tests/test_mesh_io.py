@@ -217,21 +217,7 @@ def test_split_every_vertex_numbering(shape, splitter, quads, tris, per_cell):
     assert np.array_equal(boundary, np.unique(rule_triangles(cells, quads, tris), axis=0))
 
 
-def hex_block(nx, ny, nz, seed=None):
-    """Points and VTK-ordered hexes of an nx*ny*nz block; seed shuffles the global vertex ids."""
-    dims = (nx + 1, ny + 1, nz + 1)
-    n = dims[0] * dims[1] * dims[2]
-    i, j, k = np.unravel_index(np.arange(n), dims[::-1])[::-1]
-    pts = np.stack([i, j, k], 1).astype(float)
-    node = lambda a, b, c: a + dims[0] * (b + dims[1] * c)  # noqa: E731
-    ci, cj, ck = (g.ravel() for g in np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"))
-    hexes = np.stack([node(ci + x, cj + y, ck + z) for x, y, z in CUBE.astype(int)], axis=1)
-    if seed is not None:
-        perm = np.random.default_rng(seed).permutation(n)
-        new_pts = np.empty_like(pts)
-        new_pts[perm] = pts
-        pts, hexes = new_pts, perm[hexes]
-    return pts, hexes
+from helpers import hex_block  # noqa: E402  (shared with test_errors)
 
 
 def boundary_quads(nx, ny, nz):

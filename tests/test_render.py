@@ -1,6 +1,5 @@
 """Full images against the float64 reference and analytic answers, under every scheduler."""
 
-import itertools
 import math
 
 import numpy as np
@@ -8,18 +7,10 @@ import pytest
 
 import meshgen
 import reference
+from helpers import TOL, assert_image_close, configs
 from vfray.camera import Camera
 from vfray.mesh import from_arrays
-from vfray.output import write_exr
 from vfray.render import render
-import vfray.schedulers as S
-
-TOL = 2e-4  # max abs error per channel against the reference (issue: foundation)
-
-
-def configs():
-    """Every registered scheduler with and without the face-buffer cache."""
-    return [(name, cache) for name in S.names() for cache in ("none", "hash")]
 
 
 def _render(mesh_arrays, tf, cam, sched="ray", cache="none", device="pocl", **params):
@@ -33,21 +24,6 @@ def _ref(mesh_arrays, tf, cam):
     pts, tets, s = mesh_arrays
     return reference.render_reference(pts, tets, s, tf, eye=cam.eye, center=cam.center, up=cam.up,
                                       width=cam.width, height=cam.height, ortho_half_height=cam.ortho, fov_deg=cam.fov)
-
-
-def assert_image_close(img, ref, tol, tmp_path, name="image"):
-    """On failure write image, reference and difference as EXR into tmp_path and name them."""
-    diff = np.abs(img.astype(np.float64) - ref)
-    err = float(diff.max()) if diff.size else 0.0
-    if not err <= tol:
-        paths = []
-        for tag, arr in (("image", img), ("reference", ref), ("difference", diff)):
-            p = tmp_path / f"{name}_{tag}.exr"
-            write_exr(p, np.asarray(arr, np.float32))
-            paths.append(str(p))
-        j, i, c = np.unravel_index(int(np.argmax(diff)), diff.shape)
-        pytest.fail(f"{name}: max abs error {err:.3g} > {tol:g} at pixel (row {j}, col {i}, channel {c}); "
-                    f"wrote {', '.join(paths)}")
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,53 @@
+"""Helpers shared by the test modules: tolerances, the image comparison, the scheduler configurations, test meshes.
+
+Test modules import shared things from here (or meshgen / reference), never from each other.
+"""
+
+import numpy as np
+import pytest
+
+import vfray.schedulers as S
+from vfray.output import write_exr
+
+TOL = 2e-4  # max abs error per channel against the reference (issue: foundation)
+
+
+def configs():
+    """Every registered scheduler with and without the face-buffer cache."""
+    return [(name, cache) for name in S.names() for cache in ("none", "hash")]
+
+
+def assert_image_close(img, ref, tol, tmp_path, name="image"):
+    """On failure write image, reference and difference as EXR into tmp_path and name them."""
+    diff = np.abs(img.astype(np.float64) - ref)
+    err = float(diff.max()) if diff.size else 0.0
+    if not err <= tol:
+        paths = []
+        for tag, arr in (("image", img), ("reference", ref), ("difference", diff)):
+            p = tmp_path / f"{name}_{tag}.exr"
+            write_exr(p, np.asarray(arr, np.float32))
+            paths.append(str(p))
+        j, i, c = np.unravel_index(int(np.argmax(diff)), diff.shape)
+        pytest.fail(f"{name}: max abs error {err:.3g} > {tol:g} at pixel (row {j}, col {i}, channel {c}); "
+                    f"wrote {', '.join(paths)}")
+
+
+# The unit cube's corners in VTK hexahedron order: bottom face counter-clockwise, then the top face above it.
+HEX_CORNERS = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]])
+
+
+def hex_block(nx, ny, nz, seed=None):
+    """Points and VTK-ordered hexes of an nx*ny*nz block; seed shuffles the global vertex ids."""
+    dims = (nx + 1, ny + 1, nz + 1)
+    n = dims[0] * dims[1] * dims[2]
+    i, j, k = np.unravel_index(np.arange(n), dims[::-1])[::-1]
+    pts = np.stack([i, j, k], 1).astype(float)
+    node = lambda a, b, c: a + dims[0] * (b + dims[1] * c)  # noqa: E731
+    ci, cj, ck = (g.ravel() for g in np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"))
+    hexes = np.stack([node(ci + x, cj + y, ck + z) for x, y, z in HEX_CORNERS], axis=1)
+    if seed is not None:
+        perm = np.random.default_rng(seed).permutation(n)
+        new_pts = np.empty_like(pts)
+        new_pts[perm] = pts
+        pts, hexes = new_pts, perm[hexes]
+    return pts, hexes
