@@ -31,13 +31,23 @@ def data_dir() -> pathlib.Path:
 
 @pytest.fixture(scope="session")
 def device_spec() -> str:
-    """The device the suite runs on: $PYOPENCL_CTX if set, else PoCL. No device is a failure, never a skip."""
-    return os.environ.get("PYOPENCL_CTX") or "pocl"
+    """The device the suite runs on: $PYOPENCL_CTX if set, else PoCL. The one place a test names a device.
+
+    A spec that finds no device fails every test that asks for it (never a skip)."""
+    from vfray.device import find_device
+    from vfray.errors import DeviceError
+
+    spec = os.environ.get("PYOPENCL_CTX") or "pocl"
+    try:
+        find_device(spec)
+    except DeviceError as exc:
+        pytest.fail(f"no OpenCL device for the suite (PYOPENCL_CTX={spec!r}): {exc}", pytrace=False)
+    return spec
 
 
 @pytest.fixture(scope="session")
 def dev(device_spec):
-    """The opened device (context and profiling queue)."""
+    """The opened device (context and profiling queue) for `device_spec`."""
     from vfray.device import open_device
 
     return open_device(device_spec)

@@ -33,10 +33,10 @@ def run(args, capsys):
     return code, out.out, out.err
 
 
-def test_render_writes_exr_png_stats(small_vtu, tmp_path, capsys):
+def test_render_writes_exr_png_stats(small_vtu, tmp_path, capsys, device_spec):
     exr, png, st = tmp_path / "o.exr", tmp_path / "o.png", tmp_path / "s.json"
     code, _, err = run(["render", small_vtu, "-o", exr, "--png", png, "--stats", st, "--width", 32, "--height", 24,
-                        "--repeat", 2, "--device", "pocl"], capsys)
+                        "--repeat", 2, "--device", device_spec], capsys)
     assert code == 0, err
     img = read_exr(exr)
     assert img.shape == (24, 32, 4) and img.dtype == np.float32
@@ -50,12 +50,12 @@ def test_render_writes_exr_png_stats(small_vtu, tmp_path, capsys):
     assert stats["rays"] == int(np.count_nonzero(img[..., 3] > 0))
 
 
-def test_every_scheduler_from_the_command_line(small_vtu, tmp_path, capsys):
+def test_every_scheduler_from_the_command_line(small_vtu, tmp_path, capsys, device_spec):
     images = {}
     for sched in ("ray", "pixlist", "face", "tile"):
         out = tmp_path / f"{sched}.exr"
         code, _, err = run(["render", small_vtu, "-o", out, "--width", 20, "--height", 20, "--scheduler", sched,
-                            "--face-cache", "hash", "--quiet"], capsys)
+                            "--face-cache", "hash", "--device", device_spec, "--quiet"], capsys)
         assert code == 0, err
         images[sched] = read_exr(out)
     for sched, img in images.items():
@@ -80,8 +80,10 @@ def test_scheduler_help(capsys):
     (["render", "{m}", "-o", "/nonexistent/dir/x.exr"], 1, "output folder does not exist"),
     (["render", "{m}", "--bogus-flag"], 2, "unrecognized arguments"),
 ])
-def test_errors_are_one_line(small_vtu, tmp_path, capsys, args, code, needle):
+def test_errors_are_one_line(small_vtu, tmp_path, capsys, device_spec, args, code, needle):
     args = [a.replace("{m}", str(small_vtu)) for a in args]
+    if "--device" not in args:  # every error but the unknown device's, on the suite's device
+        args += ["--device", device_spec]
     if "-o" not in args:
         args += ["-o", str(tmp_path / "x.exr")]
     got, _, err = run(args, capsys)
@@ -91,17 +93,17 @@ def test_errors_are_one_line(small_vtu, tmp_path, capsys, args, code, needle):
     assert not list(tmp_path.glob("*.exr")) and not list(tmp_path.glob(".*"))  # nothing written, not even a temp
 
 
-def test_bad_tf_is_an_error_naming_the_entry(small_vtu, tmp_path, capsys):
+def test_bad_tf_is_an_error_naming_the_entry(small_vtu, tmp_path, capsys, device_spec):
     tf = tmp_path / "tf.json"
     tf.write_text(json.dumps({"color": [[0, 1, 0, 0], [1, 0, 1, 0]], "extinction": [[0, 1], [1, -2]]}))
-    code, _, err = run(["render", small_vtu, "--tf", tf, "-o", tmp_path / "x.exr"], capsys)
+    code, _, err = run(["render", small_vtu, "--tf", tf, "-o", tmp_path / "x.exr", "--device", device_spec], capsys)
     assert code == 1 and "'extinction' entry 1 is negative" in err
 
 
-def test_nothing_in_view_writes_empty_image(small_vtu, tmp_path, capsys):
+def test_nothing_in_view_writes_empty_image(small_vtu, tmp_path, capsys, device_spec):
     out = tmp_path / "e.exr"
     code, _, err = run(["render", small_vtu, "-o", out, "--eye", "50", "0", "5", "--center", "50", "0", "0",
-                        "--ortho", "1", "--width", 8, "--height", 8], capsys)
+                        "--ortho", "1", "--width", 8, "--height", 8, "--device", device_spec], capsys)
     assert code == 0 and "nothing of the mesh is in view" in err
     assert np.all(read_exr(out) == 0)
 

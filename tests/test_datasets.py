@@ -46,13 +46,13 @@ def _views(mesh, w, h):
             Camera(eye=peye, center=c, up=np.eye(3)[mid], width=w, height=h, fov=fov)]
 
 
-def test_dataset_against_reference(dataset, tmp_path):
+def test_dataset_against_reference(dev, dataset, tmp_path):
     """A coarse image of the real mesh against the brute-force float64 reference."""
     name, mesh, tf = dataset
     pts = mesh.points[:, :3].astype(np.float64)
     s = mesh.points[:, 3].astype(np.float64)
     for k, cam in enumerate(_views(mesh, 10, 8)):
-        res = render(mesh, cam, tf, "ray", "pocl")
+        res = render(mesh, cam, tf, "ray", dev)
         assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
         ref = reference.render_reference(pts, mesh.tets, s, tf.to_dict(), eye=cam.eye, center=cam.center, up=cam.up,
                                          width=cam.width, height=cam.height, ortho_half_height=cam.ortho,
@@ -61,11 +61,11 @@ def test_dataset_against_reference(dataset, tmp_path):
         assert_image_close(res.image, ref, TOL, tmp_path, f"{name}_view{k}")
 
 
-def test_dataset_every_scheduler_same_image(dataset, tmp_path):
+def test_dataset_every_scheduler_same_image(dev, dataset, tmp_path):
     name, mesh, tf = dataset
     for k, cam in enumerate(_views(mesh, 64, 48)):
-        base = render(mesh, cam, tf, "ray", "pocl").image.astype(np.float64)
+        base = render(mesh, cam, tf, "ray", dev).image.astype(np.float64)
         for sched, cache in configs():
-            res = render(mesh, cam, tf, sched, "pocl", face_cache=cache)
+            res = render(mesh, cam, tf, sched, dev, face_cache=cache)
             assert res.stats["lost_rays"] == 0, (sched, cache, res.stats["lost_detail"])
             assert_image_close(res.image, base, 1e-5, tmp_path, f"{name}_view{k}_{sched}_{cache}")

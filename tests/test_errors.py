@@ -11,7 +11,6 @@ import reference
 from helpers import TOL, assert_image_close, hex_block
 from vfray.camera import Camera
 from vfray.cli import main
-from vfray.device import open_device
 from vfray.errors import BuildError, DeviceError, TransferFunctionError
 from vfray.kernels import build
 from vfray.mesh import from_arrays, load_tet_mesh
@@ -19,11 +18,11 @@ from vfray.render import Renderer, render
 from vfray import tf as tfmod
 
 
-def test_kernel_build_failure_carries_the_log(tmp_path, device_spec):
+def test_kernel_build_failure_carries_the_log(tmp_path, dev):
     src = tmp_path / "broken.cl"
     src.write_text('#include "vf_frame.h"\n__kernel void k(__global int *x) { x[0] = undefined_symbol; }\n')
     with pytest.raises(BuildError) as e:
-        build(open_device(device_spec).context, src)
+        build(dev.context, src)
     assert "broken.cl" in str(e.value) and "undefined_symbol" in str(e.value)
 
 
@@ -37,11 +36,11 @@ class _Tiny:
         return getattr(self._dev, k)
 
 
-def test_device_memory_too_small(device_spec):
+def test_device_memory_too_small(dev):
     pts, tets = meshgen.grid_mesh(3, 3, 3)
     mesh = from_arrays(pts, tets, pts[:, 0])
     with pytest.raises(DeviceError, match=r"mesh needs \d+ bytes of device memory, the device has 1000"):
-        Renderer(mesh, _Tiny(open_device(device_spec), 1000))
+        Renderer(mesh, _Tiny(dev, 1000))
 
 
 @pytest.mark.parametrize("data,needle", [
@@ -63,7 +62,7 @@ def test_tf_errors_name_the_entry(tmp_path, data, needle):
     assert needle in str(e.value) and str(p) in str(e.value)
 
 
-def test_inverted_tets_are_reoriented_image_unchanged(device_spec, tmp_path):
+def test_inverted_tets_are_reoriented_image_unchanged(dev, tmp_path):
     rng = np.random.default_rng(5)
     pts, tets = meshgen.random_delaunay(rng, 40)
     s = pts[:, 0] + pts[:, 2]
@@ -72,15 +71,15 @@ def test_inverted_tets_are_reoriented_image_unchanged(device_spec, tmp_path):
     flipped[flip] = flipped[flip][:, [1, 0, 2, 3]]
     tf = {"color": [[0, 1, 0, 0], [2, 0, 0, 1]], "extinction": [[0, 1], [2, 4]]}
     cam = Camera(eye=(2, 1.5, 3), center=(0.5, 0.5, 0.5), up=(0, 1, 0), width=16, height=12, ortho=0.9)
-    a = render(from_arrays(pts, tets, s), cam, tf, "ray", device_spec)
+    a = render(from_arrays(pts, tets, s), cam, tf, "ray", dev)
     m = from_arrays(pts, flipped, s)
-    b = render(m, cam, tf, "ray", device_spec)
+    b = render(m, cam, tf, "ray", dev)
     assert m.counts["inverted_fixed"] == int(flip.sum()) > 0
     assert b.stats["lost_rays"] == 0
     assert_image_close(b.image, a.image.astype(np.float64), 1e-6, tmp_path, "inverted")
 
 
-def test_hex_mesh_renders_without_cracks(tmp_path, device_spec):
+def test_hex_mesh_renders_without_cracks(tmp_path, dev):
     """A hexahedral mesh, split conformingly at load, against the reference of the same tets: no lost ray."""
     pts, hexes = hex_block(3, 3, 2, seed=1)
     path = tmp_path / "hex.vtu"
@@ -92,7 +91,7 @@ def test_hex_mesh_renders_without_cracks(tmp_path, device_spec):
           "extinction": [[float(mesh.scalar_range[0]), 0.5], [float(mesh.scalar_range[1]), 3.0]]}
     for eye in (c + [0, 0, 5], c + [3, 2, 4], c + [5, 0.001, 0]):
         cam = Camera(eye=eye, center=c, up=(0, 1, 0), width=20, height=16, ortho=0.7 * float(np.max(hi - lo)))
-        res = render(mesh, cam, tf, "ray", device_spec)
+        res = render(mesh, cam, tf, "ray", dev)
         assert res.stats["lost_rays"] == 0 and res.stats["max_depth_complexity"] == 1
         ref = reference.render_reference(mesh.points[:, :3].astype(float), mesh.tets, mesh.points[:, 3].astype(float),
                                          tf, eye=cam.eye, center=cam.center, up=cam.up, width=20, height=16,

@@ -4,8 +4,9 @@ cases these properties found, kept as plain tests (test_found_*, test_tf_step) t
 
 Each property draws the *parameters* of a case (seeds, counts, exponents, names), never raw arrays, so a
 falsifying example printed by hypothesis is a complete reproducer: make_scene(mesh, transform, field, tf,
-cam) and check_scene(scene, variant, cache_size, device_spec). The default run is derandomized and
-small (about a minute on two CPU cores); `--runslow` explores at random, longer, and shrinks.
+cam) and check_scene(scene, variant, cache_size, dev), dev = vfray.device.open_device(spec). The default run
+is derandomized and small (about a minute on two CPU cores); `--runslow` explores at random, longer, and
+shrinks.
 """
 
 import contextlib
@@ -353,12 +354,11 @@ class DeviceView:
     the device's frame (float64), which differs from the device's by eps32 * span (inside the slack).
     """
 
-    def __init__(self, mesh, cam, device_spec):
+    def __init__(self, mesh, cam, dev):
         import pyopencl as cl
-        from vfray.device import open_device
         from vfray.render import Renderer
 
-        r = Renderer(mesh, open_device(device_spec))
+        r = Renderer(mesh, dev)
         points = np.empty((len(mesh.points), 4), np.float32)
         tets = np.empty((len(mesh.tets), 4), np.int32)
         cl.enqueue_copy(r.queue, points, r.points_buf)
@@ -458,7 +458,7 @@ def outside(img, lo, hi):
     return np.maximum(lo - img, 0.0) + np.maximum(img - hi, 0.0)
 
 
-def check_scene(scene, variant, cache_size, device_spec):
+def check_scene(scene, variant, cache_size, dev):
     """Every scheduler x cache option: valid image, same image, and the reference's image.
 
     Schedulers with the same cache option run the same arithmetic on different work-items: SAME.
@@ -468,7 +468,7 @@ def check_scene(scene, variant, cache_size, device_spec):
     """
     mesh = from_arrays(scene.points, scene.tets, scene.scalar)
     cam = scene.camera
-    view = DeviceView(mesh, cam, device_spec)
+    view = DeviceView(mesh, cam, dev)
     span = view.span()
     slack = f32_slack(scene.tau_max, span) + scalar_slack(scene.tf, float(np.abs(view.scalar).max()), span)
     note(f"{len(mesh.tets)} tets ({mesh.counts['degenerate']} of zero volume), camera {cam.describe()}, "
@@ -479,7 +479,7 @@ def check_scene(scene, variant, cache_size, device_spec):
             params = dict(variant.get(name, {}))
             if cache == "hash":
                 params["cache_size"] = cache_size
-            res = bounded(render, mesh, cam, scene.tf, name, device_spec, face_cache=cache, **params)
+            res = bounded(render, mesh, cam, scene.tf, name, dev, face_cache=cache, **params)
             label = f"{name}/{cache} {params}"
             check_image(res.image, label, res.stats)
             images[label] = res.image.astype(np.float64)
@@ -508,8 +508,8 @@ def check_scene(scene, variant, cache_size, device_spec):
 def _scene_test(transforms):
     @given(mesh=mesh_params, transform=transforms, field=field_params, tf=tf_params, cam=cam_params,
            variant=variants, cache_size=cache_sizes)
-    def prop(device_spec, mesh, transform, field, tf, cam, variant, cache_size):
-        check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, device_spec)
+    def prop(dev, mesh, transform, field, tf, cam, variant, cache_size):
+        check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, dev)
     return prop
 
 
@@ -529,11 +529,11 @@ test_scene_anisotropic_long = pytest.mark.slow(SLOW(_scene_test(anisotropic)))
 # minimal cases the properties found, kept as plain tests so they fail on every run until fixed
 # ---------------------------------------------------------------------------------------------------------------
 
-def envelope_error(mesh, cam, tf, device_spec, scheduler="ray", **params):
+def envelope_error(mesh, cam, tf, dev, scheduler="ray", **params):
     """(max distance of the image outside the reference envelope, the image, the plain reference, stats)."""
-    view = DeviceView(mesh, cam, device_spec)
+    view = DeviceView(mesh, cam, dev)
     lo, hi, ref = view.reference_envelope(tf, 8 * EPS32 * view.span())
-    res = render(mesh, cam, tf, scheduler, device_spec, **params)
+    res = render(mesh, cam, tf, scheduler, dev, **params)
     check_image(res.image, scheduler, res.stats)
     return float(outside(res.image.astype(np.float64), lo, hi).max()), res.image, ref, res.stats
 
@@ -560,7 +560,7 @@ def _cube_with_flat_top(flat):
 @pytest.mark.xfail(strict=True, reason="known bug: a ray in an interior face's plane takes the scalar from "
                                        "ill-conditioned barycentric weights of near edge-on exit faces")
 @pytest.mark.parametrize("cache", ["none", "hash"])
-def test_found_ray_inside_an_interior_face(device_spec, cache):
+def test_found_ray_inside_an_interior_face(dev, cache):
     """A ray running inside (or within 1e-7 of) an interior face's plane: the scalar at the segment end
     must still be the field's value on the ray.
 
@@ -578,7 +578,7 @@ def test_found_ray_inside_an_interior_face(device_spec, cache):
         mesh = from_arrays(pts, tets, pts @ [1.0, 2.0, 3.0])
         cam = Camera(eye=(3, 0.5, 0.5), center=(0.5, 0.5, 0.5), up=(0, 1, 0), width=9, height=11,
                      ortho=0.45759470013396775)
-        err, img, ref, _ = envelope_error(mesh, cam, RAMP, device_spec, face_cache=cache)
+        err, img, ref, _ = envelope_error(mesh, cam, RAMP, dev, face_cache=cache)
         j, i, c = np.unravel_index(int(np.argmax(np.abs(img - ref))), ref.shape)
         assert err <= TOL, (f"centre z {centre_z}: {err:.3g} off at pixel (row {j}, col {i}): image "
                             f"{img[j, i].tolist()}, reference {ref[j, i].tolist()}")
@@ -586,7 +586,7 @@ def test_found_ray_inside_an_interior_face(device_spec, cache):
 
 @pytest.mark.parametrize("flat", [[1, 5, 7, 3], [1, 3, 7, 5]])
 @pytest.mark.parametrize("cache", ["none", "hash"])
-def test_found_zero_volume_boundary_tet(device_spec, cache, flat):
+def test_found_zero_volume_boundary_tet(dev, cache, flat):
     """A zero-volume tet lying in the boundary (Blunt Fin has 77 such cells; random slivers flattened by
     float32 give many): rays entering through it must go on into the mesh.
 
@@ -604,7 +604,7 @@ def test_found_zero_volume_boundary_tet(device_spec, cache, flat):
     for eye in ((0.5, 0.5, 3.0), (0.61, 0.37, 3.0), (2.3, 1.7, 2.9)):
         cam = Camera(eye=eye, center=(0.5, 0.5, 0.5), up=(0, 1, 0) if eye[0] < 1 else (0, 0, 1), width=8, height=8,
                      ortho=0.8)
-        err, img, ref, _ = envelope_error(mesh, cam, tf, device_spec, face_cache=cache)
+        err, img, ref, _ = envelope_error(mesh, cam, tf, dev, face_cache=cache)
         j, i = np.unravel_index(int(np.argmax(np.abs(img - ref)[..., 3])), ref.shape[:2])
         assert err <= TOL, (f"eye {eye}: alpha {img[j, i, 3]:.6f} instead of {ref[j, i, 3]:.6f} at pixel "
                             f"(row {j}, col {i})")
@@ -612,7 +612,7 @@ def test_found_zero_volume_boundary_tet(device_spec, cache, flat):
 
 @pytest.mark.xfail(strict=True, reason="known bug: far perspective through a 1 x 200 x 200 slab integrates a chord "
                                        "of 11 instead of 1.008 (ill-conditioned exit depths on oblique faces)")
-def test_found_thin_slab_far_perspective(device_spec):
+def test_found_thin_slab_far_perspective(dev):
     """A 1 x 200 x 200 slab (Kuhn grid, 48 tets), perspective from 480 along x, tau = 1: alpha is
     1 - exp(-chord) with a chord of about 1.008 (the entry and exit faces are seen face-on).
 
@@ -626,13 +626,13 @@ def test_found_thin_slab_far_perspective(device_spec):
         mesh = from_arrays(p, tets, np.zeros(len(p)))
         c = 0.5 * (p.min(axis=0) + p.max(axis=0))
         cam = Camera(eye=(c[0] + 2.4 * scale, c[1], c[2]), center=c, up=(0, 0, 1), width=9, height=5, fov=24.24)
-        err, img, ref, _ = envelope_error(mesh, cam, {"color": [[0, 1, 1, 1]], "extinction": [[0, 1.0]]}, device_spec)
+        err, img, ref, _ = envelope_error(mesh, cam, {"color": [[0, 1, 1, 1]], "extinction": [[0, 1.0]]}, dev)
         j, i = np.unravel_index(int(np.argmax(np.abs(img - ref)[..., 3])), ref.shape[:2])
         assert err <= TOL, (f"1 x {scale:g} x {scale:g}: alpha {img[j, i, 3]:.6f} instead of {ref[j, i, 3]:.6f} "
                             f"at pixel (row {j}, col {i})")
 
 
-def test_found_pixlist_host_filter_drops_a_ray(device_spec):
+def test_found_pixlist_host_filter_drops_a_ray(dev):
     """pixlist's host pre-filter must keep every ray the device's exact test takes.
 
     The exact 3 x 3 x 3 lattice ({1/6, 1/2, 5/6}^3, 48 tets, meshgen.random_delaunay(rng(8132), 27,
@@ -645,7 +645,7 @@ def test_found_pixlist_host_filter_drops_a_ray(device_spec):
     pts, tets = meshgen.random_delaunay(np.random.default_rng(8132), 27, corners=False, jitter=0.0)
     mesh = from_arrays(pts, tets, pts[:, 0])
     cam = Camera(eye=(0.14, -0.84, 0.11), center=(0.5, 0.5, 0.5), up=(0, -0.85, 0.43), width=11, height=7, ortho=0.75)
-    res = render(mesh, cam, {"color": [[0, 1, 1, 1]], "extinction": [[0, 1.0]]}, "pixlist", device_spec)
+    res = render(mesh, cam, {"color": [[0, 1, 1, 1]], "extinction": [[0, 1.0]]}, "pixlist", dev)
     assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
 
 
@@ -677,12 +677,12 @@ _NO_TRANSFORM = {"kind": "none", "seed": 0, "log_scale": 0.0, "log_aniso": (0.0,
     variant=_PLAIN, cache_size=256)
 @given(mesh=mesh_params, transform=anisotropic, field=field_params, tf=tf_params, cam=cam_params,
        variant=variants, cache_size=cache_sizes)
-def test_found_scenes(device_spec, mesh, transform, field, tf, cam, variant, cache_size):
+def test_found_scenes(dev, mesh, transform, field, tf, cam, variant, cache_size):
     """Cases the scene properties found, as explicit examples (see each comment)."""
-    check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, device_spec)
+    check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, dev)
 
 
-def test_tf_step(device_spec):
+def test_tf_step(dev):
     """A repeated control point s is a step (tests/reference.py: each side keeps its one-sided limit;
     vfray.tf.from_dict accepts non-decreasing s). Found: the renderer merges the two entries
     (TransferFunction.breakpoints: np.unique, one value per s), turning the step into a ramp over the
@@ -695,7 +695,7 @@ def test_tf_step(device_spec):
     cam = Camera(eye=(0.4, 0.45, 3), center=(0.4, 0.45, 0.5), up=(0, 1, 0), width=3, height=3, ortho=0.3)
     for tf in ({"color": [[0, 1, 1, 1]], "extinction": [[0, 0.0], [0.5, 0.0], [0.5, 4.0], [1, 4.0]]},
                {"color": [[0, 1, 0, 0], [0.5, 1, 0, 0], [0.5, 0, 0, 1], [1, 0, 0, 1]], "extinction": [[0, 3.0]]}):
-        err, img, ref, _ = envelope_error(mesh, cam, tf, device_spec)
+        err, img, ref, _ = envelope_error(mesh, cam, tf, dev)
         assert err <= TOL, f"{tf}: image {img[1, 1].tolist()}, reference {ref[1, 1].tolist()}"
 
 

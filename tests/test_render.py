@@ -13,11 +13,10 @@ from vfray.mesh import from_arrays
 from vfray.render import render
 
 
-def _render(mesh_arrays, tf, cam, sched="ray", cache="none", device="pocl", **params):
+def _render(dev, mesh_arrays, tf, cam, sched="ray", cache="none", **params):
     pts, tets, s = mesh_arrays
     mesh = from_arrays(pts, tets, s)
-    res = render(mesh, cam, tf, sched, device, face_cache=cache, **params)
-    return res
+    return render(mesh, cam, tf, sched, dev, face_cache=cache, **params)
 
 
 def _ref(mesh_arrays, tf, cam):
@@ -44,24 +43,24 @@ CAMERAS = [
 
 
 @pytest.mark.parametrize("cam_i", range(len(CAMERAS)))
-def test_random_mesh_against_reference(scene_random, cam_i, tmp_path):
+def test_random_mesh_against_reference(dev, scene_random, cam_i, tmp_path):
     arrays, tf = scene_random
     cam = Camera(width=21, height=17, **CAMERAS[cam_i])
     ref = _ref(arrays, tf, cam)
-    res = _render(arrays, tf, cam)
+    res = _render(dev, arrays, tf, cam)
     assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
     assert ref[..., 3].max() > 0.2  # the view does see something substantial
     assert_image_close(res.image, ref, TOL, tmp_path, f"random_cam{cam_i}")
 
 
 @pytest.mark.parametrize("sched,cache", configs())
-def test_every_scheduler_same_image(scene_random, sched, cache, tmp_path):
+def test_every_scheduler_same_image(dev, scene_random, sched, cache, tmp_path):
     """Every scheduler x cache option: within 1e-5 of the `ray` scheduler, and within TOL of the reference."""
     arrays, tf = scene_random
     for cam_i in (1, 2):
         cam = Camera(width=23, height=19, **CAMERAS[cam_i])
-        base = _render(arrays, tf, cam, "ray", "none").image
-        res = _render(arrays, tf, cam, sched, cache)
+        base = _render(dev, arrays, tf, cam, "ray", "none").image
+        res = _render(dev, arrays, tf, cam, sched, cache)
         assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
         assert_image_close(res.image, base.astype(np.float64), 1e-5, tmp_path, f"{sched}_{cache}_vs_ray")
         assert_image_close(res.image, _ref(arrays, tf, cam), TOL, tmp_path, f"{sched}_{cache}_vs_ref")
@@ -69,14 +68,14 @@ def test_every_scheduler_same_image(scene_random, sched, cache, tmp_path):
 
 @pytest.mark.parametrize("sched,cache", configs())
 @pytest.mark.parametrize("shape", ["hole", "u"])
-def test_non_convex_against_reference(shape, sched, cache, tmp_path):
+def test_non_convex_against_reference(dev, shape, sched, cache, tmp_path):
     """Rays leave and re-enter: every segment is composited in depth order, under every scheduler."""
     pts, tets = meshgen.block_with_hole(n=3, nz=2) if shape == "hole" else meshgen.u_shape(n=3, nz=1)
     s = pts[:, 0] * 1.5 + pts[:, 2]
     tf = {"color": [[0, 1, 0.2, 0], [1.2, 0, 1, 0.3], [2.5, 0.1, 0.2, 1]], "extinction": [[0, 2.0], [1.0, 6.0], [2.5, 1.0]]}
     cam = Camera(eye=(3.0, 0.6, 0.5), center=(0.5, 0.45, 0.5), up=(0, 0, 1), width=19, height=15, ortho=0.8)
     ref = _ref((pts, tets, s), tf, cam)
-    res = _render((pts, tets, s), tf, cam, sched, cache)
+    res = _render(dev, (pts, tets, s), tf, cam, sched, cache)
     assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
     assert res.stats["max_depth_complexity"] >= 2  # the view really re-enters the mesh
     assert_image_close(res.image, ref, TOL, tmp_path, f"{shape}_{sched}_{cache}")
@@ -99,13 +98,13 @@ def _box_thickness(o, d, lo, hi):
     return np.where(inside, np.maximum(tmax - tmin, 0.0), 0.0)
 
 
-def test_constant_box_alpha_exact(tmp_path):
+def test_constant_box_alpha_exact(dev, tmp_path):
     """Constant extinction viewed along an axis: alpha = 1 - exp(-tau L) to 1e-5."""
     tau = 1.7
     arrays = _grid(3, (0, 0, 0), (1, 1, 1.3))
     tf = {"color": [[0, 0.25, 0.5, 1.0]], "extinction": [[0, tau]]}
     cam = Camera(eye=(0.5, 0.5, 4), center=(0.5, 0.5, 0.5), up=(0, 1, 0), width=16, height=16, ortho=0.45)
-    res = _render(arrays, tf, cam)
+    res = _render(dev, arrays, tf, cam)
     a = 1 - math.exp(-tau * 1.3)
     assert np.abs(res.image[..., 3] - a).max() <= 1e-5
     assert np.abs(res.image[..., :3] - a * np.array([0.25, 0.5, 1.0])).max() <= 1e-5
@@ -117,7 +116,7 @@ WATERTIGHT_VIEWS = [((0, 0, 1), (0, 1, 0)), ((1, 0, 0), (0, 0, 1)), ((0, 1, 0), 
 
 @pytest.mark.parametrize("sched", ["ray"])
 @pytest.mark.parametrize("view,up", WATERTIGHT_VIEWS)
-def test_watertight_grid(view, up, sched, tmp_path):
+def test_watertight_grid(dev, view, up, sched, tmp_path):
     """Pixel centres exactly on grid vertices and edges (rays along edges, through vertices):
     no ray lost or doubled, alpha exact (constant tau: 1 - exp(-tau * chord))."""
     # W = 16 and half-height 4 put pixel centres at odd multiples of 1/4 (exact binary fractions);
@@ -128,7 +127,7 @@ def test_watertight_grid(view, up, sched, tmp_path):
     tf = {"color": [[0, 1, 1, 1]], "extinction": [[0, tau]]}
     view = np.array(view, float)
     cam = Camera(eye=tuple(6 * view), center=(0, 0, 0), up=up, width=16, height=16, ortho=4.0)
-    res = _render(arrays, tf, cam, sched)
+    res = _render(dev, arrays, tf, cam, sched)
     assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
     origins, dirs, _ = reference.camera_rays(cam.eye, cam.center, cam.up, 16, 16, ortho_half_height=4.0)
     # Rays exactly on the box's silhouette graze a face: the renderer's tie rule treats each
@@ -141,7 +140,7 @@ def test_watertight_grid(view, up, sched, tmp_path):
     assert res.stats["max_depth_complexity"] <= 1  # a convex box: no pixel entered twice
 
 
-def test_single_and_two_tets_against_quadrature(tmp_path):
+def test_single_and_two_tets_against_quadrature(dev, tmp_path):
     """tau_f != tau_b across one and two tets, against direct quadrature of the EA ODE in the reference tests."""
     for pts, tets in (meshgen.single_tet(), meshgen.two_tets()):
         s = pts[:, 2] * 3.0 + pts[:, 0]
@@ -149,7 +148,8 @@ def test_single_and_two_tets_against_quadrature(tmp_path):
         for eye in ((0.4, 0.35, 4.0), (0.35, 0.3, -4.0)):
             cam = Camera(eye=eye, center=(0.4, 0.35, 0.3), up=(0, 1, 0), width=15, height=15, ortho=0.6)
             ref = _ref((pts, tets, s), tf, cam)
-            res = _render((pts, tets, s), tf, cam)
+            res = _render(dev, (pts, tets, s), tf, cam)
             assert res.stats["lost_rays"] == 0
             assert ref[..., 3].max() > 0.3
             assert_image_close(res.image, ref, 5e-6, tmp_path, "tets")
+
