@@ -368,7 +368,7 @@ class DeviceView:
         self.tets = tets
         self.inverted = int((meshgen.signed_volumes(self.points, tets) < 0).sum())
         if self.inverted:
-            self.points = mesh.points[:, :3].astype(np.float64) - getattr(r, "shift", np.zeros(3))
+            self.points = mesh.points[:, :3].astype(np.float64) - r.shift
             _note(f"the device holds {self.inverted} inverted tet(s); reference on the host's float32 mesh")
         self.camera = r.camera_struct(cam)[0]
         self.width, self.height = cam.width, cam.height

@@ -98,7 +98,7 @@ def _box_thickness(o, d, lo, hi):
     return np.where(inside, np.maximum(tmax - tmin, 0.0), 0.0)
 
 
-def test_constant_box_alpha_exact(dev, tmp_path):
+def test_constant_box_alpha_exact(dev):
     """Constant extinction viewed along an axis: alpha = 1 - exp(-tau L) to 1e-5."""
     tau = 1.7
     arrays = _grid(3, (0, 0, 0), (1, 1, 1.3))
@@ -116,7 +116,7 @@ WATERTIGHT_VIEWS = [((0, 0, 1), (0, 1, 0)), ((1, 0, 0), (0, 0, 1)), ((0, 1, 0), 
 
 @pytest.mark.parametrize("sched", ["ray"])
 @pytest.mark.parametrize("view,up", WATERTIGHT_VIEWS)
-def test_watertight_grid(dev, view, up, sched, tmp_path):
+def test_watertight_grid(dev, view, up, sched):
     """Pixel centres exactly on grid vertices and edges (rays along edges, through vertices):
     no ray lost or doubled, alpha exact (constant tau: 1 - exp(-tau * chord))."""
     # W = 16 and half-height 4 put pixel centres at odd multiples of 1/4 (exact binary fractions);
@@ -153,3 +153,21 @@ def test_single_and_two_tets_against_quadrature(dev, tmp_path):
             assert ref[..., 3].max() > 0.3
             assert_image_close(res.image, ref, 5e-6, tmp_path, "tets")
 
+
+def test_failed_image_comparison_writes_the_images(tmp_path):
+    """A failing image test writes image, reference and difference as EXR into tmp_path and names them."""
+    from vfray.output import read_exr
+
+    ref = np.zeros((3, 4, 4))
+    img = ref.astype(np.float32)
+    assert_image_close(img, ref, 0.0, tmp_path, "same")  # equal images pass and write nothing
+    assert not list(tmp_path.iterdir())
+    img[1, 2, 3] = 0.5
+    with pytest.raises(pytest.fail.Exception) as e:
+        assert_image_close(img, ref, 1e-3, tmp_path, "off")
+    message = str(e.value)
+    assert "max abs error 0.5 > 0.001 at pixel (row 1, col 2, channel 3)" in message
+    for tag, want in (("image", img), ("reference", ref), ("difference", np.abs(img - ref))):
+        path = tmp_path / f"off_{tag}.exr"
+        assert str(path) in message
+        np.testing.assert_array_equal(read_exr(path), want.astype(np.float32))
