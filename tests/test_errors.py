@@ -99,9 +99,10 @@ def test_hex_mesh_renders_without_cracks(tmp_path, dev):
         assert_image_close(res.image, ref, TOL, tmp_path, "hex")
 
 
-def test_debug_shows_traceback(tmp_path, capsys):
+def test_debug_shows_traceback(tmp_path, capsys, device_spec):
+    args = ["render", str(tmp_path / "missing.vtu"), "-o", str(tmp_path / "x.exr"), "--device", device_spec]
     with pytest.raises(Exception):
-        main(["--debug", "render", str(tmp_path / "missing.vtu"), "-o", str(tmp_path / "x.exr")])
-    code = main(["render", str(tmp_path / "missing.vtu"), "-o", str(tmp_path / "x.exr")])
+        main(["--debug", *args])
+    code = main(args)
     err = capsys.readouterr().err
     assert code == 1 and "missing.vtu" in err and "Traceback" not in err
