@@ -1,5 +1,5 @@
 """The tree's structural rules (issue: architecture) as tests: module size, no import circles, the Frame seam,
-FP_CONTRACT in every kernel file, and no test naming a device.
+FP_CONTRACT in every kernel file, no test naming a device and no test module importing another.
 
 Each rule is a checker function over a folder; the tests run it on the real tree and on small synthetic trees
 that break the rule (and that keep it), so a checker that cannot fail is caught too.
@@ -98,6 +98,7 @@ def import_edges(mods):
                 dst = _known(target, mods)
                 if dst is not None and dst != name and (dst, node.lineno) not in edges[name]:
                     edges[name].append((dst, node.lineno))
+        edges[name].sort(key=lambda edge: edge[1])
     return edges
 
 
@@ -223,7 +224,7 @@ def missing_fp_contract(cl_dir):
     return out
 
 
-# A device spec is one word ("pocl", "PoCL", "0:0"): a string literal that is one word holding "pocl", or
+# A device spec is one word ("pocl", "PoCL", "cpu-pocl"): a string literal that is one word holding "pocl", or
 # that passes one to --device, names a device; prose that mentions PoCL (a label, a docstring) does not.
 _SPEC = re.compile(r"^\S*pocl\S*$|--device[= ]+\S*pocl", re.I)
 # Only conftest.py names the suite's device; this file holds the rule's own examples.
@@ -298,7 +299,7 @@ def test_no_module_over_500_lines():
 
 def test_no_import_circles():
     mods = package_modules(package_dirs(REPO))
-    assert "vfray.render" in mods and "vfray.schedulers.base" in mods, sorted(mods)  # the layout was read
+    assert {"vfray", "vfray.schedulers", "vfray.cl"} <= set(mods), sorted(mods)  # the layout was read
     cycles, where, tangles = import_cycles(mods)
     assert not cycles, ("import circles (imports inside functions count; move the shared helper down): "
                         + "; ".join(f"{describe_cycle(c, mods, where, REPO)} [the tangle: {', '.join(t)}]"
