@@ -138,7 +138,7 @@ def cmd_render(args) -> int:
     from .camera import default_camera
     from .device import open_device
     from .mesh import prepare
-    from .mesh_io import load
+    from .readers import load
     from .render import Renderer
     from . import tf as tfmod
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import MeshError
-from .mesh_io import Mesh, load
+from .readers import Mesh, load
 
 __all__ = ["FACE_VERTS", "Mesh", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
 

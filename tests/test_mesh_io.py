@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from vfray.errors import InputError, MeshError, VfrayError
 from vfray.mesh import FACE_VERTS, adjacency, from_arrays, load_tet_mesh, prepare
-from vfray.mesh_io import Mesh, load, split_hexahedra, split_pyramids, split_structured, split_wedges
+from vfray.readers import Mesh, load, split_hexahedra, split_pyramids, split_structured, split_wedges
 
 MODE = "omega3p.l0.m0000.1.3138186e+09.mod"
 

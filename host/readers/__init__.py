@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 
-from .errors import InputError, MeshError
+from ..errors import InputError, MeshError
 
 __all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
 
