@@ -8,7 +8,7 @@ import pytest
 
 import meshgen
 import reference
-from test_mesh_io import hex_block
+from test_cells import hex_block
 from test_render import TOL, assert_image_close
 from vfray.camera import Camera
 from vfray.cli import main
