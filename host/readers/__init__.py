@@ -9,7 +9,6 @@ import os
 import re
 import xml.etree.ElementTree as ET
 import zlib
-from dataclasses import dataclass, field
 
 import contextlib
 import io
@@ -19,6 +18,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError, MeshError
+from .base import Mesh, check_readable, extension, read_bytes, scalars_from, structured_mesh
 from .cells import split_hexahedra, split_pyramids, split_structured, split_wedges
 
 __all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
@@ -37,22 +37,11 @@ FORMATS = {
 _PLOT3D_PAD = 512
 
 
-@dataclass
-class Mesh:
-    """A raw tetrahedral mesh as read: no orientation, validation or adjacency yet (see mesh.prepare)."""
-
-    points: np.ndarray  # (n,3) float64
-    tets: np.ndarray  # (m,4) int64, other cell types already split into tets
-    point_data: dict = field(default_factory=dict)  # name -> (n,) float64
-    source: str = "<arrays>"
-    info: dict = field(default_factory=dict)
-
-
 def load(path, *, q=None, mode=None) -> Mesh:
     """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file."""
     source = os.fspath(path)
-    _check_readable(source)
-    ext = _extension(source)
+    check_readable(source)
+    ext = extension(source)
     if q is not None and ext not in PLOT3D_EXTENSIONS and _known_other_format(ext):
         raise InputError(f"q= is for PLOT3D grids ({'/'.join(PLOT3D_EXTENSIONS)}), not '{ext}'", source)
     if q is not None or ext in PLOT3D_EXTENSIONS:  # a q file makes any other name a PLOT3D grid
@@ -70,64 +59,10 @@ def load(path, *, q=None, mode=None) -> Mesh:
     return _load_meshio(source, ext)
 
 
-# ---------------------------------------------------------------------------------------------
-# helpers shared by the readers
-
-
-def _extension(path: str) -> str:
-    name = os.path.basename(path).lower()
-    for double in (".vol.gz", ".post.gz", ".dato.gz"):
-        if name.endswith(double):
-            return double
-    return os.path.splitext(name)[1]
-
-
 def _known_other_format(ext: str) -> bool:
     import meshio
 
     return ext in VTS_EXTENSIONS + NETCDF_EXTENSIONS or ext in meshio.extension_to_filetypes
-
-
-def _check_readable(path: str) -> None:
-    if not os.path.exists(path):
-        raise InputError("file not found", path)
-    if os.path.isdir(path):
-        raise InputError("is a directory, not a mesh file", path)
-    if not os.access(path, os.R_OK):
-        raise InputError("file is not readable (permission denied)", path)
-
-
-def _read_bytes(path: str) -> bytes:
-    try:
-        with open(path, "rb") as f:
-            return f.read()
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc.strerror or exc}", path) from exc
-
-
-def _scalars_from(arrays: dict, n: int, skip_prefixes=()) -> tuple[dict, list]:
-    """Point arrays to float64 scalars: 1 component as is, 2 or 3 components as '<name>_magnitude'."""
-    out, skipped = {}, []
-    for name, arr in arrays.items():
-        arr = np.asarray(arr)
-        if name.startswith(tuple(skip_prefixes)) or arr.dtype.kind not in "fiub" or arr.shape[:1] != (n,):
-            skipped.append(name)
-            continue
-        if arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == 1):
-            out[name] = arr.reshape(n).astype(np.float64)
-        elif arr.ndim == 2 and arr.shape[1] in (2, 3) and arr.dtype.kind == "f":
-            out[f"{name}_magnitude"] = np.sqrt(np.einsum("ij,ij->i", arr, arr, dtype=np.float64))
-        else:
-            skipped.append(name)
-    return out, skipped
-
-
-def _structured_mesh(points, dims, point_data, source, info) -> Mesh:
-    tets = split_structured(dims)
-    ncells = len(tets) // 5
-    info.update(dims=tuple(int(d) for d in dims), cells_in={"hexahedron": ncells}, split={"hexahedron": ncells})
-    info["split_rule"] = "5 tets per hex, checkerboard parity"
-    return Mesh(points, tets, point_data, source, info)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -165,7 +100,7 @@ def _plot3d_header(raw: bytes, path: str, what: str, need, max_pad: int) -> tupl
 
 
 def _load_plot3d(path: str, qpath: str | None) -> Mesh:
-    raw = _read_bytes(path)
+    raw = read_bytes(path)
     layouts = lambda n: [("plain", 12 + 12 * n), ("iblank", 12 + 16 * n)]  # noqa: E731  (pitfall 4)
     order, dims, layout = _plot3d_header(raw, path, "grid", layouts, _PLOT3D_PAD)
     n = dims[0] * dims[1] * dims[2]
@@ -180,8 +115,8 @@ def _load_plot3d(path: str, qpath: str | None) -> Mesh:
         info["trailing_bytes"] = len(raw) - (12 + 12 * n if layout == "plain" else 12 + 16 * n)
     point_data = {}
     if qpath is not None:
-        _check_readable(qpath)
-        qraw = _read_bytes(qpath)
+        check_readable(qpath)
+        qraw = read_bytes(qpath)
         # bluntfinq.bin has 484 trailing zero bytes (pitfall 5), so only a lower bound on the size.
         qorder, qdims, _ = _plot3d_header(qraw, qpath, "solution (q)", lambda m: [("q", 28 + 20 * m)], len(qraw))
         if qdims != dims:
@@ -195,7 +130,7 @@ def _load_plot3d(path: str, qpath: str | None) -> Mesh:
         # VTK functions 100 (density) and 153 (velocity magnitude); pitfall 1 says which to render.
         point_data = {"density": rho, "velocity_magnitude": speed, "stagnation_energy": energy}
         info["q_source"] = qpath
-    return _structured_mesh(points, dims, point_data, path, info)
+    return structured_mesh(points, dims, point_data, path, info)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -333,7 +268,7 @@ def _int_attr(el, name: str, path: str, default=None) -> int:
 
 
 def _load_vts(path: str) -> Mesh:
-    raw = _read_bytes(path)
+    raw = read_bytes(path)
     text, encoding, appended = _split_appended(raw, path)
     try:
         root = ET.fromstring(text)
@@ -411,14 +346,14 @@ def _load_vts(path: str) -> Mesh:
     arrays = {}
     for el in piece.findall("./PointData/DataArray"):
         arrays[el.get("Name", f"array{len(arrays)}")] = read_array(el)
-    point_data, skipped = _scalars_from(arrays, n)
+    point_data, skipped = scalars_from(arrays, n)
     info = {"format": "vts"}
     if skipped:
         info["skipped_point_data"] = skipped
     cell_arrays = [el.get("Name") for el in piece.findall("./CellData/DataArray")]
     if cell_arrays:
         info["ignored_cell_data"] = cell_arrays
-    return _structured_mesh(points.astype(np.float64), dims, point_data, path, info)
+    return structured_mesh(points.astype(np.float64), dims, point_data, path, info)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -429,7 +364,7 @@ def _read_netcdf(path: str, what: str) -> dict:
     """All variables of a NetCDF-3 file, copied out (mmap=False: no handle outlives the call)."""
     import scipy.io
 
-    head = _read_bytes(path)[:4]
+    head = read_bytes(path)[:4]
     if head[:3] == b"\x89HD" or head == b"\x89HDF":
         raise InputError(f"{what} is NetCDF-4/HDF5; only NetCDF-3 (classic or 64-bit offset) is supported", path)
     if head not in (b"CDF\x01", b"CDF\x02"):
@@ -467,7 +402,7 @@ def _load_slac(path: str, mode: str | None) -> Mesh:
     n = len(coords)
     point_data = {}
     if mode is not None:
-        _check_readable(mode)
+        check_readable(mode)
         mvar = _read_netcdf(mode, "mode file")
         fields = {k: v for k, v in mvar.items() if k != "coords" and v.ndim >= 1}
         sized = {k for k, v in fields.items() if v.shape[0] == n}
@@ -476,7 +411,7 @@ def _load_slac(path: str, mode: str | None) -> Mesh:
             raise InputError(f"mode file has no per-vertex field for the mesh's {n} vertices (it has {have} coords)", mode)
         # |E| first: it is the natural scalar to render (README), so it is the default.
         ordered = dict(sorted(((k, fields[k]) for k in sized), key=lambda kv: kv[0] != "efield"))
-        point_data, skipped = _scalars_from(ordered, n)
+        point_data, skipped = scalars_from(ordered, n)
         info["mode_source"] = mode
         for k in ("frequency", "qualityfactor"):
             if k in mvar and mvar[k].ndim == 0:
@@ -495,7 +430,7 @@ def _is_havs_off(path: str) -> bool:
 
 
 def _load_havs_off(path: str) -> Mesh:
-    tokens = _read_bytes(path).decode("ascii", "replace").split()
+    tokens = read_bytes(path).decode("ascii", "replace").split()
     try:
         nv, nt = int(tokens[0]), int(tokens[1])
     except (IndexError, ValueError) as exc:
@@ -595,7 +530,7 @@ def _load_meshio(path: str, ext: str) -> Mesh:
         found = ", ".join(f"{k}: {v}" for k, v in cells_in.items()) or "none"
         raise MeshError(f"no volume cells (tetra, hexahedron, wedge, pyramid); cells found: {found}", path)
     tets = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    point_data, skipped = _scalars_from(dict(m.point_data), len(points), skip_prefixes=("gmsh:",))
+    point_data, skipped = scalars_from(dict(m.point_data), len(points), skip_prefixes=("gmsh:",))
     info = {"format": "meshio", "cells_in": cells_in, "split": split}
     if linearised:
         info["linearised"] = linearised  # higher-order cells reduced to their corners: a visible change
