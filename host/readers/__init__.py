@@ -19,22 +19,20 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from .base import Mesh, check_readable, extension, read_bytes, scalars_from, structured_mesh
+from . import plot3d
 from .cells import split_hexahedra, split_pyramids, split_structured, split_wedges
 
 __all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
 
-PLOT3D_EXTENSIONS = (".bin", ".xyz", ".x", ".p3d")
 VTS_EXTENSIONS = (".vts",)
 NETCDF_EXTENSIONS = (".ncdf", ".nc")
 # Formats read here rather than by meshio; meshio cannot read .vts, the SLAC tables or the HAVS tet .off.
 FORMATS = {
-    "plot3d": PLOT3D_EXTENSIONS,
+    "plot3d": plot3d.EXTENSIONS,
     "vts": VTS_EXTENSIONS,
     "slac-netcdf": NETCDF_EXTENSIONS,
     "havs-off": (".off",),
 }
-# NAS PLOT3D files are padded to 512-byte blocks (README: blunt.x is bluntfinxyz.bin plus padding).
-_PLOT3D_PAD = 512
 
 
 def load(path, *, q=None, mode=None) -> Mesh:
@@ -42,12 +40,12 @@ def load(path, *, q=None, mode=None) -> Mesh:
     source = os.fspath(path)
     check_readable(source)
     ext = extension(source)
-    if q is not None and ext not in PLOT3D_EXTENSIONS and _known_other_format(ext):
-        raise InputError(f"q= is for PLOT3D grids ({'/'.join(PLOT3D_EXTENSIONS)}), not '{ext}'", source)
-    if q is not None or ext in PLOT3D_EXTENSIONS:  # a q file makes any other name a PLOT3D grid
+    if q is not None and ext not in plot3d.EXTENSIONS and _known_other_format(ext):
+        raise InputError(f"q= is for PLOT3D grids ({'/'.join(plot3d.EXTENSIONS)}), not '{ext}'", source)
+    if q is not None or ext in plot3d.EXTENSIONS:  # a q file makes any other name a PLOT3D grid
         if mode is not None:
             raise InputError("mode= is for SLAC NetCDF meshes, not PLOT3D", source)
-        return _load_plot3d(source, None if q is None else os.fspath(q))
+        return plot3d.read(source, None if q is None else os.fspath(q))
     if mode is not None and ext not in NETCDF_EXTENSIONS:
         raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(NETCDF_EXTENSIONS)}), not '{ext}'", source)
     if ext in VTS_EXTENSIONS:
@@ -63,74 +61,6 @@ def _known_other_format(ext: str) -> bool:
     import meshio
 
     return ext in VTS_EXTENSIONS + NETCDF_EXTENSIONS or ext in meshio.extension_to_filetypes
-
-
-# ---------------------------------------------------------------------------------------------
-# PLOT3D: big-endian, single block, no record markers, float32 (README "Formats")
-
-
-def _plot3d_header(raw: bytes, path: str, what: str, need, max_pad: int) -> tuple[str, tuple[int, int, int], str]:
-    """Byte order, dims and layout of a PLOT3D file, chosen so that the dims fit the file size (plus < max_pad bytes)."""
-    if len(raw) < 12:
-        raise InputError(f"PLOT3D {what} file is too short ({len(raw)} bytes) to hold its dimensions", path)
-    tried = []
-    for order in (">", "<"):  # the README's files are big-endian; little-endian is accepted if it fits
-        dims = tuple(int(d) for d in np.frombuffer(raw, f"{order}i4", 3))
-        tried.append(dims)
-        if min(dims) <= 0:
-            continue
-        n = dims[0] * dims[1] * dims[2]  # Python ints: no overflow before the size check
-        layouts = need(n)
-        for layout, size in layouts:
-            if len(raw) == size:
-                return order, dims, layout
-        for layout, size in layouts:
-            if size < len(raw) < size + max_pad:
-                return order, dims, layout
-    dims = tried[0]
-    if min(dims) <= 0:
-        raise InputError(f"PLOT3D {what} dimensions {dims} are not positive (not a single-block big-endian PLOT3D file?)", path)
-    n = dims[0] * dims[1] * dims[2]
-    sizes = " or ".join(f"{s:,}" for _, s in need(n))
-    raise InputError(
-        f"PLOT3D {what} dimensions {dims} need {sizes} bytes but the file has {len(raw):,} "
-        "(expected single block, float32, no record markers; truncated?)",
-        path,
-    )
-
-
-def _load_plot3d(path: str, qpath: str | None) -> Mesh:
-    raw = read_bytes(path)
-    layouts = lambda n: [("plain", 12 + 12 * n), ("iblank", 12 + 16 * n)]  # noqa: E731  (pitfall 4)
-    order, dims, layout = _plot3d_header(raw, path, "grid", layouts, _PLOT3D_PAD)
-    n = dims[0] * dims[1] * dims[2]
-    xyz = np.frombuffer(raw, f"{order}f4", 3 * n, offset=12).reshape(3, n)
-    points = np.ascontiguousarray(xyz.T, dtype=np.float64)
-    info = {"format": "plot3d", "byte_order": "big" if order == ">" else "little"}
-    if layout == "iblank":
-        # README pitfall 4: IBLANK -1 marks overlap points, not holes; keep every point, just report.
-        values, counts = np.unique(np.frombuffer(raw, f"{order}i4", n, offset=12 + 12 * n), return_counts=True)
-        info["iblank"] = {int(v): int(c) for v, c in zip(values, counts)}
-    if len(raw) != (12 + 12 * n if layout == "plain" else 12 + 16 * n):
-        info["trailing_bytes"] = len(raw) - (12 + 12 * n if layout == "plain" else 12 + 16 * n)
-    point_data = {}
-    if qpath is not None:
-        check_readable(qpath)
-        qraw = read_bytes(qpath)
-        # bluntfinq.bin has 484 trailing zero bytes (pitfall 5), so only a lower bound on the size.
-        qorder, qdims, _ = _plot3d_header(qraw, qpath, "solution (q)", lambda m: [("q", 28 + 20 * m)], len(qraw))
-        if qdims != dims:
-            raise InputError(f"q file dims {qdims} differ from the grid's {dims} ({path})", qpath)
-        head = np.frombuffer(qraw, f"{qorder}f4", 4, offset=12).astype(float)
-        info["q_header"] = dict(zip(("fsmach", "alpha", "re", "time"), head.tolist()))
-        q = np.frombuffer(qraw, f"{qorder}f4", 5 * n, offset=28).reshape(5, n).astype(np.float64)
-        rho, mom, energy = q[0], q[1:4], q[4]
-        with np.errstate(divide="ignore", invalid="ignore"):  # zero density: inf/NaN, caught by prepare()
-            speed = np.sqrt(np.einsum("ij,ij->j", mom, mom)) / rho
-        # VTK functions 100 (density) and 153 (velocity magnitude); pitfall 1 says which to render.
-        point_data = {"density": rho, "velocity_magnitude": speed, "stagnation_energy": energy}
-        info["q_source"] = qpath
-    return structured_mesh(points, dims, point_data, path, info)
 
 
 # ---------------------------------------------------------------------------------------------
