@@ -14,17 +14,16 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from .base import Mesh, check_readable, extension, read_bytes, scalars_from
-from . import plot3d, vts
+from . import plot3d, slac, vts
 from .cells import split_hexahedra, split_pyramids, split_structured, split_wedges
 
 __all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
 
-NETCDF_EXTENSIONS = (".ncdf", ".nc")
 # Formats read here rather than by meshio; meshio cannot read .vts, the SLAC tables or the HAVS tet .off.
 FORMATS = {
     "plot3d": plot3d.EXTENSIONS,
     "vts": vts.EXTENSIONS,
-    "slac-netcdf": NETCDF_EXTENSIONS,
+    "slac-netcdf": slac.EXTENSIONS,
     "havs-off": (".off",),
 }
 
@@ -40,12 +39,12 @@ def load(path, *, q=None, mode=None) -> Mesh:
         if mode is not None:
             raise InputError("mode= is for SLAC NetCDF meshes, not PLOT3D", source)
         return plot3d.read(source, None if q is None else os.fspath(q))
-    if mode is not None and ext not in NETCDF_EXTENSIONS:
-        raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(NETCDF_EXTENSIONS)}), not '{ext}'", source)
+    if mode is not None and ext not in slac.EXTENSIONS:
+        raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(slac.EXTENSIONS)}), not '{ext}'", source)
     if ext in vts.EXTENSIONS:
         return vts.read(source)
-    if ext in NETCDF_EXTENSIONS:
-        return _load_slac(source, None if mode is None else os.fspath(mode))
+    if ext in slac.EXTENSIONS:
+        return slac.read(source, None if mode is None else os.fspath(mode))
     if ext == ".off" and _is_havs_off(source):
         return _load_havs_off(source)
     return _load_meshio(source, ext)
@@ -54,70 +53,7 @@ def load(path, *, q=None, mode=None) -> Mesh:
 def _known_other_format(ext: str) -> bool:
     import meshio
 
-    return ext in vts.EXTENSIONS + NETCDF_EXTENSIONS or ext in meshio.extension_to_filetypes
-
-
-# ---------------------------------------------------------------------------------------------
-# SLAC Omega3P NetCDF-3 (README "slac_pillbox")
-
-
-def _read_netcdf(path: str, what: str) -> dict:
-    """All variables of a NetCDF-3 file, copied out (mmap=False: no handle outlives the call)."""
-    import scipy.io
-
-    head = read_bytes(path)[:4]
-    if head[:3] == b"\x89HD" or head == b"\x89HDF":
-        raise InputError(f"{what} is NetCDF-4/HDF5; only NetCDF-3 (classic or 64-bit offset) is supported", path)
-    if head not in (b"CDF\x01", b"CDF\x02"):
-        raise InputError(f"{what} is not a NetCDF-3 file (bad magic {head!r})", path)
-    try:
-        with scipy.io.netcdf_file(path, "r", mmap=False) as f:
-            return {name: np.array(var.data, copy=True) for name, var in f.variables.items()}
-    except Exception as exc:  # scipy raises many types (struct, ValueError, TypeError...) on corrupt headers
-        msg = str(exc).splitlines()[0][:200] if str(exc) else ""
-        raise InputError(f"corrupt NetCDF {what}: {type(exc).__name__}: {msg}", path) from exc
-
-
-def _load_slac(path: str, mode: str | None) -> Mesh:
-    var = _read_netcdf(path, "mesh")
-    coords = var.get("coords")
-    if coords is None or coords.ndim != 2 or coords.shape[1] != 3 or coords.dtype.kind not in "fi":
-        raise InputError("no coords(ncoords, 3) variable: not a SLAC mesh file", path)
-    tables = {k: v for k, v in var.items() if k in ("tetrahedron_interior", "tetrahedron_exterior")}
-    if not tables:
-        raise InputError("no tetrahedron_interior or tetrahedron_exterior table: not a SLAC mesh file", path)
-    parts = []
-    for name, table in tables.items():
-        if table.ndim != 2 or table.shape[1] < 5 or table.dtype.kind not in "iu":
-            raise InputError(f"{name} has shape {table.shape} ({table.dtype}), expected (k, >=5) integers", path)
-        parts.append(table[:, 1:5].astype(np.int64))  # columns: region id, n0..n3, [face flags]
-    tets = np.concatenate(parts)
-    regions = np.concatenate([t[:, 0] for t in tables.values()])
-    ids, counts = np.unique(regions, return_counts=True)
-    info = {
-        "format": "slac-netcdf",
-        "cells_in": {k: len(v) for k, v in tables.items()},
-        "regions": {int(i): int(c) for i, c in zip(ids, counts)},
-        "split": {},
-    }
-    n = len(coords)
-    point_data = {}
-    if mode is not None:
-        check_readable(mode)
-        mvar = _read_netcdf(mode, "mode file")
-        fields = {k: v for k, v in mvar.items() if k != "coords" and v.ndim >= 1}
-        sized = {k for k, v in fields.items() if v.shape[0] == n}
-        if not sized:
-            have = mvar["coords"].shape[0] if "coords" in mvar and mvar["coords"].ndim else "no"
-            raise InputError(f"mode file has no per-vertex field for the mesh's {n} vertices (it has {have} coords)", mode)
-        # |E| first: it is the natural scalar to render (README), so it is the default.
-        ordered = dict(sorted(((k, fields[k]) for k in sized), key=lambda kv: kv[0] != "efield"))
-        point_data, skipped = scalars_from(ordered, n)
-        info["mode_source"] = mode
-        for k in ("frequency", "qualityfactor"):
-            if k in mvar and mvar[k].ndim == 0:
-                info[k] = float(mvar[k])
-    return Mesh(coords.astype(np.float64), tets, point_data, path, info)
+    return ext in vts.EXTENSIONS + slac.EXTENSIONS or ext in meshio.extension_to_filetypes
 
 
 # ---------------------------------------------------------------------------------------------
