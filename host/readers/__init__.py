@@ -13,8 +13,8 @@ import warnings
 import numpy as np
 
 from ..errors import InputError, MeshError
-from .base import Mesh, check_readable, extension, read_bytes, scalars_from
-from . import plot3d, slac, vts
+from .base import Mesh, check_readable, extension, scalars_from
+from . import havs, plot3d, slac, vts
 from .cells import split_hexahedra, split_pyramids, split_structured, split_wedges
 
 __all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
@@ -24,7 +24,7 @@ FORMATS = {
     "plot3d": plot3d.EXTENSIONS,
     "vts": vts.EXTENSIONS,
     "slac-netcdf": slac.EXTENSIONS,
-    "havs-off": (".off",),
+    "havs-off": havs.EXTENSIONS,
 }
 
 
@@ -45,8 +45,8 @@ def load(path, *, q=None, mode=None) -> Mesh:
         return vts.read(source)
     if ext in slac.EXTENSIONS:
         return slac.read(source, None if mode is None else os.fspath(mode))
-    if ext == ".off" and _is_havs_off(source):
-        return _load_havs_off(source)
+    if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
+        return havs.read(source)
     return _load_meshio(source, ext)
 
 
@@ -54,33 +54,6 @@ def _known_other_format(ext: str) -> bool:
     import meshio
 
     return ext in vts.EXTENSIONS + slac.EXTENSIONS or ext in meshio.extension_to_filetypes
-
-
-# ---------------------------------------------------------------------------------------------
-# HAVS / VF-Ray .off: "numVerts numTets", then x y z s lines, then v0 v1 v2 v3 lines (README)
-
-
-def _is_havs_off(path: str) -> bool:
-    with open(path, "rb") as f:
-        first = f.read(256).lstrip()
-    return not first.upper().startswith(b"OFF") and re.match(rb"\d+\s+\d+\s*[\r\n]", first) is not None
-
-
-def _load_havs_off(path: str) -> Mesh:
-    tokens = read_bytes(path).decode("ascii", "replace").split()
-    try:
-        nv, nt = int(tokens[0]), int(tokens[1])
-    except (IndexError, ValueError) as exc:
-        raise InputError("HAVS .off header must be 'numVerts numTets'", path) from exc
-    if len(tokens) < 2 + 4 * nv + 4 * nt:
-        raise InputError(f"HAVS .off file is truncated: {nv} verts and {nt} tets need {2 + 4 * nv + 4 * nt} values, found {len(tokens)}", path)
-    try:
-        verts = np.array(tokens[2 : 2 + 4 * nv], dtype=np.float64).reshape(nv, 4)
-        tets = np.array(tokens[2 + 4 * nv : 2 + 4 * nv + 4 * nt], dtype=np.int64).reshape(nt, 4)
-    except ValueError as exc:
-        raise InputError(f"HAVS .off file has a bad number ({exc})", path) from exc
-    info = {"format": "havs-off", "cells_in": {"tetra": nt}, "split": {}}
-    return Mesh(np.ascontiguousarray(verts[:, :3]), tets, {"scalar": verts[:, 3].copy()}, path, info)
 
 
 # ---------------------------------------------------------------------------------------------
