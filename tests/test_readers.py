@@ -1,6 +1,7 @@
 """Readers: the four real datasets' counts, .vts == PLOT3D, every format and encoding, and corrupt input."""
 
 import base64
+import importlib.metadata
 import zlib
 
 import meshio
@@ -156,6 +157,25 @@ def test_tetra_and_higher_order_cells(tmp_path):
     tm = prepare(raw)
     assert tm.counts["tets"] == 2 and tm.counts["faces"] == 7
     assert tm.counts["unused_points"] == 6  # the edge nodes are not rendered
+
+
+def test_meshio_private_reader_table_is_where_we_use_it():
+    """readers/meshio_reader.py calls meshio's private reader table (meshio.read() exits the process on
+    failure); setup.cfg pins meshio below 5.4 for it. If a meshio release moves or reshapes the table,
+    this fails, naming it, instead of every meshio file failing as "cannot read"."""
+    from vfray.readers import meshio_reader
+
+    table = meshio_reader._reader_table()
+    assert isinstance(table, dict), f"meshio._helpers.reader_map is a {type(table).__name__}, not a dict"
+    for ext, filetypes in meshio_reader.extensions().items():
+        if ext in (".vtu", ".vtk", ".msh", ".xdmf"):
+            for ft in filetypes:
+                assert callable(table.get(ft)), f"meshio reader_map has no reader for {ft!r} ({ext})"
+    spec = importlib.metadata.requires("vfray")
+    bound = [r for r in spec if r.replace(" ", "").startswith("meshio")]
+    assert bound and "<" in bound[0], f"setup.cfg must bound meshio from above (private reader_map): {bound}"
+    major_minor = tuple(int(x) for x in meshio.__version__.split(".")[:2])
+    assert major_minor < (5, 4), f"meshio {meshio.__version__} is past the bound the reader was checked against"
 
 
 def test_unsupported_cells(tmp_path):
