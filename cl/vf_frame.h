@@ -8,10 +8,8 @@
 #define VF_FRAME_H
 #pragma OPENCL FP_CONTRACT OFF
 
+#include "vf_stats.h"
 #include "vf_tet.h"
-
-#define VF_STAT_MISSING 3   /* fragments counted by the scan but never traced: must stay 0 */
-#define VF_STAT_REJECTED 4  /* listed rays whose exact entry test failed (host lists only) */
 
 #define VF_MESH_ARGS __global const float4 *points, __global const int4 *tets, __global const int *nbr, int max_steps
 #define VF_TF_ARGS __global const float *tf_s, __global const float4 *tf_v, int tf_K

@@ -16,15 +16,10 @@
 #include "vf_tf.h"
 #include "vf_integrate.h"
 #include "vf_cache.h"
+#include "vf_stats.h"
 
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP 9.21034037f
-
-/* Stats slots written with atomics (host: vfray.render.STAT_*). */
-#define VF_STAT_LOST 0      /* no exit face found: must stay 0 */
-#define VF_STAT_BOUND 1     /* step bound reached */
-#define VF_STAT_OVERFLOW 2  /* more fragments than the scan counted: must stay 0 */
-#define VF_NSTATS 8
 
 /* Face i of a tet is opposite vertex i; outward vertex order for a positive tet
  * (mirrors vfray.mesh.FACE_VERTS). */
