@@ -29,6 +29,10 @@ typedef struct { float x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, de
 
 inline float cam_dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+/* The one test for the projection: perspective rays fan out from the eye, orthographic ones
+ * are parallel (scale.w, set by vfray.camera). */
+inline bool cam_is_perspective(__constant const vf_camera *cam) { return cam->scale.w != 0.0f; }
+
 /* Pixel (i, j) sampled at its centre: x = 2(i+.5)/W - 1, y = 1 - 2(j+.5)/H, row 0 on top. */
 inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
 {
@@ -37,7 +41,7 @@ inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
     const float3 r = cam->right.xyz, u = cam->up.xyz, f = cam->forward.xyz;
     const float xs = x * cam->scale.x, ys = y * cam->scale.y;
     vf_ray ray;
-    if (cam->scale.w == 0.0f) {
+    if (!cam_is_perspective(cam)) {
         /* orthographic: parallel rays, the camera frame is the ray frame */
         ray.o = cam->origin.xyz + xs * r + ys * u;
         ray.d = f;
@@ -53,6 +57,20 @@ inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
     }
     ray.oz = ray.o;
     return ray;
+}
+
+/* Image-plane pixel coordinate of a point (continuous, pixel centres at integers), the
+ * inverse of cam_ray's mapping; *zview gets its view depth.  Only for bounding boxes,
+ * never for coverage (vfray.camera has the same mapping for tile grouping). */
+inline float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
+{
+    const float3 q = P - cam->origin.xyz;
+    float X = cam_dot(q, cam->right.xyz), Y = cam_dot(q, cam->up.xyz);
+    const float Z = cam_dot(q, cam->forward.xyz);
+    *zview = Z;
+    if (cam_is_perspective(cam)) { X /= Z; Y /= Z; }
+    const float W = (float)cam->size.x, H = (float)cam->size.y;
+    return (float2)((X / cam->scale.x + 1.0f) * 0.5f * W - 0.5f, (1.0f - Y / cam->scale.y) * 0.5f * H - 0.5f);
 }
 
 inline vf_pv ray_project(const vf_ray *ray, float4 P)
@@ -72,7 +90,7 @@ inline vf_pv ray_project(const vf_ray *ray, float4 P)
  * when the rounded products tie, fma gives their exact rounding errors.  The result is
  * exactly antisymmetric, so edge orientation needs no canonical order.  *e gets the
  * float value (its sign is right or it is 0), used only as a barycentric weight. */
-inline int tet_esign(vf_pv a, vf_pv b, float *e)
+inline int ray_esign(vf_pv a, vf_pv b, float *e)
 {
     const float p = a.x * b.y, q = a.y * b.x;
     *e = p - q;
@@ -83,6 +101,15 @@ inline int tet_esign(vf_pv a, vf_pv b, float *e)
     if (a.y != b.y) return a.y > b.y ? 1 : -1;
     if (a.x != b.x) return b.x > a.x ? 1 : -1;
     return 0; /* edge parallel to the ray: its faces are never crossed */
+}
+
+/* Does the ray enter through the face with world vertices (outward order) A, B, C?  The
+ * scan conversion's exact coverage test (seed §4): all three edges CCW as the ray sees them. */
+inline bool ray_enters_face(const vf_ray *ray, float4 A, float4 B, float4 C)
+{
+    const vf_pv pa = ray_project(ray, A), pb = ray_project(ray, B), pc = ray_project(ray, C);
+    float e;
+    return ray_esign(pa, pb, &e) == 1 && ray_esign(pb, pc, &e) == 1 && ray_esign(pc, pa, &e) == 1;
 }
 
 #endif

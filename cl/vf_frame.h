@@ -29,14 +29,6 @@ inline void frag_write(VF_FRAG_ARGS, __global int *stats, int p, float t_entry, 
     frag_k[idx] = hf;
 }
 
-/* Does the ray enter through the face with world vertices (outward order) A, B, C? */
-inline bool face_enters(const vf_ray *ray, float4 A, float4 B, float4 C)
-{
-    const vf_pv pa = ray_project(ray, A), pb = ray_project(ray, B), pc = ray_project(ray, C);
-    float e;
-    return tet_esign(pa, pb, &e) == 1 && tet_esign(pb, pc, &e) == 1 && tet_esign(pc, pa, &e) == 1;
-}
-
 inline void face_points(const vf_mesh *m, int hf, float4 *A, float4 *B, float4 *C)
 {
     const int4 tv = m->tets[hf >> 2];

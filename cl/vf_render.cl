@@ -20,7 +20,7 @@ __kernel void visible_faces(__constant const vf_camera *cam, __global const floa
     const float3 n = cross(B.xyz - A.xyz, C.xyz - A.xyz);
     const float3 f = cam->forward.xyz;
     bool keep;
-    if (cam->scale.w == 0.0f) {
+    if (!cam_is_perspective(cam)) {
         keep = cam_dot(n, f) <= 1e-5f * length(n);
     } else {
         const float3 e = cam->origin.xyz;
@@ -29,18 +29,6 @@ __kernel void visible_faces(__constant const vf_camera *cam, __global const floa
         keep = !(za > 0.0f && zb > 0.0f && zc > 0.0f) || cam_dot(n, q) <= 1e-5f * length(n) * length(q);
     }
     if (keep) visible[atomic_inc(nvis)] = hf;
-}
-
-/* image-plane pixel coordinate (continuous, pixel centres at integers) of a point */
-inline float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
-{
-    const float3 q = P - cam->origin.xyz;
-    float X = cam_dot(q, cam->right.xyz), Y = cam_dot(q, cam->up.xyz);
-    const float Z = cam_dot(q, cam->forward.xyz);
-    *zview = Z;
-    if (cam->scale.w != 0.0f) { X /= Z; Y /= Z; }
-    const float W = (float)cam->size.x, H = (float)cam->size.y;
-    return (float2)((X / cam->scale.x + 1.0f) * 0.5f * W - 0.5f, (1.0f - Y / cam->scale.y) * 0.5f * H - 0.5f);
 }
 
 /* Kernel 2: bounding boxes.  One work-item per visible face.  Writes the pixel box
@@ -59,7 +47,7 @@ __kernel void face_bbox(__constant const vf_camera *cam, __global const float4 *
     const float2 a = cam_pixel(cam, A.xyz, &za), b = cam_pixel(cam, B.xyz, &zb), c = cam_pixel(cam, C.xyz, &zc);
     const int W = cam->size.x, H = cam->size.y;
     int4 box = (int4)(0, 0, W, H);
-    const bool persp = cam->scale.w != 0.0f;
+    const bool persp = cam_is_perspective(cam);
     const bool whole = persp && !((za > 0.0f && zb > 0.0f && zc > 0.0f) || (za < 0.0f && zb < 0.0f && zc < 0.0f));
     if (!whole) {
         const float lo_x = fmin(a.x, fmin(b.x, c.x)), hi_x = fmax(a.x, fmax(b.x, c.x));
@@ -95,7 +83,7 @@ __kernel void scan_faces(__constant const vf_camera *cam, __global const float4 
     for (int j = box.y; j < box.w; ++j)
         for (int i = box.x; i < box.z; ++i) {
             const vf_ray ray = cam_ray(cam, i, j);
-            if (!face_enters(&ray, A, B, C)) continue;
+            if (!ray_enters_face(&ray, A, B, C)) continue;
             if (emit) pairs[k] = (int2)(v, j * W + i);
             else atomic_inc(&pix_count[j * W + i]);
             ++k;

@@ -135,7 +135,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     vf_pv pa = ray_project(ray, m->points[A]), pb = ray_project(ray, m->points[B]),
           pc = ray_project(ray, m->points[C]);
     float eAB, eBC, eCA;
-    tet_esign(pa, pb, &eAB); tet_esign(pb, pc, &eBC); tet_esign(pc, pa, &eCA);
+    ray_esign(pa, pb, &eAB); ray_esign(pb, pc, &eBC); ray_esign(pc, pa, &eCA);
     float S = eBC + eCA + eAB;
     float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
     float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
@@ -163,7 +163,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         const int D = vi(tv, g);
         const vf_pv pd = ray_project(ray, m->points[D]);
         float eDA, eDB, eDC;
-        const int sA = tet_esign(pd, pa, &eDA), sB = tet_esign(pd, pb, &eDB), sC = tet_esign(pd, pc, &eDC);
+        const int sA = ray_esign(pd, pa, &eDA), sB = ray_esign(pd, pb, &eDB), sC = ray_esign(pd, pc, &eDC);
         /* exactly one of the three holds for the perturbed ray (vf_camera.h); selects, not
          * branches: the exit face is data-dependent and would mispredict every step */
         const bool e0 = sA == 1 && sB == -1;   /* exit (A, B, D), opposite C */

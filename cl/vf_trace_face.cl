@@ -36,7 +36,7 @@ __kernel void trace_faces(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_A
     for (int j = box.y; j < box.w; ++j)
         for (int i = box.x; i < box.z; ++i) {
             const vf_ray ray = cam_ray(cam, i, j);
-            if (!face_enters(&ray, A, B, C)) continue;
+            if (!ray_enters_face(&ray, A, B, C)) continue;
             ++pix;
             steps += ray_cast(&m, &tf, cam, &ray, j * W + i, hf, pix_count, pix_off, pix_fill, frag_c, frag_z,
                               frag_k, stats VF_CACHE_ARG, &hits, &misses);

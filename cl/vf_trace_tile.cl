@@ -45,7 +45,7 @@ __kernel void trace_sets(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
         for (int k = lid; k < area; k += L) {
             const int i = box.x + k % bw, j = e.y + k / bw;
             const vf_ray ray = cam_ray(cam, i, j);
-            if (!face_enters(&ray, A, B, C)) continue;
+            if (!ray_enters_face(&ray, A, B, C)) continue;
             ++pix;
             steps += ray_cast(&m, &tf, cam, &ray, j * W + i, hf, pix_count, pix_off, pix_fill, frag_c, frag_z,
                               frag_k, stats VF_CACHE_ARG, &hits, &misses);

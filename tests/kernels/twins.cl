@@ -21,14 +21,14 @@ __kernel void camera_echo(__constant const vf_camera *cam, __global float4 *out,
     size[0] = cam->size;
 }
 
-/* tet_esign on pairs of 2-D points: (ax, ay, bx, by) -> sign */
+/* ray_esign on pairs of 2-D points: (ax, ay, bx, by) -> sign */
 __kernel void esign_twin(__global const float4 *ab, __global int *sign)
 {
     const int i = get_global_id(0);
     vf_pv a, b;
     a.x = ab[i].x; a.y = ab[i].y; b.x = ab[i].z; b.y = ab[i].w; a.z = b.z = a.s = b.s = 0.0f;
     float e;
-    sign[i] = tet_esign(a, b, &e);
+    sign[i] = ray_esign(a, b, &e);
 }
 
 /* cam_ray for every pixel: origin and direction */
