@@ -29,15 +29,6 @@ inline void frag_write(VF_FRAG_ARGS, __global int *stats, int p, float t_entry, 
     frag_k[idx] = hf;
 }
 
-inline void face_points(const vf_mesh *m, int hf, float4 *A, float4 *B, float4 *C)
-{
-    const int4 tv = m->tets[hf >> 2];
-    const int g = hf & 3;
-    *A = m->points[vi(tv, VF_FACE[g][0])];
-    *B = m->points[vi(tv, VF_FACE[g][1])];
-    *C = m->points[vi(tv, VF_FACE[g][2])];
-}
-
 /* Cast the ray of pixel p through visible face hf and store its fragment; returns the
  * cell steps and adds the face-buffer cache hits and misses. */
 inline int ray_cast(const vf_mesh *m, const vf_tf *tf, __constant const vf_camera *cam, const vf_ray *ray,

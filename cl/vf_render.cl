@@ -16,7 +16,7 @@ __kernel void visible_faces(__constant const vf_camera *cam, __global const floa
     const int hf = boundary[gid];
     vf_mesh m; m.points = points; m.tets = tets;
     float4 A, B, C;
-    face_points(&m, hf, &A, &B, &C);
+    mesh_face_points(&m, hf, &A, &B, &C);
     const float3 n = cross(B.xyz - A.xyz, C.xyz - A.xyz);
     const float3 f = cam->forward.xyz;
     bool keep;
@@ -42,7 +42,7 @@ __kernel void face_bbox(__constant const vf_camera *cam, __global const float4 *
     if (v >= nv) return;
     vf_mesh m; m.points = points; m.tets = tets;
     float4 A, B, C;
-    face_points(&m, visible[v], &A, &B, &C);
+    mesh_face_points(&m, visible[v], &A, &B, &C);
     float za, zb, zc;
     const float2 a = cam_pixel(cam, A.xyz, &za), b = cam_pixel(cam, B.xyz, &zb), c = cam_pixel(cam, C.xyz, &zc);
     const int W = cam->size.x, H = cam->size.y;
@@ -76,7 +76,7 @@ __kernel void scan_faces(__constant const vf_camera *cam, __global const float4 
     if (v >= nv) return;
     vf_mesh m; m.points = points; m.tets = tets;
     float4 A, B, C;
-    face_points(&m, visible[v], &A, &B, &C);
+    mesh_face_points(&m, visible[v], &A, &B, &C);
     const int4 box = bbox[v];
     const int W = cam->size.x;
     int k = emit ? face_off[v] : 0;

@@ -13,6 +13,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #include "vf_camera.h"
+#include "vf_mesh.h"
 #include "vf_tf.h"
 #include "vf_integrate.h"
 #include "vf_cache.h"
@@ -20,17 +21,6 @@
 
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP 9.21034037f
-
-/* Face i of a tet is opposite vertex i; outward vertex order for a positive tet
- * (mirrors vfray.mesh.FACE_VERTS). */
-__constant int VF_FACE[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
-
-typedef struct {
-    __global const float4 *points;  /* x, y, z, scalar */
-    __global const int4 *tets;
-    __global const int *nbr;        /* 4 per tet: neighbour*4 + its face, or -1 */
-    int max_steps;
-} vf_mesh;
 
 typedef struct {
     float3 C;     /* premultiplied colour so far */
@@ -46,8 +36,6 @@ typedef struct {
     float4 vlo, vhi;   /* (r, g, b, tau) at the interval's ends */
     float4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
 } vf_acc;
-
-inline int vi(int4 t, int i) { return i == 0 ? t.x : i == 1 ? t.y : i == 2 ? t.z : t.w; }
 
 inline void tf_enter(const vf_tf *tf, vf_acc *a, int k)
 {
@@ -131,7 +119,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     vf_ray rz = *ray0;                 /* the same ray, depths re-based on its entry point */
     const vf_ray *ray = ray0;
     int4 tv = m->tets[T];
-    int A = vi(tv, VF_FACE[g][0]), B = vi(tv, VF_FACE[g][1]), C = vi(tv, VF_FACE[g][2]);
+    int A = mesh_vertex(tv, VF_FACE[g][0]), B = mesh_vertex(tv, VF_FACE[g][1]), C = mesh_vertex(tv, VF_FACE[g][2]);
     vf_pv pa = ray_project(ray, m->points[A]), pb = ray_project(ray, m->points[B]),
           pc = ray_project(ray, m->points[C]);
     float eAB, eBC, eCA;
@@ -160,7 +148,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         if (acc->steps >= m->max_steps) { atomic_inc(&stats[VF_STAT_BOUND]); break; }
         acc->steps++;
         /* FindNextFace: the new vertex D against the entry face (A, B, C), sigma = +1 */
-        const int D = vi(tv, g);
+        const int D = mesh_vertex(tv, g);
         const vf_pv pd = ray_project(ray, m->points[D]);
         float eDA, eDB, eDC;
         const int sA = ray_esign(pd, pa, &eDA), sB = ray_esign(pd, pb, &eDB), sC = ray_esign(pd, pc, &eDC);

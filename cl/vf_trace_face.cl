@@ -21,7 +21,7 @@ __kernel void trace_faces(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_A
     VF_SETUP_MESH_TF
     const int hf = visible[v];
     float4 A, B, C;
-    face_points(&m, hf, &A, &B, &C);
+    mesh_face_points(&m, hf, &A, &B, &C);
     const int4 box = bbox[v];
     const int W = cam->size.x;
 #if VF_CACHE_SIZE > 0
