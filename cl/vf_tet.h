@@ -28,35 +28,9 @@ typedef struct {
     float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
     int steps;    /* cells visited */
     int hits, misses;  /* face-buffer cache */
-    /* the TF interval holding the current scalar, kept in registers so a segment that
-     * crosses no breakpoint (most of them) touches no TF memory */
-    int k;             /* s_k <= s < s_{k+1}; -1 below the first breakpoint */
-    float blo, bhi;    /* the interval's bounds (+-inf at the ends) */
-    float slo, inv;    /* lerp origin and 1/(s_{k+1} - s_k), 0 where the TF is clamped */
-    float4 vlo, vhi;   /* (r, g, b, tau) at the interval's ends */
+    vf_tf_interval iv; /* the TF interval holding the current scalar */
     float4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
 } vf_acc;
-
-inline void tf_enter(const vf_tf *tf, vf_acc *a, int k)
-{
-    a->k = k;
-    a->blo = k >= 0 ? tf->s[k] : -INFINITY;
-    a->bhi = k + 1 < tf->K ? tf->s[k + 1] : INFINITY;
-    if (k >= 0 && k + 1 < tf->K) {
-        a->vlo = tf->v[k]; a->vhi = tf->v[k + 1];
-        a->slo = a->blo;
-        a->inv = a->bhi > a->blo ? 1.0f / (a->bhi - a->blo) : 0.0f;  /* zero width: a TF step */
-    } else {
-        a->vlo = a->vhi = tf->v[k < 0 ? 0 : tf->K - 1];
-        a->slo = 0.0f; a->inv = 0.0f;
-    }
-}
-
-inline float4 tf_at(const vf_acc *a, float s)
-{
-    const float w = clamp((s - a->slo) * a->inv, 0.0f, 1.0f);
-    return a->vlo + w * (a->vhi - a->vlo);
-}
 
 /* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */
 inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
@@ -80,31 +54,31 @@ inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
 inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float t1, float s1, float tmin)
 {
     if (t1 <= tmin) {                       /* behind the eye: only keep the interval current */
-        if (!(s1 >= a->blo && s1 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s1));
-        a->v = tf_at(a, s1);
+        tf_seek(tf, &a->iv, s1);
+        a->v = tf_at(&a->iv, s1);
         return;
     }
     if (t0 < tmin) {
         s0 = s0 + (s1 - s0) * ((tmin - t0) / (t1 - t0));
         t0 = tmin;
-        if (!(s0 >= a->blo && s0 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s0));
-        a->v = tf_at(a, s0);
+        tf_seek(tf, &a->iv, s0);
+        a->v = tf_at(&a->iv, s0);
     }
     float ta = t0;
     float4 va = a->v;
     const float ds = s1 - s0, dt = t1 - t0;
     for (int guard = 0; guard <= tf->K; ++guard) {
-        if (s1 >= a->blo && s1 < a->bhi) {  /* the rest lies in this interval */
-            a->v = tf_at(a, s1);
+        if (tf_holds(&a->iv, s1)) {         /* the rest lies in this interval */
+            a->v = tf_at(&a->iv, s1);
             acc_piece(a, t1 - ta, va, a->v);
             return;
         }
-        const bool up = s1 >= a->bhi;       /* cross the breakpoint in the direction of travel */
-        const float sb = up ? a->bhi : a->blo;
+        const bool up = s1 >= a->iv.bhi;    /* cross the breakpoint in the direction of travel */
+        const float sb = up ? a->iv.bhi : a->iv.blo;
         const float tb = clamp(t0 + dt * ((sb - s0) / ds), ta, t1);
-        const float4 vb = tf->v[up ? a->k + 1 : a->k];  /* the breakpoint's own value */
+        const float4 vb = tf->v[up ? a->iv.k + 1 : a->iv.k];  /* the breakpoint's own value */
         acc_piece(a, tb - ta, va, vb);
-        tf_enter(tf, a, up ? a->k + 1 : a->k - 1);
+        tf_enter(tf, &a->iv, up ? a->iv.k + 1 : a->iv.k - 1);
         ta = tb; va = vb;
     }
 }
@@ -139,8 +113,8 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     acc->C = (float3)(0.0f);
     acc->T = 1.0f;
     acc->tau = 0.0f;
-    tf_enter(tf, acc, tf_locate(tf, s_in));
-    acc->v = tf_at(acc, s_in);
+    tf_enter(tf, &acc->iv, tf_locate(tf, s_in));
+    acc->v = tf_at(&acc->iv, s_in);
     acc->steps = 0;
     acc->hits = 0;
     acc->misses = 0;

@@ -21,14 +21,45 @@ inline int tf_locate(const vf_tf *tf, float s)
     return lo;
 }
 
-inline float4 tf_eval(const vf_tf *tf, int k, float s)
+/* The interval holding a ray's current scalar, kept in registers so a segment that crosses
+ * no breakpoint (most of them) touches no TF memory. */
+typedef struct {
+    int k;             /* s_k <= s < s_{k+1}; -1 below the first breakpoint */
+    float blo, bhi;    /* the interval's bounds (+-inf at the ends) */
+    float slo, inv;    /* lerp origin and 1/(s_{k+1} - s_k), 0 where the TF is clamped */
+    float4 vlo, vhi;   /* (r, g, b, tau) at the interval's ends */
+} vf_tf_interval;
+
+/* make interval k (from tf_locate, or a neighbour of the current one) current */
+inline void tf_enter(const vf_tf *tf, vf_tf_interval *a, int k)
 {
-    if (k < 0) return tf->v[0];
-    if (k >= tf->K - 1) return tf->v[tf->K - 1];
-    const float s0 = tf->s[k], s1 = tf->s[k + 1];
-    const float w = s1 > s0 ? clamp((s - s0) / (s1 - s0), 0.0f, 1.0f) : 1.0f;  /* zero width: a step */
-    const float4 a = tf->v[k], b = tf->v[k + 1];
-    return a + w * (b - a);
+    a->k = k;
+    a->blo = k >= 0 ? tf->s[k] : -INFINITY;
+    a->bhi = k + 1 < tf->K ? tf->s[k + 1] : INFINITY;
+    if (k >= 0 && k + 1 < tf->K) {
+        a->vlo = tf->v[k]; a->vhi = tf->v[k + 1];
+        a->slo = a->blo;
+        a->inv = a->bhi > a->blo ? 1.0f / (a->bhi - a->blo) : 0.0f;  /* zero width: a TF step */
+    } else {
+        a->vlo = a->vhi = tf->v[k < 0 ? 0 : tf->K - 1];
+        a->slo = 0.0f; a->inv = 0.0f;
+    }
+}
+
+/* does the current interval hold s?  (false for NaN) */
+inline bool tf_holds(const vf_tf_interval *a, float s) { return s >= a->blo && s < a->bhi; }
+
+/* make the interval holding s current, searching the table only when it is another one */
+inline void tf_seek(const vf_tf *tf, vf_tf_interval *a, float s)
+{
+    if (!tf_holds(a, s)) tf_enter(tf, a, tf_locate(tf, s));
+}
+
+/* (r, g, b, tau) at s, which the current interval holds */
+inline float4 tf_at(const vf_tf_interval *a, float s)
+{
+    const float w = clamp((s - a->slo) * a->inv, 0.0f, 1.0f);
+    return a->vlo + w * (a->vhi - a->vlo);
 }
 
 #endif

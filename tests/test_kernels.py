@@ -104,20 +104,38 @@ def test_camera_rays_match_reference(dev, prog, kw):
         assert np.abs(o[:, :3].reshape(9, 13, 3) - ro).max() < 1e-6
 
 
-def tf_twin(tfd, s):
-    """The TF evaluated independently: each piecewise-linear function clamped at its ends (numpy.interp)."""
-    c = np.array(tfd["color"], float)
-    e = np.array(tfd["extinction"], float)
-    return np.stack([np.interp(s, c[:, 0], c[:, k]) for k in (1, 2, 3)] + [np.interp(s, e[:, 0], e[:, 1])], axis=1)
+# A TF whose colour repeats a control point with the same value (no step), and one with real steps
+# in colour and extinction (a zero-width interval in the merged table, crossed by the walk).
+TF_CASES = {
+    "repeated": {"color": [[0.0, 1, 0, 0], [0.5, 0, 1, 0], [0.5, 0, 1, 0], [2.0, 0, 0, 1]],
+                 "extinction": [[-1.0, 0.0], [0.25, 3.0], [1.5, 0.5]]},
+    "steps": {"color": [[0.0, 1, 0, 0], [0.5, 0, 1, 0], [0.5, 1, 1, 1], [2.0, 0, 0, 1]],
+              "extinction": [[-1.0, 0.0], [0.25, 3.0], [0.25, 1.0], [1.5, 0.5], [1.5, 2.0]]},
+}
 
 
-def test_tf_eval_matches_twin(dev, prog):
-    tfd = {"color": [[0.0, 1, 0, 0], [0.5, 0, 1, 0], [0.5, 0, 1, 0], [2.0, 0, 0, 1]],
-           "extinction": [[-1.0, 0.0], [0.25, 3.0], [1.5, 0.5]]}
-    bs, bv = from_dict(tfd).breakpoints()
-    s = np.concatenate([np.linspace(-3, 4, 500), bs, np.nextafter(bs, np.float32(9))]).astype(np.float32)
-    out = np.zeros((len(s), 4), np.float32)
+@pytest.mark.parametrize("case", sorted(TF_CASES))
+def test_tf_matches_host_evaluate(dev, prog, case):
+    """The renderer's TF path (tf_locate, tf_enter, tf_at) against the host's evaluator, at and beside every
+    breakpoint; and the walk across breakpoints ea_segment does reaches the same interval, bitwise."""
+    tf = from_dict(TF_CASES[case])
+    bs, bv = tf.breakpoints()
+    s = np.concatenate([np.linspace(-3, 4, 500), bs, np.nextafter(bs, np.float32(9)),
+                        np.nextafter(bs, np.float32(-9))]).astype(np.float32)
+    n = len(s)
+    args = (_buf(dev, bs), _buf(dev, bv), np.int32(len(bs)))
+    out = np.zeros((n, 4), np.float32)
     bo = _buf(dev, out)
-    kernel(prog, "tf_twin")(dev.queue, (len(s),), None, _buf(dev, bs), _buf(dev, bv), np.int32(len(bs)), _buf(dev, s), bo)
+    kernel(prog, "tf_twin")(dev.queue, (n,), None, *args, _buf(dev, s), bo)
     cl.enqueue_copy(dev.queue, out, bo)
-    assert np.abs(out - tf_twin(tfd, s.astype(np.float64))).max() < 2e-6
+    # float32 lerp against float64: measured 1.9e-7 on PoCL (1 ulp of the largest value, 3)
+    assert np.abs(out - tf.evaluate(s.astype(np.float64))).max() < 1e-6
+    want_k = np.searchsorted(bs, s, side="right") - 1   # tf_locate: s_k <= s < s_{k+1}
+    for s_from in (np.roll(s, 7), s[::-1].copy(), np.full(n, -3, np.float32), np.full(n, 4, np.float32)):
+        walk, k = np.zeros((n, 4), np.float32), np.zeros(n, np.int32)
+        bw, bk = _buf(dev, walk), _buf(dev, k)
+        kernel(prog, "tf_walk_twin")(dev.queue, (n,), None, *args, _buf(dev, s_from), _buf(dev, s), bw, bk)
+        cl.enqueue_copy(dev.queue, walk, bw)
+        cl.enqueue_copy(dev.queue, k, bk)
+        assert np.array_equal(k, want_k), s[k != want_k][:10]
+        assert np.array_equal(walk.view(np.int32), out.view(np.int32))

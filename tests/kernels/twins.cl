@@ -41,11 +41,31 @@ __kernel void ray_twin(__constant const vf_camera *cam, __global float4 *o, __gl
     d[p] = (float4)(r.d, 0.0f);
 }
 
-/* tf_locate and tf_eval at scalar values */
+/* The renderer's TF path at scalar values: tf_locate, tf_enter, tf_at (as a ray's first
+ * segment and tf_seek run it).  out[i] = (r, g, b, tau) at s[i]. */
 __kernel void tf_twin(__global const float *tf_s, __global const float4 *tf_v, int K, __global const float *s,
                       __global float4 *out)
 {
     const int i = get_global_id(0);
     vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = K;
-    out[i] = tf_eval(&tf, tf_locate(&tf, s[i]), s[i]);
+    vf_tf_interval iv;
+    tf_enter(&tf, &iv, tf_locate(&tf, s[i]));
+    out[i] = tf_at(&iv, s[i]);
+}
+
+/* The walk ea_segment does along a segment: from the interval holding s_from[i], step to the
+ * neighbour in the direction of s[i] until one holds it, then evaluate there; k[i] = the
+ * interval reached. */
+__kernel void tf_walk_twin(__global const float *tf_s, __global const float4 *tf_v, int K,
+                           __global const float *s_from, __global const float *s, __global float4 *out,
+                           __global int *k)
+{
+    const int i = get_global_id(0);
+    vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = K;
+    vf_tf_interval iv;
+    tf_enter(&tf, &iv, tf_locate(&tf, s_from[i]));
+    for (int guard = 0; guard <= K && !tf_holds(&iv, s[i]); ++guard)
+        tf_enter(&tf, &iv, s[i] >= iv.bhi ? iv.k + 1 : iv.k - 1);
+    out[i] = tf_at(&iv, s[i]);
+    k[i] = iv.k;
 }
