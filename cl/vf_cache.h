@@ -29,10 +29,28 @@
         }                                                                                 \
     }
 
+/* The entry kernels' side of the cache, the same for all of them and empty without one:
+ *   VF_CACHE_KERNEL_PARAMS   the optional kernel parameters, last in the list: the table's
+ *                            __local arrays (c_key, c_tag, c_plane, c_grad) and cache_stats
+ *                            (hits, misses), which VF_CACHE_CLOSE adds to;
+ *   VF_CACHE_OPEN_SHARED(t)  `cache`: the work-group's one table (with VF_CACHE_SHARED
+ *                            defined before this header), tagged t and flushed by the whole
+ *                            group behind a barrier: every work-item must reach it, so it
+ *                            comes before any early return;
+ *   VF_CACHE_OPEN_PRIVATE(t) `cache`: this work-item's own slice of VF_CACHE_SIZE entries
+ *                            (no VF_CACHE_SHARED), tagged t and flushed;
+ *   VF_CACHE_RETAG(t)        a new visible set: entries of other tags count as flushed;
+ *   VF_CACHE_CLOSE           adds this work-item's hits and misses to cache_stats.
+ * VF_CACHE_PARAM / VF_CACHE_ARG pass `cache` down to tet_trace. */
 #if VF_CACHE_SIZE == 0
 
 #define VF_CACHE_PARAM
 #define VF_CACHE_ARG
+#define VF_CACHE_KERNEL_PARAMS
+#define VF_CACHE_OPEN_SHARED(t)
+#define VF_CACHE_OPEN_PRIVATE(t)
+#define VF_CACHE_RETAG(t)
+#define VF_CACHE_CLOSE
 
 #else
 
@@ -42,10 +60,44 @@ typedef struct {
     __local float4 *plane;       /* n.xyz, k */
     __local float4 *grad;        /* g.xyz, h */
     int cur_tag;
+    int hits, misses;            /* this work-item's lookups */
 } vf_cache;
 
 #define VF_CACHE_PARAM , vf_cache *cache
 #define VF_CACHE_ARG , cache
+#define VF_CACHE_KERNEL_PARAMS , __local int *c_key, __local int *c_tag, __local float4 *c_plane, \
+    __local float4 *c_grad, __global int *cache_stats
+
+inline void cache_open(vf_cache *c, __local int *key, __local int *tag, __local float4 *plane, __local float4 *grad,
+                       int cur_tag)
+{
+    c->key = key; c->tag = tag; c->plane = plane; c->grad = grad;
+    c->cur_tag = cur_tag;
+    c->hits = 0; c->misses = 0;
+}
+
+#ifdef VF_CACHE_SHARED
+#define VF_CACHE_OPEN_SHARED(t)                                                             \
+    vf_cache cache_;                                                                        \
+    vf_cache *cache = &cache_;                                                              \
+    cache_open(cache, c_key, c_tag, c_plane, c_grad, (t));                                  \
+    for (int e_ = get_local_id(0); e_ < VF_CACHE_SIZE; e_ += get_local_size(0)) c_key[e_] = -1; \
+    barrier(CLK_LOCAL_MEM_FENCE);
+#else
+#define VF_CACHE_OPEN_PRIVATE(t)                                                            \
+    vf_cache cache_;                                                                        \
+    vf_cache *cache = &cache_;                                                              \
+    {                                                                                       \
+        const int o_ = get_local_id(0) * VF_CACHE_SIZE;                                     \
+        cache_open(cache, c_key + o_, c_tag + o_, c_plane + o_, c_grad + o_, (t));          \
+    }                                                                                       \
+    for (int e_ = 0; e_ < VF_CACHE_SIZE; ++e_) cache->key[e_] = -1;
+#endif
+
+#define VF_CACHE_RETAG(t) cache->cur_tag = (t);
+#define VF_CACHE_CLOSE                        \
+    atomic_add(&cache_stats[0], cache->hits); \
+    atomic_add(&cache_stats[1], cache->misses);
 
 inline uint cache_slot(int key) { return ((uint)key * 2654435761u) >> (32 - VF_CACHE_LOG2); }
 
@@ -97,14 +149,14 @@ inline void cache_store(vf_cache *c, int key, float4 plane, float4 grad)
  * t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.  Faces seen
  * nearly edge-on fall back to the barycentric path (*ok = false). */
 inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int hf, int n,
-                       int ix, int iy, int id, vf_pv px, int *hits, int *misses, float *t_out, float *s_out, bool *ok)
+                       int ix, int iy, int id, vf_pv px, float *t_out, float *s_out, bool *ok)
 {
     const int key = (n >= 0 && n < hf) ? n : hf;   /* both half-faces name one face */
     float4 plane, grad;
     if (cache_lookup(c, key, &plane, &grad)) {
-        ++*hits;
+        ++c->hits;
     } else {
-        ++*misses;
+        ++c->misses;
         /* in ascending vertex-id order: the parameters are then a function of the face alone,
          * whichever ray (or direction) computed them first, so no image depends on the
          * order in which work-items filled the cache */

@@ -15,30 +15,41 @@
 #define VF_TF_ARGS __global const float *tf_s, __global const float4 *tf_v, int tf_K
 #define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
     __global float4 *frag_c, __global float *frag_z, __global int *frag_k
-#define VF_SETUP_MESH_TF                                  \
-    vf_mesh m; m.points = points; m.tets = tets; m.nbr = nbr; m.max_steps = max_steps; \
-    vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;
 
-inline void frag_write(VF_FRAG_ARGS, __global int *stats, int p, float t_entry, int hf, const vf_acc *acc)
+/* The fragment buffers: pixel p owns slots pix_off[p] .. + pix_count[p], filled in any order. */
+typedef struct {
+    __global const int *count, *off;
+    __global int *fill;              /* slots taken so far (atomic) */
+    __global float4 *c;              /* premultiplied colour, alpha */
+    __global float *z;               /* entry depth: the compositing order */
+    __global int *k;                 /* the visible half-face: breaks depth ties */
+} vf_frags;
+
+/* The structs a trace kernel passes down (m, tf, fr), from VF_MESH_ARGS, VF_TF_ARGS, VF_FRAG_ARGS. */
+#define VF_TRACE_SETUP                                                                      \
+    vf_mesh m; m.points = points; m.tets = tets; m.nbr = nbr; m.max_steps = max_steps;     \
+    vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;                                        \
+    vf_frags fr; fr.count = pix_count; fr.off = pix_off; fr.fill = pix_fill;                \
+    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k;
+
+inline void frag_write(const vf_frags *fr, __global int *stats, int p, float t_entry, int hf, const vf_acc *acc)
 {
-    const int slot = atomic_inc(&pix_fill[p]);
-    if (slot >= pix_count[p]) { atomic_inc(&stats[VF_STAT_OVERFLOW]); return; }
-    const int idx = pix_off[p] + slot;
-    frag_c[idx] = (float4)(acc->C, -expm1(-acc->tau));
-    frag_z[idx] = t_entry;
-    frag_k[idx] = hf;
+    const int slot = atomic_inc(&fr->fill[p]);
+    if (slot >= fr->count[p]) { atomic_inc(&stats[VF_STAT_OVERFLOW]); return; }
+    const int idx = fr->off[p] + slot;
+    fr->c[idx] = (float4)(acc->C, -expm1(-acc->tau));
+    fr->z[idx] = t_entry;
+    fr->k[idx] = hf;
 }
 
-/* Cast the ray of pixel p through visible face hf and store its fragment; returns the
- * cell steps and adds the face-buffer cache hits and misses. */
-inline int ray_cast(const vf_mesh *m, const vf_tf *tf, __constant const vf_camera *cam, const vf_ray *ray,
-                    int p, int hf, VF_FRAG_ARGS, __global int *stats VF_CACHE_PARAM, int *hits, int *misses)
+/* Cast the ray of pixel p through visible face hf (Algorithm 1, lines 4-16) and store its
+ * fragment; returns the cell steps. */
+inline int frag_trace(const vf_mesh *m, const vf_tf *tf, const vf_frags *fr, __constant const vf_camera *cam,
+                      const vf_ray *ray, int p, int hf, __global int *stats VF_CACHE_PARAM)
 {
     vf_acc acc;
     const float t_entry = tet_trace(m, tf, ray, cam->scale.z, hf, &acc, stats VF_CACHE_ARG);
-    frag_write(pix_count, pix_off, pix_fill, frag_c, frag_z, frag_k, stats, p, t_entry, hf, &acc);
-    *hits += acc.hits;
-    *misses += acc.misses;
+    frag_write(fr, stats, p, t_entry, hf, &acc);
     return acc.steps;
 }
 

@@ -27,7 +27,6 @@ typedef struct {
     float T;      /* transmittance so far (product of the pieces' zeta) */
     float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
     int steps;    /* cells visited */
-    int hits, misses;  /* face-buffer cache */
     vf_tf_interval iv; /* the TF interval holding the current scalar */
     float4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
 } vf_acc;
@@ -116,8 +115,6 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     tf_enter(tf, &acc->iv, tf_locate(tf, s_in));
     acc->v = tf_at(&acc->iv, s_in);
     acc->steps = 0;
-    acc->hits = 0;
-    acc->misses = 0;
     for (;;) {
         if (acc->steps >= m->max_steps) { atomic_inc(&stats[VF_STAT_BOUND]); break; }
         acc->steps++;
@@ -148,7 +145,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         float t_out, s_out;
 #if VF_CACHE_SIZE > 0
         bool ok;
-        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &acc->hits, &acc->misses, &t_out, &s_out, &ok);
+        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &t_out, &s_out, &ok);
         /* the crossing lies on the face: a plane evaluation outside its depth and scalar range
          * (a sliver's ill-conditioned normal) is not used */
         ok = ok && t_out >= fmin(px.z, fmin(py.z, pd.z)) && t_out <= fmax(px.z, fmax(py.z, pd.z))

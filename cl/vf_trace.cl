@@ -1,35 +1,25 @@
-/* Ray-list distribution: one work-item casts one ray of a (visible face, pixel) list,
- * built on the device by scan_faces (scheduler `ray`) or on the host (`pixlist`, seed
- * §5.2).  NDRange: n work-items (any group size; a multiple of it is padded).  Reads the
- * mesh, TF and list; writes one fragment per ray and the ray's cell steps in `work`.
- * With VF_CACHE_SIZE > 0 the work-group shares one face-buffer cache in __local memory,
- * tagged by visible face so entries of another visible set count as flushed (§6.2). */
+/* Ray-list distribution: one work-item per ray of a (visible face, pixel) list, built on
+ * the device by scan_faces (scheduler `ray`) or on the host as pixLists (`pixlist`,
+ * VFRay-CPU-GPU, seed §5.2). */
 #pragma OPENCL FP_CONTRACT OFF
-#ifdef VF_CACHE_SIZE
-#if VF_CACHE_SIZE > 0
-#define VF_CACHE_SHARED
-#endif
-#endif
+#define VF_CACHE_SHARED   /* with VF_CACHE_SIZE > 0 the work-group shares one face-buffer cache */
 #include "vf_frame.h"
 
+/* trace_rays: cast the rays pairs[base .. base + n) (Algorithm 1, lines 4-16, one ray each).
+ *   NDRange  1-D, >= n work-items (padded to the group size; the extra ones only help flush).
+ *   Group    any size.  With VF_CACHE_SIZE > 0 the group shares one cache in __local memory,
+ *            re-tagged per ray by its visible face, so entries of another visible set count
+ *            as flushed (§6.2: one pixel per worker, the cache flushed per visible face).
+ *   Reads    cam, mesh, TF, visible, pairs (.x index into visible, .y pixel), pix_count, pix_off.
+ *   Writes   one fragment per ray (pix_fill, frag_*), work[base + gid] = its cell steps (0 if
+ *            rejected), stats (VF_STAT_*), cache_stats (hits, misses). */
 __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_ARGS,
                          __global const int *visible, __global const int2 *pairs, int base, int n,
-                         VF_FRAG_ARGS, __global int *work, __global int *stats
-#if VF_CACHE_SIZE > 0
-                         , __local int *c_key, __local int *c_tag, __local float4 *c_plane, __local float4 *c_grad,
-                         __global int *cache_stats
-#endif
-                         )
+                         VF_FRAG_ARGS, __global int *work, __global int *stats VF_CACHE_KERNEL_PARAMS)
 {
     const int gid = get_global_id(0);
-    VF_SETUP_MESH_TF
-#if VF_CACHE_SIZE > 0
-    vf_cache cache_;
-    vf_cache *cache = &cache_;
-    cache->key = c_key; cache->tag = c_tag; cache->plane = c_plane; cache->grad = c_grad;
-    for (int e = get_local_id(0); e < VF_CACHE_SIZE; e += get_local_size(0)) c_key[e] = -1;
-    barrier(CLK_LOCAL_MEM_FENCE);
-#endif
+    VF_TRACE_SETUP
+    VF_CACHE_OPEN_SHARED(-1)   /* tagged per ray below */
     if (gid >= n) return;
     const int2 pr = pairs[base + gid];
     const int hf = visible[pr.x];
@@ -38,14 +28,7 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     float4 A, B, C;
     mesh_face_points(&m, hf, &A, &B, &C);
     if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[base + gid] = 0; return; }
-    int hits = 0, misses = 0;
-#if VF_CACHE_SIZE > 0
-    cache->cur_tag = pr.x;   /* entries of another visible set count as flushed */
-#endif
-    work[base + gid] = ray_cast(&m, &tf, cam, &ray, pr.y, hf, pix_count, pix_off, pix_fill, frag_c, frag_z,
-                                frag_k, stats VF_CACHE_ARG, &hits, &misses);
-#if VF_CACHE_SIZE > 0
-    atomic_add(&cache_stats[0], hits);
-    atomic_add(&cache_stats[1], misses);
-#endif
+    VF_CACHE_RETAG(pr.x)
+    work[base + gid] = frag_trace(&m, &tf, &fr, cam, &ray, pr.y, hf, stats VF_CACHE_ARG);
+    VF_CACHE_CLOSE
 }
