@@ -13,67 +13,23 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #include "vf_camera.h"
+#include "vf_mesh.h"
 #include "vf_tf.h"
 #include "vf_integrate.h"
 #include "vf_cache.h"
+#include "vf_stats.h"
 
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP 9.21034037f
-
-/* Stats slots written with atomics (host: vfray.render.STAT_*). */
-#define VF_STAT_LOST 0      /* no exit face found: must stay 0 */
-#define VF_STAT_BOUND 1     /* step bound reached */
-#define VF_STAT_OVERFLOW 2  /* more fragments than the scan counted: must stay 0 */
-#define VF_NSTATS 8
-
-/* Face i of a tet is opposite vertex i; outward vertex order for a positive tet
- * (mirrors vfray.mesh.FACE_VERTS). */
-__constant int VF_FACE[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
-
-typedef struct {
-    __global const float4 *points;  /* x, y, z, scalar */
-    __global const int4 *tets;
-    __global const int *nbr;        /* 4 per tet: neighbour*4 + its face, or -1 */
-    int max_steps;
-} vf_mesh;
 
 typedef struct {
     float3 C;     /* premultiplied colour so far */
     float T;      /* transmittance so far (product of the pieces' zeta) */
     float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
     int steps;    /* cells visited */
-    int hits, misses;  /* face-buffer cache */
-    /* the TF interval holding the current scalar, kept in registers so a segment that
-     * crosses no breakpoint (most of them) touches no TF memory */
-    int k;             /* s_k <= s < s_{k+1}; -1 below the first breakpoint */
-    float blo, bhi;    /* the interval's bounds (+-inf at the ends) */
-    float slo, inv;    /* lerp origin and 1/(s_{k+1} - s_k), 0 where the TF is clamped */
-    float4 vlo, vhi;   /* (r, g, b, tau) at the interval's ends */
+    vf_tf_interval iv; /* the TF interval holding the current scalar */
     float4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
 } vf_acc;
-
-inline int vi(int4 t, int i) { return i == 0 ? t.x : i == 1 ? t.y : i == 2 ? t.z : t.w; }
-
-inline void tf_enter(const vf_tf *tf, vf_acc *a, int k)
-{
-    a->k = k;
-    a->blo = k >= 0 ? tf->s[k] : -INFINITY;
-    a->bhi = k + 1 < tf->K ? tf->s[k + 1] : INFINITY;
-    if (k >= 0 && k + 1 < tf->K) {
-        a->vlo = tf->v[k]; a->vhi = tf->v[k + 1];
-        a->slo = a->blo;
-        a->inv = a->bhi > a->blo ? 1.0f / (a->bhi - a->blo) : 0.0f;  /* zero width: a TF step */
-    } else {
-        a->vlo = a->vhi = tf->v[k < 0 ? 0 : tf->K - 1];
-        a->slo = 0.0f; a->inv = 0.0f;
-    }
-}
-
-inline float4 tf_at(const vf_acc *a, float s)
-{
-    const float w = clamp((s - a->slo) * a->inv, 0.0f, 1.0f);
-    return a->vlo + w * (a->vhi - a->vlo);
-}
 
 /* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */
 inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
@@ -97,31 +53,31 @@ inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
 inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float t1, float s1, float tmin)
 {
     if (t1 <= tmin) {                       /* behind the eye: only keep the interval current */
-        if (!(s1 >= a->blo && s1 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s1));
-        a->v = tf_at(a, s1);
+        tf_seek(tf, &a->iv, s1);
+        a->v = tf_at(&a->iv, s1);
         return;
     }
     if (t0 < tmin) {
         s0 = s0 + (s1 - s0) * ((tmin - t0) / (t1 - t0));
         t0 = tmin;
-        if (!(s0 >= a->blo && s0 < a->bhi)) tf_enter(tf, a, tf_locate(tf, s0));
-        a->v = tf_at(a, s0);
+        tf_seek(tf, &a->iv, s0);
+        a->v = tf_at(&a->iv, s0);
     }
     float ta = t0;
     float4 va = a->v;
     const float ds = s1 - s0, dt = t1 - t0;
     for (int guard = 0; guard <= tf->K; ++guard) {
-        if (s1 >= a->blo && s1 < a->bhi) {  /* the rest lies in this interval */
-            a->v = tf_at(a, s1);
+        if (tf_holds(&a->iv, s1)) {         /* the rest lies in this interval */
+            a->v = tf_at(&a->iv, s1);
             acc_piece(a, t1 - ta, va, a->v);
             return;
         }
-        const bool up = s1 >= a->bhi;       /* cross the breakpoint in the direction of travel */
-        const float sb = up ? a->bhi : a->blo;
+        const bool up = s1 >= a->iv.bhi;    /* cross the breakpoint in the direction of travel */
+        const float sb = up ? a->iv.bhi : a->iv.blo;
         const float tb = clamp(t0 + dt * ((sb - s0) / ds), ta, t1);
-        const float4 vb = tf->v[up ? a->k + 1 : a->k];  /* the breakpoint's own value */
+        const float4 vb = tf->v[up ? a->iv.k + 1 : a->iv.k];  /* the breakpoint's own value */
         acc_piece(a, tb - ta, va, vb);
-        tf_enter(tf, a, up ? a->k + 1 : a->k - 1);
+        tf_enter(tf, &a->iv, up ? a->iv.k + 1 : a->iv.k - 1);
         ta = tb; va = vb;
     }
 }
@@ -136,11 +92,11 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     vf_ray rz = *ray0;                 /* the same ray, depths re-based on its entry point */
     const vf_ray *ray = ray0;
     int4 tv = m->tets[T];
-    int A = vi(tv, VF_FACE[g][0]), B = vi(tv, VF_FACE[g][1]), C = vi(tv, VF_FACE[g][2]);
+    int A = mesh_vertex(tv, VF_FACE[g][0]), B = mesh_vertex(tv, VF_FACE[g][1]), C = mesh_vertex(tv, VF_FACE[g][2]);
     vf_pv pa = ray_project(ray, m->points[A]), pb = ray_project(ray, m->points[B]),
           pc = ray_project(ray, m->points[C]);
     float eAB, eBC, eCA;
-    tet_esign(pa, pb, &eAB); tet_esign(pb, pc, &eBC); tet_esign(pc, pa, &eCA);
+    ray_esign(pa, pb, &eAB); ray_esign(pb, pc, &eBC); ray_esign(pc, pa, &eCA);
     float S = eBC + eCA + eAB;
     float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
     float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
@@ -156,19 +112,17 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     acc->C = (float3)(0.0f);
     acc->T = 1.0f;
     acc->tau = 0.0f;
-    tf_enter(tf, acc, tf_locate(tf, s_in));
-    acc->v = tf_at(acc, s_in);
+    tf_enter(tf, &acc->iv, tf_locate(tf, s_in));
+    acc->v = tf_at(&acc->iv, s_in);
     acc->steps = 0;
-    acc->hits = 0;
-    acc->misses = 0;
     for (;;) {
         if (acc->steps >= m->max_steps) { atomic_inc(&stats[VF_STAT_BOUND]); break; }
         acc->steps++;
         /* FindNextFace: the new vertex D against the entry face (A, B, C), sigma = +1 */
-        const int D = vi(tv, g);
+        const int D = mesh_vertex(tv, g);
         const vf_pv pd = ray_project(ray, m->points[D]);
         float eDA, eDB, eDC;
-        const int sA = tet_esign(pd, pa, &eDA), sB = tet_esign(pd, pb, &eDB), sC = tet_esign(pd, pc, &eDC);
+        const int sA = ray_esign(pd, pa, &eDA), sB = ray_esign(pd, pb, &eDB), sC = ray_esign(pd, pc, &eDC);
         /* exactly one of the three holds for the perturbed ray (vf_camera.h); selects, not
          * branches: the exit face is data-dependent and would mispredict every step */
         const bool e0 = sA == 1 && sB == -1;   /* exit (A, B, D), opposite C */
@@ -191,7 +145,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         float t_out, s_out;
 #if VF_CACHE_SIZE > 0
         bool ok;
-        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &acc->hits, &acc->misses, &t_out, &s_out, &ok);
+        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &t_out, &s_out, &ok);
         /* the crossing lies on the face: a plane evaluation outside its depth and scalar range
          * (a sliver's ill-conditioned normal) is not used */
         ok = ok && t_out >= fmin(px.z, fmin(py.z, pd.z)) && t_out <= fmax(px.z, fmax(py.z, pd.z))
