@@ -169,12 +169,7 @@ def cmd_render(args) -> int:
     t2 = time.perf_counter()
     camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
                             ortho=args.ortho, fov=args.fov)
-    if args.tf:
-        tf = tfmod.load(args.tf)
-    else:
-        import numpy as np
-
-        tf = tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
+    tf = tfmod.load(args.tf) if args.tf else tfmod.default_for(mesh)
     renderer = Renderer(mesh, device, max_steps=args.max_steps)
     build_s = renderer.warm_build(scheduler)
     runs = []

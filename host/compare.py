@@ -26,6 +26,7 @@ import numpy as np
 
 from .errors import DeviceError, InputError, UsageError
 from .output import _json_default
+from .tf import default_for
 
 DEFAULT_SIZES = (512, 1024, 2048, 4096)
 QUICK_SIZES = (256, 512)
@@ -455,13 +456,6 @@ def load_dataset(ds: Dataset, paths: dict):
     return mesh, time.perf_counter() - t0
 
 
-def transfer_function(mesh):
-    """The default TF of `vfray render` (cool-to-warm over the scalar's percentiles, scaled to the box diagonal)."""
-    from . import tf as tfmod
-
-    return tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
-
-
 def _thread_ticks() -> dict | None:
     """CPU clock ticks (user + system) of each thread of this process but the main one; None off Linux."""
     out = {}
@@ -544,7 +538,7 @@ def baseline_worker(jobfile: str, recfile: str) -> int:
     mesh, _ = load_dataset(ds, {"mesh": ds.mesh, "q": ds.q, "mode": ds.mode})
     dev = open_device(job["device"])
     renderer = Renderer(mesh, dev)
-    tf = transfer_function(mesh)
+    tf = default_for(mesh)
     size, sched, cache = job["runs"][-1]
     threads = busy_threads(renderer, camera_for(ds.view, mesh.bounds, size), tf, Config(sched, cache))
     with open(recfile, "a") as f:
@@ -632,7 +626,7 @@ class Study:
                 "tets": int(mesh.counts["tets"]), "boundary_faces": int(mesh.counts["boundary_faces"]),
                 "faces": int(mesh.counts.get("faces", 0)), "bounds": mesh.bounds.tolist(), "view": ds.view.text,
                 "view_params": dataclasses.asdict(ds.view), "preprocess_s": prep_s}
-        tf = transfer_function(mesh)
+        tf = default_for(mesh)
         renderers: dict = {}
         image_size = max([s for s in args.sizes if s <= IMAGE_SIZE] or [min(args.sizes)])
         info["image_size"] = image_size

@@ -143,3 +143,8 @@ def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
     tau_max = 6.0 / max(length_scale, 1e-30)
     ext = np.column_stack([q, tau_max * np.array([0.0, 0.01, 0.03, 0.08, 0.2, 0.6, 1.0])])
     return TransferFunction(color, ext)
+
+
+def default_for(mesh) -> TransferFunction:
+    """default() for a TetMesh: over its scalars, optical depth about 6 across its bounding-box diagonal."""
+    return default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
