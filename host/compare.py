@@ -495,12 +495,6 @@ def busy_threads(renderer, camera, tf, cfg: Config, min_ticks: int = 20, max_s: 
     return sum(1 for d in delta if d >= 0.2 * top)
 
 
-def _is_pocl(device) -> bool:
-    # belongs beside the other device predicates in host/device.py
-    plat = device.device.platform.name.lower()
-    return "portable computing language" in plat or "pocl" in plat
-
-
 def best_label(results: Results, dataset: str, size: int, labels: list[str]) -> str | None:
     cands = [results.find(dataset, size, lab) for lab in labels]
     cands = [c for c in cands if c is not None and not c["lost_rays"]]
@@ -755,7 +749,7 @@ class Study:
         return "fission"
 
     def _fallback(self) -> str:
-        method = "subprocess" if _is_pocl(self.device) else "unavailable"
+        method = "subprocess" if self.device.is_pocl else "unavailable"
         self.results.meta["baseline_method"] = ("POCL_MAX_PTHREAD_COUNT=1 (PoCL in a child process)" if method == "subprocess"
                                                 else "unavailable: no honest 1-CU run on this device")
         self.results.save()

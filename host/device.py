@@ -39,6 +39,12 @@ def list_devices() -> list[tuple[str, object, object]]:
     return out
 
 
+def is_pocl(dev) -> bool:
+    """Whether DEV (a pyopencl device) belongs to PoCL, the Portable Computing Language platform."""
+    plat = dev.platform.name.lower()
+    return "portable computing language" in plat or "pocl" in plat
+
+
 def describe(dev) -> str:
     return f"{dev.name.strip()} [{dev.platform.name.strip()}, {dev.version.strip()}, {dev.max_compute_units} CU]"
 
@@ -53,8 +59,8 @@ def find_device(spec: str | None = None):
         raise DeviceError(f"no OpenCL device found; {POCL_HINT}")
     listing = "; ".join(f"{s} {describe(d)}" for s, _, d in devices)
     if spec is None:
-        for s, plat, dev in devices:
-            if "portable computing language" in plat.name.lower() or "pocl" in plat.name.lower():
+        for _s, _plat, dev in devices:
+            if is_pocl(dev):
                 return dev
         return devices[0][2]
     parts = spec.split(":")
@@ -67,7 +73,7 @@ def find_device(spec: str | None = None):
         raise DeviceError(f"unknown device '{spec}'", f"available: {listing}")
     needle = spec.lower()
     for s, plat, dev in devices:
-        if needle in dev.name.lower() or needle in plat.name.lower() or (needle == "pocl" and "portable computing" in plat.name.lower()):
+        if needle in dev.name.lower() or needle in plat.name.lower() or (needle == "pocl" and is_pocl(dev)):
             return dev
     raise DeviceError(f"unknown device '{spec}'", f"available: {listing}")
 
@@ -88,6 +94,10 @@ class Device:
     def is_cpu(self) -> bool:
         cl = _cl()
         return bool(self.device.type & cl.device_type.CPU)
+
+    @property
+    def is_pocl(self) -> bool:
+        return is_pocl(self.device)
 
     @property
     def compute_units(self) -> int:
