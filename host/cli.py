@@ -9,6 +9,7 @@ import statistics
 import sys
 import time
 
+from .args import Parser
 from .errors import UsageError, VfrayError
 
 DEBUG_ENV = "VFRAY_DEBUG"
@@ -20,11 +21,6 @@ def bundled_dataset() -> tuple[pathlib.Path, pathlib.Path]:
 
     root = pathlib.Path(str(importlib.resources.files("vfray") / "data"))
     return root / "bluntfinxyz.bin", root / "bluntfinq.bin"
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2
-        raise UsageError(message, self.prog)
 
 
 def _floats3(text_values):
@@ -67,9 +63,9 @@ def scheduler_from_args(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
+    p = Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     r = sub.add_parser("render", help="render a mesh to OpenEXR")
     r.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (.vtu/.vtk/.msh/... via meshio, PLOT3D, .vts, SLAC .ncdf)")

@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 
+from .args import Parser
 from .errors import DeviceError, InputError, UsageError
 from .output import _json_default
 from .tf import default_for
@@ -1055,9 +1056,7 @@ def _sizes_arg(text: str) -> list[int]:
 
 
 def build_parser():
-    from .cli import _Parser
-
-    p = _Parser(prog="vfray compare", description="Scheduler study on one device: the paper's Tables 2-5, plots and images.")
+    p = Parser(prog="vfray compare", description="Scheduler study on one device: the paper's Tables 2-5, plots and images.")
     g = p.add_argument_group("Input")
     g.add_argument("--data", metavar="DIR", help="datasets folder (default $VFRAY_DATA or ../shared/data)")
     g.add_argument("--datasets", default=None, metavar="LIST",
