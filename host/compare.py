@@ -27,6 +27,7 @@ import numpy as np
 from .args import Parser
 from .errors import DeviceError, InputError, UsageError
 from .output import _json_default
+from .progress import Progress
 from .tf import default_for
 
 DEFAULT_SIZES = (512, 1024, 2048, 4096)
@@ -418,34 +419,9 @@ class Results:
         _atomic_write(self.out / "results.csv", buf.getvalue())
 
 
-class Progress:
-    """One `\\r` line on stderr when it is a terminal: config k/N, dataset, size, scheduler, elapsed."""
-
-    def __init__(self, total: int, enabled: bool, quiet: bool = False):
-        self.total, self.k, self.t0, self.enabled, self.quiet = total, 0, time.perf_counter(), enabled, quiet
-        self.width = 0
-
-    def show(self, dataset: str, size, label: str) -> None:
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        line = f"vfray compare [{self.k + 1}/{self.total}] {dataset} {size}x{size} {label}  {el:6.1f} s"
-        sys.stderr.write("\r" + line.ljust(self.width))
-        sys.stderr.flush()
-        self.width = len(line)
-
-    def step(self, n: int = 1) -> None:
-        self.k += n
-
-    def note(self, text: str) -> None:
-        """A whole line, for logs when stderr is not a terminal."""
-        if not self.enabled and not self.quiet:
-            print(f"vfray compare [{self.k}/{self.total}] {text} ({time.perf_counter() - self.t0:.0f} s)", file=sys.stderr)
-
-    def close(self) -> None:
-        if self.enabled and self.width:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+def _doing(dataset: str, size, what: str) -> str:
+    """The progress bar's text for the item at work."""
+    return f"{dataset} {size}x{size} {what}"
 
 
 def load_dataset(ds: Dataset, paths: dict):
@@ -569,8 +545,8 @@ class Study:
         self.results = Results(self.out, meta, args.resume)
         done = self.results.done()
         n_base = 0 if args.no_baseline else len(self.datasets) * len(args.sizes)
-        self.progress = Progress(len(self.datasets) * len(args.sizes) * len(self.configs) + n_base,
-                                 sys.stderr.isatty() and not args.quiet, args.quiet)
+        self.progress = Progress("compare", len(self.datasets) * len(args.sizes) * len(self.configs) + n_base,
+                                 enabled=sys.stderr.isatty() and not args.quiet, delay=0.0, notes=not args.quiet)
         t0 = time.perf_counter()
         interrupted = False
         try:
@@ -613,7 +589,7 @@ class Study:
         if not todo and not need_base and have_image:
             self.progress.step(len(args.sizes) * (len(self.configs) + (0 if args.no_baseline else 1)))
             return
-        self.progress.show(ds.key, args.sizes[0], "loading")
+        self.progress.update(text=_doing(ds.key, args.sizes[0], "loading"))
         mesh, prep_s = load_dataset(ds, self.paths[ds.key])
         t0 = time.perf_counter()
         info = {"label": ds.label, "paper": ds.paper, "files": self.paths[ds.key], "scalar": mesh.scalar_name,
@@ -635,7 +611,7 @@ class Study:
                 if finished and not want_image:
                     self.progress.step()
                     continue
-                self.progress.show(ds.key, size, cfg.label)
+                self.progress.update(text=_doing(ds.key, size, cfg.label))
                 r = renderers.get(cfg.label)
                 if r is None:
                     u0 = time.perf_counter()
@@ -682,7 +658,7 @@ class Study:
         if method in (None, "fission"):
             method = self.baseline_mode = self._baseline_fission(ds, mesh, tf, runs)
         if method == "subprocess":
-            self.progress.show(ds.key, runs[0][0], "1 CU (POCL_MAX_PTHREAD_COUNT=1, child process)")
+            self.progress.update(text=_doing(ds.key, runs[0][0], "1 CU (POCL_MAX_PTHREAD_COUNT=1, child process)"))
             job = {"dataset": {**dataclasses.asdict(ds), **self.paths[ds.key]}, "device": self.args.device,
                    "repeat": self.args.repeat, "runs": [(s, c.scheduler, c.cache) for s, c in runs]}
             job["dataset"]["view"] = dataclasses.asdict(ds.view)
@@ -703,7 +679,7 @@ class Study:
         if getattr(self, "_pair_renderer", (None, None))[0] != ds.key:
             self._pair_renderer = (ds.key, Renderer(mesh, self.device))
         cfg = Config(base["scheduler"], base["cache"])
-        self.progress.show(ds.key, base["size"], f"{cfg.label} again on all CUs (paired with 1 CU)")
+        self.progress.update(text=_doing(ds.key, base["size"], f"{cfg.label} again on all CUs (paired with 1 CU)"))
         rec, _ = measure(self._pair_renderer[1], camera_for(ds.view, mesh.bounds, base["size"]), tf, cfg, self.args.repeat)
         base["paired_traverse_median_s"] = rec["traverse_median_s"]
         base["paired_traverse_all_s"] = rec["traverse_all_s"]
@@ -726,7 +702,7 @@ class Study:
         renderer = Renderer(mesh, sub)
         if self.baseline_mode is None and self.device.is_cpu:
             size, cfg = runs[-1]
-            self.progress.show(ds.key, size, "checking the 1-CU sub-device")
+            self.progress.update(text=_doing(ds.key, size, "checking the 1-CU sub-device"))
             # a CPU sub-device counts as sequential only when one thread is seen doing its work
             n = busy_threads(renderer, camera_for(ds.view, mesh.bounds, size), tf, cfg)
             res.meta["baseline_fission_threads"] = n
@@ -737,7 +713,7 @@ class Study:
                     "not shown to be a sequential run, so it was not used")
                 return self._fallback()
         for size, cfg in runs:
-            self.progress.show(ds.key, size, f"{cfg.label} on 1 CU (device fission)")
+            self.progress.update(text=_doing(ds.key, size, f"{cfg.label} on 1 CU (device fission)"))
             rec, _ = measure(renderer, camera_for(ds.view, mesh.bounds, size), tf, cfg, self.args.repeat)
             if self.device.is_cpu and rec["cpu_util"] > HONEST_CPU_UTIL:
                 res.meta["baseline_fission_note"] = (
