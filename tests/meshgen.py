@@ -1,15 +1,11 @@
-"""Tetrahedral meshes and transfer functions for the tests (NumPy/SciPy only, independent of vfray)."""
+"""Tetrahedral meshes and transfer functions for the tests (NumPy/SciPy; the Kuhn grids are vfray.synthetic's)."""
 
 import itertools
 
 import numpy as np
 import scipy.spatial
 
-# Kuhn (Freudenthal) split of the unit cube: one tet per axis permutation, each a monotone path
-# 000 -> e_p0 -> e_p0+e_p1 -> 111 along the main diagonal. Every cube is split the same way
-# (translation-invariant), which is what makes neighbouring cubes' faces match (conforming).
-_KUHN = np.array([[0, (1 << p[0]), (1 << p[0]) | (1 << p[1]), 7] for p in itertools.permutations(range(3))],
-                 dtype=np.int64)  # corner ids: bit 0 = +x, bit 1 = +y, bit 2 = +z
+from vfray.synthetic import grid_cells_mesh, grid_mesh  # noqa: F401  (the tests' grids)
 
 
 def signed_volumes(points, tets):
@@ -24,41 +20,6 @@ def orient_positive(points, tets):
     neg = signed_volumes(points, tets) < 0
     tets[neg, 2], tets[neg, 3] = tets[neg, 3].copy(), tets[neg, 2].copy()
     return tets
-
-
-def _compact(points, tets):
-    """Drop unused vertices and renumber, so sub-meshes carry only their own points."""
-    used, inverse = np.unique(tets, return_inverse=True)
-    return np.ascontiguousarray(points[used]), inverse.reshape(tets.shape).astype(np.int64)
-
-
-def grid_cells_mesh(keep, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
-    """Kuhn-split the cubes of an (nx, ny, nz) grid over [lo, hi] where the boolean array keep is true.
-
-    Removing cubes from a conforming grid leaves it conforming, so this builds the non-convex
-    test meshes. Vertices are exactly np.linspace grid points; tets are positively oriented.
-    """
-    keep = np.asarray(keep, dtype=bool)
-    nx, ny, nz = keep.shape
-    axes = [np.linspace(l, h, n + 1) for l, h, n in zip(lo, hi, (nx, ny, nz))]
-    gx, gy, gz = np.meshgrid(*axes, indexing="ij")
-    points = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-
-    def vid(i, j, k):
-        return (i * (ny + 1) + j) * (nz + 1) + k
-
-    ci, cj, ck = np.nonzero(keep)
-    bits = np.arange(8)
-    # (cells, 8) vertex ids of each cube's corners, indexed by the corner bit pattern
-    corners = vid(ci[:, None] + (bits & 1), cj[:, None] + ((bits >> 1) & 1), ck[:, None] + ((bits >> 2) & 1))
-    tets = corners[:, _KUHN].reshape(-1, 4)
-    points, tets = _compact(points, tets)
-    return points, orient_positive(points, tets)
-
-
-def grid_mesh(nx, ny, nz, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
-    """Conforming 6-tets-per-cube (Kuhn) tetrahedralisation of an nx*ny*nz box grid."""
-    return grid_cells_mesh(np.ones((nx, ny, nz), dtype=bool), lo, hi)
 
 
 def block_with_hole(n=3, nz=2, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
