@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 
+from . import datasets as registry
 from .args import Parser
 from .errors import DeviceError, InputError, UsageError
 from .output import _json_default
@@ -33,112 +34,11 @@ from .tf import default_for
 DEFAULT_SIZES = (512, 1024, 2048, 4096)
 QUICK_SIZES = (256, 512)
 QUICK_REPEAT = 3
-ALL_DATASETS = ("bluntfin", "loxpost", "combustor", "slac")
 ALL_CACHES = ("none", "hash")
 IMAGE_SIZE = 1024           # the per-dataset image is rendered at the largest size <= this
 HONEST_CPU_UTIL = 1.3       # a 1-CU CPU run using more CPU-seconds per second than this is not sequential
 CONTENDED_CPU = 0.25        # other processes using more CPU-seconds per second than this spoil a timing
-TARGET = {"dataset": "bluntfin", "size": 512, "traverse_s": 0.05, "speedup": 1.8, "bytes_per_tet": 40.0}
-
-
-# -- datasets and their fixed cameras ---------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class View:
-    """A camera fixed relative to the bounding box: the eye lies along `toward_eye` from its centre.
-
-    `ortho` picks the orthographic half-height: "extent" = half the largest bounding-box
-    extent, "radius" = half the box diagonal (the whole box fits at any angle), "fit" = the
-    box's projection fills the square image (2 % margin)."""
-
-    toward_eye: tuple
-    up: tuple
-    ortho: str = "extent"
-    text: str = ""
-
-
-@dataclasses.dataclass(frozen=True)
-class Dataset:
-    key: str
-    label: str
-    paper: str          # the paper's dataset it stands for
-    mesh: str           # path relative to --data (or absolute for --mesh)
-    scalar: str | None
-    view: View
-    q: str | None = None
-    mode: str | None = None
-
-
-# The target configuration of issue 4 is Blunt Fin's: along -z, centred, half-height = half the largest extent.
-VIEWS = {
-    "bluntfin": View((0, 0, 1), (0, 1, 0), "extent", "orthographic along -z, up +y, centred on the box, "
-                     "half-height = half the largest box extent (the paper's target view)"),
-    "loxpost": View((0, 1, 0.57735), (0, 0, 1), "extent", "orthographic from the +y side 30 deg above the "
-                    "post's base plane, up +z, half-height = half the largest extent: rays cross the post (a hole)"),
-    "combustor": View((1, 1, 1), (0, 1, 0), "fit", "orthographic from the (+1,+1,+1) diagonal, up +y, "
-                      "the box's projection fills the image"),
-    "slac": View((0, 0, 1), (0, 1, 0), "fit", "orthographic down the beam axis (-z), up +y, the box's "
-                 "projection fills the image: every ray runs the cavity's length (SPX-like long rays)"),
-    "mesh": View((0, 0, 1), (0, 1, 0), "extent", "orthographic along -z, up +y, half-height = half the "
-                 "largest box extent (Blunt Fin's rule)"),
-}
-
-DATASETS = {
-    "bluntfin": Dataset("bluntfin", "Blunt Fin", "Blunt Fin", "blunt_fin/bluntfinxyz.bin", "density",
-                        VIEWS["bluntfin"], q="blunt_fin/bluntfinq.bin"),
-    "loxpost": Dataset("loxpost", "LOX Post", "Oxygen Post", "lox_post/postxyz.bin", "velocity_magnitude",
-                       VIEWS["loxpost"], q="lox_post/postq.bin"),
-    "combustor": Dataset("combustor", "Combustor", "Delta Wing", "combustor/combxyz.bin", "density",
-                         VIEWS["combustor"], q="combustor/combq.bin"),
-    "slac": Dataset("slac", "SLAC pillbox", "SPX", "slac_pillbox/Pillbox3TenDSlice.ncdf", "efield_magnitude",
-                    VIEWS["slac"], mode="slac_pillbox/omega3p.l0.m0000.1.3138186e+09.mod"),
-}
-
-
-def camera_for(view: View, bounds, size: int):
-    """The dataset's fixed camera at SIZE x SIZE pixels."""
-    from .camera import Camera
-
-    lo, hi = np.asarray(bounds, dtype=np.float64)
-    c = 0.5 * (lo + hi)
-    diag = float(np.linalg.norm(hi - lo)) or 1.0
-    d = np.asarray(view.toward_eye, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    cam = Camera(eye=c + 2.0 * diag * d, center=c, up=view.up, width=int(size), height=int(size), ortho=1.0)
-    if view.ortho == "extent":
-        half = 0.5 * float((hi - lo).max())
-    elif view.ortho == "radius":
-        half = 0.5 * diag
-    else:
-        _f, r, u = cam.frame()
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - c
-        half = 0.51 * max(float(np.ptp(corners @ r)), float(np.ptp(corners @ u)))
-    cam.ortho = half or 1.0
-    return cam
-
-
-def default_data_dir() -> pathlib.Path:
-    """$VFRAY_DATA, else ../shared/data beside the checkout (editable installs)."""
-    env = os.environ.get("VFRAY_DATA")
-    if env:
-        return pathlib.Path(env)
-    return pathlib.Path(__file__).resolve().parent.parent.parent / "shared" / "data"
-
-
-def dataset_paths(ds: Dataset, data: pathlib.Path) -> dict:
-    """mesh / q / mode as absolute paths; a missing file is an InputError naming it."""
-    out = {}
-    for k in ("mesh", "q", "mode"):
-        rel = getattr(ds, k)
-        if rel is None:
-            out[k] = None
-            continue
-        p = pathlib.Path(rel)
-        where = "--mesh / --q / --mode" if p.is_absolute() else "--data DIR or $VFRAY_DATA"
-        p = p if p.is_absolute() else data / p
-        if not p.is_file():
-            raise InputError(f"dataset {ds.key}: file not found: {p}", where)
-        out[k] = str(p)
-    return out
+TARGET = {"dataset": "blunt_fin", "size": 512, "traverse_s": 0.05, "speedup": 1.8, "bytes_per_tet": 40.0}
 
 
 # -- one configuration ---------------------------------------------------------------------
@@ -424,12 +324,10 @@ def _doing(dataset: str, size, what: str) -> str:
     return f"{dataset} {size}x{size} {what}"
 
 
-def load_dataset(ds: Dataset, paths: dict):
-    """(TetMesh, seconds): the load and preprocessing, timed apart from rendering."""
-    from .mesh import load_tet_mesh
-
+def load_dataset(ds: registry.Dataset, paths: dict):
+    """(TetMesh, seconds): the load (from PATHS, or generated) and preprocessing, timed apart from rendering."""
     t0 = time.perf_counter()
-    mesh = load_tet_mesh(paths["mesh"], q=paths["q"], mode=paths["mode"], scalar=ds.scalar)
+    mesh = registry.load(dataclasses.replace(ds, **paths))
     return mesh, time.perf_counter() - t0
 
 
@@ -505,16 +403,16 @@ def baseline_worker(jobfile: str, recfile: str) -> int:
 
     job = json.loads(pathlib.Path(jobfile).read_text())
     dj = job["dataset"]
-    ds = Dataset(dj["key"], dj["label"], dj["paper"], dj["mesh"], dj["scalar"], View(**dj["view"]), dj["q"], dj["mode"])
+    ds = registry.Dataset(**dict(dj, view=registry.view_from_dict(dj["view"])))
     mesh, _ = load_dataset(ds, {"mesh": ds.mesh, "q": ds.q, "mode": ds.mode})
     dev = open_device(job["device"])
     renderer = Renderer(mesh, dev)
     tf = default_for(mesh)
     size, sched, cache = job["runs"][-1]
-    threads = busy_threads(renderer, camera_for(ds.view, mesh.bounds, size), tf, Config(sched, cache))
+    threads = busy_threads(renderer, ds.view.camera(mesh.bounds, size), tf, Config(sched, cache))
     with open(recfile, "a") as f:
         for size, sched, cache in job["runs"]:
-            rec, _ = measure(renderer, camera_for(ds.view, mesh.bounds, size), tf, Config(sched, cache), job["repeat"])
+            rec, _ = measure(renderer, ds.view.camera(mesh.bounds, size), tf, Config(sched, cache), job["repeat"])
             rec["busy_threads"] = threads
             f.write(json.dumps(rec, default=_json_default) + "\n")
             f.flush()
@@ -522,7 +420,7 @@ def baseline_worker(jobfile: str, recfile: str) -> int:
 
 
 class Study:
-    def __init__(self, args, datasets: list[Dataset], paths: dict, configs: list[Config]):
+    def __init__(self, args, datasets: list[registry.Dataset], paths: dict, configs: list[Config]):
         self.args, self.datasets, self.paths, self.configs = args, datasets, paths, configs
         self.out = pathlib.Path(args.output)
         self.baseline_mode = None   # None (untried), "fission", "subprocess" or "unavailable"
@@ -577,7 +475,7 @@ class Study:
                   file=sys.stderr)
         return 0
 
-    def run_dataset(self, ds: Dataset, done: set) -> None:
+    def run_dataset(self, ds: registry.Dataset, done: set) -> None:
         from .render import Renderer
 
         args, res = self.args, self.results
@@ -601,10 +499,10 @@ class Study:
         renderers: dict = {}
         image_size = max([s for s in args.sizes if s <= IMAGE_SIZE] or [min(args.sizes)])
         info["image_size"] = image_size
-        info["camera"] = {str(s): camera_for(ds.view, mesh.bounds, s).describe() for s in args.sizes}
+        info["camera"] = {str(s): ds.view.camera(mesh.bounds, s).describe() for s in args.sizes}
         res.datasets[ds.key] = {**res.datasets.get(ds.key, {}), **info}
         for size in args.sizes:
-            camera = camera_for(ds.view, mesh.bounds, size)
+            camera = ds.view.camera(mesh.bounds, size)
             for cfg in self.configs:
                 want_image = size == image_size and not have_image
                 finished = (ds.key, size, cfg.label, "all") in done
@@ -633,7 +531,7 @@ class Study:
             self.run_baseline(ds, mesh, tf, done)
         self.progress.note(f"{ds.label} done")
 
-    def write_image(self, ds: Dataset, image, rec: dict) -> None:
+    def write_image(self, ds: registry.Dataset, image, rec: dict) -> None:
         from . import output
 
         attrs = {"software": "vfray compare", "vfray_scheduler": rec["label"], "vfray_device": self.device.name,
@@ -642,7 +540,7 @@ class Study:
         output.write_png(self.out / f"image_{ds.key}.png", image)
 
     # -- Table 3: the same kernels on one compute unit ----------------------------------------
-    def run_baseline(self, ds: Dataset, mesh, tf, done: set) -> None:
+    def run_baseline(self, ds: registry.Dataset, mesh, tf, done: set) -> None:
         res = self.results
         labels = [c.label for c in self.configs]
         runs = []
@@ -680,7 +578,7 @@ class Study:
             self._pair_renderer = (ds.key, Renderer(mesh, self.device))
         cfg = Config(base["scheduler"], base["cache"])
         self.progress.update(text=_doing(ds.key, base["size"], f"{cfg.label} again on all CUs (paired with 1 CU)"))
-        rec, _ = measure(self._pair_renderer[1], camera_for(ds.view, mesh.bounds, base["size"]), tf, cfg, self.args.repeat)
+        rec, _ = measure(self._pair_renderer[1], ds.view.camera(mesh.bounds, base["size"]), tf, cfg, self.args.repeat)
         base["paired_traverse_median_s"] = rec["traverse_median_s"]
         base["paired_traverse_all_s"] = rec["traverse_all_s"]
         base["paired_compute_units"] = rec["compute_units"]
@@ -704,7 +602,7 @@ class Study:
             size, cfg = runs[-1]
             self.progress.update(text=_doing(ds.key, size, "checking the 1-CU sub-device"))
             # a CPU sub-device counts as sequential only when one thread is seen doing its work
-            n = busy_threads(renderer, camera_for(ds.view, mesh.bounds, size), tf, cfg)
+            n = busy_threads(renderer, ds.view.camera(mesh.bounds, size), tf, cfg)
             res.meta["baseline_fission_threads"] = n
             if n != 1:
                 seen = f"{n} threads ran its kernels" if n else "too little work to see how many threads ran it"
@@ -714,7 +612,7 @@ class Study:
                 return self._fallback()
         for size, cfg in runs:
             self.progress.update(text=_doing(ds.key, size, f"{cfg.label} on 1 CU (device fission)"))
-            rec, _ = measure(renderer, camera_for(ds.view, mesh.bounds, size), tf, cfg, self.args.repeat)
+            rec, _ = measure(renderer, ds.view.camera(mesh.bounds, size), tf, cfg, self.args.repeat)
             if self.device.is_cpu and rec["cpu_util"] > HONEST_CPU_UTIL:
                 res.meta["baseline_fission_note"] = (
                     f"device fission to 1 CU was accepted but used {rec['cpu_util']:.2f} CPU-seconds per second"
@@ -1008,11 +906,11 @@ def write_plots(out: pathlib.Path, doc: dict) -> None:
 
 
 # -- command line -----------------------------------------------------------------------------
-def _csv_list(text: str, valid, what: str, empty_word: str | None = None) -> list[str]:
-    """Comma-separated names from VALID; `all` for every one, EMPTY_WORD (if given) for none."""
+def _csv_list(text: str, valid, what: str, empty_word: str | None = None, every=None) -> list[str]:
+    """Comma-separated names from VALID; `all` for EVERY (default VALID), EMPTY_WORD (if given) for none."""
     items = [x.strip() for x in text.split(",") if x.strip()]
     if items == ["all"]:
-        return list(valid)
+        return list(valid if every is None else every)
     if not items or (empty_word and items == [empty_word]):
         return []
     bad = [x for x in items if x not in valid]
@@ -1036,7 +934,8 @@ def build_parser():
     g = p.add_argument_group("Input")
     g.add_argument("--data", metavar="DIR", help="datasets folder (default $VFRAY_DATA or ../shared/data)")
     g.add_argument("--datasets", default=None, metavar="LIST",
-                   help=f"comma-separated from {','.join(ALL_DATASETS)} (default all; none with --mesh)")
+                   help=f"comma-separated from {','.join(registry.names())}; all (the default) = "
+                        f"{','.join(registry.PAPER)}; none with --mesh")
     g.add_argument("--mesh", metavar="PATH", help="an extra mesh to study (any format vfray render reads)")
     g.add_argument("--q", metavar="Q.bin", help="PLOT3D solution for --mesh")
     g.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file for --mesh")
@@ -1085,20 +984,21 @@ def main(argv=None) -> int:
     if not configs:
         raise UsageError("no configuration to run", "--schedulers / --caches")
     default_ds = "none" if args.mesh and args.datasets is None else "all"
-    keys = _csv_list(args.datasets if args.datasets is not None else default_ds, ALL_DATASETS, "dataset", "none")
-    data = pathlib.Path(args.data) if args.data else default_data_dir()
-    datasets = [DATASETS[k] for k in keys]
+    keys = _csv_list(args.datasets if args.datasets is not None else default_ds, registry.names(), "dataset", "none",
+                     every=registry.PAPER)
+    data = pathlib.Path(args.data) if args.data else registry.data_dir()
+    datasets = [registry.get(k) for k in keys]
     paths = {}
     for ds in datasets:
-        paths[ds.key] = dataset_paths(ds, data)
+        paths[ds.key] = registry.paths(ds, data)
     if args.mesh:
         stem = pathlib.Path(args.mesh).name.split(".")[0] or "mesh"
-        ds = Dataset(stem, stem, "–", str(pathlib.Path(args.mesh).resolve()), args.scalar, VIEWS["mesh"],
+        ds = registry.Dataset(stem, stem, "–", str(pathlib.Path(args.mesh).resolve()), args.scalar, registry.MESH_VIEW,
                      q=str(pathlib.Path(args.q).resolve()) if args.q else None,
                      mode=str(pathlib.Path(args.mode).resolve()) if args.mode else None)
-        if ds.key in DATASETS:
+        if ds.key in registry.DATASETS:
             ds = dataclasses.replace(ds, key=f"mesh-{ds.key}")
-        paths[ds.key] = dataset_paths(ds, data)
+        paths[ds.key] = registry.paths(ds, data)
         datasets.append(ds)
     if not datasets:
         raise UsageError("no dataset to study", "--datasets / --mesh")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import meshgen
-from vfray import compare
+from vfray import compare, datasets
 from vfray.schedulers import names
 from vfray.errors import InputError, UsageError
 
@@ -137,7 +137,7 @@ def test_resume_re_measures_contended_timings(tmp_path):
 
 def test_target_camera_is_the_issue_view():
     bounds = np.array([[-7.816, 0.0, 0.0], [14.362, 8.328, 5.724]])
-    cam = compare.camera_for(compare.VIEWS["bluntfin"], bounds, 512)
+    cam = datasets.camera("blunt_fin", bounds, 512)
     f, _r, u = cam.frame()
     np.testing.assert_allclose(f, [0, 0, -1], atol=1e-12)
     np.testing.assert_allclose(u, [0, 1, 0], atol=1e-12)
@@ -148,16 +148,16 @@ def test_target_camera_is_the_issue_view():
 
 def test_fit_view_fills_the_image():
     bounds = np.array([[-1.0, 0.0, -10.0], [1.0, 2.0, 10.0]])
-    cam = compare.camera_for(compare.View((0, 0, 1), (0, 1, 0), "fit"), bounds, 64)
+    cam = datasets.View((0, 0, 1), (0, 1, 0), "fit").camera(bounds, 64)
     assert cam.ortho == pytest.approx(0.51 * 2.0)
 
 
 def test_usage_errors(tmp_path):
     with pytest.raises(UsageError, match="unknown dataset"):
-        compare.main(["--datasets", "bluntfin,nosuch", "-o", str(tmp_path)])
+        compare.main(["--datasets", "blunt_fin,nosuch", "-o", str(tmp_path)])
     with pytest.raises(UsageError, match="unknown scheduler"):
         compare.main(["--schedulers", "warp", "-o", str(tmp_path)])
     with pytest.raises(UsageError, match="--sizes"):
         compare.main(["--sizes", "big", "-o", str(tmp_path)])
     with pytest.raises(InputError, match="file not found"):
-        compare.main(["--data", str(tmp_path), "--datasets", "slac", "-o", str(tmp_path / "o")])
+        compare.main(["--data", str(tmp_path), "--datasets", "slac_pillbox", "-o", str(tmp_path / "o")])
