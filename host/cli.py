@@ -207,7 +207,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
     try:
         if argv[:1] == ["compare"]:
-            from .compare import main as compare_main
+            from .study import main as compare_main
 
             return compare_main(argv[1:])
         args = build_parser().parse_args(argv)

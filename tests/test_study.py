@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import meshgen
-from vfray import compare, datasets
+from vfray import datasets
+from vfray.study import command as compare
 from vfray.schedulers import names
 from vfray.errors import InputError, UsageError
 

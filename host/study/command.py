@@ -24,12 +24,12 @@ import time
 
 import numpy as np
 
-from . import datasets as registry
-from .args import Parser
-from .errors import DeviceError, InputError, UsageError
-from .output import _json_default
-from .progress import Progress
-from .tf import default_for
+from .. import datasets as registry
+from ..args import Parser
+from ..errors import DeviceError, InputError, UsageError
+from ..output import _json_default
+from ..progress import Progress
+from ..tf import default_for
 
 DEFAULT_SIZES = (512, 1024, 2048, 4096)
 QUICK_SIZES = (256, 512)
@@ -240,7 +240,7 @@ def package_versions() -> dict:
 
 def git_commit() -> str | None:
     """The checkout's commit, with `+modified: files` when tracked files differ from it (None outside git)."""
-    repo = pathlib.Path(__file__).resolve().parent.parent
+    repo = pathlib.Path(__file__).resolve().parents[2]
     try:
         r = subprocess.run(["git", "-C", str(repo), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
         if r.returncode != 0 or not r.stdout.strip():
@@ -398,8 +398,8 @@ def baseline_in_subprocess(job: dict, out: pathlib.Path) -> list[dict]:
 
 def baseline_worker(jobfile: str, recfile: str) -> int:
     """Child side of baseline_in_subprocess: one dataset, the listed (size, config) pairs, one JSON line each."""
-    from .device import open_device
-    from .render import Renderer
+    from ..device import open_device
+    from ..render import Renderer
 
     job = json.loads(pathlib.Path(jobfile).read_text())
     dj = job["dataset"]
@@ -426,7 +426,7 @@ class Study:
         self.baseline_mode = None   # None (untried), "fission", "subprocess" or "unavailable"
 
     def run(self) -> int:
-        from .device import open_device
+        from ..device import open_device
 
         args = self.args
         self.device = open_device(args.device)
@@ -476,7 +476,7 @@ class Study:
         return 0
 
     def run_dataset(self, ds: registry.Dataset, done: set) -> None:
-        from .render import Renderer
+        from ..render import Renderer
 
         args, res = self.args, self.results
         todo = [(s, c) for s in args.sizes for c in self.configs if (ds.key, s, c.label, "all") not in done]
@@ -532,7 +532,7 @@ class Study:
         self.progress.note(f"{ds.label} done")
 
     def write_image(self, ds: registry.Dataset, image, rec: dict) -> None:
-        from . import output
+        from .. import output
 
         attrs = {"software": "vfray compare", "vfray_scheduler": rec["label"], "vfray_device": self.device.name,
                  "vfray_dataset": ds.label, "vfray_view": ds.view.text}
@@ -572,7 +572,7 @@ class Study:
 
         Timings on a shared machine drift by tens of percent over minutes; the speedup is taken
         between two runs seconds apart, not between runs of different passes."""
-        from .render import Renderer
+        from ..render import Renderer
 
         if getattr(self, "_pair_renderer", (None, None))[0] != ds.key:
             self._pair_renderer = (ds.key, Renderer(mesh, self.device))
@@ -588,8 +588,8 @@ class Study:
 
     def _baseline_fission(self, ds, mesh, tf, runs) -> str:
         """Try a 1-CU sub-device; keep it only if it really runs on one CPU thread (CPU time / wall time)."""
-        from .device import open_device
-        from .render import Renderer
+        from ..device import open_device
+        from ..render import Renderer
 
         res = self.results
         try:
