@@ -9,6 +9,7 @@ import statistics
 import sys
 import time
 
+from .args import Parser
 from .errors import UsageError, VfrayError
 
 DEBUG_ENV = "VFRAY_DEBUG"
@@ -22,9 +23,6 @@ def bundled_dataset() -> tuple[pathlib.Path, pathlib.Path]:
     return root / "bluntfinxyz.bin", root / "bluntfinq.bin"
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2
-        raise UsageError(message, self.prog)
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,7 +37,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Transfer function")
     g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]}')
     g = p.add_argument_group("Device")
-    g.add_argument("--device", metavar="SPEC", help="OpenCL device: P:D index or a name substring (see `vfray devices`)")
+    g.add_argument("--device", metavar="SPEC",
+                   help="OpenCL device: P:D index or a name substring (see `vfray devices`)")
     g.add_argument("--max-steps", type=int, metavar="N", help="step bound per ray segment (default: number of tets)")
 
 
@@ -48,7 +47,8 @@ def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
     from .schedulers import all_params, names
 
     g = p.add_argument_group("Scheduler")
-    g.add_argument("--scheduler", default="tile", metavar="NAME", help="work distributor (`--scheduler help` lists them)")
+    g.add_argument("--scheduler", default="tile", metavar="NAME",
+                   help="work distributor (`--scheduler help` lists them)")
     for name, owners in all_params().items():
         p0 = owners[0][1]
         helps = dict.fromkeys(q.help for _, q in owners)
@@ -70,12 +70,13 @@ def scheduler_from_args(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
+    p = Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
 
     r = sub.add_parser("render", help="render a mesh to OpenEXR")
-    r.add_argument("mesh", metavar="MESH", nargs="?", help="tetrahedral mesh (.vtu/.vtk/.msh/... via meshio, PLOT3D, .vts, SLAC .ncdf)")
+    r.add_argument("mesh", metavar="MESH", nargs="?",
+                   help="tetrahedral mesh (.vtu/.vtk/.msh/... via meshio, PLOT3D, .vts, SLAC .ncdf)")
     add_scene_arguments(r)
     g = r.add_argument_group("Camera")
     g.add_argument("--width", type=int, default=512, metavar="W")
@@ -84,7 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--center", nargs=3, type=float, metavar=("X", "Y", "Z"))
     g.add_argument("--up", nargs=3, type=float, metavar=("X", "Y", "Z"))
     proj = g.add_mutually_exclusive_group()
-    proj.add_argument("--ortho", type=float, metavar="HALF_HEIGHT", help="orthographic, image spans +-HALF_HEIGHT vertically")
+    proj.add_argument("--ortho", type=float, metavar="HALF_HEIGHT",
+                      help="orthographic, image spans +-HALF_HEIGHT vertically")
     proj.add_argument("--fov", type=float, metavar="DEGREES", help="perspective, vertical field of view")
     add_scheduler_arguments(r)
     g = r.add_argument_group("Output")
@@ -138,12 +140,12 @@ def _check_camera_args(args) -> None:
 
 def cmd_render(args) -> int:
     from . import output
+    from . import tf as tfmod
     from .camera import default_camera
     from .device import open_device
     from .mesh import prepare
     from .readers import load
     from .render import Renderer
-    from . import tf as tfmod
 
     if args.scheduler == "help":
         from vfray.schedulers import describe
@@ -174,12 +176,7 @@ def cmd_render(args) -> int:
     t2 = time.perf_counter()
     camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
                             ortho=args.ortho, fov=args.fov)
-    if args.tf:
-        tf = tfmod.load(args.tf)
-    else:
-        import numpy as np
-
-        tf = tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
+    tf = tfmod.load(args.tf) if args.tf else tfmod.default_for(mesh)
     renderer = Renderer(mesh, device, max_steps=args.max_steps)
     build_s = renderer.warm_build(scheduler)
     runs = []
@@ -192,8 +189,10 @@ def cmd_render(args) -> int:
     stats = {"device": device.name, "device_info": device.info(), "scheduler": scheduler.label(),
              "scheduler_params": scheduler.params, "mesh_file": str(args.mesh), "scalar": mesh.scalar_name,
              "camera": camera.describe(), **stats,
-             "mesh": {k: mesh.counts.get(k, 0) for k in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")}
-             | {k: v for k, v in mesh.counts.items() if k not in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")},
+             "mesh": {k: mesh.counts.get(k, 0)
+                      for k in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")}
+             | {k: v for k, v in mesh.counts.items()
+                if k not in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")},
              "device_mesh_bytes": renderer.device_mesh_bytes,
              "device_mesh_bytes_per_tet": renderer.device_mesh_bytes / max(len(mesh.tets), 1)}
 
@@ -207,7 +206,8 @@ def cmd_render(args) -> int:
     if stats["rays"] == 0:
         print("vfray: warning: nothing of the mesh is in view; wrote an empty image", file=sys.stderr)
     if stats["lost_rays"]:
-        print(f"vfray: warning: {stats['lost_rays']} ray(s) not integrated in full {stats['lost_detail']}", file=sys.stderr)
+        print(f"vfray: warning: {stats['lost_rays']} ray(s) not integrated in full {stats['lost_detail']}",
+              file=sys.stderr)
     ts = stats["timings_s"]
     _log(args, f"vfray: {mesh.summary()}")
     _log(args, f"vfray: {out} {camera.width}x{camera.height} on {device.name}, {scheduler.label()}: "
@@ -221,7 +221,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
     try:
         if argv[:1] == ["compare"]:
-            from .compare import main as compare_main
+            from .study import main as compare_main
 
             return compare_main(argv[1:])
         args = build_parser().parse_args(argv)

@@ -25,13 +25,13 @@ from hypothesis import strategies as st
 
 import meshgen
 import reference
+import vfray.schedulers as S
 from helpers import TOL
 from vfray.camera import Camera
 from vfray.cli import main
 from vfray.mesh import from_arrays
 from vfray.output import read_exr
 from vfray.render import render
-import vfray.schedulers as S
 
 SAME = 1e-5   # max abs difference between schedulers (they write the same fragments)
 EPS32 = float(np.finfo(np.float32).eps)
@@ -356,19 +356,20 @@ class DeviceView:
 
     def __init__(self, mesh, cam, dev):
         import pyopencl as cl
+
         from vfray.render import Renderer
 
         r = Renderer(mesh, dev)
         points = np.empty((len(mesh.points), 4), np.float32)
         tets = np.empty((len(mesh.tets), 4), np.int32)
-        cl.enqueue_copy(r.queue, points, r.points_buf)
-        cl.enqueue_copy(r.queue, tets, r.tets_buf)
+        cl.enqueue_copy(r.queue, points, r.device_mesh.points)
+        cl.enqueue_copy(r.queue, tets, r.device_mesh.tets)
         r.queue.finish()
         self.points, self.scalar = points[:, :3].astype(np.float64), points[:, 3].astype(np.float64)
         self.tets = tets
         self.inverted = int((meshgen.signed_volumes(self.points, tets) < 0).sum())
         if self.inverted:
-            self.points = mesh.points[:, :3].astype(np.float64) - r.shift
+            self.points = r.device_mesh.centred_points()
             _note(f"the device holds {self.inverted} inverted tet(s); reference on the host's float32 mesh")
         self.camera = r.camera_struct(cam)[0]
         self.width, self.height = cam.width, cam.height
@@ -519,7 +520,8 @@ test_scene_similarity = FAST(_scene_test(similarity))
 # the barycentric path differ by up to ~6e-5 (cache-dependent rounding); see the closing note.
 # Not strict: whether the property's examples reach such a mesh varies between runs.
 test_scene_anisotropic = pytest.mark.xfail(
-    strict=False, reason="known bug: cached face parameters lose precision on needle meshes")(FAST(_scene_test(anisotropic)))
+    strict=False, reason="known bug: cached face parameters lose precision on needle meshes"
+)(FAST(_scene_test(anisotropic)))
 test_scene_unit_box_long = pytest.mark.slow(SLOW(_scene_test(identity)))
 test_scene_similarity_long = pytest.mark.slow(SLOW(_scene_test(similarity)))
 test_scene_anisotropic_long = pytest.mark.slow(SLOW(_scene_test(anisotropic)))

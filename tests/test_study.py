@@ -1,4 +1,5 @@
-"""`vfray compare`: the study harness on a tiny generated mesh — outputs, fields, tables, CSV, interruption and resume."""
+"""`vfray compare`: the study harness on a tiny generated mesh — outputs, fields, tables, CSV,
+interruption and resume."""
 
 import csv
 import json
@@ -8,9 +9,11 @@ import numpy as np
 import pytest
 
 import meshgen
-from vfray import compare
-from vfray.schedulers import names
+from vfray import datasets
 from vfray.errors import InputError, UsageError
+from vfray.schedulers import names
+from vfray.study import command as compare
+from vfray.study import measuring, results
 
 META_KEYS = {"date", "device", "host_cpu", "packages", "sizes", "schedulers", "repeat", "baseline_method",
              "load_average_start", "load_average_end"}
@@ -94,7 +97,7 @@ def test_full_study_on_tiny_mesh(tiny_mesh, tmp_path, device_spec):
 
 def test_interrupted_study_keeps_its_results_and_resumes(tiny_mesh, tmp_path, device_spec, monkeypatch):
     out = tmp_path / "study"
-    real = compare.measure
+    real = measuring.measure
     calls = []
 
     def flaky(*args, **kwargs):
@@ -103,8 +106,9 @@ def test_interrupted_study_keeps_its_results_and_resumes(tiny_mesh, tmp_path, de
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(compare, "measure", flaky)
-    monkeypatch.setattr(compare, "CONTENDED_CPU", float("inf"))  # a busy machine must not make --resume re-measure here
+    monkeypatch.setattr(measuring, "measure", flaky)
+    # a busy machine must not make --resume re-measure here
+    monkeypatch.setattr(measuring, "CONTENDED_CPU", float("inf"))
     code = study(tiny_mesh, out, device_spec, "--sizes", "16", "--schedulers", "ray,face,tile", "--caches", "none",
                  "--no-baseline")
     assert code == 130
@@ -112,7 +116,7 @@ def test_interrupted_study_keeps_its_results_and_resumes(tiny_mesh, tmp_path, de
     assert [r["label"] for r in first] == ["ray", "face"]  # what finished before the interrupt
     assert "Every configuration" in (out / "tables.md").read_text()
 
-    monkeypatch.setattr(compare, "measure", real)
+    monkeypatch.setattr(measuring, "measure", real)
     assert study(tiny_mesh, out, device_spec, "--sizes", "16", "--schedulers", "ray,face,tile", "--caches", "none",
                  "--no-baseline", "--resume") == 0
     again = json.loads((out / "results.json").read_text())["records"]
@@ -124,20 +128,20 @@ def test_resume_re_measures_contended_timings(tmp_path):
     meta = {"device": {"name": "dev", "platform": "p", "device_version": "v", "driver_version": "d"}, "host_cpu": "cpu",
             "packages": {}, "date": "now"}
     rec = {"dataset": "d", "size": 16, "label": "ray", "units": "all"}
-    res = compare.Results(tmp_path, dict(meta), resume=False)
+    res = results.Results(tmp_path, dict(meta), resume=False)
     res.add(dict(rec, contended=False))
     res.add(dict(rec, label="face", contended=True))
     res.add(dict(rec, units="1", contended=False))
     res.add(dict(rec, label="face", units="1", contended=False))  # replaces the baseline of another config
-    again = compare.Results(tmp_path, dict(meta), resume=True)
+    again = results.Results(tmp_path, dict(meta), resume=True)
     assert again.done() == {("d", 16, "ray", "all"), ("d", 16, "face", "1")}
     with pytest.raises(UsageError, match="measured on"):
-        compare.Results(tmp_path, dict(meta, device={"name": "other"}), resume=True)
+        results.Results(tmp_path, dict(meta, device={"name": "other"}), resume=True)
 
 
 def test_target_camera_is_the_issue_view():
     bounds = np.array([[-7.816, 0.0, 0.0], [14.362, 8.328, 5.724]])
-    cam = compare.camera_for(compare.VIEWS["bluntfin"], bounds, 512)
+    cam = datasets.camera("blunt_fin", bounds, 512)
     f, _r, u = cam.frame()
     np.testing.assert_allclose(f, [0, 0, -1], atol=1e-12)
     np.testing.assert_allclose(u, [0, 1, 0], atol=1e-12)
@@ -148,16 +152,16 @@ def test_target_camera_is_the_issue_view():
 
 def test_fit_view_fills_the_image():
     bounds = np.array([[-1.0, 0.0, -10.0], [1.0, 2.0, 10.0]])
-    cam = compare.camera_for(compare.View((0, 0, 1), (0, 1, 0), "fit"), bounds, 64)
+    cam = datasets.View((0, 0, 1), (0, 1, 0), "fit").camera(bounds, 64)
     assert cam.ortho == pytest.approx(0.51 * 2.0)
 
 
 def test_usage_errors(tmp_path):
     with pytest.raises(UsageError, match="unknown dataset"):
-        compare.main(["--datasets", "bluntfin,nosuch", "-o", str(tmp_path)])
+        compare.main(["--datasets", "blunt_fin,nosuch", "-o", str(tmp_path)])
     with pytest.raises(UsageError, match="unknown scheduler"):
         compare.main(["--schedulers", "warp", "-o", str(tmp_path)])
     with pytest.raises(UsageError, match="--sizes"):
         compare.main(["--sizes", "big", "-o", str(tmp_path)])
     with pytest.raises(InputError, match="file not found"):
-        compare.main(["--data", str(tmp_path), "--datasets", "slac", "-o", str(tmp_path / "o")])
+        compare.main(["--data", str(tmp_path), "--datasets", "slac_pillbox", "-o", str(tmp_path / "o")])
