@@ -2,4 +2,13 @@
 
 __version__ = "0.1.0"
 
-from .errors import VfrayError, InputError, MeshError, TransferFunctionError, CameraError, DeviceError, BuildError, OutputError  # noqa: F401
+from .errors import (  # noqa: F401
+    BuildError,
+    CameraError,
+    DeviceError,
+    InputError,
+    MeshError,
+    OutputError,
+    TransferFunctionError,
+    VfrayError,
+)

@@ -146,7 +146,8 @@ def data_dir() -> pathlib.Path:
 
 
 def paths(dataset, data=None) -> dict:
-    """mesh / q / mode of DATASET as absolute paths (None: absent or generated); a missing file is an InputError naming it."""
+    """mesh / q / mode of DATASET as absolute paths (None: absent or generated);
+    a missing file is an InputError naming it."""
     ds = get(dataset)
     data = pathlib.Path(data) if data is not None else data_dir()
     out = {}

@@ -148,7 +148,8 @@ def open_device(spec: str | None = None, *, sub_units: int | None = None) -> Dev
             subs = dev.create_sub_devices([cl.device_partition_property.BY_COUNTS, sub_units,
                                            cl.device_partition_property.BY_COUNTS_LIST_END])
         except Exception as exc:
-            raise DeviceError(f"device fission to {sub_units} compute unit(s) is not supported ({exc})", describe(dev)) from exc
+            raise DeviceError(f"device fission to {sub_units} compute unit(s) is not supported ({exc})",
+                              describe(dev)) from exc
         dev = subs[0]
     ctx = cl.Context([dev])
     queue = cl.CommandQueue(ctx, properties=cl.command_queue_properties.PROFILING_ENABLE)

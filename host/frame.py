@@ -17,7 +17,8 @@ from .kernels import Launcher
 
 
 class BufferPool:
-    """Device buffers of one renderer: per-frame ones, and named ones reused across frames (grown when a frame needs more)."""
+    """Device buffers of one renderer: per-frame ones, and named ones reused across frames
+    (grown when a frame needs more)."""
 
     def __init__(self, device: Device):
         self.device = device

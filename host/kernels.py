@@ -71,7 +71,8 @@ def kernel(program, name: str):
 
 
 class Launcher:
-    """Every enqueue and readback goes through here: one event per label, so `--stats` and the harness read device times."""
+    """Every enqueue and readback goes through here: one event per label,
+    so `--stats` and the harness read device times."""
 
     def __init__(self, queue):
         self.queue = queue

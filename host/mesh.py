@@ -36,7 +36,8 @@ class TetMesh:
         c = self.counts
         return (
             f"{self.source}: {c['points']:,} points, {c['tets']:,} tets, {c['faces']:,} faces "
-            f"({c['boundary_faces']:,} boundary), scalar {self.scalar_name} in [{self.scalar_range[0]:.6g}, {self.scalar_range[1]:.6g}]"
+            f"({c['boundary_faces']:,} boundary), scalar {self.scalar_name} "
+            f"in [{self.scalar_range[0]:.6g}, {self.scalar_range[1]:.6g}]"
         )
 
 
@@ -112,7 +113,8 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
     if dup.any():
         t = int(np.flatnonzero(dup)[0])
         u = int(next(x for x in other[t] if x >= 0 and (other[t] == x).sum() > 1))
-        raise MeshError(f"cells {min(t, u)} and {max(t, u)} have the same four vertices ({int(dup.sum())} duplicated cells)", source)
+        raise MeshError(f"cells {min(t, u)} and {max(t, u)} have the same four vertices "
+                        f"({int(dup.sum())} duplicated cells)", source)
     return nbr, len(starts)
 
 
@@ -220,7 +222,8 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     if bad.any():
         cell = int(np.flatnonzero(bad)[0])
         raise MeshError(
-            f"cell {cell} has vertex index out of range [0, {n}): {tets[cell].tolist()} ({int(bad.sum())} bad cells)", src
+            f"cell {cell} has vertex index out of range [0, {n}): {tets[cell].tolist()} ({int(bad.sum())} bad cells)",
+            src,
         )
     counts = {"tets_in": m, "dropped_nan": 0, "dropped_collapsed": 0, "welded": 0}
 
@@ -261,7 +264,8 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     tets = tets[distinct]
     counts["dropped_cells"] = counts["dropped_nan"] + counts["dropped_collapsed"]
     if len(tets) == 0:
-        raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)", src)
+        raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)",
+                        src)
 
     used = np.zeros(n, bool)
     used[tets.ravel()] = True

@@ -15,7 +15,8 @@ class Progress:
     def __init__(self, label: str, total: int, *, enabled: bool | None = None, delay: float = 0.5, stream=None,
                  notes: bool = False):
         self.stream = stream or sys.stderr
-        self.enabled = (self.stream.isatty() if hasattr(self.stream, "isatty") else False) if enabled is None else enabled
+        self.enabled = ((self.stream.isatty() if hasattr(self.stream, "isatty") else False)
+                        if enabled is None else enabled)
         self.label, self.total, self.delay, self.notes = label, max(int(total), 1), delay, notes
         self.t0 = time.perf_counter()
         self.done, self.text, self.width = 0, "", 0
@@ -34,7 +35,8 @@ class Progress:
             return
         frac = min(self.done / self.total, 1.0)
         bar = "#" * int(30 * frac)
-        line = f"vfray: {self.label} [{bar:<30}] {self.done}/{self.total} {el:6.1f} s" + (f"  {self.text}" if self.text else "")
+        line = (f"vfray: {self.label} [{bar:<30}] {self.done}/{self.total} {el:6.1f} s"
+                + (f"  {self.text}" if self.text else ""))
         self.stream.write("\r" + line.ljust(self.width))
         self.stream.flush()
         self.width = len(line)

@@ -30,7 +30,7 @@ def grid_cells_mesh(keep, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
     """
     keep = np.asarray(keep, dtype=bool)
     nx, ny, nz = keep.shape
-    axes = [np.linspace(l, h, n + 1) for l, h, n in zip(lo, hi, (nx, ny, nz))]
+    axes = [np.linspace(start, stop, n + 1) for start, stop, n in zip(lo, hi, (nx, ny, nz))]
     gx, gy, gz = np.meshgrid(*axes, indexing="ij")
     points = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
 

@@ -121,7 +121,9 @@ def load(path) -> TransferFunction:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise TransferFunctionError(f"transfer function is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", str(path)) from None
+        raise TransferFunctionError(
+            f"transfer function is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", str(path)
+        ) from None
     return from_dict(data, str(path))
 
 

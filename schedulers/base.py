@@ -187,7 +187,8 @@ def param_table(cls) -> str:
 
 
 def register(cls):
-    """Class decorator: check CLS against the Protocol, add it to the registry, append its parameter table to its docstring."""
+    """Class decorator: check CLS against the Protocol, add it to the registry,
+    append its parameter table to its docstring."""
     missing = [m for m in PROTOCOL_METHODS if not callable(getattr(cls, m, None))]
     if missing:
         raise TypeError(f"scheduler class {cls.__name__} does not implement {', '.join(missing)} "

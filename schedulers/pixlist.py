@@ -1,4 +1,5 @@
-"""`pixlist`: VFRay-CPU-GPU (seed §5.2) — the host scan-converts visible faces into pixLists, overlapped with the device."""
+"""`pixlist`: VFRay-CPU-GPU (seed §5.2) — the host scan-converts visible faces into pixLists,
+overlapped with the device."""
 
 from __future__ import annotations
 

@@ -11,6 +11,7 @@ from vfray.progress import wait_events
 
 from .base import Param, SchedulerBase, Work, register
 
+
 def _morton(i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Interleave the bits of tile coordinates so consecutive tiles stay close on screen."""
     out = np.zeros_like(i, dtype=np.int64)
@@ -68,7 +69,7 @@ class TileScheduler(SchedulerBase):
 
     Seed §6.4 (VFRay-Cell-Tile).  The group's work-items stride over each face's box in
     turn; with `face_cache=hash` the group shares one face-buffer cache in __local memory,
-    kept across the whole set and flushed between sets."""
+    kept across the whole set and flushed between sets."""  # noqa: E501 (the summary line is `--scheduler help` text)
 
     name = "tile"
     PARAMS = (

@@ -6,7 +6,7 @@ Each table replaces the text between its `BEGIN GENERATED <name>` and `END GENER
     python scripts/gen_special_coeffs.py            # rewrite the headers
     python scripts/gen_special_coeffs.py --check    # exit 1 if the headers differ from a fresh generation
     python scripts/gen_special_coeffs.py --report   # also print the float64 approximation errors
-"""
+"""  # noqa: E501 (the first line is the --help description)
 
 from __future__ import annotations
 
@@ -47,13 +47,15 @@ def f32(v: float) -> str:
 
 
 def split_hi_lo(v: float) -> tuple[float, float]:
-    """v = hi + lo with hi = float32(v): the constant term is carried to ~2^-48 so Horner's last add is the only rounding."""
+    """v = hi + lo with hi = float32(v): the constant term is carried to ~2^-48
+    so Horner's last add is the only rounding."""
     hi = float(np.float32(v))
     return hi, float(np.float32(v - hi))
 
 
 def fit_poly(f, lo: float, hi: float, deg: int, centre: float):
-    """Near-minimax fit of f on [lo, hi] in powers of x - centre: least squares on Chebyshev points, weighted by 1/f (relative)."""
+    """Near-minimax fit of f on [lo, hi] in powers of x - centre:
+    least squares on Chebyshev points, weighted by 1/f (relative)."""
     k = np.arange(16 * deg + 16)
     x = lo + (hi - lo) * (np.cos(np.pi * (k + 0.5) / len(k)) + 1) / 2
     y = f(x)
@@ -93,18 +95,21 @@ def special_tables(report: list) -> dict[str, str]:
     report.append(f"erfcx pieces [0,{ERFCX_X_ASYM}) deg {ERFCX_DEG}: max rel approx err {worst:.2e}")
     # the tail's constant is pinned to 1/sqrt(pi) at w = 0 (x -> inf)
     ca = _pinned(_erfcx_asym, 1 / ERFCX_X_ASYM**2, ERFCX_ASYM_DEG, 1 / np.sqrt(np.pi))
-    report.append(f"erfcx tail x>={ERFCX_X_ASYM} deg {ERFCX_ASYM_DEG} in 1/x^2: max rel approx err {_tail_err(_erfcx_asym, ca, 1 / ERFCX_X_ASYM**2):.2e}")
+    report.append(f"erfcx tail x>={ERFCX_X_ASYM} deg {ERFCX_ASYM_DEG} in 1/x^2: "
+                  f"max rel approx err {_tail_err(_erfcx_asym, ca, 1 / ERFCX_X_ASYM**2):.2e}")
     hi0, lo0 = split_hi_lo(ca[0])
     lines = [
         f"#define SF_ERFCX_NPIECE {n_e}      /* pieces of width {H} on [0, {ERFCX_X_ASYM:g}) */",
         f"#define SF_ERFCX_X_ASYM {f32(ERFCX_X_ASYM)}",
         f"#define SF_ERFCX_DEG {ERFCX_DEG}",
         f"#define SF_ERFCX_TAIL_DEG {ERFCX_ASYM_DEG}",
-        f"/* row i: erfcx(x) on [{H}i, {H}(i+1)) = c0_hi + (c0_lo + t (c1 + t (c2 + ... c{ERFCX_DEG}))), t = x - {H}(i + 1/2) */",
+        f"/* row i: erfcx(x) on [{H}i, {H}(i+1)) = c0_hi + (c0_lo + t (c1 + t (c2 + ... c{ERFCX_DEG}))), "
+        f"t = x - {H}(i + 1/2) */",
         f"__constant float SF_ERFCX_PIECE[{n_e}][{ERFCX_DEG + 2}] = {{",
         *[_row(r) for r in rows],
         "};",
-        f"/* x >= {ERFCX_X_ASYM:g}: x erfcx(x) = h(w), w = 1/x^2, h(0) = 1/sqrt(pi); layout c0_hi, c0_lo, c1..c{ERFCX_ASYM_DEG} */",
+        f"/* x >= {ERFCX_X_ASYM:g}: x erfcx(x) = h(w), w = 1/x^2, h(0) = 1/sqrt(pi); "
+        f"layout c0_hi, c0_lo, c1..c{ERFCX_ASYM_DEG} */",
         f"__constant float SF_ERFCX_TAIL[{ERFCX_ASYM_DEG + 2}] = {{{', '.join(f32(v) for v in [hi0, lo0, *ca[1:]])}}};",
     ]
     out["erfcx"] = "\n".join(lines)
@@ -121,7 +126,8 @@ def special_tables(report: list) -> dict[str, str]:
         rows.append([hi0, lo0, *c[1:]])
     report.append(f"dawson pieces [{DAW_Y_SMALL},{DAW_Y_ASYM}) deg {DAW_DEG}: max rel approx err {worst:.2e}")
     cq = _pinned(_daw_asym, 1 / DAW_Y_ASYM**2, DAW_ASYM_DEG, 0.5)
-    report.append(f"dawson tail y>={DAW_Y_ASYM} deg {DAW_ASYM_DEG} in 1/y^2: max rel approx err {_tail_err(_daw_asym, cq, 1 / DAW_Y_ASYM**2):.2e}")
+    report.append(f"dawson tail y>={DAW_Y_ASYM} deg {DAW_ASYM_DEG} in 1/y^2: "
+                  f"max rel approx err {_tail_err(_daw_asym, cq, 1 / DAW_Y_ASYM**2):.2e}")
     lines = [
         f"#define SF_DAW_Y_SMALL {f32(DAW_Y_SMALL)}",
         f"#define SF_DAW_NPIECE {n_d}        /* pieces of width {H} on [{DAW_Y_SMALL}, {DAW_Y_ASYM:g}) */",
@@ -181,8 +187,10 @@ def _fit_small_dawson(report: list):
 # With s = (x_f + x_b)/2, delta = (x_b - x_f)/2 the optical depth along the piece is
 #   phi(u) = s u - delta u (1 - u),  u in [0, 1],
 # so w_f = int_0^1 (1 - e^{-phi}) du = sum_k (-1)^{k+1}/k! int phi^k du, and
-#   int phi^k du = sum_m C(k, m) s^{k-m} (-delta)^m int u^k (1-u)^m du = sum_m C(k,m) s^{k-m} (-delta)^m k! m! / (k+m+1)!.
-# alpha = w_f + w_b = 1 - e^{-s} = sum_k (-1)^{k+1} s^k / k!.  The kernel evaluates alpha and D = w_f - w_b = 2 w_f - alpha,
+#   int phi^k du = sum_m C(k, m) s^{k-m} (-delta)^m int u^k (1-u)^m du
+#                = sum_m C(k,m) s^{k-m} (-delta)^m k! m! / (k+m+1)!.
+# alpha = w_f + w_b = 1 - e^{-s} = sum_k (-1)^{k+1} s^k / k!.
+# The kernel evaluates alpha and D = w_f - w_b = 2 w_f - alpha,
 # then w_f = (alpha + D)/2, w_b = (alpha - D)/2: both are >= alpha/3 for small depth, so neither subtraction cancels.
 
 def _series(kmax: int):
@@ -191,7 +199,8 @@ def _series(kmax: int):
         sg = Fraction((-1) ** (k + 1), factorial(k))
         for m in range(k + 1):
             key = (k - m, m)  # power of s, power of delta
-            wf[key] = wf.get(key, 0) + sg * comb(k, m) * (-1) ** m * Fraction(factorial(k) * factorial(m), factorial(k + m + 1))
+            wf[key] = wf.get(key, 0) + sg * comb(k, m) * (-1) ** m * Fraction(
+                factorial(k) * factorial(m), factorial(k + m + 1))
     alpha = {(k, 0): Fraction((-1) ** (k + 1), factorial(k)) for k in range(1, kmax + 1)}
     D = {key: 2 * wf.get(key, 0) - alpha.get(key, 0) for key in set(wf) | set(alpha)}
     return alpha, D
@@ -200,7 +209,9 @@ def _series(kmax: int):
 def ea_series(report: list, s0: float = EA_S_POLY, suffix: str = "", macro: str = "EA_S_POLY") -> str:
     alpha, D = _series(16)
     # Term s^j delta^m contributes at most |c| s0^(j+m) (|delta| <= s); weights are >= s/3.
-    keep = lambda c: {k: v for k, v in c.items() if v != 0 and 3 * abs(float(v)) * s0 ** sum(k) > EA_SERIES_TOL * s0}
+    def keep(c):
+        return {k: v for k, v in c.items() if v != 0 and 3 * abs(float(v)) * s0 ** sum(k) > EA_SERIES_TOL * s0}
+
     ka, kd = keep(alpha), keep(D)
     assert all(m == 0 for _, m in ka) and min(j for j, _ in ka) == 1
     na = max(j for j, _ in ka)
@@ -221,13 +232,16 @@ def ea_series(report: list, s0: float = EA_S_POLY, suffix: str = "", macro: str 
         return expr
 
     lines = [
-        f"#define {macro} {f32(s0)}   /* s <= this: series; terms below {EA_SERIES_TOL:g} of the weight at s = {macro} dropped */",
-        f"/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, {na} terms; s + ... leaves one rounding on the leading term */",
+        f"#define {macro} {f32(s0)}   /* s <= this: series; "
+        f"terms below {EA_SERIES_TOL:g} of the weight at s = {macro} dropped */",
+        f"/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, {na} terms; "
+        "s + ... leaves one rounding on the leading term */",
         f"inline float ea_series_alpha{suffix}(float s)",
         "{",
         f"    return s + s * (s * ({horner([float(alpha[(j, 0)]) for j in range(2, na + 1)], 's')}));",
         "}",
-        f"/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; {n_terms - na} terms */",
+        "/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), "
+        f"exact rational Taylor coefficients; {n_terms - na} terms */",
         f"inline float ea_series_D{suffix}(float s, float delta)",
         "{",
         f"    float D = {horner(polys[mmax], 's')};",
@@ -241,7 +255,8 @@ def ea_series(report: list, s0: float = EA_S_POLY, suffix: str = "", macro: str 
 
 
 def ea_gauss(report: list) -> str:
-    """Gauss-Legendre on [0,1] for w_f = int (1-u) tau(u) e^{-phi(u)} du, w_b = int u tau(u) e^{-phi(u)} du (positive integrands)."""
+    """Gauss-Legendre on [0,1] for w_f = int (1-u) tau(u) e^{-phi(u)} du, w_b = int u tau(u) e^{-phi(u)} du
+    (positive integrands)."""
     nodes, weights, regimes = [], [], []
     first = 0
     for smax, n in EA_GAUSS:
@@ -253,7 +268,8 @@ def ea_gauss(report: list) -> str:
             weights.append((Wi * (1 - ui), Wi * ui))
         regimes.append((smax, first, n))
         first += n
-    lines = ["/* node i: (u - u^2/2, u^2/2, 1 - u, u); weight i: (W (1-u), W u), W the Gauss-Legendre weight on [0,1] */"]
+    lines = ["/* node i: (u - u^2/2, u^2/2, 1 - u, u); "
+             "weight i: (W (1-u), W u), W the Gauss-Legendre weight on [0,1] */"]
     lines.append(f"__constant float4 EA_GL_NODE[{len(nodes)}] = {{")
     lines += ["    (float4)(" + ", ".join(f32(v) for v in nd) + ")," for nd in nodes]
     lines.append("};")

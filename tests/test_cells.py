@@ -1,12 +1,13 @@
-"""Conforming splits into tets: the 5-tet structured grid, every vertex numbering of hex/wedge/pyramid, then through files."""
+"""Conforming splits into tets: the 5-tet structured grid, every vertex numbering of hex/wedge/pyramid,
+then through files."""
 
 import itertools
 
 import meshio
 import numpy as np
 import pytest
-from helpers import hex_block
 
+from helpers import hex_block
 from vfray.mesh import FACE_VERTS, adjacency, from_arrays, load_tet_mesh, prepare
 from vfray.readers import load, split_hexahedra, split_pyramids, split_structured, split_wedges
 

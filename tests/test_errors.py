@@ -9,13 +9,13 @@ import pytest
 import meshgen
 import reference
 from helpers import TOL, assert_image_close, hex_block
+from vfray import tf as tfmod
 from vfray.camera import Camera
 from vfray.cli import main
 from vfray.errors import BuildError, DeviceError, TransferFunctionError
 from vfray.kernels import build
 from vfray.mesh import from_arrays, load_tet_mesh
 from vfray.render import Renderer, render
-from vfray import tf as tfmod
 
 
 def test_kernel_build_failure_carries_the_log(tmp_path, dev):
@@ -83,7 +83,8 @@ def test_hex_mesh_renders_without_cracks(tmp_path, dev):
     """A hexahedral mesh, split conformingly at load, against the reference of the same tets: no lost ray."""
     pts, hexes = hex_block(3, 3, 2, seed=1)
     path = tmp_path / "hex.vtu"
-    meshio.write_points_cells(str(path), pts, [("hexahedron", hexes)], point_data={"T": pts[:, 0] + pts[:, 1] * pts[:, 2]})
+    meshio.write_points_cells(str(path), pts, [("hexahedron", hexes)],
+                              point_data={"T": pts[:, 0] + pts[:, 1] * pts[:, 2]})
     mesh = load_tet_mesh(str(path), scalar="T")
     lo, hi = mesh.bounds
     c = 0.5 * (lo + hi)

@@ -42,8 +42,9 @@ def ea_alpha(x_f, x_b):
 
 
 def ea_weights(x_f, x_b):
-    """(w_f, w_b) in float64.  s <= 2: 64-node Gauss-Legendre on w_f = int (1 - e^-phi), w_b = int e^-phi (1 - e^-(s-phi))
-    with expm1 (exact to ~1e-15 there, no cancellation); s > 2: the erfcx / Dawson closed forms (zeta <= e^-2, no cancellation)."""
+    """(w_f, w_b) in float64.  s <= 2: 64-node Gauss-Legendre on w_f = int (1 - e^-phi),
+    w_b = int e^-phi (1 - e^-(s-phi)) with expm1 (exact to ~1e-15 there, no cancellation);
+    s > 2: the erfcx / Dawson closed forms (zeta <= e^-2, no cancellation)."""
     x_f = np.asarray(x_f, float)
     x_b = np.asarray(x_b, float)
     s = 0.5 * x_f + 0.5 * x_b
@@ -114,7 +115,9 @@ def weight_errors(out, xy):
     alpha = ea_alpha(xy[:, 0], xy[:, 1])
     o = out.astype(float)
     with np.errstate(all="ignore"):
-        rel = lambda got, ref: np.where(ref > WEIGHT_REL_FLOOR, np.abs(got - ref) / ref, 0.0)
+        def rel(got, ref):
+            return np.where(ref > WEIGHT_REL_FLOOR, np.abs(got - ref) / ref, 0.0)
+
         return {
             "abs_wf": np.abs(o[:, 0] - wf), "abs_wb": np.abs(o[:, 1] - wb),
             "rel_wf": rel(o[:, 0], wf), "rel_wb": rel(o[:, 1], wb),
@@ -133,12 +136,14 @@ def check_weights(out, xy, what=""):
     for key, tol in (("abs_wf", WEIGHT_ABS), ("abs_wb", WEIGHT_ABS), ("rel_wf", WEIGHT_REL), ("rel_wb", WEIGHT_REL),
                      ("rel_alpha", ALPHA_REL)):
         i = int(np.argmax(err[key]))
-        assert err[key][i] <= tol, f"{what}: {key} = {err[key][i]:.3g} > {tol:g} at (x_f, x_b) = {tuple(np.asarray(xy)[i])}, got {out[i]}"
+        assert err[key][i] <= tol, (f"{what}: {key} = {err[key][i]:.3g} > {tol:g} "
+                                    f"at (x_f, x_b) = {tuple(np.asarray(xy)[i])}, got {out[i]}")
     return err
 
 
 def grid_pairs():
-    """{0} U log-spaced [1e-12, 1e6], all ordered pairs; equal and nearly equal pairs; strips across the regime boundaries."""
+    """{0} U log-spaced [1e-12, 1e6], all ordered pairs; equal and nearly equal pairs;
+    strips across the regime boundaries."""
     v = np.concatenate([[0.0], np.logspace(-12, 6, 145)]).astype(np.float32)
     XF, XB = np.meshgrid(v, v)
     parts = [np.stack([XF.ravel(), XB.ravel()], 1)]
@@ -165,7 +170,9 @@ def test_twin_matches_mpmath():
            (1e6, 1e-12), (1e-12, 1e6), (1e4, 1e4 * (1 + 1e-7))]
     for x_f, x_b in pts:
         f, b = mp.mpf(x_f), mp.mpf(x_b)
-        phi = lambda u: f * u + (b - f) * u * u / 2
+        def phi(u):
+            return f * u + (b - f) * u * u / 2
+
         cuts = [0, 1 / max(f, b, 1), 1] if max(f, b) > 1 else [0, 1]
         wf = mp.quad(lambda u: -mp.expm1(-phi(u)), cuts)
         wb = mp.quad(lambda u: u * (f * (1 - u) + b * u) * mp.exp(-phi(u)), cuts)
@@ -270,11 +277,13 @@ pair = st.one_of(
     st.tuples(st.floats(-12.0, 6.0), st.integers(-64, 64)).map(
         lambda t: (float(np.float32(10.0 ** t[0])), float(np.float32(10.0 ** t[0] * (1 + t[1] * 2.0**-23))))),
     # thin-to-thick: one end near a regime boundary
-    st.tuples(st.sampled_from([0.25, 1.0, 2.0]), st.floats(0.0, 1.0)).map(lambda t: (2 * t[0] * (1 - t[1]), 2 * t[0] * t[1])),
+    st.tuples(st.sampled_from([0.25, 1.0, 2.0]), st.floats(0.0, 1.0)).map(
+        lambda t: (2 * t[0] * (1 - t[1]), 2 * t[0] * t[1])),
 )
 
 
-@settings(max_examples=10, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=10, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(st.lists(pair, min_size=200, max_size=200))
 def test_ea_weights_hypothesis(dev, prog, pairs):
     """200 generated pairs per example, batched into one kernel launch."""
@@ -304,8 +313,9 @@ def test_cost_per_regime(dev, prog, capsys):
         return best * 1e9
 
     rows = []
-    for name, lo, hi, r in (("series", 1e-3, 0.24, (0, 1)), ("gauss6", 0.26, 0.99, (0, 1)), ("gauss8", 1.01, 1.99, (0, 1)),
-                            ("closed inc", 3, 50, (0.55, 1)), ("closed dec", 3, 50, (0, 0.45))):
+    for name, lo, hi, r in (("series", 1e-3, 0.24, (0, 1)), ("gauss6", 0.26, 0.99, (0, 1)),
+                            ("gauss8", 1.01, 1.99, (0, 1)), ("closed inc", 3, 50, (0.55, 1)),
+                            ("closed dec", 3, 50, (0, 0.45))):
         s = rng.uniform(lo, hi, n)
         u = rng.uniform(*r, n)
         xy = np.ascontiguousarray(np.stack([2 * s * (1 - u), 2 * s * u], 1), np.float32)

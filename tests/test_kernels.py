@@ -20,7 +20,8 @@ def prog(dev):
 
 
 def _buf(dev, arr):
-    return cl.Buffer(dev.context, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR, hostbuf=np.ascontiguousarray(arr))
+    return cl.Buffer(dev.context, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
+                     hostbuf=np.ascontiguousarray(arr))
 
 
 def test_camera_struct_matches_dtype(dev, prog):

@@ -147,7 +147,8 @@ def test_weld():
     assert tm.nbr[0, 0] >= 0 and (dets(tm) > 0).all()
     # a tet whose two points merge collapses and is dropped
     pts = np.vstack([PTS, PTS[3] + [0, 0, 1e-9]])
-    tm = prepare(mesh(points=pts, tets=np.array([[0, 1, 2, 3], [1, 2, 3, 5], [4, 1, 3, 2]]), values=np.arange(6.0)), weld=1e-6)
+    tm = prepare(mesh(points=pts, tets=np.array([[0, 1, 2, 3], [1, 2, 3, 5], [4, 1, 3, 2]]), values=np.arange(6.0)),
+                 weld=1e-6)
     assert tm.counts["welded"] == 1 and tm.counts["dropped_collapsed"] == 1 and tm.counts["tets"] == 2
     assert tm.counts["faces"] == 7
 
@@ -166,7 +167,8 @@ def test_duplicate_cells():
 def test_non_manifold_face():
     pts = np.vstack([PTS, [1, 1, -1]])
     tets = np.array([[0, 1, 2, 3], [4, 1, 3, 2], [5, 1, 2, 3]])
-    with pytest.raises(MeshError, match=r"non-manifold.*face \(1, 2, 3\) is shared by 3 tets \[0, 1, 2\].*\(test\.vtu\)"):
+    with pytest.raises(MeshError,
+                       match=r"non-manifold.*face \(1, 2, 3\) is shared by 3 tets \[0, 1, 2\].*\(test\.vtu\)"):
         prepare(mesh(points=pts, tets=tets, values=np.arange(6.0)))
 
 
@@ -234,7 +236,8 @@ def test_random_delaunay_meshes(seed):
     assert tm.counts["faces"] == (4 * len(tets) + len(hull.simplices)) // 2
     assert dets(tm).sum() / 6 == pytest.approx(hull.volume, rel=1e-5)
     # each boundary half-face faces outward: the hull's centre lies behind it
-    faces = tm.points[:, :3][tm.tets[tm.boundary // 4][np.arange(len(tm.boundary))[:, None], FACE_VERTS[tm.boundary % 4]]]
+    faces = tm.points[:, :3][tm.tets[tm.boundary // 4][np.arange(len(tm.boundary))[:, None],
+                                                       FACE_VERTS[tm.boundary % 4]]]
     normal = np.cross(faces[:, 1] - faces[:, 0], faces[:, 2] - faces[:, 0])
     assert (np.einsum("ij,ij->i", normal, faces[:, 0] - pts.mean(axis=0)) > 0).all()
 

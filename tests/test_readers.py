@@ -325,7 +325,8 @@ def test_missing_and_unknown(tmp_path, data_dir):
 
 
 def test_q_dims_differ_from_grid(data_dir):
-    with pytest.raises(InputError, match=r"q file dims \(57, 33, 25\) differ from the grid's \(40, 32, 32\).*combq\.bin"):
+    with pytest.raises(InputError,
+                       match=r"q file dims \(57, 33, 25\) differ from the grid's \(40, 32, 32\).*combq\.bin"):
         load(data_dir / "blunt_fin/bluntfinxyz.bin", q=data_dir / "combustor/combq.bin")
 
 

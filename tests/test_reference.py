@@ -11,7 +11,8 @@ import pytest
 import scipy.integrate
 import scipy.optimize
 import scipy.spatial
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))  # tests/ is not a package: any --import-mode
 import meshgen  # noqa: E402

@@ -1,9 +1,11 @@
-"""vfray.datasets: the registry's names, errors, the synthetic cube-1m and the fixed views (as compare.py computed them)."""
+"""vfray.datasets: the registry's names, errors, the synthetic cube-1m
+and the fixed views (as compare.py computed them)."""
 
 import numpy as np
 import pytest
 
-from vfray import datasets, tf as tfmod
+from vfray import datasets
+from vfray import tf as tfmod
 from vfray.errors import InputError, UsageError
 
 # Each paper dataset's bounds and its view at 512² as host/compare.py's camera_for computed them (same floats).
@@ -12,7 +14,8 @@ VIEWS_512 = {
                   [3.273228168487549, 4.163779258728027, 51.60540364450693], [0.0, 1.0, 0.0], 11.088975429534912),
     "lox_post": ([[-14.986842155456543, -14.996709823608398, 0.0], [15.0, 14.996709823608398, 4.820525169372559]],
                  [0.006578922271728516, 73.93349333553431, 45.095764961957016], [0.0, 0.0, 1.0], 14.996709823608398),
-    "combustor": ([[0.0, -5.662140846252441, 23.33116912841797], [16.510000228881836, 5.662140846252441, 36.19499969482422]],
+    "combustor": ([[0.0, -5.662140846252441, 23.33116912841797],
+                   [16.510000228881836, 5.662140846252441, 36.19499969482422]],
                   [35.7334183185537, 27.47841820411278, 57.24150261573388], [0.0, 1.0, 0.0], 10.831407279871344),
     "slac_pillbox": ([[-0.00871338415890932, 0.0, -0.675000011920929], [0.00871338415890932, 0.0999998152256012,
                       0.675000011920929]], [0.0, 0.0499999076128006, 2.7076216276815153], [0.0, 1.0, 0.0],

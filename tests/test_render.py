@@ -72,7 +72,8 @@ def test_non_convex_against_reference(dev, shape, sched, cache, tmp_path):
     """Rays leave and re-enter: every segment is composited in depth order, under every scheduler."""
     pts, tets = meshgen.block_with_hole(n=3, nz=2) if shape == "hole" else meshgen.u_shape(n=3, nz=1)
     s = pts[:, 0] * 1.5 + pts[:, 2]
-    tf = {"color": [[0, 1, 0.2, 0], [1.2, 0, 1, 0.3], [2.5, 0.1, 0.2, 1]], "extinction": [[0, 2.0], [1.0, 6.0], [2.5, 1.0]]}
+    tf = {"color": [[0, 1, 0.2, 0], [1.2, 0, 1, 0.3], [2.5, 0.1, 0.2, 1]],
+          "extinction": [[0, 2.0], [1.0, 6.0], [2.5, 1.0]]}
     cam = Camera(eye=(3.0, 0.6, 0.5), center=(0.5, 0.45, 0.5), up=(0, 0, 1), width=19, height=15, ortho=0.8)
     ref = _ref((pts, tets, s), tf, cam)
     res = _render(dev, (pts, tets, s), tf, cam, sched, cache)

@@ -125,7 +125,8 @@ def test_tile_sets_cover_every_visible_set_once_in_balanced_sets():
     tj = np.clip((first_px[entries[:, 0], 1] + 0.5) * R // H, 0, R - 1).astype(np.int64)
     assert np.all(np.diff(tile._morton(ti, tj)) >= 0)
     # balance: each set holds about total / n_sets pixels (one band more at most), huge faces cut into bands
-    est = count[entries[:, 0]] * (entries[:, 2] - entries[:, 1]) // np.maximum(bbox[entries[:, 0], 3] - bbox[entries[:, 0], 1], 1)
+    est = (count[entries[:, 0]] * (entries[:, 2] - entries[:, 1])
+           // np.maximum(bbox[entries[:, 0], 3] - bbox[entries[:, 0], 1], 1))
     per_set = np.add.reduceat(est, start[:-1])
     target = count.sum() // n_sets
     assert per_set.max() <= 2 * target + est.max() and len(per_set) >= n_sets // 2

@@ -1,4 +1,5 @@
-"""Conforming splits into tetrahedra: the 5-tet structured checkerboard, and hexahedra, wedges and pyramids by the lowest-id rule."""
+"""Conforming splits into tetrahedra: the 5-tet structured checkerboard,
+and hexahedra, wedges and pyramids by the lowest-id rule."""
 
 from __future__ import annotations
 
@@ -95,7 +96,8 @@ def split_hexahedra(hexes: np.ndarray) -> np.ndarray:
 # _WEDGE_TO_MIN[k][i]: the local vertex that becomes vertex i when vertex k is moved to position 0
 # (rotations of the triangle, and the flip that swaps the two triangles).
 _WEDGE_TO_MIN = np.array(
-    [[0, 1, 2, 3, 4, 5], [1, 2, 0, 4, 5, 3], [2, 0, 1, 5, 3, 4], [3, 5, 4, 0, 2, 1], [4, 3, 5, 1, 0, 2], [5, 4, 3, 2, 1, 0]]
+    [[0, 1, 2, 3, 4, 5], [1, 2, 0, 4, 5, 3], [2, 0, 1, 5, 3, 4],
+     [3, 5, 4, 0, 2, 1], [4, 3, 5, 1, 0, 2], [5, 4, 3, 2, 1, 0]]
 )
 
 

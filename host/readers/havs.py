@@ -27,7 +27,8 @@ def read(path: str) -> Mesh:
     except (IndexError, ValueError) as exc:
         raise InputError("HAVS .off header must be 'numVerts numTets'", path) from exc
     if len(tokens) < 2 + 4 * nv + 4 * nt:
-        raise InputError(f"HAVS .off file is truncated: {nv} verts and {nt} tets need {2 + 4 * nv + 4 * nt} values, found {len(tokens)}", path)
+        raise InputError(f"HAVS .off file is truncated: {nv} verts and {nt} tets need {2 + 4 * nv + 4 * nt} values, "
+                         f"found {len(tokens)}", path)
     try:
         verts = np.array(tokens[2 : 2 + 4 * nv], dtype=np.float64).reshape(nv, 4)
         tets = np.array(tokens[2 + 4 * nv : 2 + 4 * nv + 4 * nt], dtype=np.int64).reshape(nt, 4)

@@ -1,4 +1,5 @@
-"""Every other format through meshio (.vtu, .vtk, .msh, ...): tets as read, hexahedra/wedges/pyramids split, surfaces ignored."""
+"""Every other format through meshio (.vtu, .vtk, .msh, ...): tets as read, hexahedra/wedges/pyramids split,
+surfaces ignored."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from ..errors import InputError, MeshError
 from .base import Mesh, scalars_from
 from .cells import split_hexahedra, split_pyramids, split_wedges
 
-_SPLITTERS = {"tetra": (4, None), "hexahedron": (8, split_hexahedra), "wedge": (6, split_wedges), "pyramid": (5, split_pyramids)}
+_SPLITTERS = {"tetra": (4, None), "hexahedron": (8, split_hexahedra), "wedge": (6, split_wedges),
+              "pyramid": (5, split_pyramids)}
 # meshio's higher-order volume cells list their corner nodes first (VTK / Gmsh convention).
 _HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
 _LAGRANGE = {
@@ -23,7 +25,9 @@ _LAGRANGE = {
     "VTK_LAGRANGE_WEDGE": "wedge",
     "VTK_LAGRANGE_PYRAMID": "pyramid",
 }
-_IGNORABLE = re.compile(r"^(vertex|line\d*|triangle\d*|quad\d*|polygon\d*|VTK_LAGRANGE_(CURVE|TRIANGLE|QUADRILATERAL))$")
+_IGNORABLE = re.compile(
+    r"^(vertex|line\d*|triangle\d*|quad\d*|polygon\d*|VTK_LAGRANGE_(CURVE|TRIANGLE|QUADRILATERAL))$"
+)
 
 
 def extensions() -> dict:

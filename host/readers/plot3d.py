@@ -1,4 +1,5 @@
-"""PLOT3D grid and q (solution) files: single block, float32, no record markers, big-endian or little (README "Formats")."""
+"""PLOT3D grid and q (solution) files: single block, float32, no record markers,
+big-endian or little (README "Formats")."""
 
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ _PAD = 512
 
 
 def _header(raw: bytes, path: str, what: str, need, max_pad: int) -> tuple[str, tuple[int, int, int], str]:
-    """Byte order, dims and layout of a PLOT3D file, chosen so that the dims fit the file size (plus < max_pad bytes)."""
+    """Byte order, dims and layout of a PLOT3D file,
+    chosen so that the dims fit the file size (plus < max_pad bytes)."""
     if len(raw) < 12:
         raise InputError(f"PLOT3D {what} file is too short ({len(raw)} bytes) to hold its dimensions", path)
     tried = []
@@ -32,7 +34,8 @@ def _header(raw: bytes, path: str, what: str, need, max_pad: int) -> tuple[str, 
                 return order, dims, layout
     dims = tried[0]
     if min(dims) <= 0:
-        raise InputError(f"PLOT3D {what} dimensions {dims} are not positive (not a single-block big-endian PLOT3D file?)", path)
+        raise InputError(f"PLOT3D {what} dimensions {dims} are not positive "
+                         "(not a single-block big-endian PLOT3D file?)", path)
     n = dims[0] * dims[1] * dims[2]
     sizes = " or ".join(f"{s:,}" for _, s in need(n))
     raise InputError(

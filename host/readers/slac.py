@@ -1,4 +1,5 @@
-"""SLAC Omega3P NetCDF-3 meshes (coords + tetrahedron tables) and their mode files of per-vertex fields (README "slac_pillbox")."""
+"""SLAC Omega3P NetCDF-3 meshes (coords + tetrahedron tables)
+and their mode files of per-vertex fields (README "slac_pillbox")."""
 
 from __future__ import annotations
 
@@ -59,7 +60,8 @@ def read(path: str, mode: str | None) -> Mesh:
         sized = {k for k, v in fields.items() if v.shape[0] == n}
         if not sized:
             have = mvar["coords"].shape[0] if "coords" in mvar and mvar["coords"].ndim else "no"
-            raise InputError(f"mode file has no per-vertex field for the mesh's {n} vertices (it has {have} coords)", mode)
+            raise InputError(f"mode file has no per-vertex field for the mesh's {n} vertices (it has {have} coords)",
+                             mode)
         # |E| first: it is the natural scalar to render (README), so it is the default.
         ordered = dict(sorted(((k, fields[k]) for k in sized), key=lambda kv: kv[0] != "efield"))
         point_data, skipped = scalars_from(ordered, n)

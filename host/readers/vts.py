@@ -1,4 +1,5 @@
-"""VTK XML StructuredGrid (.vts) files: ascii, base64 or raw appended arrays, zlib or lzma compressed, either byte order."""
+"""VTK XML StructuredGrid (.vts) files: ascii, base64 or raw appended arrays, zlib or lzma compressed,
+either byte order."""
 
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ def _b64(text: bytes, path: str, name: str) -> bytes:
 
 
 class _Decoder:
-    """Decodes one DataArray's bytes: VTK's block header [nblocks, blocksize, lastsize, csize...], optional compression."""
+    """Decodes one DataArray's bytes: VTK's block header [nblocks, blocksize, lastsize, csize...],
+    optional compression."""
 
     def __init__(self, root, path: str):
         self.path = path
@@ -92,14 +94,16 @@ class _Decoder:
     def _payload(self, header: list[int], body: bytes, nbytes: int, name: str) -> bytes:
         if not self.compressor:
             if header[0] != nbytes or len(body) < nbytes:
-                raise InputError(f"array {name!r}: header says {header[0]} bytes, expected {nbytes} ({len(body)} present)", self.path)
+                raise InputError(f"array {name!r}: header says {header[0]} bytes, expected {nbytes} "
+                                 f"({len(body)} present)", self.path)
             return body[:nbytes]
         nblocks, block, last, csizes = header[0], header[1], header[2], header[3:]
         total = 0 if nblocks == 0 else (nblocks - 1) * block + (last if last else block)
         if total != nbytes or block <= 0:
             raise InputError(f"array {name!r}: compressed blocks hold {total} bytes, expected {nbytes}", self.path)
         if sum(csizes) > len(body):
-            raise InputError(f"array {name!r}: compressed data truncated ({len(body)} of {sum(csizes)} bytes)", self.path)
+            raise InputError(f"array {name!r}: compressed data truncated ({len(body)} of {sum(csizes)} bytes)",
+                             self.path)
         out, pos = [], 0
         for b, csize in enumerate(csizes):
             want = block if (b < nblocks - 1 or not last) else last
@@ -112,7 +116,8 @@ class _Decoder:
             except (zlib.error, lzma.LZMAError, ValueError, EOFError) as exc:
                 raise InputError(f"array {name!r}: block {b} does not decompress ({exc})", self.path) from exc
             if len(chunk) != want:
-                raise InputError(f"array {name!r}: block {b} decompresses to {len(chunk)} bytes, expected {want}", self.path)
+                raise InputError(f"array {name!r}: block {b} decompresses to {len(chunk)} bytes, expected {want}",
+                                 self.path)
             out.append(chunk)
             pos += csize
         return b"".join(out)

@@ -75,10 +75,12 @@ def git_commit() -> str | None:
     """The checkout's commit, with `+modified: files` when tracked files differ from it (None outside git)."""
     repo = pathlib.Path(__file__).resolve().parents[2]
     try:
-        r = subprocess.run(["git", "-C", str(repo), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5)
+        r = subprocess.run(["git", "-C", str(repo), "rev-parse", "--short", "HEAD"],
+                           capture_output=True, text=True, timeout=5)
         if r.returncode != 0 or not r.stdout.strip():
             return None
-        d = subprocess.run(["git", "-C", str(repo), "diff", "--name-only", "HEAD"], capture_output=True, text=True, timeout=5)
+        d = subprocess.run(["git", "-C", str(repo), "diff", "--name-only", "HEAD"],
+                           capture_output=True, text=True, timeout=5)
         dirty = " ".join(d.stdout.split())
         return r.stdout.strip() + (f" +modified: {dirty}" if dirty else "")
     except (OSError, subprocess.SubprocessError):

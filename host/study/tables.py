@@ -111,7 +111,8 @@ def all_table(doc) -> str:
              "peak device MiB | others' CPU | lost |",
              "|---" * 17 + "|"]
     rank = {d: i for i, d in enumerate(_datasets(doc))}
-    for r in sorted(doc["records"], key=lambda r: (rank[r["dataset"]], r["units"] != "all", int(r["size"]), r["label"])):
+    for r in sorted(doc["records"],
+                    key=lambda r: (rank[r["dataset"]], r["units"] != "all", int(r["size"]), r["label"])):
         hr = "–" if r.get("cache_hit_rate") is None else f"{100 * r['cache_hit_rate']:.1f} %"
         ov = "–" if r.get("overlap") is None else f"{100 * r['overlap']:.0f} %"
         unit = r["work_unit"].split(" (")[0]
@@ -135,9 +136,9 @@ def target_check(doc) -> tuple[str, list[dict]]:
         return "\n".join(lines + ["Not measured (the study did not include Blunt Fin at 512²).", ""]), []
     best = min(recs, key=lambda r: r["traverse_median_s"])
     sp = {(x["dataset"], x["size"]): x for x in speedups(doc)}.get((t["dataset"], t["size"]))
-    rows = [{"what": f"traversal median ({best['label']})", "value": best["traverse_median_s"], "target": t["traverse_s"],
-             "ok": best["traverse_median_s"] <= t["traverse_s"], "text": f"{best['traverse_median_s']:.3f} s",
-             "goal": f"≤ {t['traverse_s']} s"}]
+    rows = [{"what": f"traversal median ({best['label']})", "value": best["traverse_median_s"],
+             "target": t["traverse_s"], "ok": best["traverse_median_s"] <= t["traverse_s"],
+             "text": f"{best['traverse_median_s']:.3f} s", "goal": f"≤ {t['traverse_s']} s"}]
     if sp:
         rows.append({"what": f"speedup over its own 1-CU run ({sp['label']}, {sp['method']})", "value": sp["speedup"],
                      "target": t["speedup"], "ok": sp["speedup"] >= t["speedup"], "text": f"{sp['speedup']:.2f}×",
@@ -169,10 +170,12 @@ def markdown(doc: dict) -> str:
             f"{dev['compute_units']} compute units; host CPU: {m['host_cpu']} ({m['host_cpus']} CPUs); "
             f"{', '.join(f'{k} {v}' for k, v in m['packages'].items())}; {m['date']}; "
             f"repeat {m['repeat']} (median of the timed runs after one warm-up); "
-            f"load average {m['load_average_start'][0]:.2f} at the start, {m['load_average_end'][0]:.2f} at the end.", "",
+            f"load average {m['load_average_start'][0]:.2f} at the start, "
+            f"{m['load_average_end'][0]:.2f} at the end.", "",
             "Times are the traversal stage (the scheduler's work: VF-Ray's ray casting) in seconds; kernel builds "
             "and mesh preprocessing are excluded and listed in results.json. ‡ = rays were lost (must never happen); "
-            f"† = other processes used more than {CONTENDED_CPU} CPU while it was timed (`--resume` re-measures it).", ""]
+            f"† = other processes used more than {CONTENDED_CPU} CPU while it was timed "
+            "(`--resume` re-measures it).", ""]
     tc, _ = target_check(doc)
     parts = [
         "\n".join(head),
