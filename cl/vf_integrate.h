@@ -22,6 +22,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 
 #include "vf_special.h"
+#include "vf_tf.h"
 
 /* BEGIN GENERATED ea_series (scripts/gen_special_coeffs.py) */
 #define EA_S_POLY 2.500000000e-01f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_POLY dropped */
@@ -188,6 +189,71 @@ inline float2 ea_weights(float x_f, float x_b)
     else if (s < INFINITY) w = ea_weights_closed(x_f, x_b, s);
     else return isnan(s) ? (float2)(s, s) : (float2)(1.0f, 0.0f);
     return clamp(w, 0.0f, 1.0f);
+}
+
+/* ---------------------------------------------------------------------------------------
+ * The ray's accumulator and the segment integral: a segment (one cell's chord) is split at
+ * every transfer-function breakpoint it crosses, so each piece has tau and colour linear in t
+ * and takes the closed-form weights above. */
+
+typedef struct {
+    float3 C;     /* premultiplied colour so far */
+    float T;      /* transmittance so far (product of the pieces' zeta) */
+    float tau;    /* optical depth so far: alpha = -expm1(-tau) stays exact when faint */
+    int steps;    /* cells visited */
+    vf_tf_interval iv; /* the TF interval holding the current scalar */
+    float4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
+} vf_acc;
+
+/* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */
+inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
+{
+    if (!(D > 0.0f)) return;
+    const float xf = D * va.w, xb = D * vb.w;
+#ifdef VF_PROFILE_NO_WEIGHTS   /* profiling only (scripts/profile): what the exact weights cost */
+    const float2 w = (float2)(0.25f * (xf + xb));
+#else
+    const float2 w = ea_weights(xf, xb);
+#endif
+    /* T is carried as a product (no exp per piece); its relative rounding, about 6e-8 a
+     * piece, stays far below the image tolerance, and alpha comes from the summed depth */
+    a->C += a->T * (va.xyz * w.x + vb.xyz * w.y);
+    a->T *= 1.0f - (w.x + w.y);
+    a->tau += 0.5f * (xf + xb);
+}
+
+/* Integrate one segment (t0, s0) -> (t1, s1), s linear in t, split at every TF
+ * breakpoint crossed.  tmin clips perspective rays at the eye. */
+inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float t1, float s1, float tmin)
+{
+    if (t1 <= tmin) {                       /* behind the eye: only keep the interval current */
+        tf_seek(tf, &a->iv, s1);
+        a->v = tf_at(&a->iv, s1);
+        return;
+    }
+    if (t0 < tmin) {
+        s0 = s0 + (s1 - s0) * ((tmin - t0) / (t1 - t0));
+        t0 = tmin;
+        tf_seek(tf, &a->iv, s0);
+        a->v = tf_at(&a->iv, s0);
+    }
+    float ta = t0;
+    float4 va = a->v;
+    const float ds = s1 - s0, dt = t1 - t0;
+    for (int guard = 0; guard <= tf->K; ++guard) {
+        if (tf_holds(&a->iv, s1)) {         /* the rest lies in this interval */
+            a->v = tf_at(&a->iv, s1);
+            acc_piece(a, t1 - ta, va, a->v);
+            return;
+        }
+        const bool up = s1 >= a->iv.bhi;    /* cross the breakpoint in the direction of travel */
+        const float sb = up ? a->iv.bhi : a->iv.blo;
+        const float tb = clamp(t0 + dt * ((sb - s0) / ds), ta, t1);
+        const float4 vb = tf->v[up ? a->iv.k + 1 : a->iv.k];  /* the breakpoint's own value */
+        acc_piece(a, tb - ta, va, vb);
+        tf_enter(tf, &a->iv, up ? a->iv.k + 1 : a->iv.k - 1);
+        ta = tb; va = vb;
+    }
 }
 
 #endif
