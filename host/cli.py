@@ -15,16 +15,6 @@ from .errors import UsageError, VfrayError
 DEBUG_ENV = "VFRAY_DEBUG"
 
 
-def bundled_dataset() -> tuple[pathlib.Path, pathlib.Path]:
-    """The bundled default dataset (NASA Blunt Fin PLOT3D grid and solution)."""
-    import importlib.resources
-
-    root = pathlib.Path(str(importlib.resources.files("vfray") / "data"))
-    return root / "bluntfinxyz.bin", root / "bluntfinq.bin"
-
-
-
-
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     """Input, camera, transfer function and device flags shared by render and compare."""
     g = p.add_argument_group("Input")

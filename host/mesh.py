@@ -177,8 +177,8 @@ def _flat_tets_to_flip(tets: np.ndarray, nbr: np.ndarray, flat: np.ndarray) -> n
         t, h = flat[ok], hn[ok]
         a, b, c = (tets[t, FACE_VERTS[i, k]] for k in range(3))
         fv = FACE_VERTS[h & 3]
-        a2, b2, c2 = (tets[h >> 2][np.arange(len(h)), fv[:, k]] for k in range(3))
-        # opposite winding: (a2, b2, c2) is a rotation of (c, b, a)
+        a2, b2 = (tets[h >> 2][np.arange(len(h)), fv[:, k]] for k in range(2))
+        # opposite winding: the neighbour's face is a rotation of (c, b, a); its first two vertices tell which
         opposite = ((a2 == c) & (b2 == b)) | ((a2 == b) & (b2 == a)) | ((a2 == a) & (b2 == c))
         votes[ok] += np.where(opposite, 1, -1)
     return flat[votes < 0]
