@@ -165,3 +165,23 @@ def test_usage_errors(tmp_path):
         compare.main(["--sizes", "big", "-o", str(tmp_path)])
     with pytest.raises(InputError, match="file not found"):
         compare.main(["--data", str(tmp_path), "--datasets", "slac_pillbox", "-o", str(tmp_path / "o")])
+    with pytest.raises(UsageError, match="no scheduler takes a parameter 'warp'"):
+        compare.main(["--param", "warp=2", "-o", str(tmp_path)])
+    with pytest.raises(UsageError, match="NAME=VALUE"):
+        compare.main(["--param", "sets", "-o", str(tmp_path)])
+    with pytest.raises(UsageError, match="--caches"):
+        compare.main(["--param", "face_cache=hash", "-o", str(tmp_path)])
+    with pytest.raises(UsageError, match="sets"):  # the scheduler's own type check
+        compare.main(["--param", "sets=many", "-o", str(tmp_path)])
+
+
+def test_a_configuration_carries_its_parameters(tiny_mesh, tmp_path, device_spec):
+    """--param reaches the schedulers that take it (and only them), in the label and in the record."""
+    out = tmp_path / "study"
+    assert study(tiny_mesh, out, device_spec, "--sizes", "16", "--schedulers", "tile,face", "--caches", "none,hash",
+                 "--param", "sets=2", "--no-baseline") == 0
+    recs = json.loads((out / "results.json").read_text())["records"]
+    assert [r["label"] for r in recs] == ["tile[sets=2]", "tile+hash[sets=2]", "face", "face+hash"]
+    assert [r["params"].get("sets") for r in recs] == [2, 2, None, None]
+    assert [r["cache"] for r in recs] == ["none", "hash", "none", "hash"]
+    assert recs[0]["tile_sets"] == 2 and all(r["lost_rays"] == 0 for r in recs)

@@ -273,6 +273,8 @@ def main(argv=None) -> int:
                for n, params in configurations([s], **fixed, face_cache=c)]
     if not configs:
         raise UsageError("no configuration to run", "--schedulers / --caches")
+    for cfg in configs:  # creating each checks its parameters' values now, not hours into the study
+        cfg.label
     default_ds = "none" if args.mesh and args.datasets is None else "all"
     keys = _csv_list(args.datasets if args.datasets is not None else default_ds, registry.names(), "dataset", "none",
                      every=registry.PAPER)
