@@ -179,10 +179,9 @@ def cmd_render(args) -> int:
     stats = {"device": device.name, "device_info": device.info(), "scheduler": scheduler.label(),
              "scheduler_params": scheduler.params, "mesh_file": str(args.mesh), "scalar": mesh.scalar_name,
              "camera": camera.describe(), **stats,
-             "mesh": {k: mesh.counts.get(k, 0)
-                      for k in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")}
-             | {k: v for k, v in mesh.counts.items()
-                if k not in ("points", "tets", "boundary_faces", "inverted_fixed", "degenerate")},
+             # these counts always (0 when absent), first; then whatever else the preprocessing counted
+             "mesh": {**dict.fromkeys(("points", "tets", "boundary_faces", "inverted_fixed", "degenerate"), 0),
+                      **mesh.counts},
              "device_mesh_bytes": renderer.device_mesh_bytes,
              "device_mesh_bytes_per_tet": renderer.device_mesh_bytes / max(len(mesh.tets), 1)}
 

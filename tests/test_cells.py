@@ -7,7 +7,7 @@ import meshio
 import numpy as np
 import pytest
 
-from helpers import hex_block
+from helpers import HEX_CORNERS, hex_block
 from vfray.mesh import FACE_VERTS, adjacency, from_arrays, load_tet_mesh, prepare
 from vfray.readers import load, split_hexahedra, split_pyramids, split_structured, split_wedges
 
@@ -43,7 +43,7 @@ def signed_volume(tm):
 # ---------------------------------------------------------------------------------------------
 # hexahedron / wedge / pyramid splits: exhaustive over vertex numberings, then through files
 
-CUBE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+CUBE = HEX_CORNERS.astype(float)  # the unit hexahedron, VTK vertex order
 HEX_QUADS = [(0, 1, 2, 3), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
 WEDGE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [0, 1, 1]], float)
 WEDGE_QUADS = [(0, 1, 4, 3), (1, 2, 5, 4), (2, 0, 3, 5)]

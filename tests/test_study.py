@@ -156,23 +156,26 @@ def test_fit_view_fills_the_image():
     assert cam.ortho == pytest.approx(0.51 * 2.0)
 
 
-def test_usage_errors(tmp_path):
-    with pytest.raises(UsageError, match="unknown dataset"):
-        compare.main(["--datasets", "blunt_fin,nosuch", "-o", str(tmp_path)])
-    with pytest.raises(UsageError, match="unknown scheduler"):
-        compare.main(["--schedulers", "warp", "-o", str(tmp_path)])
-    with pytest.raises(UsageError, match="--sizes"):
-        compare.main(["--sizes", "big", "-o", str(tmp_path)])
+USAGE_ERRORS = [  # (arguments, the exception, what its message must say)
+    (["--datasets", "blunt_fin,nosuch"], UsageError, "unknown dataset"),
+    (["--schedulers", "warp"], UsageError, "unknown scheduler"),
+    (["--sizes", "big"], UsageError, "--sizes"),
+    (["--param", "warp=2"], UsageError, "no scheduler takes a parameter 'warp'"),
+    (["--param", "sets"], UsageError, "NAME=VALUE"),
+    (["--param", "face_cache=hash"], UsageError, "--caches"),
+    (["--param", "sets=many"], UsageError, "sets"),  # the scheduler's own type check
+]
+
+
+@pytest.mark.parametrize("args, exc, match", USAGE_ERRORS, ids=[" ".join(a) for a, _, _ in USAGE_ERRORS])
+def test_usage_errors(tmp_path, args, exc, match):
+    with pytest.raises(exc, match=match):
+        compare.main([*args, "-o", str(tmp_path)])
+
+
+def test_missing_dataset_file_is_named(tmp_path):
     with pytest.raises(InputError, match="file not found"):
         compare.main(["--data", str(tmp_path), "--datasets", "slac_pillbox", "-o", str(tmp_path / "o")])
-    with pytest.raises(UsageError, match="no scheduler takes a parameter 'warp'"):
-        compare.main(["--param", "warp=2", "-o", str(tmp_path)])
-    with pytest.raises(UsageError, match="NAME=VALUE"):
-        compare.main(["--param", "sets", "-o", str(tmp_path)])
-    with pytest.raises(UsageError, match="--caches"):
-        compare.main(["--param", "face_cache=hash", "-o", str(tmp_path)])
-    with pytest.raises(UsageError, match="sets"):  # the scheduler's own type check
-        compare.main(["--param", "sets=many", "-o", str(tmp_path)])
 
 
 def test_a_configuration_carries_its_parameters(tiny_mesh, tmp_path, device_spec):
