@@ -5,7 +5,8 @@
  * held relative to a vertex).  Without a cache (VF_CACHE_SIZE == 0) we do not form
  * them at all: depth and scalar come from barycentric weights the edge tests already
  * produced, which is cheaper than any cache lookup.  With a cache, a fixed-size hash
- * table keyed by face id keeps them; a collision overwrites the old entry; a tag (the
+ * table keyed by the face keeps them (a face is the pair of tets it separates, or a tet and
+ * its slot on the boundary); a collision overwrites the old entry; a tag (the
  * visible face or tile set) makes entries of an earlier visible set count as flushed.
  * Shared caches (several work-items, one table) are guarded by a seqlock on the key. */
 #ifndef VF_CACHE_H
@@ -58,7 +59,7 @@ typedef struct {
     __local volatile int *key;   /* face id, -1 empty, -2 being written */
     __local int *tag;
     __local float4 *plane;       /* n.xyz, k */
-    __local float4 *grad;        /* g.xyz, h */
+    __local float4 *grad;        /* g.xyz, and the key's second half (as_float) */
     int cur_tag;
     int hits, misses;            /* this work-item's lookups */
 } vf_cache;
@@ -115,13 +116,14 @@ inline bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, floa
     return true;
 }
 
-inline bool cache_lookup(vf_cache *c, int key, float4 *plane, float4 *grad)
+inline bool cache_lookup(vf_cache *c, int key, int key2, float4 *plane, float4 *grad)
 {
-    const uint h = cache_slot(key);
+    const uint h = cache_slot(key ^ key2);
     const int k1 = c->key[h];
     if (k1 != key || c->tag[h] != c->cur_tag) return false;
     *plane = c->plane[h];
     *grad = c->grad[h];
+    if (as_int(grad->w) != key2) return false;
 #ifdef VF_CACHE_SHARED
     mem_fence(CLK_LOCAL_MEM_FENCE);
     if (c->key[h] != k1) return false; /* overwritten while we read it */
@@ -129,9 +131,10 @@ inline bool cache_lookup(vf_cache *c, int key, float4 *plane, float4 *grad)
     return true;
 }
 
-inline void cache_store(vf_cache *c, int key, float4 plane, float4 grad)
+inline void cache_store(vf_cache *c, int key, int key2, float4 plane, float4 grad)
 {
-    const uint h = cache_slot(key);
+    const uint h = cache_slot(key ^ key2);
+    grad.w = as_float(key2);
 #ifdef VF_CACHE_SHARED
     const int old = c->key[h];
     if (old == -2 || atomic_cmpxchg((__local int *)&c->key[h], old, -2) != old) return; /* another writer */
@@ -147,13 +150,16 @@ inline void cache_store(vf_cache *c, int key, float4 plane, float4 grad)
  * relative to the face's vertex X as the ray sees it (px: its frame coordinates), so the
  * result keeps its precision far from the origin: with X - o = x u + y v + z d,
  * t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.  Faces seen
- * nearly edge-on fall back to the barycentric path (*ok = false). */
-inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int hf, int n,
+ * nearly edge-on fall back to the barycentric path (*ok = false).  The face is tet T's
+ * slot loc, its neighbour n (-1: none); points are world or projected (VF_PROJECTED), the
+ * parameters then in that frame. */
+inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int T, int loc, int n,
                        int ix, int iy, int id, vf_pv px, float *t_out, float *s_out, bool *ok)
 {
-    const int key = (n >= 0 && n < hf) ? n : hf;   /* both half-faces name one face */
+    /* both sides name one face: (lower tet, higher tet), or (tet, -1 - slot) on the boundary */
+    const int key = n >= 0 ? min(T, n) : T, key2 = n >= 0 ? max(T, n) : -1 - loc;
     float4 plane, grad;
-    if (cache_lookup(c, key, &plane, &grad)) {
+    if (cache_lookup(c, key, key2, &plane, &grad)) {
         ++c->hits;
     } else {
         ++c->misses;
@@ -162,14 +168,14 @@ inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *po
          * order in which work-items filled the cache */
         const int lo = min(ix, min(iy, id)), hi = max(ix, max(iy, id)), md = ix + iy + id - lo - hi;
         if (!cache_face_params(points[lo], points[md], points[hi], &plane, &grad)) { *ok = false; return; }
-        cache_store(c, key, plane, grad);
+        cache_store(c, key, key2, plane, grad);
     }
-    const float nd = cam_dot(plane.xyz, ray->d);
+    const float nd = ray_dd(ray, plane.xyz);
     if (!(nd * nd > 1e-2f * plane.w)) { *ok = false; return; }  /* |cos| < 0.1: too oblique */
     /* dt = t - z from X's own frame offsets: no difference of two large depths */
-    const float dt = (px.x * cam_dot(plane.xyz, ray->u) + px.y * cam_dot(plane.xyz, ray->v)) / nd;
+    const float dt = (px.x * ray_du(ray, plane.xyz) + px.y * ray_dv(ray, plane.xyz)) / nd;
     *t_out = px.z + dt;
-    *s_out = px.s + dt * cam_dot(grad.xyz, ray->d) - px.x * cam_dot(grad.xyz, ray->u) - px.y * cam_dot(grad.xyz, ray->v);
+    *s_out = px.s + dt * ray_dd(ray, grad.xyz) - px.x * ray_du(ray, grad.xyz) - px.y * ray_dv(ray, grad.xyz);
     *ok = true;
 }
 

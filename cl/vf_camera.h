@@ -18,12 +18,22 @@ typedef struct {
     int4 size;       /* (W, H, 0, 0) */
 } vf_camera;
 
+#ifndef VF_PROJECTED
+#define VF_PROJECTED 0
+#endif
+
+#if VF_PROJECTED
+typedef struct {
+    float2 p;        /* the ray's (x, y) in the camera frame; it runs along the frame's z (depth) */
+} vf_ray;
+#else
 typedef struct {
     float3 o, d;     /* origin and unit direction: t is world length along the ray */
     float3 u, v;     /* ray-local frame; (u, v, -d) is right-handed so CCW = front-facing */
     float3 oz;       /* where depths are measured from (the entry point once traversal
                         starts): cell lengths stay precise however far the eye is */
 } vf_ray;
+#endif
 
 typedef struct { float x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, depth t, scalar */
 
@@ -41,6 +51,9 @@ inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
     const float3 r = cam->right.xyz, u = cam->up.xyz, f = cam->forward.xyz;
     const float xs = x * cam->scale.x, ys = y * cam->scale.y;
     vf_ray ray;
+#if VF_PROJECTED
+    ray.p = (float2)(xs, ys);
+#else
     if (!cam_is_perspective(cam)) {
         /* orthographic: parallel rays, the camera frame is the ray frame */
         ray.o = cam->origin.xyz + xs * r + ys * u;
@@ -56,6 +69,7 @@ inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
         ray.v = cross(uu, ray.d);
     }
     ray.oz = ray.o;
+#endif
     return ray;
 }
 
@@ -73,6 +87,34 @@ inline float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
     return (float2)((X / cam->scale.x + 1.0f) * 0.5f * W - 0.5f, (1.0f - Y / cam->scale.y) * 0.5f * H - 0.5f);
 }
 
+/* The camera frame of a world point, relative to the orthographic origin plane: (X, Y, depth, s),
+ * what project_vertices stores per vertex. */
+inline float4 cam_project(__constant const vf_camera *cam, float4 P)
+{
+    const float3 q = P.xyz - cam->origin.xyz;
+    return (float4)(cam_dot(q, cam->right.xyz), cam_dot(q, cam->up.xyz), cam_dot(q, cam->forward.xyz), P.w);
+}
+
+#if VF_PROJECTED
+/* P: the vertex's projection (cam_project) */
+inline vf_pv ray_project(const vf_ray *ray, float4 P)
+{
+    vf_pv pv;
+    pv.x = P.x - ray->p.x;
+    pv.y = P.y - ray->p.y;
+    pv.z = P.z;
+    pv.s = P.w;
+    return pv;
+}
+/* a frame-space vector's components along the ray frame (u, v, d): the frame's own axes */
+inline float ray_du(const vf_ray *ray, float3 a) { return a.x; }
+inline float ray_dv(const vf_ray *ray, float3 a) { return a.y; }
+inline float ray_dd(const vf_ray *ray, float3 a) { return a.z; }
+#else
+inline float ray_du(const vf_ray *ray, float3 a) { return cam_dot(a, ray->u); }
+inline float ray_dv(const vf_ray *ray, float3 a) { return cam_dot(a, ray->v); }
+inline float ray_dd(const vf_ray *ray, float3 a) { return cam_dot(a, ray->d); }
+
 inline vf_pv ray_project(const vf_ray *ray, float4 P)
 {
     const float3 q = P.xyz - ray->o;
@@ -83,6 +125,7 @@ inline vf_pv ray_project(const vf_ray *ray, float4 P)
     pv.s = P.w;
     return pv;
 }
+#endif
 
 /* Exact sign of the perturbed edge function E(a->b) = (a - p) x (b - p), p = the ray
  * at (eps, eps^2) in the frame (symbolic perturbation, so no ray lies on an edge line).

@@ -1,33 +1,64 @@
 /* The tetrahedral mesh as the device holds it: the preprocessing's list of vertices and list
- * of cells (seed §4), plus each cell's neighbour across each face, the step FindNextFace
- * takes.  A face of a cell is a half-face hf = tet*4 + face; an external face (the seed's
- * list of external faces, the `boundary` buffer) is a half-face without a neighbour. */
+ * of cells (seed §4), packed so that a cell is just what FindNextFace needs (vfray.layout):
+ * the XOR of its four vertex ids and its neighbour across each face.  A ray enters a cell
+ * through a face whose three ids it holds, so the fourth is D = XOR ^ A ^ B ^ C, and the
+ * neighbour across a face is in the slot given by the rank of the opposite vertex's id
+ * among the four (slot i: opposite the i-th smallest id).  Rays start on the external faces
+ * (the seed's list of external faces): those alone keep their vertex ids, (A, B, C, tet) in
+ * outward order, and a visible face is an index into that table.
+ *
+ * Build parameters (set by vfray.layout for the mesh): VF_TET_WORDS 32-bit words per tet,
+ * VF_TET_VBITS bits of the XOR, VF_TET_NBITS bits of each of the four neighbour ids (all
+ * ones: no neighbour).  Fields may straddle a word; the buffer has one spare word at the end. */
 #ifndef VF_MESH_H
 #define VF_MESH_H
 #pragma OPENCL FP_CONTRACT OFF
+
+#ifndef VF_TET_WORDS
+#error "VF_TET_WORDS, VF_TET_VBITS, VF_TET_NBITS come from vfray.layout (the renderer defines them)"
+#endif
 
 /* Face i of a tet is opposite vertex i; outward vertex order for a positive tet
  * (mirrors vfray.mesh.FACE_VERTS). */
 __constant int VF_FACE[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
 
+#define VF_TET_NONE ((uint)((1ul << VF_TET_NBITS) - 1ul))
+
 typedef struct {
-    __global const float4 *points;  /* x, y, z, scalar */
-    __global const int4 *tets;
-    __global const int *nbr;        /* 4 per tet: neighbour*4 + its face, or -1 */
+    __global const float4 *points;  /* x, y, z, scalar: world, or the frame's projection (VF_PROJECTED) */
+    __global const uint *tets;      /* packed: XOR of the vertex ids, four neighbour ids */
+    __global const int4 *bface;     /* external faces: (A, B, C) outward, the tet */
     int max_steps;                  /* bound on a ray's cell steps (VF_STAT_BOUND) */
 } vf_mesh;
 
-/* vertex i (0..3) of a tet's vertex ids */
-inline int mesh_vertex(int4 t, int i) { return i == 0 ? t.x : i == 1 ? t.y : i == 2 ? t.z : t.w; }
-
-/* world vertices (x, y, z, scalar) of half-face hf in outward order */
-inline void mesh_face_points(const vf_mesh *m, int hf, float4 *A, float4 *B, float4 *C)
+/* the WIDTH-bit field at bit OFFSET of tet T's words (WIDTH <= 32) */
+inline uint tet_field(__global const uint *w, int T, int offset, int width)
 {
-    const int4 tv = m->tets[hf >> 2];
-    const int g = hf & 3;
-    *A = m->points[mesh_vertex(tv, VF_FACE[g][0])];
-    *B = m->points[mesh_vertex(tv, VF_FACE[g][1])];
-    *C = m->points[mesh_vertex(tv, VF_FACE[g][2])];
+    __global const uint *p = w + ((size_t)T * VF_TET_WORDS + (offset >> 5));
+    const ulong both = (ulong)p[0] | ((ulong)p[1] << 32);
+    return (uint)((both >> (offset & 31)) & ((1ul << width) - 1ul));
+}
+
+/* XOR of tet T's four vertex ids */
+inline int tet_xor(const vf_mesh *m, int T) { return (int)tet_field(m->tets, T, 0, VF_TET_VBITS); }
+
+/* the tet across slot SLOT of tet T, -1 on the boundary */
+inline int tet_neighbour(const vf_mesh *m, int T, int slot)
+{
+    const uint v = tet_field(m->tets, T, VF_TET_VBITS + slot * VF_TET_NBITS, VF_TET_NBITS);
+    return v == VF_TET_NONE ? -1 : (int)v;
+}
+
+/* the slot of the face opposite vertex a in the tet {a, b, c, d}: a's rank among the four ids */
+inline int tet_slot(int a, int b, int c, int d) { return (b < a) + (c < a) + (d < a); }
+
+/* world (or projected) vertices of external face b in outward order */
+inline void mesh_face_points(const vf_mesh *m, int b, float4 *A, float4 *B, float4 *C)
+{
+    const int4 f = m->bface[b];
+    *A = m->points[f.x];
+    *B = m->points[f.y];
+    *C = m->points[f.z];
 }
 
 #endif

@@ -3,20 +3,28 @@
 #pragma OPENCL FP_CONTRACT OFF
 #include "vf_frame.h"
 
-/* Kernel 1: visible faces.  NDRange: one work-item per boundary face (any group size).
- * Reads the boundary half-faces; appends the front-facing ones (and those too close to
- * edge-on to call, or straddling the eye plane) to `visible`.  The exact per-ray test
- * in scan and trace decides; this is only a conservative cull. */
+/* Orthographic frames (VF_PROJECTED): every vertex in the camera frame once per frame
+ * (vf_camera.h).  One work-item per vertex; proj[i] = cam_project(points[i]). */
+__kernel void project_vertices(__constant const vf_camera *cam, __global const float4 *points, int n,
+                               __global float4 *proj)
+{
+    const int i = get_global_id(0);
+    if (i < n) proj[i] = cam_project(cam, points[i]);
+}
+
+/* Kernel 1: visible faces.  NDRange: one work-item per external face (any group size).
+ * Reads the world points and the external-face table; appends the indices of the
+ * front-facing ones (and those too close to edge-on to call, or straddling the eye plane)
+ * to `visible`.  The exact per-ray test in scan and trace decides; this is only a
+ * conservative cull. */
 __kernel void visible_faces(__constant const vf_camera *cam, __global const float4 *points,
-                            __global const int4 *tets, __global const int *boundary, int nb,
-                            __global int *visible, __global int *nvis)
+                            __global const int4 *bface, int nb, __global int *visible, __global int *nvis)
 {
     const int gid = get_global_id(0);
     if (gid >= nb) return;
-    const int hf = boundary[gid];
-    vf_mesh m; m.points = points; m.tets = tets;
+    vf_mesh m; m.points = points; m.bface = bface;
     float4 A, B, C;
-    mesh_face_points(&m, hf, &A, &B, &C);
+    mesh_face_points(&m, gid, &A, &B, &C);
     const float3 n = cross(B.xyz - A.xyz, C.xyz - A.xyz);
     const float3 f = cam->forward.xyz;
     bool keep;
@@ -28,19 +36,19 @@ __kernel void visible_faces(__constant const vf_camera *cam, __global const floa
         const float3 q = A.xyz - e;
         keep = !(za > 0.0f && zb > 0.0f && zc > 0.0f) || cam_dot(n, q) <= 1e-5f * length(n) * length(q);
     }
-    if (keep) visible[atomic_inc(nvis)] = hf;
+    if (keep) visible[atomic_inc(nvis)] = gid;
 }
 
 /* Kernel 2: bounding boxes.  One work-item per visible face.  Writes the pixel box
  * (i0, j0, i1, j1), exclusive ends, one pixel of margin: conservative, the exact
  * coverage test follows. */
 __kernel void face_bbox(__constant const vf_camera *cam, __global const float4 *points,
-                        __global const int4 *tets, __global const int *visible, int nv,
+                        __global const int4 *bface, __global const int *visible, int nv,
                         __global int4 *bbox)
 {
     const int v = get_global_id(0);
     if (v >= nv) return;
-    vf_mesh m; m.points = points; m.tets = tets;
+    vf_mesh m; m.points = points; m.bface = bface;
     float4 A, B, C;
     mesh_face_points(&m, visible[v], &A, &B, &C);
     float za, zb, zc;
@@ -68,13 +76,13 @@ __kernel void face_bbox(__constant const vf_camera *cam, __global const float4 *
  * (emit != 0, the ray-list distribution): the visible set of face v as (v, pixel) pairs
  * at face_off[v].  One sweep for both, so the two passes see exactly the same pixels. */
 __kernel void scan_faces(__constant const vf_camera *cam, __global const float4 *points,
-                         __global const int4 *tets, __global const int *visible, __global const int4 *bbox,
+                         __global const int4 *bface, __global const int *visible, __global const int4 *bbox,
                          int nv, int emit, __global int *pix_count, __global int *face_count,
                          __global const int *face_off, __global int2 *pairs)
 {
     const int v = get_global_id(0);
     if (v >= nv) return;
-    vf_mesh m; m.points = points; m.tets = tets;
+    vf_mesh m; m.points = points; m.bface = bface;
     float4 A, B, C;
     mesh_face_points(&m, visible[v], &A, &B, &C);
     const int4 box = bbox[v];
@@ -89,6 +97,54 @@ __kernel void scan_faces(__constant const vf_camera *cam, __global const float4 
             ++k;
         }
     if (!emit) face_count[v] = k;
+}
+
+/* Fragment offsets: the exclusive prefix sum of pix_count, on the device so that no frame
+ * costs per-pixel host work.  Three launches over chunks of `chunk` consecutive pixels:
+ * offsets_chunks sums each chunk (and counts its rays and its deepest pixel), offsets_totals
+ * (one work-item) scans the chunk sums in 64 bits, offsets_write scans within each chunk.
+ * totals = (fragments, pixels with a ray, max fragments of a pixel, 0); a sum past 2^31 - 1
+ * leaves pix_off unusable, which the host checks on totals[0] before it uses them. */
+__kernel void offsets_chunks(int npix, int chunk, __global const int *pix_count, __global int4 *chunk_sum)
+{
+    const int c = get_global_id(0);
+    const long p0 = (long)c * chunk;
+    if (p0 >= npix) return;
+    const int p1 = (int)min((long)npix, p0 + chunk);
+    int sum = 0, rays = 0, deepest = 0;
+    for (int p = (int)p0; p < p1; ++p) {
+        const int n = pix_count[p];
+        sum += n; rays += n > 0; deepest = max(deepest, n);
+    }
+    chunk_sum[c] = (int4)(sum, rays, deepest, 0);
+}
+
+__kernel void offsets_totals(int nchunks, __global const int4 *chunk_sum, __global int *chunk_off,
+                             __global long *totals)
+{
+    if (get_global_id(0) != 0) return;
+    long off = 0, rays = 0;
+    int deepest = 0;
+    for (int c = 0; c < nchunks; ++c) {
+        const int4 e = chunk_sum[c];
+        chunk_off[c] = (int)min(off, (long)INT_MAX);
+        off += e.x; rays += e.y; deepest = max(deepest, e.z);
+    }
+    totals[0] = off; totals[1] = rays; totals[2] = deepest; totals[3] = 0;
+}
+
+__kernel void offsets_write(int npix, int chunk, __global const int *pix_count, __global const int *chunk_off,
+                            __global int *pix_off)
+{
+    const int c = get_global_id(0);
+    const long p0 = (long)c * chunk;
+    if (p0 >= npix) return;
+    const int p1 = (int)min((long)npix, p0 + chunk);
+    int off = chunk_off[c];
+    for (int p = (int)p0; p < p1; ++p) {
+        pix_off[p] = off;
+        off += pix_count[p];
+    }
 }
 
 /* Final compositing.  One work-item per pixel.  Sorts the pixel's fragments by entry

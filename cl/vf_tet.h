@@ -23,17 +23,17 @@
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP 9.21034037f
 
-/* Trace one ray through the mesh from boundary half-face hf (tet*4 + face), which the
- * caller found covering the ray with the entering (CCW) orientation.  Returns the
- * entry depth; acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
-inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int hf,
+/* Trace one ray through the mesh from external face b (an index into m->bface), which the
+ * caller found covering the ray with the entering (CCW) orientation.  Returns the entry
+ * depth; acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
+inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int b,
                        vf_acc *acc, __global int *stats VF_CACHE_PARAM)
 {
-    int T = hf >> 2, g = hf & 3;
-    vf_ray rz = *ray0;                 /* the same ray, depths re-based on its entry point */
+    const int4 bf = m->bface[b];
+    int T = bf.w;
+    int A = bf.x, B = bf.y, C = bf.z;
+    int x = tet_xor(m, T);
     const vf_ray *ray = ray0;
-    int4 tv = m->tets[T];
-    int A = mesh_vertex(tv, VF_FACE[g][0]), B = mesh_vertex(tv, VF_FACE[g][1]), C = mesh_vertex(tv, VF_FACE[g][2]);
     vf_pv pa = ray_project(ray, m->points[A]), pb = ray_project(ray, m->points[B]),
           pc = ray_project(ray, m->points[C]);
     float eAB, eBC, eCA;
@@ -42,14 +42,18 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
     float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
     float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
     const float t_entry = t_in;
+#if !VF_PROJECTED
     /* Re-base depths on the entry point: (P - oz).d is then small along the whole segment,
      * so differences of depths (cell lengths) keep float32 precision.  x and y, which make
-     * every topological decision, still come from the original origin (bitwise as in scan). */
+     * every topological decision, still come from the original origin (bitwise as in scan).
+     * (Projected frames measure depth from the origin plane just behind the mesh already.) */
+    vf_ray rz = *ray0;
     rz.oz = ray0->o + t_entry * ray0->d;
     ray = &rz;
     pa = ray_project(ray, m->points[A]); pb = ray_project(ray, m->points[B]); pc = ray_project(ray, m->points[C]);
     t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
     tmin -= t_entry;
+#endif
     acc->C = (float3)(0.0f);
     acc->T = 1.0f;
     acc->tau = 0.0f;
@@ -60,7 +64,7 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         if (acc->steps >= m->max_steps) { atomic_inc(&stats[VF_STAT_BOUND]); break; }
         acc->steps++;
         /* FindNextFace: the new vertex D against the entry face (A, B, C), sigma = +1 */
-        const int D = mesh_vertex(tv, g);
+        const int D = x ^ A ^ B ^ C;   /* the new vertex (vf_mesh.h) */
         const vf_pv pd = ray_project(ray, m->points[D]);
         float eDA, eDB, eDC;
         const int sA = ray_esign(pd, pa, &eDA), sB = ray_esign(pd, pb, &eDB), sC = ray_esign(pd, pc, &eDC);
@@ -81,12 +85,12 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         eAB = lD; eBC = lA; eCA = lB;
         A = X; B = Y;
         /* exit face parameters: depth and scalar where the ray crosses it */
-        const int loc = tv.x == opp ? 0 : tv.y == opp ? 1 : tv.z == opp ? 2 : 3;
-        const int n = m->nbr[4 * T + loc];
+        const int loc = tet_slot(opp, X, Y, D);
+        const int n = tet_neighbour(m, T, loc);
         float t_out, s_out;
 #if VF_CACHE_SIZE > 0
         bool ok;
-        cache_exit(cache, ray, m->points, T * 4 + loc, n, X, Y, D, px, &t_out, &s_out, &ok);
+        cache_exit(cache, ray, m->points, T, loc, n, X, Y, D, px, &t_out, &s_out, &ok);
         /* the crossing lies on the face: a plane evaluation outside its depth and scalar range
          * (a sliver's ill-conditioned normal) is not used */
         ok = ok && t_out >= fmin(px.z, fmin(py.z, pd.z)) && t_out <= fmax(px.z, fmax(py.z, pd.z))
@@ -104,8 +108,8 @@ inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, fl
         if (acc->tau >= VF_TAU_STOP || n < 0) break;
         pa = px; pb = py; pc = pd; C = D;
         t_in = t_out; s_in = s_out;
-        T = n >> 2; g = n & 3;
-        tv = m->tets[T];
+        T = n;
+        x = tet_xor(m, T);
     }
     return t_entry;
 }

@@ -50,21 +50,26 @@ class BufferPool:
 
 @dataclasses.dataclass(frozen=True)
 class DeviceMesh:
-    """The mesh on the device (the kernels' VF_MESH_ARGS) and the host arrays it was uploaded from."""
+    """The mesh on the device (the kernels' VF_MESH_ARGS, vfray.layout) and the host arrays it was uploaded from."""
 
-    points: object          # float4 (x, y, z, scalar), centred on the bounding box
-    tets: object            # int4
-    nbr: object             # int, 4 per tet: neighbour * 4 + its face, or -1
+    points: object          # float4 (x, y, z, scalar), centred on the bounding box (in a frame: what the
+                            # traversal reads, the per-frame projection in orthographic frames)
+    tets: object            # packed uint words: XOR of the vertex ids, four neighbour ids (cl/vf_mesh.h)
+    bface: object           # int4 (A, B, C, tet) per external face, outward order
     max_steps: int          # step bound per ray segment
     host: object            # the TetMesh
     shift: np.ndarray       # float64 centring shift: device position = world position - shift
 
     def args(self) -> tuple:
-        return (self.points, self.tets, self.nbr, np.int32(self.max_steps))
+        return (self.points, self.tets, self.bface, np.int32(self.max_steps))
 
     def centred_points(self) -> np.ndarray:
         """(n, 3) float64 positions in the device's centred frame."""
         return self.host.points[:, :3].astype(np.float64) - self.shift
+
+    def halffaces(self, faces: np.ndarray) -> np.ndarray:
+        """The host mesh's half-face ids (tet*4 + face) of external faces FACES (indices into bface)."""
+        return self.host.boundary[np.asarray(faces, dtype=np.int64)]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,7 +93,7 @@ class Fragments:
     pix_fill: object
     c: object   # float4 colour, alpha
     z: object   # entry depth
-    k: object   # visible half-face (depth ties)
+    k: object   # visible (external) face, an index into the bface table (depth ties)
     n: int      # fragments in the frame
 
     def args(self) -> tuple:
@@ -105,7 +110,7 @@ class Frame:
     mesh: DeviceMesh
     tf: TFTable
     frags: Fragments
-    visible: np.ndarray          # (nv,) boundary half-faces that may be entered, sorted
+    visible: np.ndarray          # (nv,) external faces (indices into mesh.bface) that may be entered, sorted
     visible_buf: object
     bbox: np.ndarray             # (nv, 4) int32 pixel boxes (i0, j0, i1, j1), exclusive ends
     bbox_buf: object

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from . import kernels, stats
+from . import kernels, layout, stats
 from .camera import Camera
 from .device import Device
 from .errors import DeviceError
@@ -20,6 +20,8 @@ from .tf import TransferFunction
 # Bytes of device memory per pixel (counts, offsets, fill: 12; the image: 16) and per fragment
 # (colour, depth, face: 24; the ray lists some schedulers keep: 12).
 PIXEL_BYTES, FRAGMENT_BYTES = 12 + 16, 24 + 12
+# Pixels per chunk of the device prefix sum (offsets_* in cl/vf_render.cl): 4096² is 65,536 chunks.
+OFFSET_CHUNK = 256
 
 
 @dataclasses.dataclass
@@ -37,14 +39,16 @@ class _Scan:
     bbox_buf: object
     face_count: np.ndarray
     face_count_buf: object
-    pix_count: np.ndarray
+    rays: int              # pixels with at least one fragment
+    max_depth: int         # the most fragments of one pixel
     frags: Fragments
 
 
 class Renderer:
     """A mesh resident on one device; renders frames with any scheduler."""
 
-    def __init__(self, mesh, device: Device, *, max_steps: int | None = None, defines: dict | None = None):
+    def __init__(self, mesh, device: Device, *, max_steps: int | None = None, defines: dict | None = None,
+                 tet_words: int | None = None):
         import pyopencl as cl
 
         self.mesh = mesh
@@ -59,12 +63,12 @@ class Renderer:
         shift = 0.5 * (np.asarray(mesh.bounds[0], np.float64) + np.asarray(mesh.bounds[1], np.float64))
         points = np.array(mesh.points, dtype=np.float32)
         points[:, :3] = (mesh.points[:, :3].astype(np.float64) - shift).astype(np.float32)
-        tets = np.ascontiguousarray(mesh.tets, dtype=np.int32)
-        nbr = np.ascontiguousarray(mesh.nbr, dtype=np.int32).reshape(-1)
-        boundary = np.ascontiguousarray(mesh.boundary, dtype=np.int32)
-        self.device_mesh_bytes = points.nbytes + tets.nbytes + nbr.nbytes + boundary.nbytes
+        packed = layout.pack_tets(mesh.tets, mesh.nbr, len(points), words_per_tet=tet_words)
+        bface = layout.boundary_table(mesh.tets, mesh.boundary)
+        self.layout = packed
+        self.device_mesh_bytes = points.nbytes + packed.words.nbytes + bface.nbytes
         need = self.device_mesh_bytes
-        if need > device.global_mem_bytes or max(points.nbytes, tets.nbytes, nbr.nbytes) > device.max_alloc_bytes:
+        if need > device.global_mem_bytes or max(points.nbytes, packed.words.nbytes) > device.max_alloc_bytes:
             raise DeviceError(f"mesh needs {need} bytes of device memory, the device has {device.global_mem_bytes}"
                               f" (largest buffer {device.max_alloc_bytes})", device.name)
         mf = cl.mem_flags
@@ -72,12 +76,14 @@ class Renderer:
         def upload(a):
             return cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
 
-        self.device_mesh = DeviceMesh(points=upload(points), tets=upload(tets), nbr=upload(nbr), max_steps=max_steps,
-                                      host=mesh, shift=shift)
-        self.boundary_buf = upload(boundary) if boundary.size else None
-        self.n_boundary = int(boundary.size)
+        self.device_mesh = DeviceMesh(points=upload(points), tets=upload(packed.words),
+                                      bface=upload(bface if len(bface) else np.zeros((1, 4), np.int32)),
+                                      max_steps=max_steps, host=mesh, shift=shift)
+        self.n_points = len(points)
+        self.n_boundary = len(bface)
         self.build_seconds = 0.0
-        self.defines = dict(defines or {})  # added to every program (e.g. the profiling knobs)
+        # added to every program: the mesh layout, and the caller's (e.g. the profiling knobs)
+        self.defines = {**packed.defines(), **(defines or {})}
         self.pool = BufferPool(device)
 
     def camera_struct(self, camera: Camera) -> np.ndarray:
@@ -95,35 +101,49 @@ class Renderer:
             self.build_seconds += list(kernels.BUILD_SECONDS.values())[-1]
         return prog
 
-    def warm_build(self, scheduler) -> float:
-        """Build every program the frame and SCHEDULER use; returns the seconds spent building."""
+    def warm_build(self, scheduler, camera: Camera | None = None) -> float:
+        """Build every program a frame of CAMERA (None: of either projection) and SCHEDULER use;
+        returns the seconds spent building."""
         t0 = self.build_seconds
-        self.program("vf_render.cl")
-        for source, defines in scheduler.programs():
-            self.program(source, defines)
+        for projected in ((not camera.perspective,) if camera is not None else (True, False)):
+            build = self.frame_build(projected)
+            build("vf_render.cl")
+            for source, defines in scheduler.programs():
+                build(source, defines)
         return self.build_seconds - t0
+
+    def frame_build(self, projected: bool):
+        """The program builder of a frame: orthographic frames read vertices projected once per frame
+        (VF_PROJECTED, cl/vf_camera.h), perspective ones project per ray."""
+        mode = {"VF_PROJECTED": int(projected)}
+
+        def build(source: str, defines: dict | None = None):
+            return self.program(source, {**(defines or {}), **mode})
+        return build
 
     # -- one frame ------------------------------------------------------------
     def render(self, camera: Camera, tf: TransferFunction, scheduler) -> RenderResult:
         launcher = kernels.Launcher(self.queue)
-        build_s = self.warm_build(scheduler)
+        build_s = self.warm_build(scheduler, camera)
+        build = self.frame_build(not camera.perspective)
         t = [time.perf_counter()]
         cam_host = self.camera_struct(camera)
         cam_buf = self.pool.buffer(cam_host.nbytes, cam_host)
         bs, bv = tf.breakpoints()
         tf_table = TFTable(s=self.pool.buffer(bs.nbytes, bs), v=self.pool.buffer(bv.nbytes, bv), k=len(bs))
         stats_buf = self.pool.buffer(4 * stats.NSTATS, np.zeros(stats.NSTATS, np.int32))
-        visible, vis_buf = self.visible_faces(launcher, cam_buf)
+        mesh = self.projection(launcher, build, camera, cam_buf)
+        visible, vis_buf = self.visible_faces(launcher, build, cam_buf)
         t.append(time.perf_counter())
-        scan = self.scan_conversion(launcher, cam_buf, camera, vis_buf, len(visible))
+        scan = self.scan_conversion(launcher, build, cam_buf, camera, mesh, vis_buf, len(visible))
         t.append(time.perf_counter())
-        frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=self.device_mesh, tf=tf_table,
+        frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=mesh, tf=tf_table,
                       frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
                       face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=stats_buf,
-                      device=self.device, launcher=launcher, pool=self.pool, build=self.program)
+                      device=self.device, launcher=launcher, pool=self.pool, build=build)
         work, sched_stats = self.traversal(frame, scheduler)
         t.append(time.perf_counter())
-        image_buf = self.compositing(launcher, scan.frags, camera, stats_buf)
+        image_buf = self.compositing(launcher, build, scan.frags, camera, stats_buf)
         t.append(time.perf_counter())
         image = np.empty((camera.height, camera.width, 4), np.float32)
         launcher.read("readback", image, image_buf)
@@ -135,16 +155,28 @@ class Renderer:
         return RenderResult(image, self.statistics(camera, scan, len(visible), sched_stats, dev_stats, timings,
                                                    launcher), work)
 
-    def visible_faces(self, launcher, cam_buf) -> tuple[np.ndarray, object]:
-        """Kernel 1 (seed §5.1): the boundary faces a ray may enter, sorted, on the host and the device."""
+    def projection(self, launcher, build, camera: Camera, cam_buf) -> DeviceMesh:
+        """The mesh the frame's traversal reads: in orthographic frames every vertex projected once
+        into the camera frame (cl/vf_camera.h), else the world positions."""
+        dm = self.device_mesh
+        if camera.perspective:
+            return dm
+        n = self.n_points
+        proj = self.pool.pooled("projected", 16 * max(n, 1))
+        launcher.launch("project", kernels.kernel(build("vf_render.cl"), "project_vertices"), _round(n, 64), 64,
+                        cam_buf, dm.points, np.int32(n), proj)
+        return dataclasses.replace(dm, points=proj)
+
+    def visible_faces(self, launcher, build, cam_buf) -> tuple[np.ndarray, object]:
+        """Kernel 1 (seed §5.1): the external faces a ray may enter (indices into the bface table), sorted,
+        on the host and the device."""
         nb = self.n_boundary
         vis_buf = self.pool.pooled("visible", 4 * nb)
         nvis_buf = self.pool.buffer(4, np.zeros(1, np.int32))
         if nb:
             dm = self.device_mesh
-            launcher.launch("visible_faces", kernels.kernel(self.program("vf_render.cl"), "visible_faces"),
-                            _round(nb, 64), 64, cam_buf, dm.points, dm.tets, self.boundary_buf, np.int32(nb),
-                            vis_buf, nvis_buf)
+            launcher.launch("visible_faces", kernels.kernel(build("vf_render.cl"), "visible_faces"),
+                            _round(nb, 64), 64, cam_buf, dm.points, dm.bface, np.int32(nb), vis_buf, nvis_buf)
         nvis = np.zeros(1, np.int32)
         launcher.read("readback", nvis, nvis_buf)
         visible = np.zeros(int(nvis[0]), np.int32)
@@ -154,46 +186,56 @@ class Renderer:
             launcher.upload("upload", vis_buf, visible)
         return visible, vis_buf
 
-    def bounding_boxes(self, launcher, cam_buf, vis_buf, nv: int):
-        """Kernel 2 (seed §5.1): each visible face's conservative pixel box."""
+    def bounding_boxes(self, launcher, build, cam_buf, vis_buf, nv: int):
+        """Kernel 2 (seed §5.1): each visible face's conservative pixel box (from the world positions)."""
         bbox_buf = self.pool.pooled("bbox", 16 * max(nv, 1))
         if nv:
             dm = self.device_mesh
-            launcher.launch("bbox", kernels.kernel(self.program("vf_render.cl"), "face_bbox"), _round(nv, 64), 64,
-                            cam_buf, dm.points, dm.tets, vis_buf, np.int32(nv), bbox_buf)
+            launcher.launch("bbox", kernels.kernel(build("vf_render.cl"), "face_bbox"), _round(nv, 64), 64,
+                            cam_buf, dm.points, dm.bface, vis_buf, np.int32(nv), bbox_buf)
         return bbox_buf
 
-    def scan_conversion(self, launcher, cam_buf, camera: Camera, vis_buf, nv: int) -> _Scan:
-        """Each visible face's visible set, counted per pixel and per face; the fragment slots from the prefix sum."""
+    def scan_conversion(self, launcher, build, cam_buf, camera: Camera, mesh: DeviceMesh, vis_buf, nv: int) -> _Scan:
+        """Each visible face's visible set, counted per pixel and per face; the fragment slots from a device
+        prefix sum (the host reads back per-face counts and three totals, nothing per pixel)."""
         W, H = camera.width, camera.height
         npix = W * H
-        dm, pool = self.device_mesh, self.pool
-        bbox_buf = self.bounding_boxes(launcher, cam_buf, vis_buf, nv)
+        pool = self.pool
+        prog = build("vf_render.cl")
+        bbox_buf = self.bounding_boxes(launcher, build, cam_buf, vis_buf, nv)
         face_count_buf = pool.pooled("face_count", 4 * max(nv, 1))
         pix_count_buf = pool.pooled("pix_count", 4 * npix)
         launcher.fill("scan", pix_count_buf, np.int32(0), 4 * npix)
         if nv:
-            launcher.launch("scan", kernels.kernel(self.program("vf_render.cl"), "scan_faces"), _round(nv, 16), 16,
-                            cam_buf, dm.points, dm.tets, vis_buf, bbox_buf, np.int32(nv), np.int32(0),
+            launcher.launch("scan", kernels.kernel(prog, "scan_faces"), _round(nv, 16), 16,
+                            cam_buf, mesh.points, mesh.bface, vis_buf, bbox_buf, np.int32(nv), np.int32(0),
                             pix_count_buf, face_count_buf, face_count_buf, bbox_buf)  # the last two: emit only
-        pix_count = np.empty(npix, np.int32)
-        launcher.read("readback", pix_count, pix_count_buf)
+        nchunks = -(-npix // OFFSET_CHUNK)
+        chunk_sum = pool.pooled("chunk_sum", 16 * nchunks)
+        chunk_off = pool.pooled("chunk_off", 4 * nchunks)
+        totals_buf = pool.pooled("totals", 32)
+        pix_off_buf = pool.pooled("pix_off", 4 * npix)
+        chunk = np.int32(OFFSET_CHUNK)
+        launcher.launch("scan", kernels.kernel(prog, "offsets_chunks"), _round(nchunks, 64), 64, np.int32(npix), chunk,
+                        pix_count_buf, chunk_sum)
+        launcher.launch("scan", kernels.kernel(prog, "offsets_totals"), 1, 1, np.int32(nchunks), chunk_sum, chunk_off,
+                        totals_buf)
+        launcher.launch("scan", kernels.kernel(prog, "offsets_write"), _round(nchunks, 64), 64, np.int32(npix), chunk,
+                        pix_count_buf, chunk_off, pix_off_buf)
+        totals = np.empty(4, np.int64)
+        launcher.read("readback", totals, totals_buf)
         bbox = np.zeros((nv, 4), np.int32)
         face_count = np.zeros(nv, np.int32)
         if nv:
             launcher.read("readback", bbox, bbox_buf)
             launcher.read("readback", face_count, face_count_buf)
-        pix_off = np.zeros(npix, np.int64)
-        np.cumsum(pix_count[:-1], out=pix_off[1:])
-        n_frags = int(pix_off[-1] + pix_count[-1]) if npix else 0
+        n_frags = int(totals[0])
         if n_frags >= 2**31:
             raise DeviceError(f"{n_frags} ray segments exceed the 2^31 fragment limit", f"{W}x{H}")
         need = npix * PIXEL_BYTES + n_frags * FRAGMENT_BYTES + self.device_mesh_bytes
         if need > self.device.global_mem_bytes:
             raise DeviceError(f"this frame needs about {need} bytes of device memory ({n_frags} ray segments at "
                               f"{W}x{H}), the device has {self.device.global_mem_bytes}", "use a smaller image")
-        pix_off_buf = pool.pooled("pix_off", 4 * npix)
-        launcher.upload("upload", pix_off_buf, pix_off.astype(np.int32))
         pix_fill_buf = pool.pooled("pix_fill", 4 * npix)
         launcher.fill("scan", pix_fill_buf, np.int32(0), 4 * npix)
         nf = max(n_frags, 1)
@@ -201,7 +243,7 @@ class Renderer:
                           c=pool.pooled("frag_c", 16 * nf), z=pool.pooled("frag_z", 4 * nf),
                           k=pool.pooled("frag_k", 4 * nf), n=n_frags)
         self.queue.finish()
-        return _Scan(bbox, bbox_buf, face_count, face_count_buf, pix_count, frags)
+        return _Scan(bbox, bbox_buf, face_count, face_count_buf, int(totals[1]), int(totals[2]), frags)
 
     def traversal(self, frame: Frame, scheduler) -> tuple[Work, dict]:
         """The scheduler casts every ray of every visible set (seed Algorithm 1) and writes its fragments."""
@@ -210,11 +252,11 @@ class Renderer:
         self.queue.finish()
         return work, sched_stats
 
-    def compositing(self, launcher, frags: Fragments, camera: Camera, stats_buf):
+    def compositing(self, launcher, build, frags: Fragments, camera: Camera, stats_buf):
         """Each pixel's fragments sorted by depth and composited front to back (non-convex meshes)."""
         npix = camera.width * camera.height
         image_buf = self.pool.pooled("image", 16 * npix)
-        launcher.launch("composite", kernels.kernel(self.program("vf_render.cl"), "composite"), _round(npix, 64), 64,
+        launcher.launch("composite", kernels.kernel(build("vf_render.cl"), "composite"), _round(npix, 64), 64,
                         np.int32(npix), *frags.args(), image_buf, stats_buf)
         self.queue.finish()
         return image_buf
@@ -223,7 +265,7 @@ class Renderer:
                    launcher) -> dict:
         """The frame's `--stats`: counts, per-stage times, device times, lost rays, the scheduler's figures."""
         cell_steps = int(sched_stats.pop("cell_steps", 0))
-        rays = int(np.count_nonzero(scan.pix_count))
+        rays = scan.rays
         tr = timings["traverse"]
         return {
             "width": camera.width, "height": camera.height,
@@ -235,7 +277,7 @@ class Renderer:
             "lost_rays": stats.lost_rays(dev_stats),
             "lost_detail": stats.lost_detail(dev_stats),
             "visible_faces": nv,
-            "max_depth_complexity": int(scan.pix_count.max()) if scan.pix_count.size else 0,
+            "max_depth_complexity": scan.max_depth,
             "timings_s": timings,
             "device_s": launcher.device_seconds(),
             "launches": dict(launcher.counts),

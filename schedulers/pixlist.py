@@ -19,7 +19,7 @@ CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
 
 def face_vertices(frame) -> np.ndarray:
     """(nv, 3, 3) float64 vertices of each visible face, outward order, in the device's centred frame."""
-    hf = frame.visible
+    hf = frame.mesh.halffaces(frame.visible)
     ids = np.take_along_axis(frame.mesh.host.tets[hf >> 2], FACE_VERTS[hf & 3], axis=1)
     return frame.mesh.centred_points()[ids]
 

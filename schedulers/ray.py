@@ -48,7 +48,7 @@ class RayScheduler(SchedulerBase):
         work_buf = frame.pooled("work", 4 * n)
         prog = frame.program("vf_render.cl")
         frame.launch("scan_emit", kernels.kernel(prog, "scan_faces"), -(-nv // 16) * 16, 16, frame.cam_buf,
-                     frame.mesh.points, frame.mesh.tets, frame.visible_buf, frame.bbox_buf, np.int32(nv), np.int32(1),
+                     frame.mesh.points, frame.mesh.bface, frame.visible_buf, frame.bbox_buf, np.int32(nv), np.int32(1),
                      frame.frags.pix_count, frame.face_count_buf, off_buf, pairs_buf)
         for start in range(0, n, batch):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)

@@ -87,7 +87,7 @@ class TileScheduler(SchedulerBase):
         n_sets = self.params["sets"] or R * R
         group = self.params["group"] or (32 if frame.device.is_cpu else 64)
         mesh = frame.mesh.host
-        hf = frame.visible
+        hf = frame.mesh.halffaces(frame.visible)
         first = mesh.tets[hf >> 2, FACE_VERTS[hf & 3, 0]]
         first_px = project_pixels(frame.camera, mesh.points[first])
         set_faces, set_start = tile_sets(first_px, frame.face_count, frame.bbox, frame.width, frame.height, R, n_sets)

@@ -20,7 +20,7 @@ from vfray.render import Renderer, render
 
 def test_kernel_build_failure_carries_the_log(tmp_path, dev):
     src = tmp_path / "broken.cl"
-    src.write_text('#include "vf_frame.h"\n__kernel void k(__global int *x) { x[0] = undefined_symbol; }\n')
+    src.write_text('#include "vf_camera.h"\n__kernel void k(__global int *x) { x[0] = undefined_symbol; }\n')
     with pytest.raises(BuildError) as e:
         build(dev.context, src)
     assert "broken.cl" in str(e.value) and "undefined_symbol" in str(e.value)

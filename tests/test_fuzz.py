@@ -346,7 +346,8 @@ def worst(diff):
 
 class DeviceView:
     """What the device holds for one mesh and camera, read back from it: the float32 points (x, y, z, s;
-    the renderer recentres them on `shift` before rounding), the tets, and the camera struct in that frame.
+    the renderer recentres them on `shift` before rounding), and the camera struct in that frame; the tets
+    are the host's (the device's packed layout keeps their vertex ids).
 
     prepare() orients and validates the float32 points, the device holds float32(points - shift): in
     rare slivers (about 1 fuzz mesh in 1500) a tet of 6V ~ 1e-9 comes out as -1e-13 there, a fold the
@@ -361,10 +362,9 @@ class DeviceView:
 
         r = Renderer(mesh, dev)
         points = np.empty((len(mesh.points), 4), np.float32)
-        tets = np.empty((len(mesh.tets), 4), np.int32)
         cl.enqueue_copy(r.queue, points, r.device_mesh.points)
-        cl.enqueue_copy(r.queue, tets, r.device_mesh.tets)
         r.queue.finish()
+        tets = np.asarray(mesh.tets, np.int32)  # the device packs them (vfray.layout) with these vertex ids
         self.points, self.scalar = points[:, :3].astype(np.float64), points[:, 3].astype(np.float64)
         self.tets = tets
         self.inverted = int((meshgen.signed_volumes(self.points, tets) < 0).sum())

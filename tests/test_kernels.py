@@ -16,7 +16,9 @@ TWINS = __import__("pathlib").Path(__file__).parent / "kernels" / "twins.cl"
 
 @pytest.fixture(scope="module")
 def prog(dev):
-    return build(dev.context, TWINS)
+    # the twins include the traversal core, which reads tets in a mesh's packed layout (vfray.layout):
+    # any layout builds; these kernels touch no tets
+    return build(dev.context, TWINS, {"VF_TET_WORDS": 5, "VF_TET_VBITS": 32, "VF_TET_NBITS": 32})
 
 
 def _buf(dev, arr):

@@ -1,0 +1,107 @@
+"""The compact device layout of a tetrahedral mesh: bit-packed tets and the boundary-face table (cl/vf_mesh.h).
+
+The traversal (seed Algorithm 1) never needs a tet's four vertex ids: it enters a tet
+through a face whose three ids it already holds, so one more number finds the fourth,
+the XOR of the four ids (D = x ^ A ^ B ^ C).  And it needs the neighbour across the exit
+face, named by the vertex opposite it: slot i holds the neighbour opposite the i-th
+smallest vertex id, so the slot is the opposite vertex's rank among the four (three
+compares).  Per tet that is the XOR and four neighbour ids, packed into 3, 4 or 5 32-bit
+words with just the bits the mesh needs (12 B/tet up to 2^16 tets and vertices, 16 B
+up to 2^24 tets, 20 B beyond), against 32 B for vertex ids plus neighbour half-faces.
+Only boundary faces, where rays enter, keep their vertex ids: (A, B, C, tet) in outward
+order."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .mesh import FACE_VERTS
+
+
+@dataclasses.dataclass(frozen=True)
+class PackedTets:
+    """The packed tets and the compile-time parameters the kernels read them with."""
+
+    words: np.ndarray   # (ntets * words_per_tet + 1,) uint32; one trailing word so a field read never leaves the buffer
+    words_per_tet: int
+    vbits: int          # bits of the XOR field (enough for the largest vertex id)
+    nbits: int          # bits of each neighbour field; all ones: no neighbour (a boundary face)
+
+    def defines(self) -> dict:
+        return {"VF_TET_WORDS": self.words_per_tet, "VF_TET_VBITS": self.vbits, "VF_TET_NBITS": self.nbits}
+
+
+def _bits(n: int) -> int:
+    """Bits to hold 0 .. n - 1."""
+    return max(1, int(n - 1).bit_length())
+
+
+def choose_widths(n_points: int, n_tets: int) -> tuple[int, int, int]:
+    """(words per tet, XOR bits, neighbour bits): the narrowest of 3, 4, 5 words that holds them."""
+    vbits = _bits(n_points)
+    nbits = _bits(n_tets + 1)          # one value more: the boundary sentinel (all ones)
+    for words in (3, 4):
+        if vbits + 4 * nbits <= 32 * words:
+            return words, vbits, nbits
+    return 5, 32, 32
+
+
+def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: int | None = None) -> PackedTets:
+    """Pack TETS (m, 4) vertex ids and NBR (m, 4) neighbour half-faces (tet*4 + face opposite vertex i, or -1).
+
+    WORDS_PER_TET forces a wider layout (tests check that every layout gives the same image)."""
+    tets = np.asarray(tets, dtype=np.int64)
+    m = len(tets)
+    words, vbits, nbits = choose_widths(n_points, m)
+    if words_per_tet is not None:
+        if words_per_tet < words or words_per_tet not in (3, 4, 5):
+            raise ValueError(f"{words_per_tet} words per tet cannot hold this mesh (needs {words})")
+        words = words_per_tet
+        if words == 5:
+            vbits, nbits = 32, 32
+    order = np.argsort(tets, axis=1, kind="stable")         # slot i: the face opposite the i-th smallest id
+    other = np.asarray(nbr, dtype=np.int64) >> 2            # the neighbour tet; -1 stays -1
+    slots = np.take_along_axis(other, order, axis=1)
+    sentinel = (1 << nbits) - 1
+    slots = np.where(slots < 0, sentinel, slots)
+    xor = tets[:, 0] ^ tets[:, 1] ^ tets[:, 2] ^ tets[:, 3]
+    fields = [(xor, vbits)] + [(slots[:, i], nbits) for i in range(4)]
+    out = np.zeros((m, words + 1), np.uint64)               # one spare word per row for the carry
+    offset = 0
+    for value, width in fields:  # five fields, each a column operation
+        k, sh = divmod(offset, 32)
+        v = value.astype(np.uint64)
+        out[:, k] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
+        if sh + width > 32:
+            out[:, k + 1] |= v >> np.uint64(32 - sh)
+        offset += width
+    flat = np.zeros(m * words + 1, np.uint32)
+    flat[: m * words] = out[:, :words].astype(np.uint32).reshape(-1)
+    return PackedTets(flat, words, vbits, nbits)
+
+
+def unpack_tets(p: PackedTets, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """(xor (m,), neighbour tets (m, 4) by sorted-vertex slot, -1 on the boundary): the inverse, for tests."""
+    w = np.zeros((m, p.words_per_tet + 1), np.uint64)
+    w[:, : p.words_per_tet] = p.words[: m * p.words_per_tet].reshape(m, p.words_per_tet)
+    out = []
+    offset = 0
+    for width in (p.vbits, p.nbits, p.nbits, p.nbits, p.nbits):
+        k, sh = divmod(offset, 32)
+        both = w[:, k] | (w[:, k + 1] << np.uint64(32))
+        out.append((both >> np.uint64(sh)) & np.uint64((1 << width) - 1))
+        offset += width
+    xor = out[0].astype(np.int64)
+    slots = np.stack(out[1:], axis=1).astype(np.int64)
+    slots[slots == (1 << p.nbits) - 1] = -1
+    return xor, slots
+
+
+def boundary_table(tets: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+    """(k, 4) int32 rows (A, B, C, tet) of the boundary half-faces, vertices in outward order (cl/vf_mesh.h)."""
+    hf = np.asarray(boundary, dtype=np.int64)
+    t = hf >> 2
+    ids = np.take_along_axis(np.asarray(tets)[t], FACE_VERTS[hf & 3], axis=1)
+    return np.ascontiguousarray(np.column_stack([ids, t]), dtype=np.int32)
