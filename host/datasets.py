@@ -112,6 +112,20 @@ DATASETS = {
 }
 
 
+# The authors' own view (their sequential VF-Ray's): the benchmark view of the performance issue.
+PAPER_Z = View((0, 0, 1), (0, 1, 0), "extent", "paper-z: orthographic, eye on +z looking toward -z, up +y, centred "
+               "on the box, half-height = the largest half-extent of the box (the authors' view)")
+VIEWS = {"default": None, "paper-z": PAPER_Z}   # None: each dataset's own
+
+
+def with_view(ds: Dataset, name: str) -> Dataset:
+    """DS seen through the named view (VIEWS); a dataset with a fixed world view (cube-1m) keeps it."""
+    view = VIEWS[name]
+    if view is None or isinstance(ds.view, FixedView):
+        return ds
+    return dataclasses.replace(ds, view=view)
+
+
 def _cube_1m():
     from . import synthetic
     from .mesh import from_arrays

@@ -6,8 +6,8 @@ the XOR of the four ids (D = x ^ A ^ B ^ C).  And it needs the neighbour across 
 face, named by the vertex opposite it: slot i holds the neighbour opposite the i-th
 smallest vertex id, so the slot is the opposite vertex's rank among the four (three
 compares).  Per tet that is the XOR and four neighbour ids, packed into 3, 4 or 5 32-bit
-words with just the bits the mesh needs (12 B/tet up to 2^16 tets and vertices, 16 B
-up to 2^24 tets, 20 B beyond), against 32 B for vertex ids plus neighbour half-faces.
+words (12 B/tet up to 2^17 vertices and 2^19 - 1 tets, 16 B up to 2^24 and 2^26 - 1, 20 B
+beyond), against 32 B for vertex ids plus neighbour half-faces.
 Only boundary faces, where rays enter, keep their vertex ids: (A, B, C, tet) in outward
 order."""
 
@@ -33,19 +33,19 @@ class PackedTets:
         return {"VF_TET_WORDS": self.words_per_tet, "VF_TET_VBITS": self.vbits, "VF_TET_NBITS": self.nbits}
 
 
-def _bits(n: int) -> int:
-    """Bits to hold 0 .. n - 1."""
-    return max(1, int(n - 1).bit_length())
+# The three layouts: (32-bit words per tet, XOR bits, neighbour bits).  Fixed, not fitted to each
+# mesh, so that a program is built for at most three layouts, not once per mesh size.  Meshes
+# have about 5-6 tets per vertex, so neighbour fields get ~2 bits more than the XOR.
+LAYOUTS = ((3, 17, 19), (4, 24, 26), (5, 32, 32))
 
 
 def choose_widths(n_points: int, n_tets: int) -> tuple[int, int, int]:
-    """(words per tet, XOR bits, neighbour bits): the narrowest of 3, 4, 5 words that holds them."""
-    vbits = _bits(n_points)
-    nbits = _bits(n_tets + 1)          # one value more: the boundary sentinel (all ones)
-    for words in (3, 4):
-        if vbits + 4 * nbits <= 32 * words:
+    """(words per tet, XOR bits, neighbour bits): the narrowest layout that holds N_POINTS vertex ids and
+    N_TETS tet ids plus the boundary sentinel (all ones)."""
+    for words, vbits, nbits in LAYOUTS:
+        if n_points <= 1 << vbits and n_tets <= (1 << nbits) - 1:
             return words, vbits, nbits
-    return 5, 32, 32
+    raise ValueError(f"{n_points} points / {n_tets} tets exceed 32-bit ids")
 
 
 def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: int | None = None) -> PackedTets:
@@ -56,11 +56,10 @@ def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: i
     m = len(tets)
     words, vbits, nbits = choose_widths(n_points, m)
     if words_per_tet is not None:
-        if words_per_tet < words or words_per_tet not in (3, 4, 5):
+        wide = {w: (w, v, nb) for w, v, nb in LAYOUTS}
+        if words_per_tet not in wide or words_per_tet < words:
             raise ValueError(f"{words_per_tet} words per tet cannot hold this mesh (needs {words})")
-        words = words_per_tet
-        if words == 5:
-            vbits, nbits = 32, 32
+        words, vbits, nbits = wide[words_per_tet]
     order = np.argsort(tets, axis=1, kind="stable")         # slot i: the face opposite the i-th smallest id
     other = np.asarray(nbr, dtype=np.int64) >> 2            # the neighbour tet; -1 stays -1
     slots = np.take_along_axis(other, order, axis=1)

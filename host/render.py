@@ -108,7 +108,7 @@ class Renderer:
         for projected in ((not camera.perspective,) if camera is not None else (True, False)):
             build = self.frame_build(projected)
             build("vf_render.cl")
-            for source, defines in scheduler.programs():
+            for source, defines in scheduler.programs(self.device):
                 build(source, defines)
         return self.build_seconds - t0
 

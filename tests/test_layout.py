@@ -15,11 +15,13 @@ from vfray.schedulers import create
 
 
 @pytest.mark.parametrize("n_points, n_tets, words", [
-    (2**16, 2**16 - 1, 3),          # 16 + 4*16 bits: 12 bytes
-    (40960, 187395, 3),             # Blunt Fin: 16 + 4*18
-    (175616, 998250, 4),            # cube-1m: 18 + 4*20 > 96
-    (2**24, 2**24 - 1, 4),          # 24 + 4*24 = 120
-    (2**20, 2**26, 4),              # 20 + 4*27 = 128 exactly
+    (2**17, 2**19 - 1, 3),          # the 12-byte layout's limits
+    (2**17 + 1, 10, 4),
+    (10, 2**19, 4),
+    (40960, 187395, 3),             # Blunt Fin
+    (109744, 513375, 3),            # LOX Post
+    (175616, 998250, 4),            # cube-1m
+    (2**24, 2**26 - 1, 4),
     (2**24, 2**26, 5),              # past 128 bits: the wide layout
 ])
 def test_layout_width_is_the_narrowest_that_holds_the_mesh(n_points, n_tets, words):
@@ -27,6 +29,7 @@ def test_layout_width_is_the_narrowest_that_holds_the_mesh(n_points, n_tets, wor
     assert w == words
     assert vbits + 4 * nbits <= 32 * w
     assert (1 << vbits) >= n_points and (1 << nbits) - 1 >= n_tets  # ids fit; the sentinel is no tet
+    assert len(layout.LAYOUTS) == 3  # a program is built for at most this many layouts
 
 
 @pytest.mark.parametrize("words", [3, 4, 5])

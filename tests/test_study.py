@@ -150,6 +150,37 @@ def test_target_camera_is_the_issue_view():
     assert (cam.width, cam.height) == (512, 512)
 
 
+@pytest.mark.parametrize("key", ["lox_post", "combustor", "cube-1m"])
+def test_paper_z_view_is_the_authors_and_keeps_fixed_views(key):
+    bounds = np.array([[-2.0, 0.0, 1.0], [4.0, 3.0, 2.0]])
+    ds = datasets.with_view(datasets.get(key), "paper-z")
+    cam = ds.view.camera(bounds, 512)
+    if key == "cube-1m":  # a fixed world view: the benchmark's own
+        assert ds == datasets.get(key)
+        return
+    f, _r, u = cam.frame()
+    np.testing.assert_allclose(f, [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(u, [0, 1, 0], atol=1e-12)
+    assert cam.ortho == pytest.approx(3.0) and not cam.perspective  # the largest half-extent
+
+
+def test_pinned_transfer_function_is_frozen():
+    """The study's TF (vfray.study.pinned) by its definition, not by today's default: scalars 0..100 uniform put
+    the percentiles at 1, 5, 25, 50, 75, 95, 99; colour spans [1, 99]; extinction 6/diagonal at the top."""
+    from vfray.mesh import from_arrays
+    from vfray.study.pinned import pinned_tf
+
+    pts = np.array([[0, 0, 0], [3, 0, 0], [0, 4, 0], [0, 0, 12], [3, 4, 12]], float)  # diagonal 13
+    tm = from_arrays(pts, np.array([[0, 1, 2, 3], [1, 2, 3, 4]]), np.zeros(5))
+    tm.points[:, 3] = [0, 25, 50, 75, 100]  # np.percentile interpolates linearly: q_p = p
+    tf = pinned_tf(tm)
+    np.testing.assert_allclose(tf.color[:, 0], [1, 25.5, 50, 74.5, 99])
+    np.testing.assert_allclose(tf.color[:, 1:], [[0.230, 0.299, 0.754], [0.552, 0.690, 0.996], [0.866, 0.866, 0.866],
+                                                 [0.956, 0.604, 0.486], [0.706, 0.016, 0.150]])
+    np.testing.assert_allclose(tf.extinction[:, 0], [1, 5, 25, 50, 75, 95, 99])
+    np.testing.assert_allclose(tf.extinction[:, 1], 6 / 13 * np.array([0, 0.01, 0.03, 0.08, 0.2, 0.6, 1.0]))
+
+
 def test_fit_view_fills_the_image():
     bounds = np.array([[-1.0, 0.0, -10.0], [1.0, 2.0, 10.0]])
     cam = datasets.View((0, 0, 1), (0, 1, 0), "fit").camera(bounds, 64)

@@ -14,9 +14,9 @@ import time
 from .. import datasets as registry
 from ..errors import DeviceError
 from ..output import _json_default
-from ..tf import default_for
 from . import measuring
 from .measuring import Config, load_dataset
+from .pinned import pinned_tf
 from .results import Results
 
 HONEST_CPU_UTIL = 1.3       # a 1-CU CPU run using more CPU-seconds per second than this is not sequential
@@ -99,7 +99,7 @@ def baseline_worker(jobfile: str, recfile: str) -> int:
     mesh, _ = load_dataset(ds, {"mesh": ds.mesh, "q": ds.q, "mode": ds.mode})
     dev = open_device(job["device"])
     renderer = Renderer(mesh, dev)
-    tf = default_for(mesh)
+    tf = pinned_tf(mesh)
     size, sched, params = job["runs"][-1]
     threads = busy_threads(renderer, ds.view.camera(mesh.bounds, size), tf, Config.of(sched, params))
     with open(recfile, "a") as f:

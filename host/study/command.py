@@ -20,10 +20,10 @@ from .. import datasets as registry
 from ..args import Parser
 from ..errors import InputError, UsageError
 from ..progress import Progress
-from ..tf import default_for
 from . import measuring, plots, tables
 from .baseline import Baselines, baseline_worker, best_label
 from .measuring import Config, load_dataset
+from .pinned import pinned_tf
 from .results import Results, _atomic_write, git_commit, host_cpu, package_versions
 
 DEFAULT_SIZES = (512, 1024, 2048, 4096)
@@ -109,7 +109,7 @@ class Study:
                 "tets": int(mesh.counts["tets"]), "boundary_faces": int(mesh.counts["boundary_faces"]),
                 "faces": int(mesh.counts.get("faces", 0)), "bounds": mesh.bounds.tolist(), "view": ds.view.text,
                 "view_params": dataclasses.asdict(ds.view), "preprocess_s": prep_s}
-        tf = default_for(mesh)
+        tf = pinned_tf(mesh)
         renderers: dict = {}
         image_size = max([s for s in args.sizes if s <= IMAGE_SIZE] or [min(args.sizes)])
         info["image_size"] = image_size
@@ -221,6 +221,9 @@ def build_parser():
     g.add_argument("--q", metavar="Q.bin", help="PLOT3D solution for --mesh")
     g.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file for --mesh")
     g.add_argument("--scalar", metavar="NAME", help="scalar of --mesh")
+    g.add_argument("--view", default="default", choices=sorted(registry.VIEWS), metavar="NAME",
+                   help="default: each dataset's own view; paper-z: the authors' view (orthographic down -z, up +y, "
+                        "half-height = the largest half-extent) for every mesh dataset; fixed views (cube-1m) stay")
     g = p.add_argument_group("Study")
     g.add_argument("--sizes", default=None, metavar="LIST",
                    help="image sizes (default 512,1024,2048,4096; --quick 256,512)")
@@ -279,13 +282,14 @@ def main(argv=None) -> int:
     keys = _csv_list(args.datasets if args.datasets is not None else default_ds, registry.names(), "dataset", "none",
                      every=registry.PAPER)
     data = pathlib.Path(args.data) if args.data else registry.data_dir()
-    datasets = [registry.get(k) for k in keys]
+    datasets = [registry.with_view(registry.get(k), args.view) for k in keys]
     paths = {}
     for ds in datasets:
         paths[ds.key] = registry.paths(ds, data)
     if args.mesh:
         stem = pathlib.Path(args.mesh).name.split(".")[0] or "mesh"
-        ds = registry.Dataset(stem, stem, "–", str(pathlib.Path(args.mesh).resolve()), args.scalar, registry.MESH_VIEW,
+        ds = registry.Dataset(stem, stem, "–", str(pathlib.Path(args.mesh).resolve()), args.scalar,
+                              registry.VIEWS[args.view] or registry.MESH_VIEW,
                      q=str(pathlib.Path(args.q).resolve()) if args.q else None,
                      mode=str(pathlib.Path(args.mode).resolve()) if args.mode else None)
         if ds.key in registry.DATASETS:
