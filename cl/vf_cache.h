@@ -12,6 +12,7 @@
 #ifndef VF_CACHE_H
 #define VF_CACHE_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 #ifndef VF_CACHE_SIZE
 #define VF_CACHE_SIZE 0
@@ -69,7 +70,7 @@ typedef struct {
 #define VF_CACHE_KERNEL_PARAMS , __local int *c_key, __local int *c_tag, __local float4 *c_plane, \
     __local float4 *c_grad, __global int *cache_stats
 
-inline void cache_open(vf_cache *c, __local int *key, __local int *tag, __local float4 *plane, __local float4 *grad,
+VF_INLINE void cache_open(vf_cache *c, __local int *key, __local int *tag, __local float4 *plane, __local float4 *grad,
                        int cur_tag)
 {
     c->key = key; c->tag = tag; c->plane = plane; c->grad = grad;
@@ -100,11 +101,11 @@ inline void cache_open(vf_cache *c, __local int *key, __local int *tag, __local 
     atomic_add(&cache_stats[0], cache->hits); \
     atomic_add(&cache_stats[1], cache->misses);
 
-inline uint cache_slot(int key) { return ((uint)key * 2654435761u) >> (32 - VF_CACHE_LOG2); }
+VF_INLINE uint cache_slot(int key) { return ((uint)key * 2654435761u) >> (32 - VF_CACHE_LOG2); }
 
 /* Face parameters from the three world-space vertices: the normal n and the scalar
  * gradient g in the face's plane; false for a zero-area face. */
-inline bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, float4 *grad)
+VF_INLINE bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, float4 *grad)
 {
     const float3 e1 = Y.xyz - X.xyz, e2 = Dv.xyz - X.xyz;
     const float3 n = cross(e1, e2);
@@ -116,7 +117,7 @@ inline bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, floa
     return true;
 }
 
-inline bool cache_lookup(vf_cache *c, int key, int key2, float4 *plane, float4 *grad)
+VF_INLINE bool cache_lookup(vf_cache *c, int key, int key2, float4 *plane, float4 *grad)
 {
     const uint h = cache_slot(key ^ key2);
     const int k1 = c->key[h];
@@ -131,7 +132,7 @@ inline bool cache_lookup(vf_cache *c, int key, int key2, float4 *plane, float4 *
     return true;
 }
 
-inline void cache_store(vf_cache *c, int key, int key2, float4 plane, float4 grad)
+VF_INLINE void cache_store(vf_cache *c, int key, int key2, float4 plane, float4 grad)
 {
     const uint h = cache_slot(key ^ key2);
     grad.w = as_float(key2);
@@ -153,7 +154,7 @@ inline void cache_store(vf_cache *c, int key, int key2, float4 plane, float4 gra
  * nearly edge-on fall back to the barycentric path (*ok = false).  The face is tet T's
  * slot loc, its neighbour n (-1: none); points are world or projected (VF_PROJECTED), the
  * parameters then in that frame. */
-inline void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int T, int loc, int n,
+VF_INLINE void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int T, int loc, int n,
                        int ix, int iy, int id, vf_pv px, float *t_out, float *s_out, bool *ok)
 {
     /* both sides name one face: (lower tet, higher tet), or (tet, -1 - slot) on the boundary */

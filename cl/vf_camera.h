@@ -7,6 +7,7 @@
 #ifndef VF_CAMERA_H
 #define VF_CAMERA_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 /* Mirrors vfray.camera.CAMERA_DTYPE (a test checks the layout on the device). */
 typedef struct {
@@ -37,14 +38,14 @@ typedef struct {
 
 typedef struct { float x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, depth t, scalar */
 
-inline float cam_dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+VF_INLINE float cam_dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
 /* The one test for the projection: perspective rays fan out from the eye, orthographic ones
  * are parallel (scale.w, set by vfray.camera). */
-inline bool cam_is_perspective(__constant const vf_camera *cam) { return cam->scale.w != 0.0f; }
+VF_INLINE bool cam_is_perspective(__constant const vf_camera *cam) { return cam->scale.w != 0.0f; }
 
 /* Pixel (i, j) sampled at its centre: x = 2(i+.5)/W - 1, y = 1 - 2(j+.5)/H, row 0 on top. */
-inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
+VF_INLINE vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
 {
     const float x = (float)(2 * i + 1) / (float)cam->size.x - 1.0f;
     const float y = 1.0f - (float)(2 * j + 1) / (float)cam->size.y;
@@ -76,7 +77,7 @@ inline vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
 /* Image-plane pixel coordinate of a point (continuous, pixel centres at integers), the
  * inverse of cam_ray's mapping; *zview gets its view depth.  Only for bounding boxes,
  * never for coverage (vfray.camera has the same mapping for tile grouping). */
-inline float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
+VF_INLINE float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
 {
     const float3 q = P - cam->origin.xyz;
     float X = cam_dot(q, cam->right.xyz), Y = cam_dot(q, cam->up.xyz);
@@ -89,7 +90,7 @@ inline float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
 
 /* The camera frame of a world point, relative to the orthographic origin plane: (X, Y, depth, s),
  * what project_vertices stores per vertex. */
-inline float4 cam_project(__constant const vf_camera *cam, float4 P)
+VF_INLINE float4 cam_project(__constant const vf_camera *cam, float4 P)
 {
     const float3 q = P.xyz - cam->origin.xyz;
     return (float4)(cam_dot(q, cam->right.xyz), cam_dot(q, cam->up.xyz), cam_dot(q, cam->forward.xyz), P.w);
@@ -97,7 +98,7 @@ inline float4 cam_project(__constant const vf_camera *cam, float4 P)
 
 #if VF_PROJECTED
 /* P: the vertex's projection (cam_project) */
-inline vf_pv ray_project(const vf_ray *ray, float4 P)
+VF_INLINE vf_pv ray_project(const vf_ray *ray, float4 P)
 {
     vf_pv pv;
     pv.x = P.x - ray->p.x;
@@ -107,15 +108,15 @@ inline vf_pv ray_project(const vf_ray *ray, float4 P)
     return pv;
 }
 /* a frame-space vector's components along the ray frame (u, v, d): the frame's own axes */
-inline float ray_du(const vf_ray *ray, float3 a) { return a.x; }
-inline float ray_dv(const vf_ray *ray, float3 a) { return a.y; }
-inline float ray_dd(const vf_ray *ray, float3 a) { return a.z; }
+VF_INLINE float ray_du(const vf_ray *ray, float3 a) { return a.x; }
+VF_INLINE float ray_dv(const vf_ray *ray, float3 a) { return a.y; }
+VF_INLINE float ray_dd(const vf_ray *ray, float3 a) { return a.z; }
 #else
-inline float ray_du(const vf_ray *ray, float3 a) { return cam_dot(a, ray->u); }
-inline float ray_dv(const vf_ray *ray, float3 a) { return cam_dot(a, ray->v); }
-inline float ray_dd(const vf_ray *ray, float3 a) { return cam_dot(a, ray->d); }
+VF_INLINE float ray_du(const vf_ray *ray, float3 a) { return cam_dot(a, ray->u); }
+VF_INLINE float ray_dv(const vf_ray *ray, float3 a) { return cam_dot(a, ray->v); }
+VF_INLINE float ray_dd(const vf_ray *ray, float3 a) { return cam_dot(a, ray->d); }
 
-inline vf_pv ray_project(const vf_ray *ray, float4 P)
+VF_INLINE vf_pv ray_project(const vf_ray *ray, float4 P)
 {
     const float3 q = P.xyz - ray->o;
     vf_pv pv;
@@ -133,7 +134,7 @@ inline vf_pv ray_project(const vf_ray *ray, float4 P)
  * when the rounded products tie, fma gives their exact rounding errors.  The result is
  * exactly antisymmetric, so edge orientation needs no canonical order.  *e gets the
  * float value (its sign is right or it is 0), used only as a barycentric weight. */
-inline int ray_esign(vf_pv a, vf_pv b, float *e)
+VF_INLINE int ray_esign(vf_pv a, vf_pv b, float *e)
 {
     const float p = a.x * b.y, q = a.y * b.x;
     *e = p - q;
@@ -148,7 +149,7 @@ inline int ray_esign(vf_pv a, vf_pv b, float *e)
 
 /* Does the ray enter through the face with world vertices (outward order) A, B, C?  The
  * scan conversion's exact coverage test (seed §4): all three edges CCW as the ray sees them. */
-inline bool ray_enters_face(const vf_ray *ray, float4 A, float4 B, float4 C)
+VF_INLINE bool ray_enters_face(const vf_ray *ray, float4 A, float4 B, float4 C)
 {
     const vf_pv pa = ray_project(ray, A), pb = ray_project(ray, B), pc = ray_project(ray, C);
     float e;

@@ -20,46 +20,64 @@
 #ifndef VF_INTEGRATE_H
 #define VF_INTEGRATE_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 #include "vf_special.h"
 #include "vf_tf.h"
 
 /* BEGIN GENERATED ea_series (scripts/gen_special_coeffs.py) */
 #define EA_S_POLY 2.500000000e-01f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_POLY dropped */
-/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 7 terms; s + ... leaves one rounding on the leading term */
-inline float ea_series_alpha(float s)
+/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 7 terms, Horner in fma; the leading s is added in the last fma */
+VF_INLINE float ea_series_alpha(float s)
 {
-    return s + s * (s * (-5.000000000e-01f + s * (1.666666716e-01f + s * (-4.166666791e-02f + s * (8.333333768e-03f + s * (-1.388888923e-03f + s * (1.984127011e-04f)))))));
+    return fma(s, s * (fma(s, fma(s, fma(s, fma(s, fma(s, 1.984127011e-04f, -1.388888923e-03f), 8.333333768e-03f), -4.166666791e-02f), 1.666666716e-01f), -5.000000000e-01f)), s);
 }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 27 terms */
-inline float ea_series_D(float s, float delta)
+VF_INLINE float ea_series_D(float s, float delta)
 {
     float D = -6.012506219e-06f;
-    D = (-1.322751341e-04f + s * (6.613756705e-05f + s * (-1.803751729e-05f))) + delta * D;
-    D = (-2.380952472e-03f + s * (1.190476236e-03f + s * (-3.306878207e-04f + s * (6.613756705e-05f)))) + delta * D;
-    D = (-3.333333507e-02f + s * (1.666666754e-02f + s * (-4.761904944e-03f + s * (9.920635493e-04f + s * (-1.653439103e-04f + s * (2.314814810e-05f)))))) + delta * D;
-    D = (-3.333333433e-01f + s * (1.666666716e-01f + s * (-5.000000075e-02f + s * (1.111111138e-02f + s * (-1.984127099e-03f + s * (2.976190590e-04f + s * (-3.858024866e-05f))))))) + delta * D;
-    return (s * s) * (1.666666716e-01f + s * (-8.333333582e-02f + s * (2.500000037e-02f + s * (-5.555555690e-03f + s * (9.920635493e-04f + s * (-1.488095295e-04f)))))) + delta * D;
+    D = fma(delta, D, fma(s, fma(s, -1.803751729e-05f, 6.613756705e-05f), -1.322751341e-04f));
+    D = fma(delta, D, fma(s, fma(s, fma(s, 6.613756705e-05f, -3.306878207e-04f), 1.190476236e-03f), -2.380952472e-03f));
+    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, 2.314814810e-05f, -1.653439103e-04f), 9.920635493e-04f), -4.761904944e-03f), 1.666666754e-02f), -3.333333507e-02f));
+    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, -3.858024866e-05f, 2.976190590e-04f), -1.984127099e-03f), 1.111111138e-02f), -5.000000075e-02f), 1.666666716e-01f), -3.333333433e-01f));
+    return fma(delta, D, (s * s) * (fma(s, fma(s, fma(s, fma(s, fma(s, -1.488095295e-04f, 9.920635493e-04f), -5.555555690e-03f), 2.500000037e-02f), -8.333333582e-02f), 1.666666716e-01f)));
 }
 /* END GENERATED ea_series */
 
 /* BEGIN GENERATED ea_series_thin (scripts/gen_special_coeffs.py) */
 #define EA_S_THIN 3.125000000e-02f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_THIN dropped */
-/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 5 terms; s + ... leaves one rounding on the leading term */
-inline float ea_series_alpha_thin(float s)
+/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 5 terms, Horner in fma; the leading s is added in the last fma */
+VF_INLINE float ea_series_alpha_thin(float s)
 {
-    return s + s * (s * (-5.000000000e-01f + s * (1.666666716e-01f + s * (-4.166666791e-02f + s * (8.333333768e-03f)))));
+    return fma(s, s * (fma(s, fma(s, fma(s, 8.333333768e-03f, -4.166666791e-02f), 1.666666716e-01f), -5.000000000e-01f)), s);
 }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 14 terms */
-inline float ea_series_D_thin(float s, float delta)
+VF_INLINE float ea_series_D_thin(float s, float delta)
 {
     float D = -1.322751341e-04f;
-    D = (-2.380952472e-03f + s * (1.190476236e-03f)) + delta * D;
-    D = (-3.333333507e-02f + s * (1.666666754e-02f + s * (-4.761904944e-03f))) + delta * D;
-    D = (-3.333333433e-01f + s * (1.666666716e-01f + s * (-5.000000075e-02f + s * (1.111111138e-02f)))) + delta * D;
-    return (s * s) * (1.666666716e-01f + s * (-8.333333582e-02f + s * (2.500000037e-02f + s * (-5.555555690e-03f)))) + delta * D;
+    D = fma(delta, D, fma(s, 1.190476236e-03f, -2.380952472e-03f));
+    D = fma(delta, D, fma(s, fma(s, -4.761904944e-03f, 1.666666754e-02f), -3.333333507e-02f));
+    D = fma(delta, D, fma(s, fma(s, fma(s, 1.111111138e-02f, -5.000000075e-02f), 1.666666716e-01f), -3.333333433e-01f));
+    return fma(delta, D, (s * s) * (fma(s, fma(s, fma(s, -5.555555690e-03f, 2.500000037e-02f), -8.333333582e-02f), 1.666666716e-01f)));
 }
 /* END GENERATED ea_series_thin */
+
+/* BEGIN GENERATED ea_series_ultra (scripts/gen_special_coeffs.py) */
+#define EA_S_ULTRA 3.906250000e-03f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_ULTRA dropped */
+/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 3 terms, Horner in fma; the leading s is added in the last fma */
+VF_INLINE float ea_series_alpha_ultra(float s)
+{
+    return fma(s, s * (fma(s, 1.666666716e-01f, -5.000000000e-01f)), s);
+}
+/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 8 terms */
+VF_INLINE float ea_series_D_ultra(float s, float delta)
+{
+    float D = -2.380952472e-03f;
+    D = fma(delta, D, fma(s, 1.666666754e-02f, -3.333333507e-02f));
+    D = fma(delta, D, fma(s, fma(s, -5.000000075e-02f, 1.666666716e-01f), -3.333333433e-01f));
+    return fma(delta, D, (s * s) * (fma(s, -8.333333582e-02f, 1.666666716e-01f)));
+}
+/* END GENERATED ea_series_ultra */
 
 /* BEGIN GENERATED ea_gauss (scripts/gen_special_coeffs.py) */
 /* node i: (u - u^2/2, u^2/2, 1 - u, u); weight i: (W (1-u), W u), W the Gauss-Legendre weight on [0,1] */
@@ -107,7 +125,7 @@ __constant float2 EA_GL_WEIGHT[14] = {
 
 
 /* 1 - zeta = 1 - exp(-(x_f+x_b)/2) as -expm1: no cancellation for thin pieces (x ~ 1e-12) */
-inline float ea_alpha(float x_f, float x_b)
+VF_INLINE float ea_alpha(float x_f, float x_b)
 {
     return -expm1(-0.5f * (x_f + x_b));
 }
@@ -117,7 +135,7 @@ inline float ea_alpha(float x_f, float x_b)
  * coefficients in all, against ~50 for w_f and w_b separately at the same truncation
  * (the delta^m terms carry (m!)^2/(2m+1)! and die fast).  w_f, w_b >= alpha/3 here, so
  * (alpha +- D)/2 does not cancel.  Cost: ~40 mul + ~40 add, no transcendental, no table. */
-inline float2 ea_weights_series(float x_f, float x_b, float s)
+VF_INLINE float2 ea_weights_series(float x_f, float x_b, float s)
 {
     const float alpha = ea_series_alpha(s);
     const float D = ea_series_D(s, 0.5f * x_b - 0.5f * x_f);
@@ -125,16 +143,24 @@ inline float2 ea_weights_series(float x_f, float x_b, float s)
 }
 
 /* The same series truncated for s <= EA_S_THIN, the common case of a thin cell. */
-inline float2 ea_weights_series_thin(float x_f, float x_b, float s)
+VF_INLINE float2 ea_weights_series_thin(float x_f, float x_b, float s)
 {
     const float alpha = ea_series_alpha_thin(s);
     const float D = ea_series_D_thin(s, 0.5f * x_b - 0.5f * x_f);
     return (float2)(0.5f * (alpha + D), 0.5f * (alpha - D));
 }
 
+/* And for s <= EA_S_ULTRA, the faint pieces most steps of a frame are. */
+VF_INLINE float2 ea_weights_series_ultra(float x_f, float x_b, float s)
+{
+    const float alpha = ea_series_alpha_ultra(s);
+    const float D = ea_series_D_ultra(s, 0.5f * x_b - 0.5f * x_f);
+    return (float2)(0.5f * (alpha + D), 0.5f * (alpha - D));
+}
+
 /* Moderate piece: n-point Gauss-Legendre on w_f = int (1-u) phi' e^-phi, w_b = int u phi' e^-phi.
  * phi and phi' are written with non-negative node coefficients (EA_GL_NODE) so neither cancels. */
-inline float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
+VF_INLINE float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
 {
     float wf = 0.0f, wb = 0.0f;
     for (int i = first; i < first + n; ++i) {
@@ -156,7 +182,7 @@ inline float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
  *   Psi = [F(y1) - zeta F(y0)] / sqrt a';
  * equal: Psi = (1 - zeta)/x.  Nearly equal ends stay accurate: x0, y0 grow like 1/sqrt a and
  * the scaled functions follow their asymptotic tails.  Cost: exp, sqrt, 2 div, 2 special functions. */
-inline float2 ea_weights_closed(float x_f, float x_b, float s)
+VF_INLINE float2 ea_weights_closed(float x_f, float x_b, float s)
 {
     const float zeta = exp(-s);
     float psi;
@@ -177,12 +203,13 @@ inline float2 ea_weights_closed(float x_f, float x_b, float s)
 /* (w_f, w_b) for x_f, x_b >= 0 (+inf allowed: the piece is opaque at its front, (1, 0)).
  * Premultiplied colour c_f w_f + c_b w_b, opacity w_f + w_b = 1 - zeta (to ~1 ulp of ea_alpha).
  * Both in [0, 1]; NaN in gives NaN out. */
-inline float2 ea_weights(float x_f, float x_b)
+VF_INLINE float2 ea_weights(float x_f, float x_b)
 {
     /* one rounding, and denormals survive; x_f + x_b overflows only past 1.7e38, where inf -> (1, 0) is right */
     const float s = 0.5f * (x_f + x_b);
     float2 w;
-    if (s <= EA_S_THIN) w = ea_weights_series_thin(x_f, x_b, s);
+    if (s <= EA_S_ULTRA) w = ea_weights_series_ultra(x_f, x_b, s);
+    else if (s <= EA_S_THIN) w = ea_weights_series_thin(x_f, x_b, s);
     else if (s <= EA_S_POLY) w = ea_weights_series(x_f, x_b, s);
     else if (s <= EA_GL0_S) w = ea_weights_gauss(x_f, x_b, EA_GL0_FIRST, EA_GL0_N);
     else if (s <= EA_GL1_S) w = ea_weights_gauss(x_f, x_b, EA_GL1_FIRST, EA_GL1_N);
@@ -206,7 +233,7 @@ typedef struct {
 } vf_acc;
 
 /* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */
-inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
+VF_INLINE void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
 {
     if (!(D > 0.0f)) return;
     const float xf = D * va.w, xb = D * vb.w;
@@ -224,7 +251,7 @@ inline void acc_piece(vf_acc *a, float D, float4 va, float4 vb)
 
 /* Integrate one segment (t0, s0) -> (t1, s1), s linear in t, split at every TF
  * breakpoint crossed.  tmin clips perspective rays at the eye. */
-inline void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float t1, float s1, float tmin)
+VF_INLINE void seg_integrate(const vf_tf *tf, vf_acc *a, float t0, float s0, float t1, float s1, float tmin)
 {
     if (t1 <= tmin) {                       /* behind the eye: only keep the interval current */
         tf_seek(tf, &a->iv, s1);

@@ -13,6 +13,7 @@
 #ifndef VF_MESH_H
 #define VF_MESH_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 #ifndef VF_TET_WORDS
 #error "VF_TET_WORDS, VF_TET_VBITS, VF_TET_NBITS come from vfray.layout (the renderer defines them)"
@@ -32,7 +33,7 @@ typedef struct {
 } vf_mesh;
 
 /* the WIDTH-bit field at bit OFFSET of tet T's words (WIDTH <= 32) */
-inline uint tet_field(__global const uint *w, int T, int offset, int width)
+VF_INLINE uint tet_field(__global const uint *w, int T, int offset, int width)
 {
     __global const uint *p = w + ((size_t)T * VF_TET_WORDS + (offset >> 5));
     const ulong both = (ulong)p[0] | ((ulong)p[1] << 32);
@@ -40,20 +41,20 @@ inline uint tet_field(__global const uint *w, int T, int offset, int width)
 }
 
 /* XOR of tet T's four vertex ids */
-inline int tet_xor(const vf_mesh *m, int T) { return (int)tet_field(m->tets, T, 0, VF_TET_VBITS); }
+VF_INLINE int tet_xor(const vf_mesh *m, int T) { return (int)tet_field(m->tets, T, 0, VF_TET_VBITS); }
 
 /* the tet across slot SLOT of tet T, -1 on the boundary */
-inline int tet_neighbour(const vf_mesh *m, int T, int slot)
+VF_INLINE int tet_neighbour(const vf_mesh *m, int T, int slot)
 {
     const uint v = tet_field(m->tets, T, VF_TET_VBITS + slot * VF_TET_NBITS, VF_TET_NBITS);
     return v == VF_TET_NONE ? -1 : (int)v;
 }
 
 /* the slot of the face opposite vertex a in the tet {a, b, c, d}: a's rank among the four ids */
-inline int tet_slot(int a, int b, int c, int d) { return (b < a) + (c < a) + (d < a); }
+VF_INLINE int tet_slot(int a, int b, int c, int d) { return (b < a) + (c < a) + (d < a); }
 
 /* world (or projected) vertices of external face b in outward order */
-inline void mesh_face_points(const vf_mesh *m, int b, float4 *A, float4 *B, float4 *C)
+VF_INLINE void mesh_face_points(const vf_mesh *m, int b, float4 *A, float4 *B, float4 *C)
 {
     const int4 f = m->bface[b];
     *A = m->points[f.x];

@@ -15,6 +15,7 @@
 #ifndef VF_SPECIAL_H
 #define VF_SPECIAL_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 /* BEGIN GENERATED erfcx (scripts/gen_special_coeffs.py) */
 #define SF_ERFCX_NPIECE 8      /* pieces of width 0.5 on [0, 4) */
@@ -62,7 +63,7 @@ __constant float SF_DAW_TAIL[6] = {5.000000000e-01f, 2.500005960e-01f, 3.7479767
 /* END GENERATED dawson */
 
 /* c0_hi + (c0_lo + t (c1 + t (c2 + ... + t c_deg))) for a row laid out {c0_hi, c0_lo, c1, ..., c_deg} */
-inline float sf_piece(__constant const float *c, int deg, float t)
+VF_INLINE float sf_piece(__constant const float *c, int deg, float t)
 {
     float q = c[deg + 1];
     for (int k = deg; k >= 2; --k) q = c[k] + t * q;
@@ -70,7 +71,7 @@ inline float sf_piece(__constant const float *c, int deg, float t)
 }
 
 /* erfcx(x) for x >= 0 (and NaN) */
-inline float sf_erfcx_pos(float x)
+VF_INLINE float sf_erfcx_pos(float x)
 {
     if (x < SF_ERFCX_X_ASYM) {
         const int i = min((int)(x * 2.0f), SF_ERFCX_NPIECE - 1);
@@ -84,14 +85,14 @@ inline float sf_erfcx_pos(float x)
 
 /* erfcx(x) = exp(x^2) erfc(x); negative x from erfc(-x) = 2 - erfc(x): erfcx(-x) = 2 exp(x^2) - erfcx(x),
  * which overflows to +inf below about -9.4 as the true value does */
-inline float sf_erfcx(float x)
+VF_INLINE float sf_erfcx(float x)
 {
     if (x < 0.0f) return 2.0f * exp(x * x) - sf_erfcx_pos(-x);
     return sf_erfcx_pos(x);
 }
 
 /* Dawson's F(y); odd, so negative y by symmetry */
-inline float sf_dawson(float y)
+VF_INLINE float sf_dawson(float y)
 {
     const float a = fabs(y);
     float r;

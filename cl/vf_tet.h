@@ -12,6 +12,7 @@
 #ifndef VF_TET_H
 #define VF_TET_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 #include "vf_camera.h"
 #include "vf_mesh.h"
@@ -25,8 +26,9 @@
 
 /* One ray's walk through the mesh: where it is (tet T, entry face (A, B, C) with its
  * projected vertices and edge functions, depth and scalar at the entry point) and what it
- * has gathered (acc).  A walk is entered once and stepped until it ends, so a work-item
- * can keep several walks in flight (packets, vf_trace.cl) with the arithmetic of one. */
+ * has gathered (acc).  A walk is entered once and stepped until it ends.  (Several walks in
+ * flight per work-item, stepped in turn, were measured slower on PoCL: 207-312 against
+ * 125-192 cycles a step, the lanes' state spilled; docs/results.md.) */
 typedef struct {
     vf_ray ray;         /* on the world path: depths re-based on the entry point */
     int T, x;           /* the current tet and the XOR of its vertex ids */
@@ -41,7 +43,7 @@ typedef struct {
 
 /* Enter the mesh through external face b (an index into m->bface), which the caller found
  * covering the ray with the entering (CCW) orientation. */
-inline void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int b)
+VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int b)
 {
     const int4 bf = m->bface[b];
     w->T = bf.w;
@@ -82,7 +84,7 @@ inline void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const vf_r
 /* One cell step (FindNextFace, the exit face's parameters, the segment's integral); false once
  * the walk has ended: the ray left the mesh or became opaque, or (counted in stats) hit the
  * step bound or found no exit. */
-inline bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global int *stats VF_CACHE_PARAM)
+VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global int *stats VF_CACHE_PARAM)
 {
     vf_acc *acc = &w->acc;
     if (acc->steps >= m->max_steps) { atomic_inc(&stats[VF_STAT_BOUND]); return false; }
@@ -142,7 +144,7 @@ inline bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global in
 
 /* Trace one ray through the mesh from external face b to its end.  Returns the entry depth;
  * acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
-inline float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int b,
+VF_INLINE float tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, float tmin, int b,
                        vf_acc *acc, __global int *stats VF_CACHE_PARAM)
 {
     vf_walk w;

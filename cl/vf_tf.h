@@ -3,6 +3,7 @@
 #ifndef VF_TF_H
 #define VF_TF_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_inline.h"
 
 typedef struct {
     __global const float *s;   /* K sorted breakpoints */
@@ -11,7 +12,7 @@ typedef struct {
 } vf_tf;
 
 /* interval index k with s_k <= s < s_{k+1}; -1 below the first, K-1 from the last on */
-inline int tf_locate(const vf_tf *tf, float s)
+VF_INLINE int tf_locate(const vf_tf *tf, float s)
 {
     int lo = -1, hi = tf->K - 1;          /* invariant: s_lo <= s (lo=-1: -inf), s < s_{hi+1} */
     while (lo < hi) {
@@ -31,7 +32,7 @@ typedef struct {
 } vf_tf_interval;
 
 /* make interval k (from tf_locate, or a neighbour of the current one) current */
-inline void tf_enter(const vf_tf *tf, vf_tf_interval *a, int k)
+VF_INLINE void tf_enter(const vf_tf *tf, vf_tf_interval *a, int k)
 {
     a->k = k;
     a->blo = k >= 0 ? tf->s[k] : -INFINITY;
@@ -47,16 +48,16 @@ inline void tf_enter(const vf_tf *tf, vf_tf_interval *a, int k)
 }
 
 /* does the current interval hold s?  (false for NaN) */
-inline bool tf_holds(const vf_tf_interval *a, float s) { return s >= a->blo && s < a->bhi; }
+VF_INLINE bool tf_holds(const vf_tf_interval *a, float s) { return s >= a->blo && s < a->bhi; }
 
 /* make the interval holding s current, searching the table only when it is another one */
-inline void tf_seek(const vf_tf *tf, vf_tf_interval *a, float s)
+VF_INLINE void tf_seek(const vf_tf *tf, vf_tf_interval *a, float s)
 {
     if (!tf_holds(a, s)) tf_enter(tf, a, tf_locate(tf, s));
 }
 
 /* (r, g, b, tau) at s, which the current interval holds */
-inline float4 tf_at(const vf_tf_interval *a, float s)
+VF_INLINE float4 tf_at(const vf_tf_interval *a, float s)
 {
     const float w = clamp((s - a->slo) * a->inv, 0.0f, 1.0f);
     return a->vlo + w * (a->vhi - a->vlo);

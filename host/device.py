@@ -119,11 +119,6 @@ class Device:
         """Work-group size for 1-D ray kernels: the SIMD width multiple on GPUs, a small group on CPUs."""
         return 64 if self.is_cpu else 128
 
-    def packet_width(self) -> int:
-        """Rays in flight per work-item (cl/vf_trace.cl trace_packets): a CPU core overlaps several walks'
-        dependent loads and arithmetic; a GPU hides latency with other work-items, so one each."""
-        return 8 if self.is_cpu else 1
-
     def info(self) -> dict:
         d = self.device
         return {

@@ -9,30 +9,11 @@ from vfray.progress import wait_events
 
 from .base import Param, SchedulerBase, Work, register
 
-PACKET_PARAM = Param("packet", int, 0, "rays in flight per work-item (0: the device's choice, 8 on CPUs, 1 on "
-                     "GPUs; forced to 1 with the cache)", study=(1, 0), metavar="W")
-PACKET_RUN = 4  # rays per lane of a work-item (VF_PACKET_RUN in cl/vf_trace.cl)
-
-
-def packet_width(sched, device) -> int:
-    """The packet width SCHED runs with on DEVICE: its parameter, else the device's predicate; 1 with the cache."""
-    if sched.cached:
-        return 1
-    return max(1, int(sched.params["packet"] or device.packet_width()))
-
-
-def ray_list_program(sched, device) -> tuple[str, dict]:
-    w = packet_width(sched, device)
-    return "vf_trace.cl", {**sched.cache_defines(), **({"VF_PACKET": w} if w > 1 else {})}
-
 
 def launch_ray_list(sched, frame, pairs_buf, base: int, n: int, work_buf, *, group: int, wait_for=None):
-    """One launch of trace_rays (or trace_packets) over pairs[base : base+n]; returns its event."""
-    source, defines = ray_list_program(sched, frame.device)
-    w = defines.get("VF_PACKET", 1)
-    kern = kernels.kernel(frame.program(source, defines), "trace_packets" if w > 1 else "trace_rays")
-    items = -(-n // (PACKET_RUN * w)) if w > 1 else n
-    gs = -(-items // group) * group
+    """One launch of trace_rays over pairs[base : base+n]; returns its event."""
+    kern = kernels.kernel(frame.program("vf_trace.cl", sched.cache_defines()), "trace_rays")
+    gs = -(-n // group) * group
     return frame.launch("traverse", kern, gs, group, frame.cam_buf, *frame.mesh.args(), *frame.tf.args(),
                         frame.visible_buf, pairs_buf, np.int32(base), np.int32(n), *frame.frags.args(),
                         work_buf, frame.stats_buf, *sched.cache_args(frame), wait_for=wait_for)
@@ -50,11 +31,10 @@ class RayScheduler(SchedulerBase):
     PARAMS = (
         Param("batch", int, 0, "rays per launch (0: auto, 2^20; short launches keep GPU watchdogs happy)", metavar="T"),
         Param("group", int, 0, "work-group size (0: device default)", metavar="N"),
-        PACKET_PARAM,
     )
 
     def programs(self, device):
-        return [ray_list_program(self, device)]
+        return [("vf_trace.cl", self.cache_defines())]
 
     def trace(self, frame) -> Work:
         nv = len(frame.visible)

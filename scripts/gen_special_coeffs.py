@@ -34,6 +34,7 @@ DAW_DEG, DAW_SMALL_DEG, DAW_ASYM_DEG = 7, 4, 5
 # ea_weights regimes by s = (x_f + x_b)/2 (see the measured errors in tests/test_integrate.py).
 EA_S_POLY = 0.25          # bivariate Taylor series, no transcendental call
 EA_S_THIN = 1.0 / 32.0    # a shorter series for the thin pieces most cell steps are (about 3x fewer terms)
+EA_S_ULTRA = 1.0 / 256.0  # shorter still: the faint pieces of the low-extinction body (most steps of a frame)
 EA_SERIES_TOL = 1e-8     # drop a series term whose largest relative contribution at s = EA_S_POLY is below this
 EA_GAUSS = ((1.0, 6), (2.0, 8))  # (upper s, Gauss-Legendre node count); closed forms above
 
@@ -226,29 +227,31 @@ def ea_series(report: list, s0: float = EA_S_POLY, suffix: str = "", macro: str 
     n_terms = na + sum(len(p) for p in polys)
 
     def horner(coefs, x):
+        # fused: one rounding per term, and one dependent operation instead of two (the series is
+        # the latency chain of most cell steps); fma is correctly rounded on every OpenCL device
         expr = f32(coefs[-1])
         for c in coefs[-2::-1]:
-            expr = f"{f32(c)} + {x} * ({expr})"
+            expr = f"fma({x}, {expr}, {f32(c)})"
         return expr
 
     lines = [
         f"#define {macro} {f32(s0)}   /* s <= this: series; "
         f"terms below {EA_SERIES_TOL:g} of the weight at s = {macro} dropped */",
-        f"/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, {na} terms; "
-        "s + ... leaves one rounding on the leading term */",
-        f"inline float ea_series_alpha{suffix}(float s)",
+        f"/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, {na} terms, Horner in fma; "
+        "the leading s is added in the last fma */",
+        f"VF_INLINE float ea_series_alpha{suffix}(float s)",
         "{",
-        f"    return s + s * (s * ({horner([float(alpha[(j, 0)]) for j in range(2, na + 1)], 's')}));",
+        f"    return fma(s, s * ({horner([float(alpha[(j, 0)]) for j in range(2, na + 1)], 's')}), s);",
         "}",
         "/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), "
         f"exact rational Taylor coefficients; {n_terms - na} terms */",
-        f"inline float ea_series_D{suffix}(float s, float delta)",
+        f"VF_INLINE float ea_series_D{suffix}(float s, float delta)",
         "{",
         f"    float D = {horner(polys[mmax], 's')};",
     ]
     for m in range(mmax - 1, 0, -1):
-        lines.append(f"    D = ({horner(polys[m], 's')}) + delta * D;")
-    lines.append(f"    return (s * s) * ({horner(polys[0], 's')}) + delta * D;")
+        lines.append(f"    D = fma(delta, D, {horner(polys[m], 's')});")
+    lines.append(f"    return fma(delta, D, (s * s) * ({horner(polys[0], 's')}));")
     lines.append("}")
     report.append(f"ea series s<={s0}: {n_terms} coefficients (alpha {na}, D {[len(p) for p in polys]})")
     return "\n".join(lines)
@@ -300,9 +303,11 @@ def main(argv=None) -> int:
     sp = special_tables(report)
     series = ea_series(report)
     thin = ea_series(report, EA_S_THIN, "_thin", "EA_S_THIN")
+    ultra = ea_series(report, EA_S_ULTRA, "_ultra", "EA_S_ULTRA")
     gauss = ea_gauss(report)
     targets = {CL / "vf_special.h": {"erfcx": sp["erfcx"], "dawson": sp["dawson"]},
-               CL / "vf_integrate.h": {"ea_series": series, "ea_series_thin": thin, "ea_gauss": gauss}}
+               CL / "vf_integrate.h": {"ea_series": series, "ea_series_thin": thin, "ea_series_ultra": ultra,
+                                      "ea_gauss": gauss}}
     stale = []
     for path, blocks in targets.items():
         text = path.read_text()
