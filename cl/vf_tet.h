@@ -31,8 +31,10 @@
  * 125-192 cycles a step, the lanes' state spilled; docs/results.md.) */
 typedef struct {
     vf_ray ray;         /* on the world path: depths re-based on the entry point */
-    int T, x;           /* the current tet and the XOR of its vertex ids */
+    int T;              /* the current tet */
     int A, B, C;        /* entry face, CCW as the ray sees it */
+    int D;              /* T's fourth vertex, and its position (loaded ahead: see walk_step) */
+    float4 PD;
     vf_pv pa, pb, pc;
     float eAB, eBC, eCA;
     float t_in, s_in;   /* depth and scalar where the ray entered T */
@@ -48,7 +50,8 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     const int4 bf = m->bface[b];
     w->T = bf.w;
     w->A = bf.x; w->B = bf.y; w->C = bf.z;
-    w->x = tet_xor(m, w->T);
+    w->D = tet_xor(m, w->T) ^ w->A ^ w->B ^ w->C;   /* the new vertex (vf_mesh.h) */
+    w->PD = m->points[w->D];
     w->ray = *ray0;
     vf_pv pa = ray_project(ray0, m->points[w->A]), pb = ray_project(ray0, m->points[w->B]),
           pc = ray_project(ray0, m->points[w->C]);
@@ -93,8 +96,8 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     const int A = w->A, B = w->B, C = w->C, T = w->T;
     const vf_pv pa = w->pa, pb = w->pb, pc = w->pc;
     /* FindNextFace: the new vertex D against the entry face (A, B, C), sigma = +1 */
-    const int D = w->x ^ A ^ B ^ C;   /* the new vertex (vf_mesh.h) */
-    const vf_pv pd = ray_project(ray, m->points[D]);
+    const int D = w->D;
+    const vf_pv pd = ray_project(ray, w->PD);
     float eDA, eDB, eDC;
     const int sA = ray_esign(pd, pa, &eDA), sB = ray_esign(pd, pb, &eDB), sC = ray_esign(pd, pc, &eDC);
     /* exactly one of the three holds for the perturbed ray (vf_camera.h); selects, not
@@ -126,6 +129,12 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
 #endif
     t_out = fmax(t_out, w->t_in);  /* rays are monotone; guards rounding on slivers */
+    /* The next step's loads (the next tet's XOR, then its new vertex) are issued before this
+     * segment's integral, whose arithmetic then runs while they are in flight: one ray's steps
+     * are otherwise a chain of load -> decide -> integrate -> load.  On the boundary (n < 0)
+     * they read tet 0 and vertex 0, always in range, and are not used. */
+    const int D_next = n >= 0 ? (tet_xor(m, max(n, 0)) ^ X ^ Y ^ D) : 0;
+    const float4 P_next = m->points[D_next];
 #ifdef VF_PROFILE_NO_INTEGRATION   /* profiling only (scripts/profile): traversal alone */
     acc->tau += 1e-6f * (t_out - w->t_in);
 #else
@@ -138,7 +147,8 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     w->eAB = lD; w->eBC = lA; w->eCA = lB;
     w->t_in = t_out; w->s_in = s_out;
     w->T = n;
-    w->x = tet_xor(m, n);
+    w->D = D_next;
+    w->PD = P_next;
     return true;
 }
 
