@@ -1,11 +1,12 @@
-"""Conforming splits into tetrahedra: the 5-tet structured checkerboard,
-and hexahedra, wedges and pyramids by the lowest-id rule."""
+"""Conforming splits into tetrahedra: the 5-tet structured checkerboard, hexahedra (and voxels), wedges and
+pyramids by the lowest-id rule, prisms and convex polyhedra by fans from the lowest ids."""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["split_structured", "split_hexahedra", "split_wedges", "split_pyramids"]
+__all__ = ["split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "split_voxels", "prism_faces",
+           "split_polyhedra"]
 
 # Corner c = node(i+a, j+b, k+e) has local index a + 2b + 4e. For a cell of even parity (i+j+k even)
 # the corners with a+b+e even form the central tet and each odd corner makes a tet with its three
@@ -128,3 +129,83 @@ def split_pyramids(pyramids: np.ndarray) -> np.ndarray:
         return np.zeros((0, 4), np.int64)
     b = (~_diag_through_first(p, 0, 1, 2, 3)).astype(int)
     return _gather(p, _PYRAMID_TETS[b])
+
+
+def split_voxels(voxels: np.ndarray) -> np.ndarray:
+    """Voxels (VTK order: i fastest, then j, then k) are hexahedra with corners 2-3 and 6-7 swapped."""
+    return split_hexahedra(np.asarray(voxels, np.int64)[:, [0, 1, 3, 2, 4, 5, 7, 6]])
+
+
+def prism_faces(prisms: np.ndarray):
+    """Faces of n-gonal prisms (VTK order: bottom polygon 0..n-1, top n..2n-1 above it) as polyhedra input."""
+    prisms = np.asarray(prisms, np.int64)
+    ncell, k = prisms.shape[0], prisms.shape[1] // 2
+    i = np.arange(k)
+    sides = np.stack([i, (i + 1) % k, (i + 1) % k + k, i + k], axis=1)  # (k, 4)
+    faces = [prisms[:, :k], prisms[:, k:]] + [prisms[:, s] for s in sides]
+    sizes = np.array([k, k] + [4] * k)
+    conn = np.concatenate([f for f in faces], axis=1).ravel()  # cell-major: all faces of cell 0, then cell 1...
+    face_cell = np.repeat(np.arange(ncell), len(sizes))
+    offsets = np.concatenate([[0], np.cumsum(np.tile(sizes, ncell))])
+    return face_cell, offsets, conn
+
+
+def split_polyhedra(points, face_cell, offsets, conn, cell_ids=None, *, what="polyhedron"):
+    """Convex polyhedra (faces as polygons: face f is conn[offsets[f]:offsets[f+1]] of cell face_cell[f])
+    into tets: each face fanned from its lowest id, then coned from the cell's lowest id.
+
+    A face's fan depends only on its ids, so the two cells sharing it cut it alike (a quad's fan is the
+    lowest-id diagonal of the hexahedron split). A non-convex cell is refused with ValueError naming it.
+    """
+    face_cell, offsets, conn = (np.asarray(a, np.int64) for a in (face_cell, offsets, conn))
+    points = np.asarray(points, np.float64)
+    if len(face_cell) == 0:
+        return np.zeros((0, 4), np.int64)
+    start, size = offsets[:-1], np.diff(offsets)
+    ncell = int(face_cell.max()) + 1
+    fmin = np.minimum.reduceat(conn, start)
+    first = np.zeros(len(conn), bool)
+    hit = np.flatnonzero(conn == np.repeat(fmin, size))
+    first[hit[np.r_[True, np.diff(np.searchsorted(offsets, hit, side="right")) != 0]]] = True
+    pos = np.flatnonzero(first) - start  # where each face's lowest id sits
+    cmin = np.full(ncell, np.iinfo(np.int64).max)
+    np.minimum.at(cmin, face_cell, fmin)
+    ntri = np.where(fmin == cmin[face_cell], 0, size - 2)  # faces through the apex give flat tets: none
+    f = np.repeat(np.arange(len(size)), ntri)
+    if len(f) == 0:
+        return np.zeros((0, 4), np.int64)
+    j = np.arange(len(f)) - np.repeat(np.cumsum(ntri) - ntri, ntri) + 1
+    a = conn[start[f] + pos[f]]
+    b = conn[start[f] + (pos[f] + j) % size[f]]
+    c = conn[start[f] + (pos[f] + j + 1) % size[f]]
+    tets = np.stack([cmin[face_cell[f]], a, b, c], axis=1)
+    _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_ids, what)
+    return tets
+
+
+def _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_ids, what):
+    """Every vertex of a cell on one side of each of its face triangles' planes (to 1e-6 of the cell's size)."""
+    vcell = np.repeat(face_cell, size)
+    key = np.unique(vcell * (int(conn.max()) + 1) + conn)
+    vc, vv = key // (int(conn.max()) + 1), key % (int(conn.max()) + 1)  # each cell's vertices, cell-sorted
+    vstart = np.searchsorted(vc, np.arange(ncell))
+    nv = np.bincount(vc, minlength=ncell)
+    tcell = face_cell[f]
+    pairs_t = np.repeat(np.arange(len(f)), nv[tcell])
+    pairs_v = vv[np.repeat(vstart[tcell], nv[tcell]) + (np.arange(len(pairs_t))
+                                                        - np.repeat(np.cumsum(nv[tcell]) - nv[tcell], nv[tcell]))]
+    pa, pb, pc = points[a], points[b], points[c]
+    n = np.cross(pb - pa, pc - pa)
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    d = np.einsum("ij,ij->i", points[pairs_v] - pa[pairs_t], n[pairs_t])
+    seg = np.cumsum(nv[tcell]) - nv[tcell]
+    lo, hi = np.minimum.reduceat(d, seg), np.maximum.reduceat(d, seg)
+    size_c = np.zeros(ncell)
+    np.maximum.at(size_c, tcell, np.linalg.norm(pb - pa, axis=1) + np.linalg.norm(pc - pa, axis=1))
+    both = np.zeros(ncell, bool)
+    np.logical_or.at(both, tcell, (lo < -1e-6 * size_c[tcell]) & (hi > 1e-6 * size_c[tcell]))
+    if both.any():
+        bad = int(np.flatnonzero(both)[0])
+        cid = bad if cell_ids is None else int(cell_ids[bad])
+        raise ValueError(f"{what} cell {cid} is not convex ({int(both.sum())} such cells); vfray splits only "
+                         f"convex polyhedra: split it into convex cells first")

@@ -1,0 +1,158 @@
+"""Cells as read (VTK cell type ids, whichever reader) to tetrahedra: linear 3-D cells split, higher-order
+cells subdivided through all their nodes, 2-D cells beside them counted and skipped."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MeshError
+from . import higher_order
+from .cells import prism_faces, split_hexahedra, split_polyhedra, split_pyramids, split_voxels, split_wedges
+
+__all__ = ["Cells", "NAMES", "tetrahedralize"]
+
+# VTK cell type id -> the name vfray reports (meshio's where meshio has one).
+LINEAR = {10: "tetra", 11: "voxel", 12: "hexahedron", 13: "wedge", 14: "pyramid", 15: "penta_prism",
+          16: "hexa_prism", 42: "polyhedron"}
+HIGHER = {24: "tetra10", 25: "hexahedron20", 26: "wedge15", 27: "pyramid13", 29: "hexahedron27", 31: "wedge12",
+          32: "wedge18", 33: "hexahedron24", 37: "pyramid19", 71: "VTK_LAGRANGE_TETRAHEDRON",
+          72: "VTK_LAGRANGE_HEXAHEDRON", 73: "VTK_LAGRANGE_WEDGE"}
+SURFACE = {0: "empty", 1: "vertex", 2: "poly_vertex", 3: "line", 4: "poly_line", 5: "triangle", 6: "triangle_strip",
+           7: "polygon", 8: "pixel", 9: "quad", 21: "line3", 22: "triangle6", 23: "quad8", 28: "quad9", 30: "quad6",
+           34: "triangle7", 35: "line4", 36: "quadratic_polygon", 51: "parametric_curve", 52: "parametric_surface",
+           53: "parametric_tri_surface", 54: "parametric_quad_surface", 60: "higher_order_edge",
+           61: "higher_order_triangle", 62: "higher_order_quad", 63: "higher_order_polygon",
+           68: "VTK_LAGRANGE_CURVE", 69: "VTK_LAGRANGE_TRIANGLE", 70: "VTK_LAGRANGE_QUADRILATERAL",
+           75: "VTK_BEZIER_CURVE", 76: "VTK_BEZIER_TRIANGLE", 77: "VTK_BEZIER_QUADRILATERAL"}
+UNSUPPORTED = {41: "convex_point_set", 55: "parametric_tetra_region", 56: "parametric_hex_region",
+               64: "higher_order_tetrahedron", 65: "higher_order_wedge", 66: "higher_order_pyramid",
+               67: "higher_order_hexahedron", 74: "VTK_LAGRANGE_PYRAMID", 78: "VTK_BEZIER_TETRAHEDRON",
+               79: "VTK_BEZIER_HEXAHEDRON", 80: "VTK_BEZIER_WEDGE", 81: "VTK_BEZIER_PYRAMID"}
+NAMES = {**LINEAR, **HIGHER, **SURFACE, **UNSUPPORTED}
+_NODES = {10: 4, 11: 8, 12: 8, 13: 6, 14: 5, 15: 10, 16: 12}
+_SPLIT = {"tetra": lambda c: c, "hexahedron": split_hexahedra, "wedge": split_wedges, "pyramid": split_pyramids,
+          "voxel": split_voxels}
+
+
+def name_of(vtk_type: int) -> str:
+    return NAMES.get(int(vtk_type), f"VTK cell type {int(vtk_type)}")
+
+
+@dataclass
+class Cells:
+    """A file's cells by VTK type: blocks of equal-size cells, and polyhedra as faces."""
+
+    blocks: list = field(default_factory=list)  # (vtk type, (ncell, nodes) int64 point ids)
+    polyhedra: tuple | None = None  # (face_cell (F,), face offsets (F+1,), face point ids, file cell ids (ncell,))
+
+
+def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=None):
+    """(points, tets, arrays, info): `arrays` gains the values at nodes added for serendipity cells.
+
+    `lagrange(vtk_type, nodes)` -> (family, p, pz, lattice coords) places Lagrange cells' nodes (from VTK);
+    without it Lagrange cells are refused.
+    """
+    points = np.asarray(points, np.float64)
+    n = len(points)
+    cells_in, split, linearised, ignored, unused = {}, {}, {}, {}, 0
+    linear = {}  # name -> list of (k, nodes) arrays
+    subcells = {}
+    added, next_id = [], n
+    unsupported = []
+    for vtype, conn in cells.blocks:
+        vtype, conn = int(vtype), np.asarray(conn, np.int64)
+        name = name_of(vtype)
+        cells_in[name] = cells_in.get(name, 0) + len(conn)
+        if vtype in LINEAR and vtype != 42:
+            if conn.shape[1] != _NODES[vtype]:
+                raise MeshError(f"{name} cells with {conn.shape[1]} nodes (expected {_NODES[vtype]})", source)
+            linear.setdefault(name, []).append(conn)
+        elif vtype in HIGHER:
+            if vtype in (71, 72, 73) and lagrange is None:
+                raise MeshError(f"{name} cells need VTK to place their nodes: install vfray[vtk]", source)
+            try:
+                scheme = higher_order.scheme_for(vtype, conn.shape[1], lagrange)
+            except ValueError as exc:
+                raise MeshError(f"{name} cells with {conn.shape[1]} nodes: {exc}", source) from exc
+            if scheme is None or scheme.nodes != conn.shape[1]:
+                raise MeshError(f"{name} cells with {conn.shape[1]} nodes cannot be subdivided", source)
+            subs, synth = higher_order.subdivide(scheme, conn, next_id)
+            next_id += len(conn) * len(scheme.synth)
+            added += synth
+            unused += scheme.unused * len(conn)
+            linearised[name] = linearised.get(name, 0) + len(conn)
+            for sub, sc in subs.items():
+                subcells.setdefault(sub, []).append(sc)
+        elif vtype in SURFACE:
+            ignored[name] = ignored.get(name, 0) + len(conn)
+        else:
+            unsupported.append(name)
+    if cells.polyhedra is not None and len(cells.polyhedra[3]):
+        cells_in["polyhedron"] = cells_in.get("polyhedron", 0) + len(cells.polyhedra[3])
+    if unsupported:
+        raise MeshError(f"cell type {', '.join(sorted(set(unsupported)))} cannot be split into tetrahedra", source)
+
+    arrays = dict(arrays)
+    if added:
+        points, arrays, remap = _add_nodes(points, arrays, added, n)
+        subcells = {k: [remap[v] for v in vs] for k, vs in subcells.items()}
+    tets = []
+    for name, blocks in linear.items():
+        conn = np.concatenate(blocks)
+        if name in _SPLIT:
+            tets.append(_SPLIT[name](conn))
+            if name != "tetra":
+                split[name] = split.get(name, 0) + len(conn)
+        else:  # the prisms: their faces, then the polyhedron split
+            tets.append(_polyhedra(points, *prism_faces(conn), np.arange(len(conn)), name, source))
+            split[name] = len(conn)
+    nsub = 0
+    for name, blocks in subcells.items():
+        tets.append(_SPLIT[name](np.concatenate(blocks)))
+        nsub += len(tets[-1])
+    if cells.polyhedra is not None and len(cells.polyhedra[3]):
+        tets.append(_polyhedra(points, *cells.polyhedra, "polyhedron", source))
+        split["polyhedron"] = len(cells.polyhedra[3])
+    if not tets:
+        found = ", ".join(f"{k}: {v}" for k, v in cells_in.items()) or "none"
+        raise MeshError(f"no volume cells (tetra, hexahedron, wedge, pyramid, ...); cells found: {found}", source)
+    info = {"cells_in": cells_in, "split": split}
+    if linearised:
+        info["linearised"] = linearised  # subdivided through all their nodes (higher_order)
+        info["subdivided_tets"] = nsub
+        if added:
+            info["added_nodes"] = len(points) - n
+        if unused:
+            info["unused_nodes"] = unused
+    if ignored:
+        info["ignored"] = ignored
+    return points, np.concatenate(tets) if len(tets) > 1 else tets[0], arrays, info
+
+
+def _polyhedra(points, face_cell, offsets, conn, cell_ids, what, source):
+    try:
+        return split_polyhedra(points, face_cell, offsets, conn, cell_ids, what=what)
+    except ValueError as exc:
+        raise MeshError(str(exc), source) from exc
+
+
+def _add_nodes(points, arrays, added, n):
+    """Merge the added nodes (one per face key), append them to points and arrays; remap provisional ids."""
+    keys = np.concatenate([a[0] for a in added])
+    ids = np.concatenate([a[1] for a in added])
+    width = max(a[2].shape[1] for a in added)
+    src = np.concatenate([np.pad(a[2], ((0, 0), (0, width - a[2].shape[1]))) for a in added])
+    w = np.concatenate([np.tile(np.pad(a[3], (0, width - len(a[3]))), (len(a[2]), 1)) for a in added])
+    uniq, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    remap = np.concatenate([np.arange(n), np.empty(int(ids.max()) + 1 - n, np.int64)])
+    remap[ids] = n + inverse.ravel()
+    src, w = src[first], w[first]
+
+    def extend(values):
+        values = np.asarray(values)
+        new = np.einsum("qs,qs...->q...", w, values[src].astype(np.float64))
+        return np.concatenate([values.astype(np.float64), new])
+
+    return extend(points), {k: extend(v) for k, v in arrays.items()}, remap
