@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from vfray.errors import InputError, MeshError, VfrayError
 from vfray.mesh import FACE_VERTS, load_tet_mesh, prepare
-from vfray.readers import Mesh, load
+from vfray.readers import Mesh, load, vtk_reader, vts
 
 MODE = "omega3p.l0.m0000.1.3138186e+09.mod"
 
@@ -155,8 +155,8 @@ def test_tetra_and_higher_order_cells(tmp_path):
     raw = load(path)
     assert raw.info["linearised"] == {"tetra10": 1}
     tm = prepare(raw)
-    assert tm.counts["tets"] == 2 and tm.counts["faces"] == 7
-    assert tm.counts["unused_points"] == 6  # the edge nodes are not rendered
+    assert raw.info["subdivided_tets"] == 8 and tm.counts["tets"] == 9  # the tetra10 into 8, through its edge nodes
+    assert tm.counts["unused_points"] == 0  # every edge node's value is rendered
 
 
 def test_meshio_private_reader_table_is_where_we_use_it():
@@ -179,11 +179,14 @@ def test_meshio_private_reader_table_is_where_we_use_it():
 
 
 def test_unsupported_cells(tmp_path):
+    from vfray.readers import meshio_reader
+
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
     path = tmp_path / "poly.vtu"
     meshio.write_points_cells(path, pts, [("polyhedron4", [[[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]])])
-    with pytest.raises(MeshError, match=r"polyhedron4 cannot be split.*poly\.vtu"):
-        load(path)
+    assert len(load(path).tets) == 1  # VTK reads meshio's polyhedron; a tet is convex: one tet
+    with pytest.raises(MeshError, match=r"polyhedron4 cells: .*install vfray\[vtk\].*poly\.vtu"):
+        meshio_reader.read(str(path), ".vtu")
     path = tmp_path / "polygons.vtu"
     meshio.write_points_cells(path, pts, [("polygon", [[0, 1, 2, 3]]), ("triangle", [[0, 1, 3]])])
     with pytest.raises(MeshError, match=r"no volume cells.*polygon: 1.*polygons\.vtu"):
@@ -385,10 +388,20 @@ def test_truncated_plot3d(tmp_path, data_dir):
 def test_truncated_vts(tmp_path, data_dir):
     raw = (data_dir / "blunt_fin/bluntfin.vts").read_bytes()
     path = tmp_path / "cut.vts"
-    for cut in (10, 500, 1000, 2000, len(raw) // 3, len(raw) - 200, len(raw) - 17):
+    for cut in (10, 500, 1000, 2000, len(raw) // 3, len(raw) - 200):
         path.write_bytes(raw[:cut])
         with pytest.raises(InputError):
             load(path)
+    # Without "</AppendedData></VTKFile>" every byte of data is still there: VTK reads it all, vfray's
+    # decoder refuses; neither may return anything else.
+    path.write_bytes(raw[:-17])
+    with pytest.raises(InputError, match="truncated"):
+        vts.read(str(path))
+    if vtk_reader.available():
+        whole = load(data_dir / "blunt_fin/bluntfin.vts")
+        cut = load(path)
+        assert np.array_equal(cut.points, whole.points) and np.array_equal(cut.tets, whole.tets)
+        assert all(np.array_equal(cut.point_data[k], v) for k, v in whole.point_data.items())
 
 
 def test_huge_dims_are_refused_before_reading(tmp_path):

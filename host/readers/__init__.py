@@ -5,11 +5,12 @@ from __future__ import annotations
 import os
 
 from ..errors import InputError
-from . import havs, meshio_reader, plot3d, slac, vts
-from .base import Mesh, check_readable, extension
-from .cells import split_hexahedra, split_pyramids, split_structured, split_wedges
+from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
+from .base import CONSTANT, Mesh, check_readable, choose_scalar, extension
+from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
-__all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
+__all__ = ["Mesh", "load", "notes", "choose_scalar", "CONSTANT", "split_structured", "split_hexahedra",
+           "split_wedges", "split_pyramids", "split_voxels", "split_polyhedra", "FORMATS"]
 
 # Formats read here rather than by meshio; meshio cannot read .vts, the SLAC tables or the HAVS tet .off.
 FORMATS = {
@@ -20,8 +21,13 @@ FORMATS = {
 }
 
 
-def load(path, *, q=None, mode=None) -> Mesh:
-    """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file."""
+def load(path, *, q=None, mode=None, time_step=None) -> Mesh:
+    """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
+    step of an Exodus II file (default: the last).
+
+    VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II) go through VTK's own readers when the
+    `vtk` package is installed (vfray[vtk]), else through meshio (or vfray's .vts decoder).
+    """
     source = os.fspath(path)
     check_readable(source)
     ext = extension(source)
@@ -33,19 +39,47 @@ def load(path, *, q=None, mode=None) -> Mesh:
         return plot3d.read(source, None if q is None else os.fspath(q))
     if mode is not None and ext not in slac.EXTENSIONS:
         raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(slac.EXTENSIONS)}), not '{ext}'", source)
+    if time_step is not None and ext not in vtk_reader.EXODUS:
+        raise InputError(f"time_step= is for Exodus II files ({'/'.join(vtk_reader.EXODUS)}), not '{ext}'", source)
+    if ext in vtk_reader.EXTENSIONS and vtk_reader.available():
+        return vtk_reader.read(source, ext, time_step)
     if ext in vts.EXTENSIONS:
         return vts.read(source)
+    if ext in (".pvtu", ".pvts"):
+        raise InputError(f"parallel VTK files ({ext}) are read with VTK: install vfray[vtk]", source)
     if ext in slac.EXTENSIONS:
         return slac.read(source, None if mode is None else os.fspath(mode))
     if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
         return havs.read(source)
     if ext not in meshio_reader.extensions():
         raise InputError(f"unknown mesh format '{ext or '(no extension)'}'; supported: {_supported()}", source)
-    return meshio_reader.read(source, ext)
+    return meshio_reader.read(source, ext, time_step)
+
+
+def notes(mesh: Mesh) -> list[str]:
+    """What the reader did to the file's cells that a user should know: one line each."""
+    info, out = mesh.info, []
+    if info.get("linearised"):
+        cells = ", ".join(f"{v:,} {k}" for k, v in info["linearised"].items())
+        out.append(f"subdivided {cells} into {info.get('subdivided_tets', 0):,} linear tets through their "
+                   f"mid-edge and mid-face nodes (data at every node kept"
+                   + (f"; {info['added_nodes']:,} face/body centres interpolated" if info.get("added_nodes") else "")
+                   + (f"; {info['unused_nodes']:,} face-centre nodes unused" if info.get("unused_nodes") else "")
+                   + ")")
+    if info.get("corners_only"):
+        cells = ", ".join(f"{v:,} {k}" for k, v in info["corners_only"].items())
+        out.append(f"{cells}: corners only (no VTK node order known), data at their other nodes dropped")
+    if info.get("ignored"):
+        total = sum(info["ignored"].values())
+        kinds = ", ".join(f"{k}: {v:,}" for k, v in info["ignored"].items())
+        out.append(f"skipped {total:,} cells of lower dimension beside the volume cells ({kinds})")
+    if "time_step" in info and isinstance(info["time_step"], int):
+        out.append(f"time step {info['time_step']} of {info.get('time_steps', '?')}")
+    return out
 
 
 def _known_other_format(ext: str) -> bool:
-    return ext in vts.EXTENSIONS + slac.EXTENSIONS or ext in meshio_reader.extensions()
+    return ext in vts.EXTENSIONS + slac.EXTENSIONS + vtk_reader.EXTENSIONS or ext in meshio_reader.extensions()
 
 
 def _supported() -> str:

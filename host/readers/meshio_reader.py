@@ -1,5 +1,5 @@
-"""Every other format through meshio (.vtu, .vtk, .msh, ...): tets as read, hexahedra/wedges/pyramids split,
-surfaces ignored."""
+"""Every other format through meshio (.msh, .xdmf, ...; .vtu/.vtk/Exodus when VTK is not installed): cells split
+into tets by readers.volume, surfaces skipped; files meshio is known to misread are refused."""
 
 from __future__ import annotations
 
@@ -7,27 +7,71 @@ import contextlib
 import io
 import logging
 import re
+import urllib.parse
 import warnings
 
 import numpy as np
 
 from ..errors import InputError, MeshError
 from .base import Mesh, scalars_from
-from .cells import split_hexahedra, split_pyramids, split_wedges
+from .volume import Cells, tetrahedralize
 
-_SPLITTERS = {"tetra": (4, None), "hexahedron": (8, split_hexahedra), "wedge": (6, split_wedges),
-              "pyramid": (5, split_pyramids)}
-# meshio's higher-order volume cells list their corner nodes first (VTK / Gmsh convention).
+# Other formats' higher-order cells that meshio names but VTK does not (Gmsh's tetra20, ...): corners only.
 _HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
-_LAGRANGE = {
-    "VTK_LAGRANGE_TETRAHEDRON": "tetra",
-    "VTK_LAGRANGE_HEXAHEDRON": "hexahedron",
-    "VTK_LAGRANGE_WEDGE": "wedge",
-    "VTK_LAGRANGE_PYRAMID": "pyramid",
-}
-_IGNORABLE = re.compile(
-    r"^(vertex|line\d*|triangle\d*|quad\d*|polygon\d*|VTK_LAGRANGE_(CURVE|TRIANGLE|QUADRILATERAL))$"
-)
+_CORNERS = {"tetra": (10, 4), "hexahedron": (12, 8), "wedge": (13, 6), "pyramid": (14, 5)}
+
+
+def _vtk_type(ctype: str):
+    """meshio's cell name to VTK's type id (meshio's own table; its VTK readers use the same names)."""
+    from meshio._vtk_common import meshio_to_vtk_type
+
+    return meshio_to_vtk_type.get(ctype)
+
+
+def _exodus_step(path: str, point_data: dict, time_step: int | None):
+    """meshio keeps the first time step's nodal variables; vfray renders the last (or `time_step`)."""
+    import netCDF4
+    from meshio.exodus._exodus import categorize
+
+    with netCDF4.Dataset(path) as nc:
+        nsteps = len(nc.dimensions["time_step"]) if "time_step" in nc.dimensions else 0
+        if nsteps == 0:
+            if time_step is not None:
+                raise InputError(f"--time-step {time_step}: the file has no time steps", path)
+            return point_data, {"time_steps": 0}
+        k = nsteps - 1 if time_step is None else time_step
+        if not -nsteps <= k < nsteps:
+            raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps "
+                             f"(0..{nsteps - 1})", path)
+        k %= nsteps
+        if "name_nod_var" not in nc.variables:
+            return point_data, {"time_steps": nsteps, "time_step": k}
+        names = [str(x).strip() for x in netCDF4.chartostring(nc.variables["name_nod_var"][:])]
+        values = {}
+        for i, _ in enumerate(names):
+            var = nc.variables.get(f"vals_nod_var{i + 1}")
+            if var is not None:
+                values[i] = np.asarray(var[k])
+            elif "vals_nod_var" in nc.variables:  # the older layout: (time, variable, node)
+                values[i] = np.asarray(nc.variables["vals_nod_var"][k, i])
+    single, double, triple = categorize(names)  # as meshio groups <name>X, <name>Y, <name>Z
+    out = {name: values[i] for name, i in single if i in values}
+    for groups in (double, triple):
+        for name, *idx in groups:
+            if all(i in values for i in idx):
+                out[name] = np.column_stack([values[i] for i in idx])
+    return out, {"time_steps": nsteps, "time_step": k}
+
+
+# Exodus II numbers the mid-edge nodes of these unlike VTK (and meshio keeps Exodus's order): corners only.
+_EXODUS_ORDER_DIFFERS = {25, 26, 27, 29, 32, 33}
+
+
+def _lagrange():
+    """Lagrange cells' node lattice comes from VTK: only when it is installed."""
+    from . import vtk_reader
+
+    return vtk_reader.lagrange_lattice if vtk_reader.available() else None
 
 
 def extensions() -> dict:
@@ -50,8 +94,50 @@ def _reader_table() -> dict:
     return reader_map
 
 
-def read(path: str, ext: str) -> Mesh:
+def known_misread(path: str, ext: str) -> str | None:
+    """Why meshio 5.3 would read this file wrongly without a word, or None. Found by reading the same
+    files with VTK (tests/test_readers_vtk.py compares the two readers on tests/data/readers)."""
+    if ext != ".vtk":
+        return None
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1024).split(b"\n", 3)
+    except OSError:
+        return None
+    if len(head) >= 3 and head[0].startswith(b"# vtk DataFile Version 5") and head[2].strip().upper() == b"BINARY":
+        # 5.x stores cells as OFFSETS/CONNECTIVITY arrays of vtktypeint64; meshio takes the wrong words
+        return "a legacy VTK 5.x binary file, whose cells meshio 5.3 misreads"
+    return None
+
+
+def _declared_cells(path: str, ext: str) -> int | None:
+    """The cell count a VTK file declares in its own header (meshio drops the cell types it does not know)."""
+    if ext not in (".vtu", ".vtk"):
+        return None
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError:
+        return None
+    if ext == ".vtu":
+        head = raw[: raw.find(b"<AppendedData")] if b"<AppendedData" in raw else raw
+        counts = re.findall(rb'NumberOfCells\s*=\s*"(\d+)"', head)
+        return sum(int(c) for c in counts) if counts else None
+    m = re.search(rb"\nCELL_TYPES[ \t]+(\d+)", raw)
+    return int(m.group(1)) if m else None
+
+
+_VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
+
+
+def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
     """A file of one of meshio's formats (`ext` is in extensions()), its volume cells split into tets."""
+    vtk_format = ext in (".vtk", ".vtu", ".e", ".exo", ".ex2")
+    why = known_misread(path, ext)
+    if why:
+        raise InputError(f"{why}; install vfray[vtk] (pip install 'vfray[vtk]') to read it with VTK", path)
+    if time_step is not None and ext not in (".e", ".exo", ".ex2"):
+        raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
     formats = extensions()[ext]
     # Each candidate file type in turn, as meshio.read() would; corrupt input raises anything from
     # ReadError to IndexError, and a write-only file type (.svg) has no reader: KeyError. The table
@@ -75,45 +161,54 @@ def read(path: str, ext: str) -> Mesh:
             msg = (str(exc).splitlines() or [""])[0][:200] or "the file is malformed"
             errors.append(f"{fmt}: {type(exc).__name__}: {msg}")
     if m is None:
-        raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)})", path)
+        hint = _VTK_HINT if vtk_format else ""
+        if any("netCDF4" in e for e in errors):
+            hint = "; Exodus II needs netCDF4 (pip install netCDF4) or vfray[vtk]"
+        raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)}){hint}", path)
+    declared, got = _declared_cells(path, ext), sum(len(b.data) for b in m.cells)
+    if declared is not None and got != declared:
+        raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
+                         f"know){_VTK_HINT}", path)
     points = np.asarray(m.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise MeshError(f"points have shape {points.shape}; a volume mesh needs 3-D points", path)
-    cells_in, split, linearised, ignored = {}, {}, {}, {}
-    blocks, unsupported = [], []
+    cells, corners_only = Cells(), {}
+    exodus = ext in (".e", ".exo", ".ex2")
     for block in m.cells:
-        ctype, data = block.type, np.asarray(block.data)
-        cells_in[ctype] = cells_in.get(ctype, 0) + len(data)
-        base = ctype
-        hm = _HIGHER_ORDER.match(ctype)
-        if (hm and hm.group(1) in _SPLITTERS) or ctype in _LAGRANGE:
-            base = hm.group(1) if hm else _LAGRANGE[ctype]
-            linearised[ctype] = linearised.get(ctype, 0) + len(data)
-        if base in _SPLITTERS:
-            ncorner, splitter = _SPLITTERS[base]
-            if data.ndim != 2 or data.shape[1] < ncorner:
-                raise MeshError(f"{ctype} cells have {data.shape[-1]} nodes, expected at least {ncorner}", path)
-            corners = data[:, :ncorner].astype(np.int64)
-            if splitter is not None:
-                split[base] = split.get(base, 0) + len(corners)
-                corners = splitter(corners)
-            blocks.append(corners)
-        elif _IGNORABLE.match(ctype):
-            ignored[ctype] = ignored.get(ctype, 0) + len(data)
-        else:
-            unsupported.append(ctype)
-    if unsupported:
-        raise MeshError(f"cell type {', '.join(sorted(set(unsupported)))} cannot be split into tetrahedra", path)
-    if not blocks:
-        found = ", ".join(f"{k}: {v}" for k, v in cells_in.items()) or "none"
-        raise MeshError(f"no volume cells (tetra, hexahedron, wedge, pyramid); cells found: {found}", path)
-    tets = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
-    point_data, skipped = scalars_from(dict(m.point_data), len(points), skip_prefixes=("gmsh:",))
-    info = {"format": "meshio", "cells_in": cells_in, "split": split}
-    if linearised:
-        info["linearised"] = linearised  # higher-order cells reduced to their corners: a visible change
-    if ignored:
-        info["ignored"] = ignored
+        ctype, data = block.type, block.data
+        if ctype.startswith("polyhedron"):
+            raise MeshError(f"{ctype} cells: meshio's reading of polyhedra is not supported; install vfray[vtk] "
+                            f"to read them with VTK", path)
+        vtype = _vtk_type(ctype)
+        data = np.asarray(data)
+        if exodus and vtype in _EXODUS_ORDER_DIFFERS:
+            vtype = None  # Exodus numbers these nodes unlike VTK, and meshio does not reorder them
+        if vtype is None:
+            hm = _HIGHER_ORDER.match(ctype)
+            if not hm or hm.group(1) not in _CORNERS:
+                raise MeshError(f"cell type {ctype} cannot be split into tetrahedra", path)
+            # another format's higher-order cell (e.g. Gmsh's tetra20): corners first, the rest dropped
+            vtype, ncorner = _CORNERS[hm.group(1)]
+            if int(hm.group(2)) != ncorner:  # Exodus's tetra4 is a plain tetra
+                corners_only[ctype] = corners_only.get(ctype, 0) + len(data)
+            data = data[:, :ncorner]
+        if data.ndim != 2:
+            raise MeshError(f"{ctype} cells of shape {data.shape}", path)
+        cells.blocks.append((vtype, data.astype(np.int64)))
+    raw = {k: v for k, v in m.point_data.items() if not k.startswith("gmsh:")}
+    if ext == ".vtk":  # legacy names are stored %-encoded (a space is %20); VTK decodes them, meshio does not
+        raw = {urllib.parse.unquote(k): v for k, v in raw.items()}
+    steps = {}
+    if exodus:
+        raw, steps = _exodus_step(path, raw, time_step)
+    arrays = {k: np.asarray(v) for k, v in raw.items() if np.asarray(v).dtype.kind in "fiub"
+              and np.asarray(v).shape[:1] == (len(points),)}
+    points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=_lagrange())
+    point_data, skipped = scalars_from(arrays, len(points))
+    skipped += [k for k in m.point_data if k not in arrays]
+    info = {"format": "meshio", **cinfo, **steps}
+    if corners_only:
+        info["corners_only"] = corners_only  # no VTK node order known: the data at their other nodes is dropped
     if skipped:
         info["skipped_point_data"] = skipped
     if notes:

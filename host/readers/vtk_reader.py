@@ -1,0 +1,364 @@
+"""VTK's own readers (the `vtk` package, extra vfray[vtk]): legacy .vtk, XML .vtu/.pvtu/.vts/.pvts, Exodus II.
+
+VTK is the reference implementation of its formats, so when it is installed these files are read by it
+and converted with vtk.util.numpy_support; every message VTK prints is caught and becomes one line.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import os
+import re
+
+import numpy as np
+
+from ..errors import InputError, MeshError
+from .base import Mesh, scalars_from, structured_mesh
+from .volume import Cells, tetrahedralize
+
+LEGACY = (".vtk",)
+XML = {".vtu": "vtkXMLUnstructuredGridReader", ".pvtu": "vtkXMLPUnstructuredGridReader",
+       ".vts": "vtkXMLStructuredGridReader", ".pvts": "vtkXMLPStructuredGridReader"}
+EXODUS = (".e", ".exo", ".ex2", ".exii")
+EXTENSIONS = LEGACY + tuple(XML) + EXODUS
+# Arrays VTK or a writer adds for its own bookkeeping: never a field to render.
+_BOOKKEEPING = ("vtkGhostType", "vtkValidPointMask", "vtkOriginalPointIds", "GlobalNodeId", "PedigreeNodeId")
+
+
+@functools.cache
+def available() -> bool:
+    """Is the `vtk` package installed (without importing it: that takes about 0.3 s)?"""
+    return importlib.util.find_spec("vtkmodules") is not None
+
+
+class _Messages:
+    """Route VTK's error and warning output into a string while reading (VTK prints, it never raises)."""
+
+    def __enter__(self):
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutputWindow
+
+        self.prev = vtkOutputWindow.GetInstance()
+        self.prev.Register(None)
+        self.window = vtkStringOutputWindow()
+        vtkOutputWindow.SetInstance(self.window)
+        self.verbosity = vtkLogger.GetCurrentVerbosityCutoff()
+        vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)  # VTK also logs each message to stderr
+        return self
+
+    def __exit__(self, *exc):
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow
+
+        vtkOutputWindow.SetInstance(self.prev)
+        self.prev.UnRegister(None)
+        vtkLogger.SetStderrVerbosity(self.verbosity)
+
+    def lines(self) -> tuple[list, list]:
+        """(errors, warnings): each message's text, without VTK's source line and object address."""
+        errors, warnings = [], []
+        text = self.window.GetOutput()
+        if isinstance(text, bytes):  # a message quoting the file's own bytes
+            text = text.decode("utf-8", "replace")
+        for block in text.split("\n\n"):
+            head, _, body = block.strip().partition("\n")
+            text = re.sub(r"^\S+ \(0x[0-9a-fA-F]+\): ", "", body.strip().splitlines()[0] if body.strip() else head)
+            text = "".join(c if c.isprintable() else "?" for c in text)[:300]
+            if head.startswith("ERROR"):
+                errors.append(text)
+            elif "Warning" in head:
+                warnings.append(text)
+        return errors, warnings
+
+
+def _run(reader, path: str) -> list:
+    """Update `reader`; VTK's first error becomes an InputError, its warnings are returned as notes."""
+    with _Messages() as msgs:
+        reader.Update()
+    errors, warnings = msgs.lines()
+    failed = reader.GetErrorCode() != 0 if hasattr(reader, "GetErrorCode") else False
+    if errors or failed:
+        what = errors[0] if errors else "VTK could not read it"
+        raise InputError(f"VTK cannot read the file: {what[:300]}", path)
+    return warnings
+
+
+# VTK allocates what a header claims before it reads (and aborts the process when that fails), so claims
+# that no file of this size can hold are refused first: 4 bytes per item, compressed at most 10,000:1.
+_RATIO = 10_000
+_XML_COUNTS = re.compile(rb'(?:NumberOfPoints|NumberOfCells|NumberOfTuples|NumberOfComponents)\s*=\s*"\s*(\d+)')
+_XML_EXTENTS = re.compile(rb'(?:Whole)?Extent\s*=\s*"([^"]*)"')
+_LEGACY_COUNTS = re.compile(rb"^(?:POINTS|CELLS|CELL_TYPES|POINT_DATA|CELL_DATA|OFFSETS|CONNECTIVITY|"
+                            rb"POLYGONS|[XYZ]_COORDINATES|FACES|FACE_OFFSETS)[ \t]+(\d+)", re.M)
+_LEGACY_DIMS = re.compile(rb"^DIMENSIONS[ \t]+(\d+)[ \t]+(\d+)[ \t]+(\d+)", re.M)
+
+
+def _check_claims(path: str, ext: str) -> None:
+    """Refuse a header whose counts cannot fit in the file, before VTK allocates them."""
+    size = os.path.getsize(path)
+    limit = _RATIO * size + 1_000_000
+    claims = []
+    if ext in EXODUS:
+        try:
+            import netCDF4
+
+            with netCDF4.Dataset(path) as nc:
+                claims = [len(d) for d in nc.dimensions.values()]
+                claims += [int(np.prod(v.shape, dtype=np.float64)) for v in nc.variables.values()]
+        except Exception:  # not NetCDF at all: VTK's reader says what is wrong
+            claims = []
+    else:
+        with open(path, "rb") as f:
+            head = f.read(4 * 1024 * 1024)
+        if ext in LEGACY:
+            claims = [int(x) for x in _LEGACY_COUNTS.findall(head)]
+            claims += [int(a) * int(b) * int(c) for a, b, c in _LEGACY_DIMS.findall(head)]
+        else:
+            head = head.split(b"<AppendedData", 1)[0]
+            claims = [int(x) for x in _XML_COUNTS.findall(head)]
+            for extent in _XML_EXTENTS.findall(head):
+                try:
+                    e = [int(v) for v in extent.split()]
+                except ValueError:
+                    continue
+                if len(e) == 6:
+                    claims.append(int(np.prod([abs(e[2 * a + 1] - e[2 * a]) + 1 for a in range(3)], dtype=np.float64)))
+    big = max(claims, default=0)
+    if 4 * big > limit:
+        raise InputError(f"its header claims {big:,} items, which cannot fit in a {size:,}-byte file "
+                         f"(corrupt header?)", path)
+
+
+def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
+    """A file of one of EXTENSIONS through VTK's reader for it, its cells split into tets."""
+    _check_claims(path, ext)
+    if ext in EXODUS:
+        data, notes, info = _read_exodus(path, time_step)
+    else:
+        if time_step is not None:
+            raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
+        data, notes, info = _read_vtk(path, ext)
+    return _to_mesh(data, path, notes, info)
+
+
+def _read_vtk(path: str, ext: str):
+    if ext in LEGACY:
+        from vtkmodules.vtkIOLegacy import vtkDataSetReader
+
+        reader = vtkDataSetReader()
+        for flag in ("Scalars", "Vectors", "Tensors", "Normals", "ColorScalars", "TCoords", "Fields"):
+            getattr(reader, f"ReadAll{flag}On")()
+    else:
+        from vtkmodules import vtkIOXML
+
+        reader = getattr(vtkIOXML, XML[ext])()
+        if not reader.CanReadFile(path):
+            raise InputError(f"not a VTK XML {ext} file (VTK's {XML[ext]} refuses it)", path)
+    reader.SetFileName(path)
+    notes = _run(reader, path)
+    data = reader.GetOutputDataObject(0)
+    if data is None:
+        raise InputError("VTK read no data set from the file", path)
+    info = {"format": f"vtk {ext}"}
+    if ext in LEGACY:
+        info["vtk_version_line"] = reader.GetHeader() or ""
+    return data, notes, info
+
+
+def _read_exodus(path: str, time_step: int | None):
+    from vtkmodules.vtkIOExodus import vtkExodusIIReader
+
+    reader = vtkExodusIIReader()
+    if not reader.CanReadFile(path):
+        raise InputError("not an Exodus II file (VTK's vtkExodusIIReader refuses it)", path)
+    reader.SetFileName(path)
+    with _Messages() as msgs:
+        reader.UpdateInformation()
+    errors, _ = msgs.lines()
+    if errors:
+        raise InputError(f"VTK cannot read the file: {errors[0][:300]}", path)
+    reader.SetAllArrayStatus(vtkExodusIIReader.ELEM_BLOCK, 1)
+    reader.SetAllArrayStatus(vtkExodusIIReader.NODAL, 1)
+    # Every block over the whole node table, so the blocks share point ids and merge by concatenation.
+    reader.SetSqueezePoints(False)
+    for flag in ("GlobalNodeIdArray", "ImplicitNodeIdArray", "GlobalElementIdArray", "ImplicitElementIdArray",
+                 "FileIdArray", "ObjectIdCellArray"):
+        getattr(reader, f"Generate{flag}Off")()
+    nsteps = reader.GetNumberOfTimeSteps()
+    info = {"format": "exodus (vtk)", "time_steps": nsteps}
+    if time_step is not None or nsteps:
+        k = nsteps - 1 if time_step is None else time_step
+        if not (0 <= k < max(nsteps, 1)) and not (nsteps and -nsteps <= k < 0):
+            raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps "
+                             f"(0..{max(nsteps - 1, 0)})", path)
+        k %= max(nsteps, 1)
+        reader.SetTimeStep(k)
+        info["time_step"] = k
+    notes = _run(reader, path)
+    out = reader.GetOutput()
+    blocks = _leaves(out)
+    if not blocks:
+        raise MeshError("no element blocks with cells", path)
+    info["element_blocks"] = len(blocks)
+    return blocks, notes, info
+
+
+def _leaves(obj) -> list:
+    """The non-empty data sets of a (nested) multiblock, in order."""
+    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
+
+    if obj is None:
+        return []
+    if isinstance(obj, vtkMultiBlockDataSet):
+        return [leaf for i in range(obj.GetNumberOfBlocks()) for leaf in _leaves(obj.GetBlock(i))]
+    return [obj] if obj.GetNumberOfCells() else []
+
+
+def _point_arrays(data, n: int) -> tuple[dict, list]:
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    pd = data.GetPointData()
+    arrays, skipped = {}, []
+    for i in range(pd.GetNumberOfArrays()):
+        arr = pd.GetAbstractArray(i)
+        name = arr.GetName() or f"array{i}"
+        if name in _BOOKKEEPING:
+            continue
+        if pd.GetArray(i) is None or arr.GetNumberOfTuples() != n:  # strings, or a short array
+            skipped.append(name)
+            continue
+        arrays[name] = vtk_to_numpy(pd.GetArray(i))
+    return arrays, skipped
+
+
+def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonDataModel import vtkImageData, vtkRectilinearGrid, vtkStructuredGrid
+
+    blocks = data if isinstance(data, list) else [data]
+    first = blocks[0]
+    if first.GetNumberOfPoints() == 0:
+        raise MeshError("the file has no points", path)
+    n = first.GetNumberOfPoints()
+    arrays, skipped = _point_arrays(first, n)
+    if notes:
+        info["reader_notes"] = notes
+    if skipped:
+        info["skipped_point_data"] = skipped
+    cell_names = [first.GetCellData().GetArrayName(i) for i in range(first.GetCellData().GetNumberOfArrays())]
+    if cell_names:
+        info["cell_data"] = [c for c in cell_names if c not in _BOOKKEEPING]
+    if isinstance(first, (vtkStructuredGrid, vtkImageData, vtkRectilinearGrid)):
+        dims = [0, 0, 0]
+        first.GetDimensions(dims)
+        if isinstance(first, vtkStructuredGrid):
+            points = vtk_to_numpy(first.GetPoints().GetData()).astype(np.float64)
+        else:
+            points = _grid_points(first, dims)
+        point_data, more = scalars_from(arrays, n)
+        if more:
+            info["skipped_point_data"] = info.get("skipped_point_data", []) + more
+        return structured_mesh(points, dims, point_data, path, info)
+    if not hasattr(first, "GetCellTypes"):
+        raise MeshError(f"a VTK {first.GetClassName()} holds no volume cells", path)
+    points = vtk_to_numpy(first.GetPoints().GetData()).astype(np.float64)
+    if any(b.GetNumberOfPoints() != n for b in blocks):
+        raise MeshError("element blocks over different node tables", path)
+    cells = Cells()
+    for b in blocks:
+        _cells_of(b, cells)
+    lagrange = lagrange_lattice
+    points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=lagrange)
+    point_data, more = scalars_from(arrays, len(points))
+    if more:
+        info["skipped_point_data"] = info.get("skipped_point_data", []) + more
+    info.update(cinfo)
+    return Mesh(points, tets, point_data, path, info)
+
+
+def _grid_points(grid, dims) -> np.ndarray:
+    """Node coordinates (i fastest) of image data or a rectilinear grid."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkCommonDataModel import vtkImageData
+
+    if isinstance(grid, vtkImageData):
+        axes = [grid.GetOrigin()[a] + grid.GetSpacing()[a] * (np.arange(dims[a]) + grid.GetExtent()[2 * a])
+                for a in range(3)]
+        m = np.array([grid.GetDirectionMatrix().GetElement(r, c) for r in range(3) for c in range(3)]).reshape(3, 3)
+    else:
+        axes = [vtk_to_numpy(c).astype(np.float64) for c in
+                (grid.GetXCoordinates(), grid.GetYCoordinates(), grid.GetZCoordinates())]
+        m = np.eye(3)
+    z, y, x = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+    local = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    if isinstance(grid, vtkImageData):
+        o = np.array(grid.GetOrigin())
+        return o + (local - o) @ m.T
+    return local
+
+
+def _cells_of(ug, cells: Cells) -> None:
+    """Append an unstructured grid's cells to `cells`: blocks of one (type, node count), polyhedra as faces."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    types = vtk_to_numpy(ug.GetCellTypes()).astype(np.int64)
+    ca = ug.GetCells()
+    offsets = vtk_to_numpy(ca.GetOffsetsArray()).astype(np.int64)
+    conn = vtk_to_numpy(ca.GetConnectivityArray()).astype(np.int64)
+    sizes = np.diff(offsets)
+    poly = types == 42
+    key = types * (int(sizes.max(initial=0)) + 1) + sizes
+    for k in np.unique(key[~poly]):
+        idx = np.flatnonzero(key == k)
+        size = int(sizes[idx[0]])
+        cells.blocks.append((int(types[idx[0]]), conn[offsets[idx][:, None] + np.arange(size)]))
+    if poly.any():
+        faces = ug.GetPolyhedronFaces()
+        locs = ug.GetPolyhedronFaceLocations()
+        f_off = vtk_to_numpy(faces.GetOffsetsArray()).astype(np.int64)
+        f_conn = vtk_to_numpy(faces.GetConnectivityArray()).astype(np.int64)
+        l_off = vtk_to_numpy(locs.GetOffsetsArray()).astype(np.int64)
+        l_conn = vtk_to_numpy(locs.GetConnectivityArray()).astype(np.int64)
+        pcells = np.flatnonzero(poly)
+        nf = l_off[pcells + 1] - l_off[pcells]
+        face_ids = l_conn[_ranges(l_off[pcells], nf)]
+        fsize = f_off[face_ids + 1] - f_off[face_ids]
+        new_conn = f_conn[_ranges(f_off[face_ids], fsize)]
+        base = 0 if cells.polyhedra is None else len(cells.polyhedra[3])
+        part = (np.repeat(np.arange(len(pcells)) + base, nf), np.concatenate([[0], np.cumsum(fsize)]), new_conn,
+                pcells)
+        if cells.polyhedra is None:
+            cells.polyhedra = part
+        else:  # a second block: shift its face offsets behind the first's
+            fc, fo, cc, ids = cells.polyhedra
+            cells.polyhedra = (np.concatenate([fc, part[0]]), np.concatenate([fo, fo[-1] + part[1][1:]]),
+                               np.concatenate([cc, new_conn]), np.concatenate([ids, pcells]))
+
+
+def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Concatenated np.arange(s, s + l) for every (s, l), without a Python loop."""
+    before = np.cumsum(lengths) - lengths
+    return np.repeat(starts - before, lengths) + np.arange(int(lengths.sum()))
+
+
+@functools.cache
+def lagrange_lattice(vtk_type: int, nodes: int):
+    """(family, p, pz, lattice coords) of a VTK Lagrange cell with `nodes` nodes, from VTK's own cell."""
+    from vtkmodules import vtkCommonDataModel as dm
+
+    family, cls, order = {
+        71: ("tet", "vtkLagrangeTetra", lambda p: (p + 1) * (p + 2) * (p + 3) // 6),
+        72: ("hex", "vtkLagrangeHexahedron", lambda p: (p + 1) ** 3),
+        73: ("wedge", "vtkLagrangeWedge", lambda p: (p + 1) ** 2 * (p + 2) // 2),
+    }[vtk_type]
+    p = next((q for q in range(1, 20) if order(q) == nodes), None)
+    if p is None:
+        raise ValueError(f"{nodes} nodes is no uniform order")
+    cell = getattr(dm, cls)()
+    cell.GetPointIds().SetNumberOfIds(nodes)
+    cell.GetPoints().SetNumberOfPoints(nodes)
+    if hasattr(cell, "SetUniformOrderFromNumPoints"):
+        cell.SetUniformOrderFromNumPoints(nodes)
+    cell.Initialize()
+    pc = cell.GetParametricCoords()
+    coords = np.rint(np.array([pc[i] for i in range(3 * nodes)]).reshape(-1, 3) * p).astype(int)
+    return family, p, p, [tuple(c) for c in coords]
