@@ -20,7 +20,11 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Input")
     g.add_argument("--q", metavar="Q.bin", help="PLOT3D solution file for a PLOT3D grid")
     g.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file (NetCDF) for a SLAC mesh")
-    g.add_argument("--scalar", metavar="NAME", help="point-data array to render (default: density, else the first)")
+    g.add_argument("--scalar", metavar="NAME",
+                   help="point-data array to render (default: density, else the first that varies over the cells); "
+                        "'constant': uniform density, for a mesh without arrays")
+    g.add_argument("--time-step", type=int, metavar="K",
+                   help="Exodus II time step whose nodal variables to render (default: the last; -1 is the last)")
     g.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
     g.add_argument("--nan-policy", choices=("error", "drop"), default="error",
                    help="NaN/inf in points or scalars: refuse (default) or drop the cells touching them")
@@ -134,7 +138,7 @@ def cmd_render(args) -> int:
     from .camera import default_camera
     from .device import open_device
     from .mesh import prepare
-    from .readers import load
+    from .readers import load, notes
     from .render import Renderer
 
     if args.scheduler == "help":
@@ -160,9 +164,13 @@ def cmd_render(args) -> int:
     device = open_device(args.device)
 
     t0 = time.perf_counter()
-    raw = load(args.mesh, q=args.q, mode=args.mode)
+    raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
     t1 = time.perf_counter()
     mesh = prepare(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy)
+    for line in notes(raw):
+        _log(args, f"vfray: {line}")
+    for line in raw.info.get("warnings", []):
+        print(f"vfray: warning: {line}", file=sys.stderr)
     t2 = time.perf_counter()
     camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
                             ortho=args.ortho, fov=args.fov)

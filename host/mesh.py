@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import MeshError
-from .readers import Mesh, load
+from .readers import Mesh, choose_scalar, load
 
 __all__ = ["FACE_VERTS", "Mesh", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
 
@@ -118,21 +118,6 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
     return nbr, len(starts)
 
 
-def _choose_scalar(mesh: Mesh, scalar: str | None) -> str:
-    names = list(mesh.point_data)
-    if not names:
-        raise MeshError("the mesh has no point data to render (a PLOT3D grid needs q=, a SLAC mesh mode=)", mesh.source)
-    if scalar is None:
-        # Density is the usual choice (README pitfall 1), whatever its capitalisation (.vts says "Density").
-        return next((n for n in names if n.lower() == "density"), names[0])
-    if scalar in mesh.point_data:
-        return scalar
-    folded = [n for n in names if n.lower() == scalar.lower()]
-    if len(folded) == 1:
-        return folded[0]
-    raise MeshError(f"unknown scalar '{scalar}'; available: {', '.join(names)}", mesh.source)
-
-
 def _as_index_array(tets, source: str) -> np.ndarray:
     tets = np.asarray(tets)
     if tets.ndim != 2 or tets.shape[1] != 4:
@@ -210,8 +195,7 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         raise MeshError(f"empty mesh: no cells ({n:,} points)", src)
     if n == 0:
         raise MeshError(f"mesh has {m:,} cells but no points", src)
-    name = _choose_scalar(mesh, scalar)
-    values = np.asarray(mesh.point_data[name], np.float64)
+    name, values = choose_scalar(mesh, scalar, tets)
     if values.shape != (n,):
         raise MeshError(f"scalar '{name}' has shape {values.shape}, expected ({n},) for {n} points", src)
     if n >= 2**31 or 4 * m >= 2**31:

@@ -7,10 +7,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, MeshError
 from .cells import split_structured
 
-__all__ = ["Mesh", "extension", "check_readable", "read_bytes", "scalars_from", "structured_mesh"]
+__all__ = ["Mesh", "CONSTANT", "extension", "check_readable", "read_bytes", "scalars_from", "structured_mesh",
+           "choose_scalar"]
+
+# --scalar constant: uniform density (1 everywhere), for a mesh whose shape and thickness is the picture.
+CONSTANT = "constant"
 
 
 @dataclass
@@ -74,3 +78,54 @@ def structured_mesh(points, dims, point_data, source, info) -> Mesh:
     info.update(dims=tuple(int(d) for d in dims), cells_in={"hexahedron": ncells}, split={"hexahedron": ncells})
     info["split_rule"] = "5 tets per hex, checkerboard parity"
     return Mesh(points, tets, point_data, source, info)
+
+
+def _constant_over(values: np.ndarray, used: np.ndarray):
+    """The one value `values` takes at the used points, or None if it varies there (or cannot be told)."""
+    values = np.asarray(values)
+    if values.shape != used.shape or values.dtype.kind not in "fiub":
+        return None
+    v = values[used]
+    v = v[np.isfinite(v)] if v.dtype.kind == "f" else v
+    return v[0] if v.size and (v == v[0]).all() else None
+
+
+def choose_scalar(mesh: Mesh, scalar: str | None, tets=None) -> tuple[str, np.ndarray]:
+    """(name, values) of the point array to render: `scalar` (case folded), else density, else the first
+    array that varies over the cells' points; 'constant' (when no array has that name) is 1 everywhere.
+
+    A chosen array that is constant over the cells renders as a uniform block: that is said in
+    mesh.info["warnings"], with the arrays that do vary.
+    """
+    names = list(mesh.point_data)
+    n = len(mesh.points)
+    if scalar is not None and scalar.lower() == CONSTANT and not any(k.lower() == CONSTANT for k in names):
+        return CONSTANT, np.ones(n)
+    if not names:
+        cell = mesh.info.get("cell_data") or []
+        why = (f"only cell data ({', '.join(cell)}), which vfray does not render yet (the users-API issue's "
+               f"cell-data rules); " if cell else "")
+        raise MeshError(f"the mesh has no point data to render: {why}--scalar constant renders its shape with "
+                        f"uniform density (a PLOT3D grid needs q=, a SLAC mesh mode=)", mesh.source)
+    tets = np.asarray(mesh.tets if tets is None else tets)
+    flat = tets.ravel().astype(np.int64, copy=False) if tets.dtype.kind in "iu" else np.zeros(0, np.int64)
+    used = np.zeros(n, bool)
+    used[flat[(flat >= 0) & (flat < n)]] = True
+    const = {k: _constant_over(mesh.point_data[k], used) for k in names}
+    varying = [k for k in names if const[k] is None]
+    if scalar is None:
+        dens = next((k for k in names if k.lower() == "density"), None)
+        name = dens if dens in varying else next(iter(varying), dens or names[0])
+    elif scalar in mesh.point_data:
+        name = scalar
+    else:
+        folded = [k for k in names if k.lower() == scalar.lower()]
+        if len(folded) != 1:
+            raise MeshError(f"unknown scalar '{scalar}'; available: {', '.join(names)}", mesh.source)
+        name = folded[0]
+    if const[name] is not None and used.any():
+        others = [k for k in varying if k != name]
+        alt = f"arrays that vary: {', '.join(others)} (--scalar NAME)" if others else "no array varies"
+        mesh.info.setdefault("warnings", []).append(
+            f"array '{name}' is constant ({float(const[name]):.6g}) over the cells: the image is uniform; {alt}")
+    return name, np.asarray(mesh.point_data[name], np.float64)
