@@ -138,7 +138,7 @@ def cmd_render(args) -> int:
     from .camera import default_camera
     from .device import open_device
     from .mesh import prepare
-    from .readers import load, notes
+    from .readers import CONSTANT, load, notes
     from .render import Renderer
 
     if args.scheduler == "help":
@@ -174,7 +174,13 @@ def cmd_render(args) -> int:
     t2 = time.perf_counter()
     camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
                             ortho=args.ortho, fov=args.fov)
-    tf = tfmod.load(args.tf) if args.tf else tfmod.default_for(mesh)
+    if args.tf:
+        tf = tfmod.load(args.tf)
+    elif mesh.scalar_name == CONSTANT:  # uniform density: grey, optical depth 3 across the diagonal
+        tau = 3.0 / max(float(sum((mesh.bounds[1] - mesh.bounds[0]) ** 2)) ** 0.5, 1e-30)
+        tf = tfmod.from_dict({"color": [[0.0, 0.9, 0.9, 0.9]], "extinction": [[0.0, tau]]})
+    else:
+        tf = tfmod.default_for(mesh)
     renderer = Renderer(mesh, device, max_steps=args.max_steps)
     build_s = renderer.warm_build(scheduler)
     runs = []

@@ -9,7 +9,15 @@ import pytest
 
 from helpers import HEX_CORNERS, hex_block
 from vfray.mesh import FACE_VERTS, adjacency, from_arrays, load_tet_mesh, prepare
-from vfray.readers import load, split_hexahedra, split_pyramids, split_structured, split_wedges
+from vfray.readers import (
+    higher_order,
+    load,
+    split_hexahedra,
+    split_polyhedra,
+    split_pyramids,
+    split_structured,
+    split_wedges,
+)
 
 
 def sorted_faces(tets):
@@ -175,3 +183,122 @@ def test_mixed_row_of_cells(tmp_path):
     assert tm.counts["ignored"] == {"triangle": 1}
     assert tm.counts["boundary_faces"] == 2 * boundary_quads(4, 1, 1)
     assert signed_volume(tm).sum() == pytest.approx(4)
+
+
+# ---------------------------------------------------------------------------------------------
+# prisms, polyhedra and higher-order cells (readers.volume): every cell filled, faces cut alike from both sides
+
+def _volume(pts, tets):
+    p = np.asarray(pts, float)[tets]
+    return np.abs(np.einsum("ij,ij->i", p[:, 1] - p[:, 0], np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]))) / 6
+
+
+@pytest.mark.parametrize("k", [5, 6])
+def test_prisms_every_numbering_fill_and_conform(k):
+    """Random numberings of n-gonal prisms: the tets fill the prism, and each quad is cut through its lowest id
+    (the rule hexahedra use), each polygon fanned from its lowest id."""
+    from vfray.readers.cells import prism_faces
+
+    a = 2 * np.pi * np.arange(k) / k
+    ring = np.stack([np.cos(a), np.sin(a)], 1)
+    shape = np.vstack([np.column_stack([ring, np.zeros(k)]), np.column_stack([ring, np.ones(k)])])
+    rng = np.random.default_rng(k)
+    ncell = 200
+    perms = np.array([rng.permutation(2 * k) for _ in range(ncell)])
+    cells = np.arange(ncell)[:, None] * 2 * k + perms
+    pts = np.zeros((ncell * 2 * k, 3))
+    pts[cells.ravel()] = np.tile(shape, (ncell, 1)) + np.repeat(np.arange(ncell) * 3.0, 2 * k)[:, None] * [1, 0, 0]
+    tets = split_polyhedra(pts, *prism_faces(cells))
+    area = 0.5 * k * np.sin(2 * np.pi / k)
+    np.testing.assert_allclose(np.bincount(tets.min(axis=1) // (2 * k), _volume(pts, tets)), area, rtol=1e-9)
+    tm = from_arrays(pts, tets, np.zeros(len(pts)))
+    assert tm.counts["degenerate"] == 0
+    boundary = np.unique(sorted_faces(tm.tets)[tm.boundary], axis=0)
+    sides = [(i, (i + 1) % k, (i + 1) % k + k, i + k) for i in range(k)]
+    expect = [rule_triangles(cells, sides)]
+    for poly in (cells[:, :k], cells[:, k:]):  # fans from each polygon's lowest id
+        start = np.argmin(poly, axis=1)
+        rolled = np.take_along_axis(poly, (start[:, None] + np.arange(k)) % k, axis=1)
+        expect += [np.sort(rolled[:, [0, j, j + 1]], axis=1) for j in range(1, k - 1)]
+    assert np.array_equal(boundary, np.unique(np.concatenate(expect), axis=0))
+
+
+def test_polyhedra_convex_and_not():
+    cube = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    for seed in range(20):
+        perm = np.random.default_rng(seed).permutation(8)
+        pts = np.empty((8, 3))
+        pts[perm] = CUBE
+        faces = [perm[list(f)] for f in cube]
+        offsets = np.concatenate([[0], np.cumsum([len(f) for f in faces])])
+        tets = split_polyhedra(pts, np.zeros(6, int), offsets, np.concatenate(faces))
+        assert _volume(pts, tets).sum() == pytest.approx(1.0) and len(tets) in (5, 6)
+        tm = from_arrays(pts, tets, np.zeros(8))
+        assert tm.counts["boundary_faces"] == 12  # the same 12 triangles split_hexahedra's rule gives
+        assert np.array_equal(np.unique(sorted_faces(tm.tets)[tm.boundary], axis=0),
+                              np.unique(rule_triangles(perm[None, :], HEX_QUADS), axis=0))
+    dent = np.vstack([CUBE, [[0.5, 0.5, 0.4]]])
+    faces = [cube[0], *cube[2:], (4, 5, 8), (5, 6, 8), (6, 7, 8), (7, 4, 8)]
+    offsets = np.concatenate([[0], np.cumsum([len(f) for f in faces])])
+    with pytest.raises(ValueError, match="polyhedron cell 7 is not convex"):
+        split_polyhedra(dent, np.zeros(len(faces), int), offsets, np.concatenate(faces), np.array([7]))
+
+
+def _vtk_cell_pcoords(vtk_type, nodes):
+    from vtkmodules.vtkCommonDataModel import vtkGenericCell
+
+    g = vtkGenericCell()
+    g.SetCellType(vtk_type)
+    cell = g.GetRepresentativeCell()
+    cell.GetPointIds().SetNumberOfIds(nodes)
+    cell.GetPoints().SetNumberOfPoints(nodes)
+    if hasattr(cell, "SetUniformOrderFromNumPoints"):
+        cell.SetUniformOrderFromNumPoints(nodes)
+    cell.Initialize()
+    pc = cell.GetParametricCoords()
+    return np.array([pc[i] for i in range(3 * nodes)]).reshape(nodes, 3)
+
+
+@pytest.mark.parametrize("vtk_type", sorted(higher_order.QUADRATIC))
+def test_quadratic_node_tables_are_vtks(vtk_type):
+    family, p, pz, coords = higher_order.QUADRATIC[vtk_type]
+    scale = np.array([p, p, pz])
+    np.testing.assert_allclose(_vtk_cell_pcoords(vtk_type, len(coords)) * scale, coords, atol=1e-12)
+
+
+REFERENCE = {"tet": (np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]]), 1 / 6),
+             "hex": (CUBE, 1.0), "wedge": (WEDGE, 0.5)}
+
+
+@pytest.mark.parametrize("vtk_type, nodes", [(24, 10), (25, 20), (29, 27), (33, 24), (26, 15), (31, 12), (32, 18),
+                                             (27, 13), (37, 19), (71, 20), (71, 35), (72, 27), (72, 64), (73, 18),
+                                             (73, 40)])
+def test_higher_order_subdivision_fills_the_cell(vtk_type, nodes):
+    """Nodes at VTK's parametric coordinates of the unit cell: the sub-tets fill it, use every node, none flat."""
+    from vfray.readers.vtk_reader import lagrange_lattice
+
+    scheme = higher_order.scheme_for(vtk_type, nodes, lagrange_lattice)
+    if vtk_type in (27, 37):  # pyramids: corners, then mid-edges, base centre (VTK's pyramid numbering)
+        corners, volume = PYRAMID, 1 / 3
+        mids = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 4), (1, 4), (2, 4), (3, 4)]
+        pts = np.vstack([corners, [corners[list(e)].mean(0) for e in mids], corners[:4].mean(0)[None],
+                         np.zeros((max(nodes - 14, 0), 3))])[:nodes]
+    else:
+        family = (higher_order.QUADRATIC[vtk_type] if vtk_type in higher_order.QUADRATIC
+                  else lagrange_lattice(vtk_type, nodes))[0]
+        corners, volume = REFERENCE[family]
+        pts = _vtk_cell_pcoords(vtk_type, nodes)  # the unit tet, cube or wedge themselves
+    conn = np.arange(nodes)[None]
+    subs, added = higher_order.subdivide(scheme, conn, nodes)
+    if added:
+        from vfray.readers.volume import _add_nodes
+
+        pts, _, remap = _add_nodes(pts, {}, added, nodes)
+        subs = {k: remap[v] for k, v in subs.items()}
+    from vfray.readers.volume import _SPLIT
+
+    tets = np.concatenate([_SPLIT[k](v) for k, v in subs.items()])
+    vol = _volume(pts, tets)
+    assert vol.sum() == pytest.approx(volume, rel=1e-12) and vol.min() > 1e-6
+    used = np.unique(tets)
+    assert len(used) == len(pts) - scheme.unused and scheme.unused == (5 if vtk_type == 37 else 0)

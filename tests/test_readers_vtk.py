@@ -1,0 +1,235 @@
+"""The VTK/Exodus corpus (tests/data/readers, written by VTK by scripts/make_reader_corpus): every format and
+cell type read by VTK's readers, the same files through meshio compared with them, what meshio would misread
+refused, and the images after our splits against the float64 reference."""
+
+import pathlib
+
+import numpy as np
+import pytest
+
+import reference
+from helpers import TOL, assert_image_close
+from vfray.camera import Camera, default_camera
+from vfray.cli import main
+from vfray.errors import InputError, MeshError
+from vfray.mesh import prepare
+from vfray.readers import extension, load, meshio_reader, notes, vtk_reader, vts
+from vfray.render import render
+
+CORPUS = pathlib.Path(__file__).parent / "data" / "readers"
+LINEAR = sorted(p.name for p in CORPUS.glob("linear*") if p.name != "linear_0.vtu")  # the row in every encoding
+
+# file: (tets, boundary triangles) after the splits. Boundary = 2 per outer quad of the cells (4 per subdivided
+# quad face...): a conforming split leaves nothing unpaired inside.
+EXPECT = {
+    **{name: (42, 52) for name in LINEAR},  # 6 unit cubes in a row: 26 outer quads
+    "voxel_row.vtu": (42, 52),
+    "tets_hexes_legacy3.0_ascii.vtk": (24, 40),
+    **{f"grid_{t}.vts": (60, 64) for t in ("ascii", "appended_zlib", "binary")},  # 3x2x2 cells, 5 tets each
+    "grid_legacy5.1_binary.vtk": (60, 64),
+    "penta_prism.vtu": (24, 34), "hexa_prism.vtu": (30, 40), "polyhedra.vtu": (18, 28),
+    "polyhedra_legacy5.1_binary.vtk": (18, 28),
+    "tetra10.vtu": (16, 24), "hexahedron20.vtu": (89, 80), "hexahedron27.vtu": (94, 80), "hexahedron24.vtu": (95, 80),
+    "wedge15.vtu": (48, 48), "wedge12.vtu": (24, 32), "wedge18.vtu": (48, 48), "pyramid13.vtu": (32, 40),
+    "pyramid19.vtu": (32, 40), "lagrange_tetra20.vtu": (54, 54), "lagrange_hexahedron64.vtu": (302, 180),
+    "lagrange_wedge18.vtu": (48, 48), "blocks_steps.exo": (12, 20),
+}
+# What meshio 5.3 gets wrong or cannot read, and the line vfray gives instead.
+MESHIO_REFUSES = {
+    "linear_legacy5.1_binary.vtk": r"5\.x binary.*misreads; install vfray\[vtk\]",
+    "grid_legacy5.1_binary.vtk": r"5\.x binary.*misreads; install vfray\[vtk\]",
+    "voxel_row.vtu": r"meshio read 16 of the file's 17 cells.*install vfray\[vtk\]",
+    "pyramid19.vtu": r"meshio read 0 of the file's 2 cells.*install vfray\[vtk\]",
+    "linear_lz4.vtu": r"cannot read as vtu.*install vfray\[vtk\]",
+    "penta_prism.vtu": r"KeyError: 'penta_prism'.*install vfray\[vtk\]",
+    "wedge15.vtu": r"KeyError: 'wedge15'.*install vfray\[vtk\]",
+    "polyhedra.vtu": r"install vfray\[vtk\]",
+    "hexa_prism.vtu": r"KeyError: 'hexa_prism'.*install vfray\[vtk\]",
+    "polyhedra_legacy5.1_binary.vtk": r"5\.x binary.*misreads",
+}
+BOTH = [n for n in EXPECT if n not in MESHIO_REFUSES and not n.endswith((".vts", ".pvtu"))
+        and n not in ("hexahedron24.vtu", "wedge12.vtu", "pyramid13.vtu", "lagrange_hexahedron64.vtu")]
+
+
+def test_vtk_is_installed_by_the_test_extra():
+    assert vtk_reader.available(), "the test extra installs vtk (setup.cfg): pip install -e '.[test]'"
+
+
+def test_corpus_is_small_and_complete():
+    files = sorted(p.name for p in CORPUS.iterdir())
+    assert sum(p.stat().st_size for p in CORPUS.iterdir()) < 512 * 1024
+    assert set(EXPECT) | {"linear_0.vtu", "no_arrays.vtu", "cell_data_only.vtu", "nonconvex_polyhedron.vtu"} \
+        == set(files)
+
+
+@pytest.fixture(scope="module")
+def by_vtk():
+    return {name: load(CORPUS / name) for name in EXPECT}
+
+
+@pytest.mark.parametrize("name", list(EXPECT))
+def test_vtk_reads_every_format_and_cell_type(by_vtk, name):
+    raw = by_vtk[name]
+    tm = prepare(raw)
+    assert (tm.counts["tets"], tm.counts["boundary_faces"]) == EXPECT[name]
+    assert tm.counts["degenerate"] == 0 and tm.counts["dropped_collapsed"] == 0
+    # every node of a higher-order cell carries data into the image (the 19-node pyramid's face centres excepted)
+    assert tm.counts["unused_points"] == (9 if name == "pyramid19.vtu" else 5 if "3.0" in name else 0)
+    assert "temperature" in raw.point_data and tm.scalar_name == "temperature"
+    assert "%20" not in " ".join(raw.point_data)
+
+
+def test_names_and_arrays(by_vtk):
+    for name in LINEAR:
+        if "3.0" in name:
+            continue
+        raw = by_vtk[name]
+        assert list(raw.point_data) == ["temperature", "velocity_magnitude", "const field"], name
+        assert raw.info["cell_data"] == ["material"]
+        assert raw.info["ignored"] == {"vertex": 1, "triangle": 1, "quad": 1}
+        first = by_vtk[LINEAR[0]].point_data["temperature"]
+        np.testing.assert_allclose(raw.point_data["temperature"], first, rtol=1e-6)
+    assert any("skipped 3 cells of lower dimension" in line for line in notes(by_vtk["linear_ascii.vtu"]))
+
+
+@pytest.mark.parametrize("name", BOTH)
+def test_meshio_reads_the_same(by_vtk, name):
+    """Where meshio reads a file at all, it reads what VTK reads: points, cells (as split), arrays."""
+    a, b = by_vtk[name], meshio_reader.read(str(CORPUS / name), extension(name))
+    np.testing.assert_array_equal(a.points, b.points)
+    assert np.array_equal(np.unique(np.sort(a.tets, 1), axis=0), np.unique(np.sort(b.tets, 1), axis=0))
+    assert list(a.point_data) == list(b.point_data)
+    for k in a.point_data:
+        np.testing.assert_allclose(a.point_data[k], b.point_data[k], rtol=1e-12, atol=0, err_msg=k)
+    assert a.info["cells_in"] == b.info["cells_in"] and a.info.get("ignored") == b.info.get("ignored")
+
+
+@pytest.mark.parametrize("name", list(MESHIO_REFUSES))
+def test_meshio_refuses_what_it_would_misread(name):
+    with pytest.raises(InputError, match=MESHIO_REFUSES[name]) as err:
+        meshio_reader.read(str(CORPUS / name), extension(name))
+    assert name in str(err.value) and "\n" not in str(err.value)
+
+
+def test_without_vtk(monkeypatch, by_vtk):
+    """Without the vtk package load() falls back to meshio and vfray's .vts decoder, and says what is missing."""
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    with pytest.raises(InputError, match=r"misreads; install vfray\[vtk\]"):
+        load(CORPUS / "linear_legacy5.1_binary.vtk")
+    with pytest.raises(InputError, match=r"\.pvtu.*install vfray\[vtk\]"):
+        load(CORPUS / "linear.pvtu")
+    for name in ("grid_ascii.vts", "grid_appended_zlib.vts", "grid_binary.vts"):
+        ours = load(CORPUS / name)
+        assert ours.info["format"] == "vts"
+        np.testing.assert_array_equal(ours.points, by_vtk[name].points)
+        np.testing.assert_array_equal(ours.tets, by_vtk[name].tets)
+        assert ours.point_data.keys() == by_vtk[name].point_data.keys()
+    assert load(CORPUS / "linear_ascii.vtu").info["format"] == "meshio"
+
+
+def test_exodus_blocks_and_time_steps(by_vtk):
+    raw = by_vtk["blocks_steps.exo"]
+    assert raw.info["element_blocks"] == 2 and raw.info["cells_in"] == {"hexahedron": 1, "wedge": 2}
+    assert raw.info["time_step"] == 2 and "time step 2 of 3" in notes(raw)
+    first = load(CORPUS / "blocks_steps.exo", time_step=0)
+    np.testing.assert_allclose(raw.point_data["temperature"], 2.0 * first.point_data["temperature"])
+    np.testing.assert_allclose(load(CORPUS / "blocks_steps.exo", time_step=-2).point_data["pressure"],
+                               raw.point_data["pressure"] - 5.0)
+    for reader in (lambda k: load(CORPUS / "blocks_steps.exo", time_step=k),
+                   lambda k: meshio_reader.read(str(CORPUS / "blocks_steps.exo"), ".exo", k)):
+        with pytest.raises(InputError, match=r"--time-step 3 is out of range: the file has 3 time steps"):
+            reader(3)
+    m0 = meshio_reader.read(str(CORPUS / "blocks_steps.exo"), ".exo", 0)
+    np.testing.assert_allclose(m0.point_data["temperature"], first.point_data["temperature"])
+    with pytest.raises(InputError, match="time_step= is for Exodus"):
+        load(CORPUS / "linear_ascii.vtu", time_step=1)
+
+
+def test_cell_errors():
+    with pytest.raises(MeshError, match=r"polyhedron cell 0 is not convex.*nonconvex_polyhedron\.vtu"):
+        load(CORPUS / "nonconvex_polyhedron.vtu")
+    with pytest.raises(MeshError, match=r"no point data to render: only cell data \(pressure\).*users-API.*"
+                                        r"--scalar constant"):
+        prepare(load(CORPUS / "cell_data_only.vtu"))
+    with pytest.raises(MeshError, match=r"no point data to render: --scalar constant"):
+        prepare(load(CORPUS / "no_arrays.vtu"))
+    tm = prepare(load(CORPUS / "no_arrays.vtu"), "constant")
+    assert tm.scalar_name == "constant" and tm.scalar_range == (1.0, 1.0)
+
+
+def test_constant_array_warns(by_vtk):
+    raw = load(CORPUS / "linear_binary.vtu")
+    prepare(raw, "const field")
+    (warning,) = raw.info["warnings"]
+    assert "'const field' is constant (2.5)" in warning and "temperature, velocity_magnitude" in warning
+    raw = load(CORPUS / "linear_binary.vtu")
+    raw.point_data = {"const field": raw.point_data["const field"], **raw.point_data}  # first, but constant
+    assert prepare(raw).scalar_name == "temperature" and "warnings" not in raw.info
+
+
+def test_corrupt_files_are_one_line_errors(tmp_path, capfd):
+    """VTK prints its errors and carries on; vfray turns them into one InputError and prints nothing."""
+    for name in ("linear_ascii.vtu", "linear_legacy4.2_binary.vtk", "linear_appended_raw.vtu", "blocks_steps.exo"):
+        raw = (CORPUS / name).read_bytes()
+        for cut in (len(raw) // 2, 40):
+            path = tmp_path / f"cut_{cut}{pathlib.Path(name).suffix}"
+            path.write_bytes(raw[:cut])
+            try:
+                m = load(path)
+            except InputError as exc:
+                assert path.name in str(exc) and "\n" not in str(exc)
+            else:  # whatever VTK returns must be a sound mesh or be refused by prepare
+                try:
+                    prepare(m)
+                except MeshError:
+                    pass
+    out = capfd.readouterr()
+    assert out.out == "" and out.err == ""
+
+
+RENDERED = ["linear_zlib.vtu", "voxel_row.vtu", "grid_appended_zlib.vts", "penta_prism.vtu", "hexa_prism.vtu",
+            "polyhedra.vtu", "tetra10.vtu", "hexahedron20.vtu", "hexahedron27.vtu", "wedge15.vtu", "pyramid13.vtu",
+            "lagrange_hexahedron64.vtu", "blocks_steps.exo"]
+
+
+@pytest.mark.parametrize("name", RENDERED)
+def test_render_after_split_against_reference(by_vtk, dev, name, tmp_path):
+    tm = prepare(by_vtk[name])
+    p = tm.points[:, :3].astype(np.float64)
+    s = tm.points[:, 3].astype(np.float64)
+    lo, hi = float(s.min()), float(s.max())
+    tf = {"color": [[lo, 0.1, 0.3, 1.0], [hi, 1.0, 0.4, 0.1]], "extinction": [[lo, 0.5], [hi, 3.0]]}
+    base = default_camera(tm.bounds, 16, 16)
+    c = np.asarray(base.center)
+    cam = Camera(eye=c + [1.5, 1.1, 2.3], center=c, up=(0, 1, 0), width=16, height=16, ortho=base.ortho)
+    ref = reference.render_reference(p, tm.tets, s, tf, eye=cam.eye, center=cam.center, up=cam.up, width=16,
+                                     height=16, ortho_half_height=cam.ortho)
+    res = render(tm, cam, tf, "ray", dev)
+    assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
+    assert ref[..., 3].max() > 0.3
+    assert_image_close(res.image, ref, TOL, tmp_path, name.replace(".", "_"))
+
+
+def test_command_line(tmp_path, capsys, device_spec):
+    out = tmp_path / "x.exr"
+    args = ["render", str(CORPUS / "no_arrays.vtu"), "-o", str(out), "--width", "8", "--height", "8",
+            "--device", device_spec]
+    assert main(args) == 1
+    assert "--scalar constant" in capsys.readouterr().err
+    assert main(args + ["--scalar", "constant"]) == 0 and out.exists()
+    assert main(["render", str(CORPUS / "hexahedron20.vtu"), "-o", str(out), "--width", "8", "--height", "8",
+                 "--device", device_spec]) == 0
+    assert "subdivided 2 hexahedron20 into 89 linear tets through their mid-edge and mid-face nodes" \
+        in capsys.readouterr().err
+    assert main(["render", str(CORPUS / "blocks_steps.exo"), "-o", str(out), "--width", "8", "--height", "8",
+                 "--device", device_spec, "--time-step", "7"]) == 1
+    assert "out of range" in capsys.readouterr().err
+    assert main(["render", str(CORPUS / "linear_ascii.vtu"), "-o", str(out), "--width", "8", "--height", "8",
+                 "--device", device_spec, "--scalar", "const field"]) == 0
+    assert "vfray: warning: array 'const field' is constant" in capsys.readouterr().err
+
+
+def test_vts_decoder_is_kept_for_the_path_without_vtk():
+    """The hand-written decoder stays for installs without vtk (vts.read is called directly here)."""
+    m = vts.read(str(CORPUS / "grid_ascii.vts"))
+    assert m.tets.shape == (60, 4) and "const field" in m.point_data
