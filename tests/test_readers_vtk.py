@@ -233,3 +233,15 @@ def test_vts_decoder_is_kept_for_the_path_without_vtk():
     """The hand-written decoder stays for installs without vtk (vts.read is called directly here)."""
     m = vts.read(str(CORPUS / "grid_ascii.vts"))
     assert m.tets.shape == (60, 4) and "const field" in m.point_data
+
+
+@pytest.mark.parametrize("name", [n for n in LINEAR if n.endswith(".vtk") and "3.0" not in n])
+def test_truncated_legacy_files_are_refused(tmp_path, name):
+    """VTK's legacy reader leaves a cut array short (zeros) without a word; vfray checks every section first."""
+    raw = (CORPUS / name).read_bytes()
+    at = raw.index(b"const%20field")
+    for cut in (at + 30, at + 31, raw.index(b"velocity") + 40, raw.index(b"CELL_TYPES") + 25):
+        path = tmp_path / name
+        path.write_bytes(raw[:cut])
+        with pytest.raises(InputError, match=r"the file is truncated"):
+            load(path)

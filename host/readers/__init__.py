@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from ..errors import InputError
+from ..errors import InputError, VfrayError
 from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
 from .base import CONSTANT, Mesh, check_readable, choose_scalar, extension
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
@@ -22,6 +22,20 @@ FORMATS = {
 
 
 def load(path, *, q=None, mode=None, time_step=None) -> Mesh:
+    """Read a mesh file (see _load); an exception from inside a reader library becomes one InputError line."""
+    try:
+        return _load(path, q=q, mode=mode, time_step=time_step)
+    except VfrayError:
+        raise
+    except MemoryError as exc:
+        raise InputError("not enough memory to read it", os.fspath(path)) from exc
+    except Exception as exc:  # a reader's own bug or an input it did not foresee: say so, in one line
+        what = (str(exc).splitlines() or [""])[0][:200]
+        raise InputError(f"the reader failed ({type(exc).__name__}: {what}); the file may be corrupt "
+                         f"(VFRAY_DEBUG=1 shows the traceback)", os.fspath(path)) from exc
+
+
+def _load(path, *, q=None, mode=None, time_step=None) -> Mesh:
     """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
     step of an Exodus II file (default: the last).
 

@@ -14,6 +14,7 @@ import re
 import numpy as np
 
 from ..errors import InputError, MeshError
+from . import legacy
 from .base import Mesh, scalars_from, structured_mesh
 from .volume import Cells, tetrahedralize
 
@@ -131,6 +132,8 @@ def _check_claims(path: str, ext: str) -> None:
 def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
     """A file of one of EXTENSIONS through VTK's reader for it, its cells split into tets."""
     _check_claims(path, ext)
+    if ext in LEGACY:
+        legacy.check_complete(path)
     if ext in EXODUS:
         data, notes, info = _read_exodus(path, time_step)
     else:
@@ -236,7 +239,7 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
 
     blocks = data if isinstance(data, list) else [data]
     first = blocks[0]
-    if first.GetNumberOfPoints() == 0:
+    if first.GetNumberOfPoints() == 0 or (hasattr(first, "GetPoints") and first.GetPoints() is None):
         raise MeshError("the file has no points", path)
     n = first.GetNumberOfPoints()
     arrays, skipped = _point_arrays(first, n)

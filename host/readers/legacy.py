@@ -1,0 +1,112 @@
+"""Legacy .vtk files checked for truncation before VTK reads them: VTK's legacy reader stops quietly at the
+end of a short file, leaving the last arrays short (zeros) or missing, so vfray walks the section headers and
+checks that every section's data is there (bytes in BINARY files, numbers in ASCII ones)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["check_complete"]
+
+_SIZES = {b"bit": 1, b"char": 1, b"unsigned_char": 1, b"short": 2, b"unsigned_short": 2, b"int": 4,
+          b"unsigned_int": 4, b"long": 8, b"unsigned_long": 8, b"float": 4, b"double": 8, b"vtkidtype": 4,
+          b"vtktypeint64": 8, b"vtktypeuint64": 8, b"vtktypeint32": 4, b"vtktypeuint32": 4}
+_SECTION = re.compile(rb"^(POINTS|CELLS|CELL_TYPES|OFFSETS|CONNECTIVITY|POLYGONS|VERTICES|LINES|TRIANGLE_STRIPS|"
+                      rb"POINT_DATA|CELL_DATA|SCALARS|VECTORS|NORMALS|TENSORS6|TENSORS|COLOR_SCALARS|"
+                      rb"TEXTURE_COORDINATES|LOOKUP_TABLE|FIELD|[XYZ]_COORDINATES)[ \t]*([^\n]*)\n", re.M)
+_FIELD_ARRAY = re.compile(rb"^(\S+)[ \t]+(\d+)[ \t]+(\d+)[ \t]+([A-Za-z_]\w*)[ \t]*\n", re.M)
+_LOOKUP = re.compile(rb"LOOKUP_TABLE[^\n]*\n")
+_CELL_LISTS = (b"CELLS", b"POLYGONS", b"VERTICES", b"LINES", b"TRIANGLE_STRIPS")
+
+
+class _Data:
+    """Skips a section's data: `n` values of `size` bytes (BINARY) or `n` numbers (ASCII)."""
+
+    def __init__(self, raw: bytes, binary: bool, path: str):
+        self.raw, self.binary, self.path = raw, binary, path
+        if not binary:  # where each whitespace-separated token starts and ends
+            b = np.frombuffer(raw, np.uint8)
+            ws = np.isin(b, np.frombuffer(b" \t\r\n\f\v", np.uint8))
+            edge = np.diff(np.concatenate([[True], ws, [True]]).astype(np.int8))
+            self.starts, self.ends = np.flatnonzero(edge == -1), np.flatnonzero(edge == 1)
+
+    def skip(self, pos: int, n: int, size: int) -> int:
+        if self.binary:
+            end = pos + n * size
+            if end > len(self.raw):
+                self._short(f"needs {end:,} bytes, has {len(self.raw):,}")
+            return end
+        if n == 0:
+            return pos
+        first = int(np.searchsorted(self.starts, pos))
+        last = first + n - 1
+        if last >= len(self.starts):
+            self._short(f"a section needs {n:,} numbers, {len(self.starts) - first:,} are left")
+        end = int(self.ends[last])
+        if end == len(self.raw):  # the last number runs into the end of the file: it may be cut
+            self._short("it ends in the middle of a number (no newline after the last value)")
+        return end
+
+    def _short(self, what: str):
+        raise InputError(f"the file is truncated: {what}; VTK would read the rest as missing or zero", self.path)
+
+
+def check_complete(path: str) -> None:
+    """InputError if a section of a legacy .vtk file holds less data than its header declares."""
+    with open(path, "rb") as f:
+        raw = f.read()
+    head = raw.split(b"\n", 4)
+    if len(head) < 5 or head[2].strip().upper() not in (b"ASCII", b"BINARY"):
+        return  # VTK's reader names what is wrong with the header
+    data = _Data(raw, head[2].strip().upper() == b"BINARY", path)
+    version5 = head[0].startswith(b"# vtk DataFile Version 5")
+    pos, count, field_left, cells = len(b"\n".join(head[:4])) + 1, 0, 0, (0, 0)
+    while True:
+        if field_left:  # inside FIELD: a "name ncomp ntuples type" line per array, then its data
+            m = _FIELD_ARRAY.search(raw, pos)
+            if not m:
+                data._short(f"{field_left} field arrays are missing")
+            field_left -= 1
+            pos = data.skip(m.end(), int(m.group(2)) * int(m.group(3)), _SIZES.get(m.group(4).lower(), 1))
+            continue
+        m = _SECTION.search(raw, pos)
+        if not m:
+            return
+        kw, args = m.group(1), m.group(2).split()
+        n, size, start = 0, 4, m.end()
+        try:
+            if kw in (b"POINT_DATA", b"CELL_DATA"):
+                count = int(args[0])
+            elif kw == b"FIELD":
+                field_left = int(args[1])
+            elif kw == b"POINTS":
+                n, size = int(args[0]) * 3, _SIZES.get(args[1].lower(), 4)
+            elif kw in (b"OFFSETS", b"CONNECTIVITY"):
+                n, size = cells[kw == b"CONNECTIVITY"], _SIZES.get(args[0].lower(), 8)
+            elif kw in _CELL_LISTS:
+                cells = (int(args[0]), int(args[1]))  # 5.x: the counts of the OFFSETS and CONNECTIVITY below
+                n = 0 if version5 else cells[1]  # 4.x: that many ints right here
+            elif kw == b"CELL_TYPES":
+                n = int(args[0])
+            elif kw == b"SCALARS":
+                n, size = count * (int(args[2]) if len(args) > 2 else 1), _SIZES.get(args[1].lower(), 4)
+                lut = _LOOKUP.match(raw, m.end())
+                start = lut.end() if lut else m.end()
+            elif kw == b"COLOR_SCALARS":
+                n, size = count * int(args[1]), 1
+            elif kw == b"TEXTURE_COORDINATES":
+                n, size = count * int(args[1]), _SIZES.get(args[2].lower(), 4)
+            elif kw in (b"VECTORS", b"NORMALS", b"TENSORS", b"TENSORS6"):
+                n = count * {b"TENSORS": 9, b"TENSORS6": 6}.get(kw, 3)
+                size = _SIZES.get(args[1].lower(), 4)
+            elif kw == b"LOOKUP_TABLE":
+                n, size = int(args[1]) * 4, 1 if data.binary else 4
+            elif kw.endswith(b"_COORDINATES"):
+                n, size = int(args[0]), _SIZES.get(args[1].lower(), 4)
+        except (IndexError, ValueError):
+            return  # a header line VTK will refuse, naming it
+        pos = data.skip(start, n, size)
