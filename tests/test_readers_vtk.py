@@ -245,3 +245,46 @@ def test_truncated_legacy_files_are_refused(tmp_path, name):
         path.write_bytes(raw[:cut])
         with pytest.raises(InputError, match=r"the file is truncated"):
             load(path)
+
+
+def _corrupted(name, seed):
+    raw = bytearray((CORPUS / name).read_bytes())
+    rng = np.random.default_rng(seed)
+    for _ in range(int(rng.integers(1, 8))):
+        raw[int(rng.integers(0, len(raw)))] = int(rng.integers(0, 256))
+    return bytes(raw)
+
+
+# (file, seeds): seeds 20 and 57 make VTK itself crash (SIGSEGV in the legacy reader, std::length_error in the
+# zlib decoder); the read runs in a child process, so that is one line here too.
+FUZZ = [("linear_legacy4.2_binary.vtk", range(12, 24)), ("linear_zlib.vtu", range(50, 60)),
+        ("blocks_steps.exo", range(10, 16))]
+
+
+@pytest.mark.parametrize("name, seeds", FUZZ, ids=[f[0] for f in FUZZ])
+def test_corrupted_bytes_never_crash_or_escape(tmp_path, name, seeds, capfd):
+    crashed = 0
+    for seed in seeds:
+        path = tmp_path / f"fuzz{pathlib.Path(name).suffix}"
+        path.write_bytes(_corrupted(name, seed))
+        try:
+            prepare(load(path))
+        except InputError as exc:  # MeshError is one too
+            assert "\n" not in str(exc) and path.name in str(exc)
+            crashed += "crashed" in str(exc)
+    assert crashed >= 1  # the child-process guard was exercised
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["linear_legacy5.1_binary.vtk", "linear_legacy4.2_binary.vtk", "linear_zlib.vtu",
+                                  "linear_appended_raw.vtu", "blocks_steps.exo", "polyhedra.vtu",
+                                  "hexahedron20.vtu", "grid_appended_zlib.vts"])
+def test_corrupted_bytes_long(tmp_path, name):
+    for seed in range(300):
+        path = tmp_path / f"fuzz{pathlib.Path(name).suffix}"
+        path.write_bytes(_corrupted(name, seed))
+        try:
+            prepare(load(path))
+        except InputError as exc:
+            assert "\n" not in str(exc)

@@ -6,10 +6,13 @@ and converted with vtk.util.numpy_support; every message VTK prints is caught an
 
 from __future__ import annotations
 
+import faulthandler
 import functools
 import importlib.util
 import os
+import pickle
 import re
+import tempfile
 
 import numpy as np
 
@@ -130,7 +133,69 @@ def _check_claims(path: str, ext: str) -> None:
 
 
 def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
-    """A file of one of EXTENSIONS through VTK's reader for it, its cells split into tets."""
+    """A file of one of EXTENSIONS through VTK's reader for it, its cells split into tets.
+
+    VTK's readers are not hardened against corrupt files: some abort or crash the process (a length_error in
+    the zlib decoder, a bad offset in a legacy file). So the reading runs in a forked child, where a crash
+    is one InputError here; where fork is missing (Windows), in this process.
+    """
+    if not hasattr(os, "fork"):
+        return _read(path, ext, time_step)
+    _import_vtk()  # here, once, not in every child
+    return _isolated(_read, path, ext, time_step)
+
+
+@functools.cache
+def _import_vtk() -> None:
+    import vtkmodules.util.numpy_support  # noqa: F401
+    import vtkmodules.vtkCommonDataModel  # noqa: F401
+    import vtkmodules.vtkIOExodus  # noqa: F401
+    import vtkmodules.vtkIOLegacy  # noqa: F401
+    import vtkmodules.vtkIOXML  # noqa: F401
+
+
+def _isolated(fn, *args):
+    """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError."""
+    path = args[0]
+    rfd, wfd = os.pipe()
+    with tempfile.TemporaryFile() as log:
+        pid = os.fork()
+        if pid == 0:  # the child: never returns
+            status = 0
+            try:
+                faulthandler.disable()  # a crash is reported by the parent, not as a traceback dump
+                os.close(rfd)
+                os.dup2(log.fileno(), 1)  # the Exodus library prints to stderr itself
+                os.dup2(log.fileno(), 2)
+                try:
+                    out = ("ok", fn(*args))
+                except Exception as exc:
+                    out = ("err", exc)
+                data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(wfd, "wb") as w:
+                    w.write(data)
+            except BaseException:
+                status = 1
+            finally:
+                os._exit(status)
+        os.close(wfd)
+        with os.fdopen(rfd, "rb") as r:
+            data = r.read()
+        _, status = os.waitpid(pid, 0)
+        if not data or not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
+            log.seek(0)
+            said = [ln.strip() for ln in log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+            how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit {os.WEXITSTATUS(status)}")
+            last = "".join(c if c.isprintable() else "?" for c in said[-1])[:200] if said else "no message"
+            raise InputError(f"VTK's reader crashed on the file ({how}: {last}); it is corrupt or not what its "
+                             f"name says", path)
+    kind, value = pickle.loads(data)
+    if kind == "err":
+        raise value
+    return value
+
+
+def _read(path: str, ext: str, time_step: int | None) -> Mesh:
     _check_claims(path, ext)
     if ext in LEGACY:
         legacy.check_complete(path)
