@@ -125,6 +125,11 @@ def test_without_vtk(monkeypatch, by_vtk):
         np.testing.assert_array_equal(ours.tets, by_vtk[name].tets)
         assert ours.point_data.keys() == by_vtk[name].point_data.keys()
     assert load(CORPUS / "linear_ascii.vtu").info["format"] == "meshio"
+    with pytest.raises(MeshError, match=r"VTK_LAGRANGE_TETRAHEDRON cells need VTK to place their nodes: install "
+                                        r"vfray\[vtk\]"):
+        load(CORPUS / "lagrange_tetra20.vtu")
+    with pytest.raises(InputError, match=r"meshio read 16 of the file's 17 cells"):
+        load(CORPUS / "voxel_row.vtu")
 
 
 def test_exodus_blocks_and_time_steps(by_vtk):

@@ -300,7 +300,7 @@ def _point_arrays(data, n: int) -> tuple[dict, list]:
 
 def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
     from vtkmodules.util.numpy_support import vtk_to_numpy
-    from vtkmodules.vtkCommonDataModel import vtkImageData, vtkRectilinearGrid, vtkStructuredGrid
+    from vtkmodules.vtkCommonDataModel import vtkImageData, vtkRectilinearGrid, vtkStructuredGrid, vtkUnstructuredGrid
 
     blocks = data if isinstance(data, list) else [data]
     first = blocks[0]
@@ -326,8 +326,9 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
         if more:
             info["skipped_point_data"] = info.get("skipped_point_data", []) + more
         return structured_mesh(points, dims, point_data, path, info)
-    if not hasattr(first, "GetCellTypes"):
-        raise MeshError(f"a VTK {first.GetClassName()} holds no volume cells", path)
+    if not isinstance(first, vtkUnstructuredGrid):
+        raise MeshError(f"a VTK {first.GetClassName()} holds no volume cells (surfaces only): nothing to render",
+                        path)
     points = vtk_to_numpy(first.GetPoints().GetData()).astype(np.float64)
     if any(b.GetNumberOfPoints() != n for b in blocks):
         raise MeshError("element blocks over different node tables", path)
