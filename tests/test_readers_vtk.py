@@ -90,6 +90,9 @@ def test_names_and_arrays(by_vtk):
         first = by_vtk[LINEAR[0]].point_data["temperature"]
         np.testing.assert_allclose(raw.point_data["temperature"], first, rtol=1e-6)
     assert any("skipped 3 cells of lower dimension" in line for line in notes(by_vtk["linear_ascii.vtu"]))
+    # a parallel writer's duplicate of a neighbour's cell (vtkGhostType) is left out, by both readers
+    assert by_vtk["linear_ghost.vtu"].info["ghost_cells_dropped"] == 1
+    assert meshio_reader.read(str(CORPUS / "linear_ghost.vtu"), ".vtu").info["ghost_cells_dropped"] == 1
 
 
 @pytest.mark.parametrize("name", BOTH)

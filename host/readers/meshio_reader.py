@@ -174,8 +174,14 @@ def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
         raise MeshError(f"points have shape {points.shape}; a volume mesh needs 3-D points", path)
     cells, corners_only = Cells(), {}
     exodus = ext in (".e", ".exo", ".ex2")
-    for block in m.cells:
+    ghosts = m.cell_data.get("vtkGhostType")  # duplicate cells of a parallel writer's neighbour piece
+    nghost = 0
+    for b, block in enumerate(m.cells):
         ctype, data = block.type, block.data
+        if ghosts is not None and not ctype.startswith("polyhedron"):
+            keep = (np.asarray(ghosts[b]).astype(np.int64).ravel() & 1) == 0
+            nghost += int((~keep).sum())
+            data = np.asarray(data)[keep]
         if ctype.startswith("polyhedron"):
             raise MeshError(f"{ctype} cells: meshio's reading of polyhedra is not supported; install vfray[vtk] "
                             f"to read them with VTK", path)
@@ -207,6 +213,8 @@ def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
     point_data, skipped = scalars_from(arrays, len(points))
     skipped += [k for k in m.point_data if k not in arrays]
     info = {"format": "meshio", **cinfo, **steps}
+    if nghost:
+        info["ghost_cells_dropped"] = nghost
     if corners_only:
         info["corners_only"] = corners_only  # no VTK node order known: the data at their other nodes is dropped
     if skipped:

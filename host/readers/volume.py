@@ -46,6 +46,7 @@ class Cells:
 
     blocks: list = field(default_factory=list)  # (vtk type, (ncell, nodes) int64 point ids)
     polyhedra: tuple | None = None  # (face_cell (F,), face offsets (F+1,), face point ids, file cell ids (ncell,))
+    ghosts: int = 0  # duplicate cells a parallel writer marked (vtkGhostType), left out
 
 
 def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=None):

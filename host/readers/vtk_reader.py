@@ -294,7 +294,10 @@ def _point_arrays(data, n: int) -> tuple[dict, list]:
         if pd.GetArray(i) is None or arr.GetNumberOfTuples() != n:  # strings, or a short array
             skipped.append(name)
             continue
-        arrays[name] = vtk_to_numpy(pd.GetArray(i))
+        try:
+            arrays[name] = vtk_to_numpy(pd.GetArray(i))
+        except (TypeError, ValueError, KeyError):  # a data type numpy_support does not map (bit arrays)
+            skipped.append(name)
     return arrays, skipped
 
 
@@ -335,6 +338,8 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
     cells = Cells()
     for b in blocks:
         _cells_of(b, cells)
+    if cells.ghosts:
+        info["ghost_cells_dropped"] = cells.ghosts
     lagrange = lagrange_lattice
     points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=lagrange)
     point_data, more = scalars_from(arrays, len(points))
@@ -374,9 +379,14 @@ def _cells_of(ug, cells: Cells) -> None:
     offsets = vtk_to_numpy(ca.GetOffsetsArray()).astype(np.int64)
     conn = vtk_to_numpy(ca.GetConnectivityArray()).astype(np.int64)
     sizes = np.diff(offsets)
-    poly = types == 42
-    key = types * (int(sizes.max(initial=0)) + 1) + sizes
-    for k in np.unique(key[~poly]):
+    keep = np.ones(len(types), bool)
+    ghosts = ug.GetCellData().GetArray("vtkGhostType")
+    if ghosts is not None:  # cells a parallel writer copied from a neighbour piece: rendered there
+        keep = (vtk_to_numpy(ghosts).astype(np.int64) & 1) == 0  # vtkDataSetAttributes::DUPLICATECELL
+        cells.ghosts += int((~keep).sum())
+    poly = (types == 42) & keep
+    key = np.where(keep, types * (int(sizes.max(initial=0)) + 1) + sizes, -1)
+    for k in np.unique(key[~poly & keep]):
         idx = np.flatnonzero(key == k)
         size = int(sizes[idx[0]])
         cells.blocks.append((int(types[idx[0]]), conn[offsets[idx][:, None] + np.arange(size)]))
