@@ -17,7 +17,8 @@ from vfray.readers import extension, load, meshio_reader, notes, vtk_reader, vts
 from vfray.render import render
 
 CORPUS = pathlib.Path(__file__).parent / "data" / "readers"
-LINEAR = sorted(p.name for p in CORPUS.glob("linear*") if p.name != "linear_0.vtu")  # the row in every encoding
+PIECES = ["linear_0.vtu", "linear_2pieces_0.vtu", "linear_2pieces_1.vtu"]  # read through their .pvtu
+LINEAR = sorted(p.name for p in CORPUS.glob("linear*") if p.name not in PIECES + ["linear_2pieces.pvtu"])
 
 # file: (tets, boundary triangles) after the splits. Boundary = 2 per outer quad of the cells (4 per subdivided
 # quad face...): a conforming split leaves nothing unpaired inside.
@@ -33,7 +34,9 @@ EXPECT = {
     "wedge15.vtu": (48, 48), "wedge12.vtu": (24, 32), "wedge18.vtu": (48, 48), "pyramid13.vtu": (32, 40),
     "pyramid19.vtu": (32, 40), "lagrange_tetra20.vtu": (54, 54), "lagrange_hexahedron64.vtu": (302, 180),
     "lagrange_wedge18.vtu": (48, 48), "blocks_steps.exo": (12, 20),
+    "linear_2pieces.pvtu": (42, 52),  # two pieces joined where their points coincide: conforming across them
 }
+UNUSED = {"pyramid19.vtu": 9, "tets_hexes_legacy3.0_ascii.vtk": 5, "linear_2pieces.pvtu": 4}
 # What meshio 5.3 gets wrong or cannot read, and the line vfray gives instead.
 MESHIO_REFUSES = {
     "linear_legacy5.1_binary.vtk": r"5\.x binary.*misreads; install vfray\[vtk\]",
@@ -58,8 +61,7 @@ def test_vtk_is_installed_by_the_test_extra():
 def test_corpus_is_small_and_complete():
     files = sorted(p.name for p in CORPUS.iterdir())
     assert sum(p.stat().st_size for p in CORPUS.iterdir()) < 512 * 1024
-    assert set(EXPECT) | {"linear_0.vtu", "no_arrays.vtu", "cell_data_only.vtu", "nonconvex_polyhedron.vtu"} \
-        == set(files)
+    assert set(EXPECT) | {"no_arrays.vtu", "cell_data_only.vtu", "nonconvex_polyhedron.vtu", *PIECES} == set(files)
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +76,7 @@ def test_vtk_reads_every_format_and_cell_type(by_vtk, name):
     assert (tm.counts["tets"], tm.counts["boundary_faces"]) == EXPECT[name]
     assert tm.counts["degenerate"] == 0 and tm.counts["dropped_collapsed"] == 0
     # every node of a higher-order cell carries data into the image (the 19-node pyramid's face centres excepted)
-    assert tm.counts["unused_points"] == (9 if name == "pyramid19.vtu" else 5 if "3.0" in name else 0)
+    assert tm.counts["unused_points"] == UNUSED.get(name, 0)
     assert "temperature" in raw.point_data and tm.scalar_name == "temperature"
     assert "%20" not in " ".join(raw.point_data)
 
@@ -90,6 +92,7 @@ def test_names_and_arrays(by_vtk):
         first = by_vtk[LINEAR[0]].point_data["temperature"]
         np.testing.assert_allclose(raw.point_data["temperature"], first, rtol=1e-6)
     assert any("skipped 3 cells of lower dimension" in line for line in notes(by_vtk["linear_ascii.vtu"]))
+    assert by_vtk["linear_2pieces.pvtu"].info["piece_points_welded"] == 4
     # a parallel writer's duplicate of a neighbour's cell (vtkGhostType) is left out, by both readers
     assert by_vtk["linear_ghost.vtu"].info["ghost_cells_dropped"] == 1
     assert meshio_reader.read(str(CORPUS / "linear_ghost.vtu"), ".vtu").info["ghost_cells_dropped"] == 1

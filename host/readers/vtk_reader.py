@@ -227,6 +227,8 @@ def _read_vtk(path: str, ext: str):
     if data is None:
         raise InputError("VTK read no data set from the file", path)
     info = {"format": f"vtk {ext}"}
+    if ext == ".pvtu":
+        info["piece_points"] = _piece_points(path)
     if ext in LEGACY:
         info["vtk_version_line"] = reader.GetHeader() or ""
     return data, notes, info
@@ -338,6 +340,8 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
     cells = Cells()
     for b in blocks:
         _cells_of(b, cells)
+    if info.get("piece_points") and len(info["piece_points"]) > 1 and sum(info["piece_points"]) == n:
+        _weld_pieces(cells, points, np.repeat(np.arange(len(info["piece_points"])), info["piece_points"]), info)
     if cells.ghosts:
         info["ghost_cells_dropped"] = cells.ghosts
     lagrange = lagrange_lattice
@@ -347,6 +351,42 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
         info["skipped_point_data"] = info.get("skipped_point_data", []) + more
     info.update(cinfo)
     return Mesh(points, tets, point_data, path, info)
+
+
+def _piece_points(path: str) -> list:
+    """Points per piece of a .pvtu, from the pieces' own headers ([] if that cannot be told)."""
+    base = os.path.dirname(path)
+    with open(path, "rb") as f:
+        sources = re.findall(rb'<Piece\b[^>]*\bSource\s*=\s*"([^"]*)"', f.read())
+    counts = []
+    for src in sources:
+        try:
+            with open(os.path.join(base, src.decode("utf-8", "replace")), "rb") as f:
+                head = f.read(1 << 20).split(b"<AppendedData", 1)[0]
+        except OSError:
+            return []
+        counts.append(sum(int(c) for c in re.findall(rb'NumberOfPoints\s*=\s*"(\d+)"', head)))
+    return counts
+
+
+def _weld_pieces(cells, points, piece, info) -> None:
+    """Pieces of a .pvtu each carry their copy of the points on their common faces, so the pieces would not be
+    joined; a point equal, coordinate for coordinate, to a point of another piece is made one with it (never
+    two points of one piece: a seam inside a piece stays a seam)."""
+    _, group = np.unique(points, axis=0, return_inverse=True)
+    group = group.ravel()
+    pairs, counts = np.unique(group * len(piece) + piece, return_counts=True)
+    same_piece = np.zeros(group.max() + 1, bool)
+    same_piece[pairs[counts > 1] // len(piece)] = True
+    first = np.full(group.max() + 1, len(points))
+    np.minimum.at(first, group, np.arange(len(points)))
+    remap = np.where(same_piece[group], np.arange(len(points)), first[group])
+    if (remap != np.arange(len(points))).any():
+        cells.blocks = [(t, remap[c]) for t, c in cells.blocks]
+        if cells.polyhedra is not None:
+            fc, fo, cc, ids = cells.polyhedra
+            cells.polyhedra = (fc, fo, remap[cc], ids)
+        info["piece_points_welded"] = int((remap != np.arange(len(points))).sum())
 
 
 def _grid_points(grid, dims) -> np.ndarray:
