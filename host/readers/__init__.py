@@ -87,6 +87,10 @@ def notes(mesh: Mesh) -> list[str]:
         total = sum(info["ignored"].values())
         kinds = ", ".join(f"{k}: {v:,}" for k, v in info["ignored"].items())
         out.append(f"skipped {total:,} cells of lower dimension beside the volume cells ({kinds})")
+    if info.get("ghost_cells_dropped"):
+        out.append(f"left out {info['ghost_cells_dropped']:,} ghost cells (copies of a neighbour piece's cells)")
+    if info.get("piece_points_welded"):
+        out.append(f"joined the pieces at {info['piece_points_welded']:,} points they share")
     if "time_step" in info and isinstance(info["time_step"], int):
         out.append(f"time step {info['time_step']} of {info.get('time_steps', '?')}")
     return out
