@@ -1,0 +1,144 @@
+"""Guards around VTK's readers, which trust their input: VTK's messages caught as text, header counts checked
+against the file size before VTK allocates them, and the reading done in a forked child so that a crash
+inside VTK is an error line, not the end of the process."""
+
+from __future__ import annotations
+
+import faulthandler
+import os
+import pickle
+import re
+import tempfile
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Messages", "check_claims", "isolated"]
+
+_EXODUS = (".e", ".exo", ".ex2", ".exii")
+
+
+class Messages:
+    """Route VTK's error and warning output into a string while reading (VTK prints, it never raises)."""
+
+    def __enter__(self):
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutputWindow
+
+        self.prev = vtkOutputWindow.GetInstance()
+        self.prev.Register(None)
+        self.window = vtkStringOutputWindow()
+        vtkOutputWindow.SetInstance(self.window)
+        self.verbosity = vtkLogger.GetCurrentVerbosityCutoff()
+        vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)  # VTK also logs each message to stderr
+        return self
+
+    def __exit__(self, *exc):
+        from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow
+
+        vtkOutputWindow.SetInstance(self.prev)
+        self.prev.UnRegister(None)
+        vtkLogger.SetStderrVerbosity(self.verbosity)
+
+    def lines(self) -> tuple[list, list]:
+        """(errors, warnings): each message's text, without VTK's source line and object address."""
+        errors, warnings = [], []
+        text = self.window.GetOutput()
+        if isinstance(text, bytes):  # a message quoting the file's own bytes
+            text = text.decode("utf-8", "replace")
+        for block in text.split("\n\n"):
+            head, _, body = block.strip().partition("\n")
+            text = re.sub(r"^\S+ \(0x[0-9a-fA-F]+\): ", "", body.strip().splitlines()[0] if body.strip() else head)
+            text = "".join(c if c.isprintable() else "?" for c in text)[:300]
+            if head.startswith("ERROR"):
+                errors.append(text)
+            elif "Warning" in head:
+                warnings.append(text)
+        return errors, warnings
+
+
+# VTK allocates what a header claims before it reads (and aborts the process when that fails), so claims
+# that no file of this size can hold are refused first: 4 bytes per item, compressed at most 10,000:1.
+_RATIO = 10_000
+_XML_COUNTS = re.compile(rb'(?:NumberOfPoints|NumberOfCells|NumberOfTuples|NumberOfComponents)\s*=\s*"\s*(\d+)')
+_XML_EXTENTS = re.compile(rb'(?:Whole)?Extent\s*=\s*"([^"]*)"')
+_LEGACY_COUNTS = re.compile(rb"^(?:POINTS|CELLS|CELL_TYPES|POINT_DATA|CELL_DATA|OFFSETS|CONNECTIVITY|"
+                            rb"POLYGONS|[XYZ]_COORDINATES|FACES|FACE_OFFSETS)[ \t]+(\d+)", re.M)
+_LEGACY_DIMS = re.compile(rb"^DIMENSIONS[ \t]+(\d+)[ \t]+(\d+)[ \t]+(\d+)", re.M)
+
+
+def check_claims(path: str, ext: str) -> None:
+    """Refuse a header whose counts cannot fit in the file, before VTK allocates them."""
+    size = os.path.getsize(path)
+    limit = _RATIO * size + 1_000_000
+    claims = []
+    if ext in _EXODUS:
+        try:
+            import netCDF4
+
+            with netCDF4.Dataset(path) as nc:
+                claims = [len(d) for d in nc.dimensions.values()]
+                claims += [int(np.prod(v.shape, dtype=np.float64)) for v in nc.variables.values()]
+        except Exception:  # not NetCDF at all: VTK's reader says what is wrong
+            claims = []
+    else:
+        with open(path, "rb") as f:
+            head = f.read(4 * 1024 * 1024)
+        if ext == ".vtk":
+            claims = [int(x) for x in _LEGACY_COUNTS.findall(head)]
+            claims += [int(a) * int(b) * int(c) for a, b, c in _LEGACY_DIMS.findall(head)]
+        else:
+            head = head.split(b"<AppendedData", 1)[0]
+            claims = [int(x) for x in _XML_COUNTS.findall(head)]
+            for extent in _XML_EXTENTS.findall(head):
+                try:
+                    e = [int(v) for v in extent.split()]
+                except ValueError:
+                    continue
+                if len(e) == 6:
+                    claims.append(int(np.prod([abs(e[2 * a + 1] - e[2 * a]) + 1 for a in range(3)], dtype=np.float64)))
+    big = max(claims, default=0)
+    if 4 * big > limit:
+        raise InputError(f"its header claims {big:,} items, which cannot fit in a {size:,}-byte file "
+                         f"(corrupt header?)", path)
+
+
+def isolated(fn, *args):
+    """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError."""
+    path = args[0]
+    rfd, wfd = os.pipe()
+    with tempfile.TemporaryFile() as log:
+        pid = os.fork()
+        if pid == 0:  # the child: never returns
+            status = 0
+            try:
+                faulthandler.disable()  # a crash is reported by the parent, not as a traceback dump
+                os.close(rfd)
+                os.dup2(log.fileno(), 1)  # the Exodus library prints to stderr itself
+                os.dup2(log.fileno(), 2)
+                try:
+                    out = ("ok", fn(*args))
+                except Exception as exc:
+                    out = ("err", exc)
+                data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
+                with os.fdopen(wfd, "wb") as w:
+                    w.write(data)
+            except BaseException:
+                status = 1
+            finally:
+                os._exit(status)
+        os.close(wfd)
+        with os.fdopen(rfd, "rb") as r:
+            data = r.read()
+        _, status = os.waitpid(pid, 0)
+        if not data or not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
+            log.seek(0)
+            said = [ln.strip() for ln in log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+            how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit {os.WEXITSTATUS(status)}")
+            last = "".join(c if c.isprintable() else "?" for c in said[-1])[:200] if said else "no message"
+            raise InputError(f"VTK's reader crashed on the file ({how}: {last}); it is corrupt or not what its "
+                             f"name says", path)
+    kind, value = pickle.loads(data)
+    if kind == "err":
+        raise value
+    return value
