@@ -8,7 +8,10 @@ import faulthandler
 import os
 import pickle
 import re
+import select
+import signal
 import tempfile
+import time
 
 import numpy as np
 
@@ -103,6 +106,25 @@ def check_claims(path: str, ext: str) -> None:
                          f"(corrupt header?)", path)
 
 
+def _receive(rfd: int, pid: int, path: str):
+    """The child's pickled answer, read until it closes the pipe; (data, 0) or (b"", seconds) if it takes longer
+    than a reading of this file can (20 s, plus 10 s per MB), the child then killed."""
+    limit = 20.0 + 10.0 * os.path.getsize(path) / 1e6
+    deadline = time.monotonic() + limit
+    chunks = []
+    with os.fdopen(rfd, "rb", buffering=0) as r:
+        while True:
+            left = deadline - time.monotonic()
+            ready, _, _ = select.select([r], [], [], max(left, 0.0))
+            if not ready:
+                os.kill(pid, signal.SIGKILL)
+                return b"", limit
+            chunk = r.read(1 << 20)
+            if not chunk:
+                return b"".join(chunks), 0
+            chunks.append(chunk)
+
+
 def isolated(fn, *args):
     """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError."""
     path = args[0]
@@ -128,9 +150,11 @@ def isolated(fn, *args):
             finally:
                 os._exit(status)
         os.close(wfd)
-        with os.fdopen(rfd, "rb") as r:
-            data = r.read()
+        data, timed_out = _receive(rfd, pid, path)
         _, status = os.waitpid(pid, 0)
+        if timed_out:
+            raise InputError(f"VTK's reader did not finish in {timed_out:.0f} s and was stopped; the file is "
+                             f"probably corrupt (a header that sends VTK round in a loop)", path)
         if not data or not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
             log.seek(0)
             said = [ln.strip() for ln in log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
