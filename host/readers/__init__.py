@@ -103,4 +103,5 @@ def _known_other_format(ext: str) -> bool:
 def _supported() -> str:
     ours = ", ".join(f"{k} ({'/'.join(v)})" for k, v in FORMATS.items())
     theirs = ", ".join(sorted(meshio_reader.extensions()))
-    return f"ours: {ours}; meshio: {theirs}"
+    vtk = f"VTK: {', '.join(vtk_reader.EXTENSIONS)}; " if vtk_reader.available() else ""
+    return f"ours: {ours}; {vtk}meshio: {theirs}"
