@@ -207,6 +207,7 @@ def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
     steps = {}
     if exodus:
         raw, steps = _exodus_step(path, raw, time_step)
+        notes = [n for n in notes if "Skipping some time data" not in n]  # the step asked for is read here
     arrays = {k: np.asarray(v) for k, v in raw.items() if np.asarray(v).dtype.kind in "fiub"
               and np.asarray(v).shape[:1] == (len(points),)}
     points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=_lagrange())
