@@ -126,6 +126,8 @@ def choose_scalar(mesh: Mesh, scalar: str | None, tets=None) -> tuple[str, np.nd
     if const[name] is not None and used.any():
         others = [k for k in varying if k != name]
         alt = f"arrays that vary: {', '.join(others)} (--scalar NAME)" if others else "no array varies"
-        mesh.info.setdefault("warnings", []).append(
-            f"array '{name}' is constant ({float(const[name]):.6g}) over the cells: the image is uniform; {alt}")
+        said = f"array '{name}' is constant ({float(const[name]):.6g}) over the cells: the image is uniform; {alt}"
+        warnings = mesh.info.setdefault("warnings", [])
+        if said not in warnings:  # prepare() again on the same mesh says it once
+            warnings.append(said)
     return name, np.asarray(mesh.point_data[name], np.float64)
