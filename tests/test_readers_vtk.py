@@ -292,7 +292,8 @@ def test_corrupted_bytes_never_crash_or_escape(tmp_path, name, seeds, capfd):
                                   "linear_appended_raw.vtu", "blocks_steps.exo", "polyhedra.vtu",
                                   "hexahedron20.vtu", "grid_appended_zlib.vts"])
 def test_corrupted_bytes_long(tmp_path, name):
-    for seed in range(300):
+    """300 corruptions each (60 of the Exodus file: some send VTK round in a loop until the 20 s guard stops it)."""
+    for seed in range(60 if name.endswith(".exo") else 300):
         path = tmp_path / f"fuzz{pathlib.Path(name).suffix}"
         path.write_bytes(_corrupted(name, seed))
         try:
