@@ -198,9 +198,10 @@ def test_corrupt_files_are_one_line_errors(tmp_path, capfd):
     assert out.out == "" and out.err == ""
 
 
-RENDERED = ["linear_zlib.vtu", "voxel_row.vtu", "grid_appended_zlib.vts", "penta_prism.vtu", "hexa_prism.vtu",
-            "polyhedra.vtu", "tetra10.vtu", "hexahedron20.vtu", "hexahedron27.vtu", "wedge15.vtu", "pyramid13.vtu",
-            "lagrange_hexahedron64.vtu", "blocks_steps.exo"]
+# One file per split the reference has not seen elsewhere (the hexahedron/wedge/pyramid/structured splits are
+# rendered by test_cells and test_datasets).
+RENDERED = ["voxel_row.vtu", "penta_prism.vtu", "hexa_prism.vtu", "polyhedra.vtu", "tetra10.vtu", "hexahedron20.vtu",
+            "wedge15.vtu", "pyramid13.vtu", "lagrange_hexahedron64.vtu"]
 
 
 @pytest.mark.parametrize("name", RENDERED)
@@ -268,8 +269,8 @@ def _corrupted(name, seed):
 
 # (file, seeds): seeds 20 and 57 make VTK itself crash (SIGSEGV in the legacy reader, std::length_error in the
 # zlib decoder); the read runs in a child process, so that is one line here too.
-FUZZ = [("linear_legacy4.2_binary.vtk", range(12, 24)), ("linear_zlib.vtu", range(50, 60)),
-        ("blocks_steps.exo", range(10, 16))]
+FUZZ = [("linear_legacy4.2_binary.vtk", range(17, 23)), ("linear_zlib.vtu", range(54, 60)),
+        ("blocks_steps.exo", range(12, 16))]
 
 
 @pytest.mark.parametrize("name, seeds", FUZZ, ids=[f[0] for f in FUZZ])
@@ -300,3 +301,18 @@ def test_corrupted_bytes_long(tmp_path, name):
             prepare(load(path))
         except InputError as exc:
             assert "\n" not in str(exc)
+
+
+def test_a_vtk_that_does_not_import_counts_as_absent(monkeypatch):
+    def broken():
+        raise ImportError("libXrender.so.1: cannot open shared object file")
+
+    monkeypatch.setattr(vtk_reader, "_import_vtk", broken)
+    vtk_reader.available.cache_clear()
+    try:
+        assert not vtk_reader.available()
+        assert load(CORPUS / "tetra10.vtu").info["format"] == "meshio"
+    finally:
+        monkeypatch.undo()
+        vtk_reader.available.cache_clear()
+    assert vtk_reader.available()

@@ -22,6 +22,9 @@ __all__ = ["Messages", "check_claims", "isolated"]
 _EXODUS = (".e", ".exo", ".ex2", ".exii")
 
 
+_ADDRESS = re.compile(r"^\S+ \(0x[0-9a-fA-F]+\): ")  # "vtkXMLDataParser (0x5591...): " before each message
+
+
 class Messages:
     """Route VTK's error and warning output into a string while reading (VTK prints, it never raises)."""
 
@@ -51,7 +54,7 @@ class Messages:
             text = text.decode("utf-8", "replace")
         for block in text.split("\n\n"):
             head, _, body = block.strip().partition("\n")
-            text = re.sub(r"^\S+ \(0x[0-9a-fA-F]+\): ", "", body.strip().splitlines()[0] if body.strip() else head)
+            text = _ADDRESS.sub("", body.strip().splitlines()[0] if body.strip() else head)
             text = "".join(c if c.isprintable() else "?" for c in text)[:300]
             if head.startswith("ERROR"):
                 errors.append(text)

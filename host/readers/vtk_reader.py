@@ -29,8 +29,17 @@ _BOOKKEEPING = ("vtkGhostType", "vtkValidPointMask", "vtkOriginalPointIds", "Glo
 
 @functools.cache
 def available() -> bool:
-    """Is the `vtk` package installed (without importing it: that takes about 0.3 s)?"""
-    return importlib.util.find_spec("vtkmodules") is not None
+    """Is the `vtk` package installed and are its IO modules importable (once, on the first VTK file: 0.3 s)?
+
+    A vtk that fails to import (a wheel without its system libraries) counts as absent: meshio reads the
+    file, and refuses what it would misread."""
+    if importlib.util.find_spec("vtkmodules") is None:
+        return False
+    try:
+        _import_vtk()
+    except ImportError:
+        return False
+    return True
 
 
 def _run(reader, path: str) -> list:
@@ -54,17 +63,21 @@ def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
     """
     if not hasattr(os, "fork"):
         return _read(path, ext, time_step)
-    _import_vtk()  # here, once, not in every child
+    _import_vtk()  # here, once, not in every child (cached)
     return guard.isolated(_read, path, ext, time_step)
 
 
 @functools.cache
 def _import_vtk() -> None:
+    # VTK's modules, and the lazy imports a first call would make in every child (numpy.ma: 70 ms), once here
+    import numpy.ma  # noqa: F401
     import vtkmodules.util.numpy_support  # noqa: F401
     import vtkmodules.vtkCommonDataModel  # noqa: F401
     import vtkmodules.vtkIOExodus  # noqa: F401
     import vtkmodules.vtkIOLegacy  # noqa: F401
     import vtkmodules.vtkIOXML  # noqa: F401
+
+    np.unique(np.zeros((2, 2)), axis=0, return_index=True, return_inverse=True)
 
 
 def _read(path: str, ext: str, time_step: int | None) -> Mesh:
