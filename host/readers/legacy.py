@@ -4,6 +4,8 @@ checks that every section's data is there (bytes in BINARY files, numbers in ASC
 
 from __future__ import annotations
 
+import mmap
+import os
 import re
 
 import numpy as np
@@ -23,16 +25,16 @@ _LOOKUP = re.compile(rb"LOOKUP_TABLE[^\n]*\n")
 _CELL_LISTS = (b"CELLS", b"POLYGONS", b"VERTICES", b"LINES", b"TRIANGLE_STRIPS")
 
 
+_WHITESPACE = np.zeros(256, bool)
+_WHITESPACE[list(b" \t\r\n\f\v")] = True
+_CHUNK = 1 << 24  # ASCII numbers are counted 16 MB at a time: no copy of a large file in memory
+
+
 class _Data:
     """Skips a section's data: `n` values of `size` bytes (BINARY) or `n` numbers (ASCII)."""
 
-    def __init__(self, raw: bytes, binary: bool, path: str):
+    def __init__(self, raw, binary: bool, path: str):
         self.raw, self.binary, self.path = raw, binary, path
-        if not binary:  # where each whitespace-separated token starts and ends
-            b = np.frombuffer(raw, np.uint8)
-            ws = np.isin(b, np.frombuffer(b" \t\r\n\f\v", np.uint8))
-            edge = np.diff(np.concatenate([[True], ws, [True]]).astype(np.int8))
-            self.starts, self.ends = np.flatnonzero(edge == -1), np.flatnonzero(edge == 1)
 
     def skip(self, pos: int, n: int, size: int) -> int:
         if self.binary:
@@ -42,14 +44,20 @@ class _Data:
             return end
         if n == 0:
             return pos
-        first = int(np.searchsorted(self.starts, pos))
-        last = first + n - 1
-        if last >= len(self.starts):
-            self._short(f"a section needs {n:,} numbers, {len(self.starts) - first:,} are left")
-        end = int(self.ends[last])
-        if end == len(self.raw):  # the last number runs into the end of the file: it may be cut
+        seen, prev_ws = 0, True
+        while pos < len(self.raw):
+            ws = _WHITESPACE[np.frombuffer(self.raw[pos : pos + _CHUNK], np.uint8)]
+            starts = np.flatnonzero(~ws & np.concatenate([[prev_ws], ws[:-1]]))  # a number begins here
+            if seen + len(starts) > n:  # number n+1 begins in this chunk: number n ended before it
+                return pos + int(starts[n - seen])
+            seen += len(starts)
+            prev_ws = bool(ws[-1])
+            pos += len(ws)
+        if seen < n:
+            self._short(f"a section needs {n:,} numbers, {seen:,} are left")
+        if not prev_ws:  # the last number runs into the end of the file: it may be cut
             self._short("it ends in the middle of a number (no newline after the last value)")
-        return end
+        return pos
 
     def _short(self, what: str):
         raise InputError(f"the file is truncated: {what}; VTK would read the rest as missing or zero", self.path)
@@ -58,8 +66,14 @@ class _Data:
 def check_complete(path: str) -> None:
     """InputError if a section of a legacy .vtk file holds less data than its header declares."""
     with open(path, "rb") as f:
-        raw = f.read()
-    head = raw.split(b"\n", 4)
+        if os.fstat(f.fileno()).st_size == 0:
+            return
+        with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:
+            _walk(raw, path)
+
+
+def _walk(raw, path: str) -> None:
+    head = raw[:4096].split(b"\n", 4)
     if len(head) < 5 or head[2].strip().upper() not in (b"ASCII", b"BINARY"):
         return  # VTK's reader names what is wrong with the header
     data = _Data(raw, head[2].strip().upper() == b"BINARY", path)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
+import mmap
 import re
 import urllib.parse
 import warnings
@@ -115,16 +116,15 @@ def _declared_cells(path: str, ext: str) -> int | None:
     if ext not in (".vtu", ".vtk"):
         return None
     try:
-        with open(path, "rb") as f:
-            raw = f.read()
-    except OSError:
+        with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:  # no copy
+            if ext == ".vtu":
+                end = raw.find(b"<AppendedData")
+                counts = re.findall(rb'NumberOfCells\s*=\s*"(\d+)"', raw[: end if end >= 0 else len(raw)])
+                return sum(int(c) for c in counts) if counts else None
+            m = re.search(rb"\nCELL_TYPES[ \t]+(\d+)", raw)
+            return int(m.group(1)) if m else None
+    except (OSError, ValueError):  # ValueError: an empty file cannot be mapped
         return None
-    if ext == ".vtu":
-        head = raw[: raw.find(b"<AppendedData")] if b"<AppendedData" in raw else raw
-        counts = re.findall(rb'NumberOfCells\s*=\s*"(\d+)"', head)
-        return sum(int(c) for c in counts) if counts else None
-    m = re.search(rb"\nCELL_TYPES[ \t]+(\d+)", raw)
-    return int(m.group(1)) if m else None
 
 
 _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
