@@ -1,6 +1,8 @@
-"""Guards around VTK's readers, which trust their input: VTK's messages caught as text, header counts checked
-against the file size before VTK allocates them, and the reading done in a forked child so that a crash
-inside VTK is an error line, not the end of the process."""
+"""Guards around VTK's readers, which trust their input.
+
+VTK's messages are caught as text, header counts checked against the file size before VTK allocates them,
+and the reading done in a forked child (stopped if it runs too long), so that a crash inside VTK is an error
+line, not the end of the process."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""Higher-order cells subdivided into linear ones through all their nodes, so the data at mid-edge and
-mid-face nodes is rendered, not only the corners'.
+"""Higher-order cells subdivided into linear ones through all their nodes (their data rendered, not the corners').
 
 Each cell's nodes sit on a lattice of its reference element (VTK's parametric coordinates times the
 order p): a hexahedron's {0..p}^3, a tetrahedron's x+y+z <= p, a wedge's triangle x+y <= p times

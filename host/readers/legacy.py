@@ -1,6 +1,8 @@
-"""Legacy .vtk files checked for truncation before VTK reads them: VTK's legacy reader stops quietly at the
-end of a short file, leaving the last arrays short (zeros) or missing, so vfray walks the section headers and
-checks that every section's data is there (bytes in BINARY files, numbers in ASCII ones)."""
+"""Legacy .vtk files checked for truncation before VTK reads them.
+
+VTK's legacy reader stops quietly at the end of a short file, leaving the last arrays short (zeros) or
+missing, so vfray walks the section headers and checks that every section's data is there (bytes in BINARY
+files, numbers in ASCII ones)."""
 
 from __future__ import annotations
 

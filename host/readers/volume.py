@@ -1,5 +1,7 @@
-"""Cells as read (VTK cell type ids, whichever reader) to tetrahedra: linear 3-D cells split, higher-order
-cells subdivided through all their nodes, 2-D cells beside them counted and skipped."""
+"""Cells as read (by VTK cell type, whichever reader) to tetrahedra.
+
+Linear 3-D cells are split, higher-order cells subdivided through all their nodes, 0- to 2-D cells beside
+them counted and skipped."""
 
 from __future__ import annotations
 
