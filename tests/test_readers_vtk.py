@@ -34,6 +34,7 @@ EXPECT = {
     "wedge15.vtu": (48, 48), "wedge12.vtu": (24, 32), "wedge18.vtu": (48, 48), "pyramid13.vtu": (32, 40),
     "pyramid19.vtu": (32, 40), "lagrange_tetra20.vtu": (54, 54), "lagrange_hexahedron64.vtu": (302, 180),
     "lagrange_wedge18.vtu": (48, 48), "blocks_steps.exo": (12, 20),
+    "hex20_blocks.exo": (96, 80),  # Exodus numbers a HEX20's nodes unlike VTK: both readers reorder them
     "linear_2pieces.pvtu": (42, 52),  # two pieces joined where their points coincide: conforming across them
 }
 UNUSED = {"pyramid19.vtu": 9, "tets_hexes_legacy3.0_ascii.vtk": 5, "linear_2pieces.pvtu": 4}

@@ -64,8 +64,14 @@ def _exodus_step(path: str, point_data: dict, time_step: int | None):
     return out, {"time_steps": nsteps, "time_step": k}
 
 
-# Exodus II numbers the mid-edge nodes of these unlike VTK (and meshio keeps Exodus's order): corners only.
-_EXODUS_ORDER_DIFFERS = {25, 26, 27, 29, 32, 33}
+# Exodus II numbers the nodes of these unlike VTK: VTK node i is Exodus node _EXODUS_TO_VTK[type][i] (as
+# vtkExodusIIReader reorders them; tests/test_readers_vtk.py checks it). Others of unknown order: corners only.
+_EXODUS_TO_VTK = {
+    25: [*range(12), 16, 17, 18, 19, 12, 13, 14, 15],  # HEX20: the vertical edges come before the top ones
+    29: [*range(12), 16, 17, 18, 19, 12, 13, 14, 15, 23, 24, 25, 26, 21, 22, 20],  # HEX27
+    26: [*range(9), 12, 13, 14, 9, 10, 11],  # WEDGE15
+}
+_EXODUS_ORDER_UNKNOWN = {32, 33}
 
 
 def _lagrange():
@@ -187,8 +193,10 @@ def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
                             f"to read them with VTK", path)
         vtype = _vtk_type(ctype)
         data = np.asarray(data)
-        if exodus and vtype in _EXODUS_ORDER_DIFFERS:
-            vtype = None  # Exodus numbers these nodes unlike VTK, and meshio does not reorder them
+        if exodus and vtype in _EXODUS_TO_VTK:  # meshio keeps Exodus's node order: VTK's, as VTK's reader makes it
+            data = data[:, _EXODUS_TO_VTK[vtype]]
+        elif exodus and vtype in _EXODUS_ORDER_UNKNOWN:
+            vtype = None  # corners only
         if vtype is None:
             hm = _HIGHER_ORDER.match(ctype)
             if not hm or hm.group(1) not in _CORNERS:
