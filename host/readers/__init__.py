@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import os
 
-from ..errors import InputError
-from . import havs, meshio_reader, plot3d, slac, vts
-from .base import Mesh, check_readable, extension
-from .cells import split_hexahedra, split_pyramids, split_structured, split_wedges
+from ..errors import InputError, VfrayError
+from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
+from .base import CONSTANT, Mesh, check_readable, choose_scalar, extension
+from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
-__all__ = ["Mesh", "load", "split_structured", "split_hexahedra", "split_wedges", "split_pyramids", "FORMATS"]
+__all__ = ["Mesh", "load", "notes", "choose_scalar", "CONSTANT", "split_structured", "split_hexahedra",
+           "split_wedges", "split_pyramids", "split_voxels", "split_polyhedra", "FORMATS"]
 
 # Formats read here rather than by meshio; meshio cannot read .vts, the SLAC tables or the HAVS tet .off.
 FORMATS = {
@@ -20,8 +21,27 @@ FORMATS = {
 }
 
 
-def load(path, *, q=None, mode=None) -> Mesh:
-    """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file."""
+def load(path, *, q=None, mode=None, time_step=None) -> Mesh:
+    """Read a mesh file (see _load); an exception from inside a reader library becomes one InputError line."""
+    try:
+        return _load(path, q=q, mode=mode, time_step=time_step)
+    except VfrayError:
+        raise
+    except MemoryError as exc:
+        raise InputError("not enough memory to read it", os.fspath(path)) from exc
+    except Exception as exc:  # a reader's own bug or an input it did not foresee: say so, in one line
+        what = (str(exc).splitlines() or [""])[0][:200]
+        raise InputError(f"the reader failed ({type(exc).__name__}: {what}); the file may be corrupt "
+                         f"(VFRAY_DEBUG=1 shows the traceback)", os.fspath(path)) from exc
+
+
+def _load(path, *, q=None, mode=None, time_step=None) -> Mesh:
+    """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
+    step of an Exodus II file (default: the last).
+
+    VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II) go through VTK's own readers when the
+    `vtk` package is installed (vfray[vtk]), else through meshio (or vfray's .vts decoder).
+    """
     source = os.fspath(path)
     check_readable(source)
     ext = extension(source)
@@ -33,22 +53,55 @@ def load(path, *, q=None, mode=None) -> Mesh:
         return plot3d.read(source, None if q is None else os.fspath(q))
     if mode is not None and ext not in slac.EXTENSIONS:
         raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(slac.EXTENSIONS)}), not '{ext}'", source)
+    if time_step is not None and ext not in vtk_reader.EXODUS:
+        raise InputError(f"time_step= is for Exodus II files ({'/'.join(vtk_reader.EXODUS)}), not '{ext}'", source)
+    if ext in vtk_reader.EXTENSIONS and vtk_reader.available():
+        return vtk_reader.read(source, ext, time_step)
     if ext in vts.EXTENSIONS:
         return vts.read(source)
+    if ext in (".pvtu", ".pvts"):
+        raise InputError(f"parallel VTK files ({ext}) are read with VTK: install vfray[vtk]", source)
     if ext in slac.EXTENSIONS:
         return slac.read(source, None if mode is None else os.fspath(mode))
     if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
         return havs.read(source)
     if ext not in meshio_reader.extensions():
         raise InputError(f"unknown mesh format '{ext or '(no extension)'}'; supported: {_supported()}", source)
-    return meshio_reader.read(source, ext)
+    return meshio_reader.read(source, ext, time_step)
+
+
+def notes(mesh: Mesh) -> list[str]:
+    """What the reader did to the file's cells that a user should know: one line each."""
+    info, out = mesh.info, []
+    if info.get("linearised"):
+        cells = ", ".join(f"{v:,} {k}" for k, v in info["linearised"].items())
+        out.append(f"subdivided {cells} into {info.get('subdivided_tets', 0):,} linear tets through their "
+                   f"mid-edge and mid-face nodes (data at every node kept"
+                   + (f"; {info['added_nodes']:,} face/body centres interpolated" if info.get("added_nodes") else "")
+                   + (f"; {info['unused_nodes']:,} face-centre nodes unused" if info.get("unused_nodes") else "")
+                   + ")")
+    if info.get("corners_only"):
+        cells = ", ".join(f"{v:,} {k}" for k, v in info["corners_only"].items())
+        out.append(f"{cells}: corners only (no VTK node order known), data at their other nodes dropped")
+    if info.get("ignored"):
+        total = sum(info["ignored"].values())
+        kinds = ", ".join(f"{k}: {v:,}" for k, v in info["ignored"].items())
+        out.append(f"skipped {total:,} cells of lower dimension beside the volume cells ({kinds})")
+    if info.get("ghost_cells_dropped"):
+        out.append(f"left out {info['ghost_cells_dropped']:,} ghost cells (copies of a neighbour piece's cells)")
+    if info.get("piece_points_welded"):
+        out.append(f"joined the pieces at {info['piece_points_welded']:,} points they share")
+    if "time_step" in info and isinstance(info["time_step"], int):
+        out.append(f"time step {info['time_step']} of {info.get('time_steps', '?')}")
+    return out
 
 
 def _known_other_format(ext: str) -> bool:
-    return ext in vts.EXTENSIONS + slac.EXTENSIONS or ext in meshio_reader.extensions()
+    return ext in vts.EXTENSIONS + slac.EXTENSIONS + vtk_reader.EXTENSIONS or ext in meshio_reader.extensions()
 
 
 def _supported() -> str:
     ours = ", ".join(f"{k} ({'/'.join(v)})" for k, v in FORMATS.items())
     theirs = ", ".join(sorted(meshio_reader.extensions()))
-    return f"ours: {ours}; meshio: {theirs}"
+    vtk = f"VTK: {', '.join(vtk_reader.EXTENSIONS)}; " if vtk_reader.available() else ""
+    return f"ours: {ours}; {vtk}meshio: {theirs}"
