@@ -106,3 +106,41 @@ def test_device_prefix_sum_matches_numpy(dev):
     q.finish()
     assert np.array_equal(got_off, np.concatenate([[0], np.cumsum(count)[:-1]]))
     assert got_tot.tolist() == [int(count.sum()), int(np.count_nonzero(count)), 300, 0]
+
+
+@pytest.mark.parametrize("scheduler", ["ray", "face", "tile"])
+def test_no_per_pixel_host_work(dev, monkeypatch, scheduler):
+    """The host reads back and uploads nothing per pixel but the image: offsets and counts stay on the device
+    (`pixlist` is excluded by design: its host builds the pixLists, seed §5.2)."""
+    from vfray import kernels as K
+
+    sizes = []
+    for name in ("read", "upload"):
+        orig = getattr(K.Launcher, name)
+
+        def spy(self, label, a, b, *args, _orig=orig, _name=name, **kw):
+            host = a if _name == "read" else b
+            sizes.append((_name, label, int(np.asarray(host).size)))
+            return _orig(self, label, a, b, *args, **kw)
+        monkeypatch.setattr(K.Launcher, name, spy)
+    rng = np.random.default_rng(5)
+    pts, tets = meshgen.random_delaunay(rng, 200)
+    tm = from_arrays(pts, tets, rng.random(len(pts)))
+    W = H = 96
+    cam = Camera(eye=[0.5, 0.5, 3.0], center=[0.5, 0.5, 0.5], up=(0, 1, 0), width=W, height=H, ortho=0.8)
+    res = Renderer(tm, dev).render(cam, tfmod.default_for(tm), create(scheduler))
+    assert res.stats["rays"] > 1000 and res.stats["lost_rays"] == 0
+    big = [s for s in sizes if s[2] >= W * H and s[2] != W * H * 4]   # (H, W, 4) image floats are expected
+    assert not big, f"per-pixel host transfers: {big}"
+
+
+def test_device_mesh_is_compact(dev):
+    """Device mesh bytes per tet, float32 point scalars, on a grid of 5-tet hexes (Blunt Fin's split): the
+    12-byte tets, 16-byte points (about 1/5 per tet) and 16-byte external faces."""
+    pts, hexes = hex_block(12, 10, 8)
+    tm = from_arrays(pts, hexes_to_tets(hexes), pts[:, 0])
+    r = Renderer(tm, dev)
+    n = len(tm.tets)
+    assert r.layout.words_per_tet == 3
+    assert r.device_mesh_bytes == 16 * len(tm.points) + 4 * (3 * n + 1) + 16 * len(tm.boundary)
+    assert r.device_mesh_bytes / n <= 24
