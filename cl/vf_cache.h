@@ -152,7 +152,7 @@ VF_INLINE void cache_store(vf_cache *c, int key, int key2, float4 plane, float4 
  * result keeps its precision far from the origin: with X - o = x u + y v + z d,
  * t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.  Faces seen
  * nearly edge-on fall back to the barycentric path (*ok = false).  The face is tet T's
- * slot loc, its neighbour n (-1: none); points are world or projected (VF_PROJECTED), the
+ * slot loc, its neighbour n (-1: none); points are world or projected (vf_ray.projected), the
  * parameters then in that frame. */
 VF_INLINE void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int T, int loc, int n,
                        int ix, int iy, int id, vf_pv px, float *t_out, float *s_out, bool *ok)

@@ -1,9 +1,15 @@
 /* Camera rays and the ray-local projection every watertight decision is made in.
  *
  * Watertightness (seed §4, FindNextFace) rests on one rule: every decision about an
- * edge is computed from bitwise identical inputs in every tet that shares it.  We
- * project each vertex once per ray into a ray-local 2-D frame (the ray is the origin)
- * with a fixed operation order; FP_CONTRACT is off so no call site fuses differently. */
+ * edge is computed from bitwise identical inputs in every tet that shares it.  Each vertex
+ * is put in a ray-local 2-D frame (the ray is the origin) with a fixed operation order;
+ * FP_CONTRACT is off so no call site fuses differently.
+ *
+ * Orthographic frames (vf_ray.projected): every ray shares the camera's frame, so
+ * project_vertices (vf_render.cl) projects each vertex once per frame, and a vertex's
+ * ray-local coordinates are two subtractions, (X - x_ray, Y - y_ray), from values every
+ * tet reads bitwise alike.  Perspective frames project per ray (rays fan out).  A runtime
+ * flag, not a build parameter: one program serves both (half the builds). */
 #ifndef VF_CAMERA_H
 #define VF_CAMERA_H
 #pragma OPENCL FP_CONTRACT OFF
@@ -19,22 +25,17 @@ typedef struct {
     int4 size;       /* (W, H, 0, 0) */
 } vf_camera;
 
-#ifndef VF_PROJECTED
-#define VF_PROJECTED 0
-#endif
-
-#if VF_PROJECTED
 typedef struct {
-    float2 p;        /* the ray's (x, y) in the camera frame; it runs along the frame's z (depth) */
-} vf_ray;
-#else
-typedef struct {
+    /* projected (orthographic frames): the ray's (x, y) in the camera frame; it runs along
+     * the frame's z, and the vertices the kernels read are projected (cam_project) */
+    int projected;
+    float2 p;
+    /* world (perspective frames): */
     float3 o, d;     /* origin and unit direction: t is world length along the ray */
     float3 u, v;     /* ray-local frame; (u, v, -d) is right-handed so CCW = front-facing */
     float3 oz;       /* where depths are measured from (the entry point once traversal
                         starts): cell lengths stay precise however far the eye is */
 } vf_ray;
-#endif
 
 typedef struct { float x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, depth t, scalar */
 
@@ -52,11 +53,11 @@ VF_INLINE vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
     const float3 r = cam->right.xyz, u = cam->up.xyz, f = cam->forward.xyz;
     const float xs = x * cam->scale.x, ys = y * cam->scale.y;
     vf_ray ray;
-#if VF_PROJECTED
+    ray.projected = !cam_is_perspective(cam);
     ray.p = (float2)(xs, ys);
-#else
-    if (!cam_is_perspective(cam)) {
-        /* orthographic: parallel rays, the camera frame is the ray frame */
+    if (ray.projected) {
+        /* orthographic: parallel rays, the camera frame is the ray frame (the traversal reads only
+         * p; the world ray is kept for the per-ray paths and the tests) */
         ray.o = cam->origin.xyz + xs * r + ys * u;
         ray.d = f;
         ray.u = r;
@@ -70,7 +71,6 @@ VF_INLINE vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
         ray.v = cross(uu, ray.d);
     }
     ray.oz = ray.o;
-#endif
     return ray;
 }
 
@@ -96,37 +96,29 @@ VF_INLINE float4 cam_project(__constant const vf_camera *cam, float4 P)
     return (float4)(cam_dot(q, cam->right.xyz), cam_dot(q, cam->up.xyz), cam_dot(q, cam->forward.xyz), P.w);
 }
 
-#if VF_PROJECTED
-/* P: the vertex's projection (cam_project) */
+/* The vertex P in the ray's frame: projected rays read projected vertices (cam_project) and
+ * subtract; world rays project per ray.  The branch goes the same way for every ray of a frame. */
 VF_INLINE vf_pv ray_project(const vf_ray *ray, float4 P)
 {
     vf_pv pv;
-    pv.x = P.x - ray->p.x;
-    pv.y = P.y - ray->p.y;
-    pv.z = P.z;
+    if (ray->projected) {
+        pv.x = P.x - ray->p.x;
+        pv.y = P.y - ray->p.y;
+        pv.z = P.z;
+    } else {
+        const float3 q = P.xyz - ray->o;
+        pv.x = cam_dot(q, ray->u);
+        pv.y = cam_dot(q, ray->v);
+        pv.z = cam_dot(P.xyz - ray->oz, ray->d);  /* x, y above decide topology; z only measures */
+    }
     pv.s = P.w;
     return pv;
 }
-/* a frame-space vector's components along the ray frame (u, v, d): the frame's own axes */
-VF_INLINE float ray_du(const vf_ray *ray, float3 a) { return a.x; }
-VF_INLINE float ray_dv(const vf_ray *ray, float3 a) { return a.y; }
-VF_INLINE float ray_dd(const vf_ray *ray, float3 a) { return a.z; }
-#else
-VF_INLINE float ray_du(const vf_ray *ray, float3 a) { return cam_dot(a, ray->u); }
-VF_INLINE float ray_dv(const vf_ray *ray, float3 a) { return cam_dot(a, ray->v); }
-VF_INLINE float ray_dd(const vf_ray *ray, float3 a) { return cam_dot(a, ray->d); }
 
-VF_INLINE vf_pv ray_project(const vf_ray *ray, float4 P)
-{
-    const float3 q = P.xyz - ray->o;
-    vf_pv pv;
-    pv.x = cam_dot(q, ray->u);
-    pv.y = cam_dot(q, ray->v);
-    pv.z = cam_dot(P.xyz - ray->oz, ray->d);  /* x, y above decide topology; z only measures */
-    pv.s = P.w;
-    return pv;
-}
-#endif
+/* a vector's components along the ray frame (u, v, d): a projected ray's are the frame's axes */
+VF_INLINE float ray_du(const vf_ray *ray, float3 a) { return ray->projected ? a.x : cam_dot(a, ray->u); }
+VF_INLINE float ray_dv(const vf_ray *ray, float3 a) { return ray->projected ? a.y : cam_dot(a, ray->v); }
+VF_INLINE float ray_dd(const vf_ray *ray, float3 a) { return ray->projected ? a.z : cam_dot(a, ray->d); }
 
 /* Exact sign of the perturbed edge function E(a->b) = (a - p) x (b - p), p = the ray
  * at (eps, eps^2) in the frame (symbolic perturbation, so no ray lies on an edge line).

@@ -26,7 +26,7 @@ __constant int VF_FACE[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
 #define VF_TET_NONE ((uint)((1ul << VF_TET_NBITS) - 1ul))
 
 typedef struct {
-    __global const float4 *points;  /* x, y, z, scalar: world, or the frame's projection (VF_PROJECTED) */
+    __global const float4 *points;  /* x, y, z, scalar: world, or the frame's projection (orthographic) */
     __global const uint *tets;      /* packed: XOR of the vertex ids, four neighbour ids */
     __global const int4 *bface;     /* external faces: (A, B, C) outward, the tet */
     int max_steps;                  /* bound on a ray's cell steps (VF_STAT_BOUND) */

@@ -3,7 +3,7 @@
 #pragma OPENCL FP_CONTRACT OFF
 #include "vf_frame.h"
 
-/* Orthographic frames (VF_PROJECTED): every vertex in the camera frame once per frame
+/* Orthographic frames (vf_ray.projected): every vertex in the camera frame once per frame
  * (vf_camera.h).  One work-item per vertex; proj[i] = cam_project(points[i]). */
 __kernel void project_vertices(__constant const vf_camera *cam, __global const float4 *points, int n,
                                __global float4 *proj)

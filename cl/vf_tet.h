@@ -61,18 +61,18 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
     const float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
     w->t_entry = t_in;
-#if !VF_PROJECTED
-    /* Re-base depths on the entry point: (P - oz).d is then small along the whole segment,
-     * so differences of depths (cell lengths) keep float32 precision.  x and y, which make
-     * every topological decision, still come from the original origin (bitwise as in scan).
-     * (Projected frames measure depth from the origin plane just behind the mesh already.) */
-    w->ray.oz = ray0->o + t_in * ray0->d;
-    pa = ray_project(&w->ray, m->points[w->A]); pb = ray_project(&w->ray, m->points[w->B]);
-    pc = ray_project(&w->ray, m->points[w->C]);
-    const float t_base = t_in;
-    t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
-    tmin -= t_base;
-#endif
+    if (!ray0->projected) {
+        /* Re-base depths on the entry point: (P - oz).d is then small along the whole segment,
+         * so differences of depths (cell lengths) keep float32 precision.  x and y, which make
+         * every topological decision, still come from the original origin (bitwise as in scan).
+         * (Projected frames measure depth from the origin plane just behind the mesh already.) */
+        w->ray.oz = ray0->o + t_in * ray0->d;
+        pa = ray_project(&w->ray, m->points[w->A]); pb = ray_project(&w->ray, m->points[w->B]);
+        pc = ray_project(&w->ray, m->points[w->C]);
+        const float t_base = t_in;
+        t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
+        tmin -= t_base;
+    }
     w->pa = pa; w->pb = pb; w->pc = pc;
     w->eAB = eAB; w->eBC = eBC; w->eCA = eCA;
     w->t_in = t_in; w->s_in = s_in; w->tmin = tmin;

@@ -101,31 +101,19 @@ class Renderer:
             self.build_seconds += list(kernels.BUILD_SECONDS.values())[-1]
         return prog
 
-    def warm_build(self, scheduler, camera: Camera | None = None) -> float:
-        """Build every program a frame of CAMERA (None: of either projection) and SCHEDULER use;
-        returns the seconds spent building."""
+    def warm_build(self, scheduler) -> float:
+        """Build every program the frame and SCHEDULER use; returns the seconds spent building."""
         t0 = self.build_seconds
-        for projected in ((not camera.perspective,) if camera is not None else (True, False)):
-            build = self.frame_build(projected)
-            build("vf_render.cl")
-            for source, defines in scheduler.programs(self.device):
-                build(source, defines)
+        self.program("vf_render.cl")
+        for source, defines in scheduler.programs(self.device):
+            self.program(source, defines)
         return self.build_seconds - t0
-
-    def frame_build(self, projected: bool):
-        """The program builder of a frame: orthographic frames read vertices projected once per frame
-        (VF_PROJECTED, cl/vf_camera.h), perspective ones project per ray."""
-        mode = {"VF_PROJECTED": int(projected)}
-
-        def build(source: str, defines: dict | None = None):
-            return self.program(source, {**(defines or {}), **mode})
-        return build
 
     # -- one frame ------------------------------------------------------------
     def render(self, camera: Camera, tf: TransferFunction, scheduler) -> RenderResult:
         launcher = kernels.Launcher(self.queue)
-        build_s = self.warm_build(scheduler, camera)
-        build = self.frame_build(not camera.perspective)
+        build_s = self.warm_build(scheduler)
+        build = self.program
         t = [time.perf_counter()]
         cam_host = self.camera_struct(camera)
         cam_buf = self.pool.buffer(cam_host.nbytes, cam_host)
@@ -157,7 +145,8 @@ class Renderer:
 
     def projection(self, launcher, build, camera: Camera, cam_buf) -> DeviceMesh:
         """The mesh the frame's traversal reads: in orthographic frames every vertex projected once
-        into the camera frame (cl/vf_camera.h), else the world positions."""
+        into the camera frame (cl/vf_camera.h: the rays then read them as projected), else the world
+        positions."""
         dm = self.device_mesh
         if camera.perspective:
             return dm
