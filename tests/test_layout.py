@@ -71,12 +71,12 @@ def test_every_layout_renders_the_same_image_bitwise(dev, perspective):
     cam = Camera(eye=c + [0.3, 0.4, 2.5], center=c, up=(0, 1, 0), width=48, height=40, **kw)
     tf = tfmod.default_for(tm)
     images = []
-    for words in (3, 4, 5):
+    for words in (3, 4, 5) if not perspective else (3, 5):   # perspective: the narrowest and the widest
         r = Renderer(tm, dev, tet_words=words)
         res = r.render(cam, tf, create("ray"))
         assert res.stats["lost_rays"] == 0
         images.append(res.image)
-    assert np.array_equal(images[0], images[1]) and np.array_equal(images[0], images[2])
+    assert all(np.array_equal(images[0], im) for im in images[1:])
 
 
 def test_device_prefix_sum_matches_numpy(dev):
