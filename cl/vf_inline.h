@@ -7,4 +7,8 @@
 #define VF_INLINE_H
 #pragma OPENCL FP_CONTRACT OFF
 #define VF_INLINE inline __attribute__((always_inline))
+/* VF_COLD: the rare paths (Gauss-Legendre and closed-form weights, the special functions, the
+ * TF table search) stay calls: inlined at every call site they doubled each kernel's build
+ * time (~0.7 to ~1.3 s) for no speed. */
+#define VF_COLD __attribute__((noinline))
 #endif

@@ -160,7 +160,7 @@ VF_INLINE float2 ea_weights_series_ultra(float x_f, float x_b, float s)
 
 /* Moderate piece: n-point Gauss-Legendre on w_f = int (1-u) phi' e^-phi, w_b = int u phi' e^-phi.
  * phi and phi' are written with non-negative node coefficients (EA_GL_NODE) so neither cancels. */
-VF_INLINE float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
+VF_COLD float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
 {
     float wf = 0.0f, wb = 0.0f;
     for (int i = first; i < first + n; ++i) {
@@ -182,7 +182,7 @@ VF_INLINE float2 ea_weights_gauss(float x_f, float x_b, int first, int n)
  *   Psi = [F(y1) - zeta F(y0)] / sqrt a';
  * equal: Psi = (1 - zeta)/x.  Nearly equal ends stay accurate: x0, y0 grow like 1/sqrt a and
  * the scaled functions follow their asymptotic tails.  Cost: exp, sqrt, 2 div, 2 special functions. */
-VF_INLINE float2 ea_weights_closed(float x_f, float x_b, float s)
+VF_COLD float2 ea_weights_closed(float x_f, float x_b, float s)
 {
     const float zeta = exp(-s);
     float psi;

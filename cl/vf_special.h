@@ -85,14 +85,14 @@ VF_INLINE float sf_erfcx_pos(float x)
 
 /* erfcx(x) = exp(x^2) erfc(x); negative x from erfc(-x) = 2 - erfc(x): erfcx(-x) = 2 exp(x^2) - erfcx(x),
  * which overflows to +inf below about -9.4 as the true value does */
-VF_INLINE float sf_erfcx(float x)
+VF_COLD float sf_erfcx(float x)
 {
     if (x < 0.0f) return 2.0f * exp(x * x) - sf_erfcx_pos(-x);
     return sf_erfcx_pos(x);
 }
 
 /* Dawson's F(y); odd, so negative y by symmetry */
-VF_INLINE float sf_dawson(float y)
+VF_COLD float sf_dawson(float y)
 {
     const float a = fabs(y);
     float r;

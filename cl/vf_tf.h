@@ -12,7 +12,7 @@ typedef struct {
 } vf_tf;
 
 /* interval index k with s_k <= s < s_{k+1}; -1 below the first, K-1 from the last on */
-VF_INLINE int tf_locate(const vf_tf *tf, float s)
+VF_COLD int tf_locate(const vf_tf *tf, float s)
 {
     int lo = -1, hi = tf->K - 1;          /* invariant: s_lo <= s (lo=-1: -inf), s < s_{hi+1} */
     while (lo < hi) {

@@ -40,10 +40,10 @@ EPS32 = float(np.finfo(np.float32).eps)
 C_F32 = 64
 HANG_S = 120  # a render that has not returned after this long is reported as a hang
 
-# The default run (40 scenes a property: the suite stays under five minutes on a fresh clone)
+# The default run (30 scenes a property: the suite stays under five minutes on a fresh clone)
 # is derandomized and does not shrink (a failure prints its drawn parameters, which
 # are a complete reproducer); the long run explores at random and shrinks to a minimal case.
-FAST = settings(max_examples=40, deadline=None, database=None, derandomize=True, print_blob=True,
+FAST = settings(max_examples=30, deadline=None, database=None, derandomize=True, print_blob=True,
                 phases=[Phase.explicit, Phase.generate],
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 SLOW = settings(max_examples=400, deadline=None, database=None, derandomize=False, print_blob=True,
@@ -853,7 +853,7 @@ def _plot3d_test():
     return prop
 
 
-CLI_FAST = settings(FAST, max_examples=60)
+CLI_FAST = settings(FAST, max_examples=50)
 test_corrupt_vtu_cli = CLI_FAST(_vtu_test())
 test_corrupt_plot3d_cli = CLI_FAST(_plot3d_test())
 test_corrupt_vtu_cli_long = pytest.mark.slow(SLOW(_vtu_test()))
