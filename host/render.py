@@ -105,7 +105,7 @@ class Renderer:
         """Build every program the frame and SCHEDULER use; returns the seconds spent building."""
         t0 = self.build_seconds
         self.program("vf_render.cl")
-        for source, defines in scheduler.programs(self.device):
+        for source, defines in scheduler.programs():
             self.program(source, defines)
         return self.build_seconds - t0
 
@@ -113,25 +113,24 @@ class Renderer:
     def render(self, camera: Camera, tf: TransferFunction, scheduler) -> RenderResult:
         launcher = kernels.Launcher(self.queue)
         build_s = self.warm_build(scheduler)
-        build = self.program
         t = [time.perf_counter()]
         cam_host = self.camera_struct(camera)
         cam_buf = self.pool.buffer(cam_host.nbytes, cam_host)
         bs, bv = tf.breakpoints()
         tf_table = TFTable(s=self.pool.buffer(bs.nbytes, bs), v=self.pool.buffer(bv.nbytes, bv), k=len(bs))
         stats_buf = self.pool.buffer(4 * stats.NSTATS, np.zeros(stats.NSTATS, np.int32))
-        mesh = self.projection(launcher, build, camera, cam_buf)
-        visible, vis_buf = self.visible_faces(launcher, build, cam_buf)
+        mesh = self.projection(launcher, camera, cam_buf)
+        visible, vis_buf = self.visible_faces(launcher, cam_buf)
         t.append(time.perf_counter())
-        scan = self.scan_conversion(launcher, build, cam_buf, camera, mesh, vis_buf, len(visible))
+        scan = self.scan_conversion(launcher, cam_buf, camera, mesh, vis_buf, len(visible))
         t.append(time.perf_counter())
         frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=mesh, tf=tf_table,
                       frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
                       face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=stats_buf,
-                      device=self.device, launcher=launcher, pool=self.pool, build=build)
+                      device=self.device, launcher=launcher, pool=self.pool, build=self.program)
         work, sched_stats = self.traversal(frame, scheduler)
         t.append(time.perf_counter())
-        image_buf = self.compositing(launcher, build, scan.frags, camera, stats_buf)
+        image_buf = self.compositing(launcher, scan.frags, camera, stats_buf)
         t.append(time.perf_counter())
         image = np.empty((camera.height, camera.width, 4), np.float32)
         launcher.read("readback", image, image_buf)
@@ -143,7 +142,7 @@ class Renderer:
         return RenderResult(image, self.statistics(camera, scan, len(visible), sched_stats, dev_stats, timings,
                                                    launcher), work)
 
-    def projection(self, launcher, build, camera: Camera, cam_buf) -> DeviceMesh:
+    def projection(self, launcher, camera: Camera, cam_buf) -> DeviceMesh:
         """The mesh the frame's traversal reads: in orthographic frames every vertex projected once
         into the camera frame (cl/vf_camera.h: the rays then read them as projected), else the world
         positions."""
@@ -152,11 +151,11 @@ class Renderer:
             return dm
         n = self.n_points
         proj = self.pool.pooled("projected", 16 * max(n, 1))
-        launcher.launch("project", kernels.kernel(build("vf_render.cl"), "project_vertices"), _round(n, 64), 64,
+        launcher.launch("project", kernels.kernel(self.program("vf_render.cl"), "project_vertices"), _round(n, 64), 64,
                         cam_buf, dm.points, np.int32(n), proj)
         return dataclasses.replace(dm, points=proj)
 
-    def visible_faces(self, launcher, build, cam_buf) -> tuple[np.ndarray, object]:
+    def visible_faces(self, launcher, cam_buf) -> tuple[np.ndarray, object]:
         """Kernel 1 (seed §5.1): the external faces a ray may enter (indices into the bface table), sorted,
         on the host and the device."""
         nb = self.n_boundary
@@ -164,7 +163,7 @@ class Renderer:
         nvis_buf = self.pool.buffer(4, np.zeros(1, np.int32))
         if nb:
             dm = self.device_mesh
-            launcher.launch("visible_faces", kernels.kernel(build("vf_render.cl"), "visible_faces"),
+            launcher.launch("visible_faces", kernels.kernel(self.program("vf_render.cl"), "visible_faces"),
                             _round(nb, 64), 64, cam_buf, dm.points, dm.bface, np.int32(nb), vis_buf, nvis_buf)
         nvis = np.zeros(1, np.int32)
         launcher.read("readback", nvis, nvis_buf)
@@ -175,23 +174,23 @@ class Renderer:
             launcher.upload("upload", vis_buf, visible)
         return visible, vis_buf
 
-    def bounding_boxes(self, launcher, build, cam_buf, vis_buf, nv: int):
+    def bounding_boxes(self, launcher, cam_buf, vis_buf, nv: int):
         """Kernel 2 (seed §5.1): each visible face's conservative pixel box (from the world positions)."""
         bbox_buf = self.pool.pooled("bbox", 16 * max(nv, 1))
         if nv:
             dm = self.device_mesh
-            launcher.launch("bbox", kernels.kernel(build("vf_render.cl"), "face_bbox"), _round(nv, 64), 64,
+            launcher.launch("bbox", kernels.kernel(self.program("vf_render.cl"), "face_bbox"), _round(nv, 64), 64,
                             cam_buf, dm.points, dm.bface, vis_buf, np.int32(nv), bbox_buf)
         return bbox_buf
 
-    def scan_conversion(self, launcher, build, cam_buf, camera: Camera, mesh: DeviceMesh, vis_buf, nv: int) -> _Scan:
+    def scan_conversion(self, launcher, cam_buf, camera: Camera, mesh: DeviceMesh, vis_buf, nv: int) -> _Scan:
         """Each visible face's visible set, counted per pixel and per face; the fragment slots from a device
         prefix sum (the host reads back per-face counts and three totals, nothing per pixel)."""
         W, H = camera.width, camera.height
         npix = W * H
         pool = self.pool
-        prog = build("vf_render.cl")
-        bbox_buf = self.bounding_boxes(launcher, build, cam_buf, vis_buf, nv)
+        prog = self.program("vf_render.cl")
+        bbox_buf = self.bounding_boxes(launcher, cam_buf, vis_buf, nv)
         face_count_buf = pool.pooled("face_count", 4 * max(nv, 1))
         pix_count_buf = pool.pooled("pix_count", 4 * npix)
         launcher.fill("scan", pix_count_buf, np.int32(0), 4 * npix)
@@ -241,11 +240,11 @@ class Renderer:
         self.queue.finish()
         return work, sched_stats
 
-    def compositing(self, launcher, build, frags: Fragments, camera: Camera, stats_buf):
+    def compositing(self, launcher, frags: Fragments, camera: Camera, stats_buf):
         """Each pixel's fragments sorted by depth and composited front to back (non-convex meshes)."""
         npix = camera.width * camera.height
         image_buf = self.pool.pooled("image", 16 * npix)
-        launcher.launch("composite", kernels.kernel(build("vf_render.cl"), "composite"), _round(npix, 64), 64,
+        launcher.launch("composite", kernels.kernel(self.program("vf_render.cl"), "composite"), _round(npix, 64), 64,
                         np.int32(npix), *frags.args(), image_buf, stats_buf)
         self.queue.finish()
         return image_buf

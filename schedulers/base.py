@@ -68,8 +68,8 @@ class Scheduler(Protocol):
     PARAMS: ClassVar[tuple]
     params: dict
 
-    def programs(self, device) -> list[tuple[str, dict]]:
-        """(source, defines) of every program this scheduler launches on DEVICE, to build them before timing."""
+    def programs(self) -> list[tuple[str, dict]]:
+        """(source, defines) of every program this scheduler launches, to build them before timing."""
 
     def trace(self, frame) -> Work:
         """Launch the traversal of every visible set through `frame`; return the work each unit did."""

@@ -101,7 +101,7 @@ class PixListScheduler(SchedulerBase):
         Param("group", int, 0, "work-group size (0: device default)", metavar="N"),
     )
 
-    def programs(self, device):
+    def programs(self):
         return [("vf_trace.cl", self.cache_defines())]
 
     def trace(self, frame) -> Work:

@@ -19,7 +19,7 @@ from vfray.schedulers.base import Param, SchedulerBase, Work, register
 # -- the contract -----------------------------------------------------------------------------
 @pytest.mark.parametrize("missing", ["programs", "trace"])
 def test_registration_checks_the_protocol(missing):
-    body = {"name": "incomplete", "PARAMS": (), "programs": lambda self, device: [], "trace": lambda self, frame: None}
+    body = {"name": "incomplete", "PARAMS": (), "programs": lambda self: [], "trace": lambda self, frame: None}
     del body[missing]
     cls = type("Incomplete", (SchedulerBase,), body)
     with pytest.raises(TypeError, match=rf"Incomplete does not implement {missing}\b"):
@@ -28,7 +28,7 @@ def test_registration_checks_the_protocol(missing):
 
 
 def test_registration_refuses_a_taken_name_and_a_bad_table():
-    ok = {"programs": lambda self, device: [], "trace": lambda self, frame: None}
+    ok = {"programs": lambda self: [], "trace": lambda self, frame: None}
     with pytest.raises(ValueError, match="'ray' is taken"):
         register(type("Ray2", (SchedulerBase,), {"name": "ray", "PARAMS": (), **ok}))
     with pytest.raises(TypeError, match="PARAMS must be a tuple of Param"):
