@@ -2,9 +2,10 @@
  *
  * The face parameters of an exit face are what a ray needs to cross it: the face's normal
  * n and the scalar's gradient g in its plane (the plane equation of the paper's VF-Ray,
- * held relative to a vertex).  Without a cache (VF_CACHE_SIZE == 0) we do not form
- * them at all: depth and scalar come from barycentric weights the edge tests already
- * produced, which is cheaper than any cache lookup.  With a cache, a fixed-size hash
+ * held relative to a vertex).  Without a cache (VF_CACHE_SIZE == 0) orthographic
+ * rays do not form them at all: depth and scalar come from barycentric weights the edge
+ * tests already produced, which is cheaper than any cache lookup; perspective rays form
+ * them per step (vf_tet.h says why).  With a cache, a fixed-size hash
  * table keyed by the face keeps them (a face is the pair of tets it separates, or a tet and
  * its slot on the boundary); a collision overwrites the old entry; a tag (the
  * visible face or tile set) makes entries of an earlier visible set count as flushed.
@@ -30,6 +31,56 @@
             s_out = (px.s + py.s + pd.s) / 3.0f;                                          \
         }                                                                                 \
     }
+
+/* Face parameters from the three world-space vertices: the normal n and the scalar
+ * gradient g in the face's plane; false for a zero-area face. */
+VF_INLINE bool face_params(float4 X, float4 Y, float4 Dv, float4 *plane, float4 *grad)
+{
+    const float3 e1 = Y.xyz - X.xyz, e2 = Dv.xyz - X.xyz;
+    const float3 n = cross(e1, e2);
+    const float nn = cam_dot(n, n);
+    if (!(nn > 0.0f)) return false;
+    const float3 g = ((Y.w - X.w) * cross(e2, n) + (Dv.w - X.w) * cross(n, e1)) / nn;
+    *plane = (float4)(n, nn);
+    *grad = (float4)(g, 0.0f);
+    return true;
+}
+
+/* Depth and scalar where the ray crosses the face (ix, iy, id), from its world (or projected)
+ * plane.  Evaluated relative to the face's vertex X as the ray sees it (px: its frame
+ * coordinates), so the result keeps its precision far from the origin: with
+ * X - o = x u + y v + z d, t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.
+ * Faces seen nearly edge-on give false (the barycentric path then). */
+VF_INLINE bool face_plane_eval(const vf_ray *ray, float4 plane, float4 grad, vf_pv px, float *t_out, float *s_out)
+{
+    const float nd = ray_dd(ray, plane.xyz);
+    /* |cos| < 1/64: too oblique for the plane.  (At 0.1, a needle's wall crossed at 5 degrees fell
+     * back to weights of vertices 400 lengths away and lost 3/4 of its chord; the range check
+     * in vf_tet.h still catches a plane gone wrong.) */
+    if (!(nd * nd > 0x1p-12f * plane.w)) return false;
+    /* dt = t - z from X's own frame offsets: no difference of two large depths */
+    const float dt = (px.x * ray_du(ray, plane.xyz) + px.y * ray_dv(ray, plane.xyz)) / nd;
+    *t_out = px.z + dt;
+    *s_out = px.s + dt * ray_dd(ray, grad.xyz) - px.x * ray_du(ray, grad.xyz) - px.y * ray_dv(ray, grad.xyz);
+    return true;
+}
+
+/* The face's parameters in ascending vertex-id order: they are then a function of the face
+ * alone, whichever ray (or direction) computes them, so no image depends on the order in which
+ * work-items filled the cache, and the cached and uncached paths agree bitwise. */
+VF_INLINE bool face_params_sorted(__global const float4 *points, int ix, int iy, int id, float4 *plane, float4 *grad)
+{
+    const int lo = min(ix, min(iy, id)), hi = max(ix, max(iy, id)), md = ix + iy + id - lo - hi;
+    return face_params(points[lo], points[md], points[hi], plane, grad);
+}
+
+/* The exit face's crossing from its plane, without the cache (perspective rays, vf_tet.h). */
+VF_INLINE bool face_plane_exit(const vf_ray *ray, __global const float4 *points, int ix, int iy, int id, vf_pv px,
+                               float *t_out, float *s_out)
+{
+    float4 plane, grad;
+    return face_params_sorted(points, ix, iy, id, &plane, &grad) && face_plane_eval(ray, plane, grad, px, t_out, s_out);
+}
 
 /* The entry kernels' side of the cache, the same for all of them and empty without one:
  *   VF_CACHE_KERNEL_PARAMS   the optional kernel parameters, last in the list: the table's
@@ -103,19 +154,6 @@ VF_INLINE void cache_open(vf_cache *c, __local int *key, __local int *tag, __loc
 
 VF_INLINE uint cache_slot(int key) { return ((uint)key * 2654435761u) >> (32 - VF_CACHE_LOG2); }
 
-/* Face parameters from the three world-space vertices: the normal n and the scalar
- * gradient g in the face's plane; false for a zero-area face. */
-VF_INLINE bool cache_face_params(float4 X, float4 Y, float4 Dv, float4 *plane, float4 *grad)
-{
-    const float3 e1 = Y.xyz - X.xyz, e2 = Dv.xyz - X.xyz;
-    const float3 n = cross(e1, e2);
-    const float nn = cam_dot(n, n);
-    if (!(nn > 0.0f)) return false;
-    const float3 g = ((Y.w - X.w) * cross(e2, n) + (Dv.w - X.w) * cross(n, e1)) / nn;
-    *plane = (float4)(n, nn);
-    *grad = (float4)(g, 0.0f);
-    return true;
-}
 
 VF_INLINE bool cache_lookup(vf_cache *c, int key, int key2, float4 *plane, float4 *grad)
 {
@@ -147,13 +185,11 @@ VF_INLINE void cache_store(vf_cache *c, int key, int key2, float4 plane, float4 
 #endif
 }
 
-/* Depth and scalar where the ray crosses the exit face, through the cache.  Evaluated
- * relative to the face's vertex X as the ray sees it (px: its frame coordinates), so the
- * result keeps its precision far from the origin: with X - o = x u + y v + z d,
- * t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.  Faces seen
- * nearly edge-on fall back to the barycentric path (*ok = false).  The face is tet T's
- * slot loc, its neighbour n (-1: none); points are world or projected (vf_ray.projected), the
- * parameters then in that frame. */
+
+
+
+/* The same through the cache.  The face is tet T's slot loc, its neighbour n (-1: none);
+ * points are world or projected (vf_ray.projected), the parameters then in that frame. */
 VF_INLINE void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 *points, int T, int loc, int n,
                        int ix, int iy, int id, vf_pv px, float *t_out, float *s_out, bool *ok)
 {
@@ -164,20 +200,10 @@ VF_INLINE void cache_exit(vf_cache *c, const vf_ray *ray, __global const float4 
         ++c->hits;
     } else {
         ++c->misses;
-        /* in ascending vertex-id order: the parameters are then a function of the face alone,
-         * whichever ray (or direction) computed them first, so no image depends on the
-         * order in which work-items filled the cache */
-        const int lo = min(ix, min(iy, id)), hi = max(ix, max(iy, id)), md = ix + iy + id - lo - hi;
-        if (!cache_face_params(points[lo], points[md], points[hi], &plane, &grad)) { *ok = false; return; }
+        if (!face_params_sorted(points, ix, iy, id, &plane, &grad)) { *ok = false; return; }
         cache_store(c, key, key2, plane, grad);
     }
-    const float nd = ray_dd(ray, plane.xyz);
-    if (!(nd * nd > 1e-2f * plane.w)) { *ok = false; return; }  /* |cos| < 0.1: too oblique */
-    /* dt = t - z from X's own frame offsets: no difference of two large depths */
-    const float dt = (px.x * ray_du(ray, plane.xyz) + px.y * ray_dv(ray, plane.xyz)) / nd;
-    *t_out = px.z + dt;
-    *s_out = px.s + dt * ray_dd(ray, grad.xyz) - px.x * ray_du(ray, grad.xyz) - px.y * ray_dv(ray, grad.xyz);
-    *ok = true;
+    *ok = face_plane_eval(ray, plane, grad, px, t_out, s_out);
 }
 
 #endif

@@ -24,6 +24,71 @@
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP 9.21034037f
 
+/* Trust in barycentric weights (l0, l1, l2) of the ray's crossing of the face (P0, P1, P2):
+ * the point they give must project onto the ray (the origin of its frame) to within 2^-12 of
+ * the face's size.  Weights fail this only when the face is seen (nearly) edge-on: the ray
+ * runs in the face's plane, the edge functions are rounding noise, and the point they give
+ * lies on the face but off the ray (its depth and scalar belong elsewhere).  A fuzz-found
+ * ray inside an interior face's plane took its scalar from such weights, and a far
+ * perspective ray through a thin slab integrated a chord of 11 instead of 1.008.  Every
+ * well-conditioned face passes: the residual is ~eps / (its projected shape factor). */
+VF_INLINE bool face_weights_ok(vf_pv p0, vf_pv p1, vf_pv p2, float l0, float l1, float l2)
+{
+    const float S = l0 + l1 + l2;
+    const float rx = l0 * p0.x + l1 * p1.x + l2 * p2.x, ry = l0 * p0.y + l1 * p1.y + l2 * p2.y;
+    const float m = fmax(p0.x * p0.x + p0.y * p0.y, fmax(p1.x * p1.x + p1.y * p1.y, p2.x * p2.x + p2.y * p2.y));
+    return S > 0.0f && rx * rx + ry * ry <= 0x1p-24f * (S * S) * m;
+}
+
+/* The exit when the exit face's weights fail face_weights_ok: the ray runs (within rounding)
+ * in that face's plane, so the exact exit depth is ill-posed but it is bounded, as the issue
+ * asks, by the entry depth and by the tet: the ray is in the tet's closure from t_in up to the
+ * first crossing of another back-facing face's plane (the tet is convex), a well-conditioned
+ * root.  Any depth in that range is a point of the ray on the exit face within rounding,
+ * where the two tets' fields agree; the scalar there comes from the tet's linear field along
+ * the ray (s_in + g dt), not from the face's noisy weights.
+ *
+ * In the ray frame (x, y, z = depth) the tet's barycentric coordinates along the ray are
+ * lambda_j(t) = (alpha_j - t S_j) / V, per face opposite j taken inward (S_j > 0: back-facing,
+ * the ray leaves that side), alpha_j = sum z E and S_j = sum E over its edge functions, and
+ * V = sum alpha_j (sum S_j = 0).  The six edge functions are those the step has computed. */
+VF_COLD void walk_exit_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
+                               float eAB, float eBC, float eCA, float eDA, float eDB, float eDC,
+                               int exit, float t_in, float s_in, float *t_out, float *s_out)
+{
+    /* inward faces: opposite D (the entry face, C B A), C (A B D), A (B C D), B (C A D) */
+    const float SD = -(eAB + eBC + eCA), aD = -(eBC * pa.z + eCA * pb.z + eAB * pc.z);
+    const float SC = eDA - eDB + eAB, aC = -eDB * pa.z + eDA * pb.z + eAB * pd.z;
+    const float SA = eDB - eDC + eBC, aA = -eDC * pb.z + eDB * pc.z + eBC * pd.z;
+    const float SB = eDC - eDA + eCA, aB = -eDA * pc.z + eDC * pa.z + eCA * pd.z;
+    const float V = aD + aC + aA + aB;
+    /* the three candidate exits (exit index 0: A B D, 1: B C D, 2: C A D), as in walk_step */
+    const bool ok0 = face_weights_ok(pa, pb, pd, -eDB, eDA, eAB);
+    const bool ok1 = face_weights_ok(pb, pc, pd, -eDC, eDB, eBC);
+    const bool ok2 = face_weights_ok(pc, pa, pd, -eDA, eDC, eCA);
+    float t_hi = INFINITY;
+    if (exit != 0 && ok0) t_hi = fmin(t_hi, aC / SC);
+    if (exit != 1 && ok1) t_hi = fmin(t_hi, aA / SA);
+    if (exit != 2 && ok2) t_hi = fmin(t_hi, aB / SB);
+    if (!(t_hi < INFINITY)) t_hi = fmax(fmax(pa.z, pb.z), fmax(pc.z, pd.z));
+    t_hi = fmax(t_hi, t_in);
+    /* the exit face's own (noisy) depth, kept where it lies in the admissible range */
+    const float Sx = exit == 0 ? SC : exit == 1 ? SA : SB, ax = exit == 0 ? aC : exit == 1 ? aA : aB;
+    const float tx = Sx > 0.0f ? ax / Sx : t_hi;
+    const float t = clamp(tx, t_in, t_hi);
+    /* ds/dt = -sum s_j S_j / V; trusted where V is not rounding noise (not a sliver) */
+    const float vmag = fabs(aD) + fabs(aC) + fabs(aA) + fabs(aB);
+    float s = s_in;
+    if (fabs(V) > 0x1p-11f * vmag) {
+        const float g = -(pd.s * SD + pc.s * SC + pa.s * SA + pb.s * SB) / V;
+        s = s_in + (t - t_in) * g;
+        /* the field along the ray stays within the tet's vertex values */
+        s = clamp(s, fmin(fmin(pa.s, pb.s), fmin(pc.s, pd.s)), fmax(fmax(pa.s, pb.s), fmax(pc.s, pd.s)));
+    }
+    *t_out = t;
+    *s_out = s;
+}
+
 /* One ray's walk through the mesh: where it is (tet T, entry face (A, B, C) with its
  * projected vertices and edge functions, depth and scalar at the entry point) and what it
  * has gathered (acc).  A walk is entered once and stepped until it ends.  (Several walks in
@@ -57,21 +122,31 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
           pc = ray_project(ray0, m->points[w->C]);
     float eAB, eBC, eCA;
     ray_esign(pa, pb, &eAB); ray_esign(pb, pc, &eBC); ray_esign(pc, pa, &eCA);
-    const float S = eBC + eCA + eAB;
-    float t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
-    const float s_in = S != 0.0f ? (eBC * pa.s + eCA * pb.s + eAB * pc.s) / S : (pa.s + pb.s + pc.s) / 3.0f;
+    float t_in, s_in;
+    VF_BARY(pa, pb, pc, eBC, eCA, eAB, t_in, s_in);
+    if (!ray0->projected) {
+        /* Perspective: the entry point from the face's world plane, as at every exit (walk_step
+         * says why: a needle's far vertices make the weights' depths ill-conditioned). */
+        float t_p, s_p;
+        if (face_plane_exit(ray0, m->points, w->A, w->B, w->C, pa, &t_p, &s_p)
+                && t_p >= fmin(pa.z, fmin(pb.z, pc.z)) && t_p <= fmax(pa.z, fmax(pb.z, pc.z))
+                && s_p >= fmin(pa.s, fmin(pb.s, pc.s)) && s_p <= fmax(pa.s, fmax(pb.s, pc.s))) {
+            t_in = t_p; s_in = s_p;
+        }
+    }
     w->t_entry = t_in;
     if (!ray0->projected) {
         /* Re-base depths on the entry point: (P - oz).d is then small along the whole segment,
          * so differences of depths (cell lengths) keep float32 precision.  x and y, which make
          * every topological decision, still come from the original origin (bitwise as in scan).
-         * (Projected frames measure depth from the origin plane just behind the mesh already.) */
+         * The entry point is then at depth 0 by definition (not recomputed from weights, whose
+         * rounding would come back).  (Projected frames measure depth from the origin plane just
+         * behind the mesh already.) */
         w->ray.oz = ray0->o + t_in * ray0->d;
         pa = ray_project(&w->ray, m->points[w->A]); pb = ray_project(&w->ray, m->points[w->B]);
         pc = ray_project(&w->ray, m->points[w->C]);
-        const float t_base = t_in;
-        t_in = S != 0.0f ? (eBC * pa.z + eCA * pb.z + eAB * pc.z) / S : (pa.z + pb.z + pc.z) / 3.0f;
-        tmin -= t_base;
+        tmin -= t_in;
+        t_in = 0.0f;
     }
     w->pa = pa; w->pb = pb; w->pc = pc;
     w->eAB = eAB; w->eBC = eBC; w->eCA = eCA;
@@ -117,17 +192,28 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     const int loc = tet_slot(opp, X, Y, D);
     const int n = tet_neighbour(m, T, loc);
     float t_out, s_out;
-#if VF_CACHE_SIZE > 0
+    /* Depth and scalar where the ray crosses the exit face.  Perspective rays (and every ray
+     * with the face-buffer cache) take them from the face's world plane, evaluated from X
+     * (vf_cache.h): their frame coordinates of far vertices carry rounding of eps |P - eye|,
+     * which barycentric weights multiply by the face's depth extent (a fuzz-found needle,
+     * 1e3 x 0.1 x 0.1 with the eye inside, lost 3 % of its chord that way).  Projected rays'
+     * coordinates are relative to the camera axis, so their weights stay well conditioned. */
     bool ok;
+#if VF_CACHE_SIZE > 0
     cache_exit(cache, ray, m->points, T, loc, n, X, Y, D, px, &t_out, &s_out, &ok);
+#else
+    ok = !ray->projected && face_plane_exit(ray, m->points, X, Y, D, px, &t_out, &s_out);
+#endif
     /* the crossing lies on the face: a plane evaluation outside its depth and scalar range
      * (a sliver's ill-conditioned normal) is not used */
     ok = ok && t_out >= fmin(px.z, fmin(py.z, pd.z)) && t_out <= fmax(px.z, fmax(py.z, pd.z))
             && s_out >= fmin(px.s, fmin(py.s, pd.s)) && s_out <= fmax(px.s, fmax(py.s, pd.s));
-    if (!ok) VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
-#else
-    VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
-#endif
+    if (!ok) {
+        VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
+        if (!face_weights_ok(px, py, pd, lA, lB, lD))
+            walk_exit_bounded(pa, pb, pc, pd, w->eAB, w->eBC, w->eCA, eDA, eDB, eDC, e0 ? 0 : e1 ? 1 : 2,
+                              w->t_in, w->s_in, &t_out, &s_out);
+    }
     t_out = fmax(t_out, w->t_in);  /* rays are monotone; guards rounding on slivers */
     /* The next step's loads (the next tet's XOR, then its new vertex) are issued before this
      * segment's integral, whose arithmetic then runs while they are in flight: one ray's steps

@@ -308,7 +308,9 @@ similarity = st.fixed_dictionaries({
     "log_offset": st.one_of(st.none(), st.floats(0.0, 3.0), st.just(3.0)), "reflect": st.booleans()})
 anisotropic = st.fixed_dictionaries({
     "kind": st.sampled_from(["aniso", "aniso_rot"]), "seed": seeds, "log_scale": st.just(0.0),
-    "log_aniso": st.tuples(*[st.floats(-3.0, 3.0)] * 3),
+    # axes within 10^3 of each other: cells up to 1:1000, the family issue 10 states its bound for (the
+    # properties drew up to 1:10^6, where float32 weights of 1:10^4 needles seen obliquely exceed the slack)
+    "log_aniso": st.tuples(*[st.floats(-1.5, 1.5)] * 3),
     "log_offset": st.one_of(st.none(), st.floats(0.0, 2.0)), "reflect": st.booleans()})
 
 # Scheduler parameters that change how work is cut (launch sizes, groups, tiles, a tiny cache).
@@ -517,12 +519,7 @@ def _scene_test(transforms):
 
 test_scene_unit_box = FAST(_scene_test(identity))
 test_scene_similarity = FAST(_scene_test(similarity))
-# Known bug (open): on 1e3 x 0.1 x 0.1 needle meshes the face-buffer cache's plane evaluation and
-# the barycentric path differ by up to ~6e-5 (cache-dependent rounding); see the closing note.
-# Not strict: whether the property's examples reach such a mesh varies between runs.
-test_scene_anisotropic = pytest.mark.xfail(
-    strict=False, reason="known bug: cached face parameters lose precision on needle meshes"
-)(FAST(_scene_test(anisotropic)))
+test_scene_anisotropic = FAST(_scene_test(anisotropic))
 test_scene_unit_box_long = pytest.mark.slow(SLOW(_scene_test(identity)))
 test_scene_similarity_long = pytest.mark.slow(SLOW(_scene_test(similarity)))
 test_scene_anisotropic_long = pytest.mark.slow(SLOW(_scene_test(anisotropic)))
@@ -560,8 +557,6 @@ def _cube_with_flat_top(flat):
     return CUBE.copy(), np.vstack([tets, [flat]])
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: a ray in an interior face's plane takes the scalar from "
-                                       "ill-conditioned barycentric weights of near edge-on exit faces")
 @pytest.mark.parametrize("cache", ["none", "hash"])
 def test_found_ray_inside_an_interior_face(dev, cache):
     """A ray running inside (or within 1e-7 of) an interior face's plane: the scalar at the segment end
@@ -573,7 +568,9 @@ def test_found_ray_inside_an_interior_face(dev, cache):
     off that plane 0.4597822 vs 0.4561763 (pixel row 2, col 1): the exit through a face seen edge-on
     takes depth and scalar from ill-conditioned barycentric weights (or their S = 0 fallback, the
     face centroid), a point of the face off the ray. A linear field makes the exact answer the same
-    for every triangulation, so any deviation is the renderer's.
+    for every triangulation, so any deviation is the renderer's. Fixed by face_weights_ok and
+    walk_exit_bounded (cl/vf_tet.h): weights whose point is off the ray are not used; the exit depth
+    is bounded by the tet and the scalar follows the tet's field along the ray.
     """
     pts, tets = CUBE.copy(), CUBE_TETS
     for centre_z in (0.5, 0.5 + 1e-7):
@@ -613,15 +610,15 @@ def test_found_zero_volume_boundary_tet(dev, cache, flat):
                             f"(row {j}, col {i})")
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: far perspective through a 1 x 200 x 200 slab integrates a chord "
-                                       "of 11 instead of 1.008 (ill-conditioned exit depths on oblique faces)")
 def test_found_thin_slab_far_perspective(dev):
     """A 1 x 200 x 200 slab (Kuhn grid, 48 tets), perspective from 480 along x, tau = 1: alpha is
     1 - exp(-chord) with a chord of about 1.008 (the entry and exit faces are seen face-on).
 
     Found: alpha 0.999984 instead of 0.634815 at pixel (row 3, col 3), a chord of 11; also for
     1 x 500 x 500 and 1 x 730 x 730 (not for 300, 400, 600, nor orthographic, nor the same shape at
-    1/100 of the size): the error depends on absolute size, so some tolerance is absolute.
+    1/100 of the size): the error depends on absolute size, so some tolerance is absolute. The cause was
+    the one of test_found_ray_inside_an_interior_face: the ray at (row 3, col 3) lies in the plane
+    y = z of interior faces, and an exit through one took the depth of its vertex 0 (weights 0, 0, 1).
     """
     pts, tets = meshgen.grid_mesh(2, 2, 2)
     for scale in (200.0, 500.0, 730.0):
@@ -633,6 +630,32 @@ def test_found_thin_slab_far_perspective(dev):
         j, i = np.unravel_index(int(np.argmax(np.abs(img - ref)[..., 3])), ref.shape[:2])
         assert err <= TOL, (f"1 x {scale:g} x {scale:g}: alpha {img[j, i, 3]:.6f} instead of {ref[j, i, 3]:.6f} "
                             f"at pixel (row {j}, col {i})")
+
+
+@pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (1.0, -1.0, 0.0)])
+@pytest.mark.parametrize("cache", ["none", "hash"])
+def test_found_needle_eye_inside(dev, cache, direction):
+    """A 1e3 x 0.1 x 0.1 needle (a unit cube's 6 Kuhn tets, stretched), perspective from inside it, tau
+    0.1 to 0.14: every vertex is 350 to 650 lengths from the eye.
+
+    Found (the anisotropic property's non-strict xfail, made deterministic): looking along the needle,
+    alpha 0.02551 instead of 0.02624 without the cache (3 % of the chord lost), 0.02623 with it; looking
+    out through its wall at 45 degrees, 0.00127 instead of 0.00489 with and without. Perspective frame
+    coordinates of far vertices carry rounding of eps |P - eye|, which barycentric weights multiply by the
+    faces' depth extent; the entry and exit points now come from the faces' world planes (cl/vf_tet.h,
+    face_plane_exit), and the cached and uncached images agree bitwise.
+    """
+    scene = make_scene({"seed": 0, "n_points": 0 if direction[1] == 0 else 1, "corners": True, "jitter": None},
+                       dict(_NO_TRANSFORM, kind="aniso", log_aniso=(3.0, -1.0, -1.0)), {"kind": "smooth", "seed": 0},
+                       {"seed": 0, "n_color": 1, "n_ext": 1, "span": "inside", "theta": 100.0},
+                       {"kind": "inside", "direction": direction, "up": (1.0, 0.0, 0.0), "aim": (0.0, 0.0, 0.0),
+                        "zoom": 1.0, "distance": 1.0, "fov": 10.0, "width": 4 if direction[1] == 0 else 2,
+                        "height": 2 if direction[1] == 0 else 1, "seed": 0 if direction[1] == 0 else 54})
+    mesh = from_arrays(scene.points, scene.tets, scene.scalar)
+    err, img, ref, _ = envelope_error(mesh, scene.camera, scene.tf, dev, "face", face_cache=cache)
+    other = render(mesh, scene.camera, scene.tf, "face", dev, face_cache="hash" if cache == "none" else "none")
+    assert err <= TOL, f"{err:.3g} outside the reference: image {img.tolist()}, reference {ref.tolist()}"
+    assert np.array_equal(img, other.image), "cached and uncached images differ"
 
 
 def test_found_pixlist_host_filter_drops_a_ray(dev):
