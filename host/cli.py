@@ -169,7 +169,7 @@ def cmd_render(args) -> int:
     mesh = prepare(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy)
     for line in notes(raw):
         _log(args, f"vfray: {line}")
-    for line in raw.info.get("warnings", []):
+    for line in [*raw.info.get("warnings", []), *mesh.warnings]:
         print(f"vfray: warning: {line}", file=sys.stderr)
     t2 = time.perf_counter()
     camera = default_camera(mesh.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,

@@ -64,8 +64,8 @@ class DeviceMesh:
         return (self.points, self.tets, self.bface, np.int32(self.max_steps))
 
     def centred_points(self) -> np.ndarray:
-        """(n, 3) float64 positions in the device's centred frame."""
-        return self.host.points[:, :3].astype(np.float64) - self.shift
+        """(n, 3) float64 copies of the device's centred float32 positions."""
+        return self.host.centred.astype(np.float64)
 
     def halffaces(self, faces: np.ndarray) -> np.ndarray:
         """The host mesh's half-face ids (tet*4 + face) of external faces FACES (indices into bface)."""

@@ -22,7 +22,7 @@ _PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
 class TetMesh:
     """A mesh ready for the device: every array has the dtype and layout the kernels read."""
 
-    points: np.ndarray  # (n,4) float32: x, y, z, scalar
+    points: np.ndarray  # (n,4) float32: x, y, z, scalar (world positions rounded to float32)
     tets: np.ndarray  # (m,4) int32, det[(b-a),(c-a),(d-a)] >= 0
     nbr: np.ndarray  # (m,4) int32: neighbour tet*4 + its local face, or -1 on the boundary
     boundary: np.ndarray  # (k,) int32 half-face ids t*4+i with nbr == -1, sorted
@@ -31,6 +31,19 @@ class TetMesh:
     bounds: np.ndarray  # (2,3) float64: min corner, max corner
     counts: dict = field(default_factory=dict)
     source: str = "<arrays>"
+    # The device's positions: centred on the bounding box in float64 and only then rounded to
+    # float32, so the small cells of a mesh far from the origin keep their shape (issue 10).
+    # Orientation and zero volume are decided on these values, which the device holds.
+    shift: np.ndarray | None = None     # (3,) float64: device position = world position - shift
+    centred: np.ndarray | None = None   # (n,3) float32
+    positions: np.ndarray | None = None  # (n,3) float64 world positions as read
+    warnings: list = field(default_factory=list)  # one line each, for the command line to print
+
+    def __post_init__(self):
+        if self.shift is None:  # built from float32 points alone (tests): centre those
+            self.positions = np.asarray(self.points[:, :3], np.float64)
+            self.shift = 0.5 * (self.positions.min(axis=0) + self.positions.max(axis=0))
+            self.centred = (self.positions - self.shift).astype(np.float32)
 
     def summary(self) -> str:
         c = self.counts
@@ -42,8 +55,8 @@ class TetMesh:
 
 
 def signed_volumes6(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
-    """det[(b-a),(c-a),(d-a)] (six times the signed volume) in float64 of the float32-rounded coordinates."""
-    # The device sees float32 coordinates, so orientation is decided on exactly those values.
+    """det[(b-a),(c-a),(d-a)] (six times the signed volume) in float64 of the float32-rounded coordinates
+    (pass TetMesh.centred: the device's, on which prepare() decides orientation)."""
     p = np.asarray(points[:, :3], np.float32).astype(np.float64)
     return _det6(p[np.asarray(tets)])
 
@@ -254,8 +267,16 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     used = np.zeros(n, bool)
     used[tets.ravel()] = True
 
-    # 4. orientation on the float32 coordinates (README pitfall 6: the 5-tet split mixes signs).
-    p64 = p32.astype(np.float64)
+    # 4. orientation on the device's coordinates (README pitfall 6: the 5-tet split mixes signs):
+    # centred on the used points' bounding box in float64, then rounded to float32. Rounding first
+    # (as before issue 10) threw away the cells of a mesh far from the origin: at 1e4 sizes out,
+    # float32 keeps 1e-3 of a size. (pc32, not p32, is what the device holds.)
+    finite = np.isfinite(p32).all(axis=1)
+    lo64, hi64 = points[used].min(axis=0), points[used].max(axis=0)
+    shift = 0.5 * (lo64 + hi64)
+    pc32 = np.zeros((n, 3), np.float32)
+    pc32[finite] = (points[finite] - shift).astype(np.float32)
+    p64 = pc32.astype(np.float64)
     det = _det6(p64[tets])
     inverted = det < 0
     tets[inverted] = tets[inverted][:, [0, 1, 3, 2]]
@@ -263,13 +284,14 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     # Zero volume means det exactly 0 or two coincident corners: with b == c the rounded triple
     # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, pitfall 2). That
     # rounding error is below 1e-12 * diagonal^3, so only cells under that bound need the check.
-    diag = float(np.linalg.norm(p32[used].max(axis=0).astype(np.float64) - p32[used].min(axis=0)))
+    diag = float(np.linalg.norm(p64[used].max(axis=0) - p64[used].min(axis=0)))
     cand = np.flatnonzero(np.abs(det) <= 1e-12 * diag**3)
     corners = p64[tets[cand]]
     zero = det[cand] == 0
     for a, b in _PAIRS:
         zero |= (corners[:, a] == corners[:, b]).all(axis=1)
     counts["degenerate"] = int(zero.sum())
+    warnings = _precision_warnings(points - shift, pc32, tets, used, counts)
 
     # 5. adjacency (before compaction, so error messages carry the file's own vertex ids).
     nbr, nfaces = adjacency(tets, n, src)
@@ -288,7 +310,7 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     if counts["unused_points"]:
         renum = np.cumsum(used) - 1
         tets = renum[tets]
-        p32, v32 = p32[used], v32[used]
+        p32, v32, pc32, points = p32[used], v32[used], pc32[used], points[used]
 
     pts = np.empty((len(p32), 4), np.float32)
     pts[:, :3] = p32
@@ -309,10 +331,55 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         boundary=boundary,
         scalar_name=name,
         scalar_range=(float(pts[:, 3].min()), float(pts[:, 3].max())),
-        bounds=np.array([pts[:, :3].min(axis=0), pts[:, :3].max(axis=0)], np.float64),
+        bounds=np.array([lo64, hi64], np.float64),
         counts=counts,
         source=src,
+        shift=shift,
+        centred=np.ascontiguousarray(pc32),
+        positions=np.ascontiguousarray(points),
+        warnings=warnings,
     )
+
+
+# Below this smallest edge (a fraction of the extent after centring), float32 positions no longer
+# hold the cells: an edge is then fewer than 2^7 float32 steps long (the bound issue 10 states).
+MIN_EDGE_RATIO = 2.0**-16
+
+
+def _precision_warnings(centred: np.ndarray, pc32: np.ndarray, tets: np.ndarray, used: np.ndarray,
+                        counts: dict) -> list[str]:
+    """Measure the smallest edge against the extent (float64, after centring) into COUNTS; a one-line
+    warning where float32 cannot hold it. The float32 positions find the candidates fast (a tet whose
+    shortest edge is within 4x of the shortest, or one that float32 collapsed); float64 measures them.
+    Edges of length 0 in float64 are degenerate cells, counted apart."""
+    if not len(tets):
+        return []
+    extent = float(np.abs(centred[used]).max())
+    cols = [np.ascontiguousarray(pc32[:, k][tets].T) for k in range(3)]  # (4, m) per coordinate: fast rows
+    shortest = np.full(len(tets), np.inf, np.float32)
+    collapsed = np.zeros(len(tets), bool)
+    for a, b in _PAIRS:
+        l2 = sum(np.square(c[a] - c[b]) for c in cols)
+        zero = l2 == 0
+        collapsed |= zero
+        np.minimum(shortest, np.where(zero, np.inf, l2), out=shortest)
+    if not collapsed.any() and extent > 0 and float(shortest.min()) ** 0.5 >= 4 * MIN_EDGE_RATIO * extent:
+        counts["min_edge_ratio"] = float(shortest.min()) ** 0.5 / extent  # far from the limit: float32 suffices
+        return []
+    cand = collapsed | (shortest <= 4 * shortest.min())
+    c64 = centred[tets[cand]]
+    l64 = np.stack([np.linalg.norm(c64[:, a] - c64[:, b], axis=1) for a, b in _PAIRS])
+    l64 = l64[l64 > 0]
+    if not (extent > 0 and l64.size):
+        return []
+    smallest = float(l64.min())
+    ratio = smallest / extent
+    counts["min_edge_ratio"] = ratio
+    if ratio >= MIN_EDGE_RATIO:
+        return []
+    return [f"the smallest edge is {ratio:.2g} of the mesh's extent ({smallest:.3g} in {extent:.3g}), below "
+            f"2^-16 = {MIN_EDGE_RATIO:.2g}: float32 positions cannot hold such cells, and the image may be wrong "
+            "where they are"]
 
 
 def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) -> TetMesh:

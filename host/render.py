@@ -60,9 +60,11 @@ class Renderer:
         max_steps = int(max_steps if max_steps is not None else max(ntets, 1))
         # The device holds the mesh centred on its bounding box: float32 positions (and the
         # depths and face planes computed from them) keep their precision far from the origin.
-        shift = 0.5 * (np.asarray(mesh.bounds[0], np.float64) + np.asarray(mesh.bounds[1], np.float64))
-        points = np.array(mesh.points, dtype=np.float32)
-        points[:, :3] = (mesh.points[:, :3].astype(np.float64) - shift).astype(np.float32)
+        # (vfray.mesh centred them in float64 before rounding: TetMesh.centred)
+        shift = np.asarray(mesh.shift, np.float64)
+        points = np.empty((len(mesh.points), 4), np.float32)
+        points[:, :3] = mesh.centred
+        points[:, 3] = mesh.points[:, 3]
         packed = layout.pack_tets(mesh.tets, mesh.nbr, len(points), words_per_tet=tet_words)
         bface = layout.boundary_table(mesh.tets, mesh.boundary)
         self.layout = packed
