@@ -40,53 +40,107 @@ VF_INLINE bool face_weights_ok(vf_pv p0, vf_pv p1, vf_pv p2, float l0, float l1,
     return S > 0.0f && rx * rx + ry * ry <= 0x1p-24f * (S * S) * m;
 }
 
+/* A tet's four faces in the ray frame (x, y, z = depth; the ray is the z axis), for the rays whose
+ * entry or exit face is seen (nearly) edge-on.  The tet's barycentric coordinates along the ray are
+ * lambda_j(t) = (alpha_j - t S_j) / V per face opposite j taken inward, with alpha_j = sum z E and
+ * S_j = sum E over its edge functions (S_j > 0: back-facing, the ray leaves through that side;
+ * < 0: front-facing), V = sum alpha_j (sum S_j = 0); its plane is crossed at t = alpha_j / S_j.
+ * Index 0: the entry face A B C (opposite D); 1: A B D, 2: B C D, 3: C A D (walk_step's exits
+ * 0, 1, 2).  ok[j]: the face's weights pass face_weights_ok (its root is well-conditioned). */
+typedef struct { float S[4], a[4], V; bool ok[4]; } vf_tet_frame;
+
+VF_INLINE void tet_frame(vf_tet_frame *f, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
+                         float eAB, float eBC, float eCA, float eDA, float eDB, float eDC)
+{
+    /* inward: C B A, then (A B D), (B C D), (C A D) as walk_step orders its exits */
+    f->S[0] = -(eAB + eBC + eCA); f->a[0] = -(eBC * pa.z + eCA * pb.z + eAB * pc.z);
+    f->S[1] = eDA - eDB + eAB;    f->a[1] = -eDB * pa.z + eDA * pb.z + eAB * pd.z;
+    f->S[2] = eDB - eDC + eBC;    f->a[2] = -eDC * pb.z + eDB * pc.z + eBC * pd.z;
+    f->S[3] = eDC - eDA + eCA;    f->a[3] = -eDA * pc.z + eDC * pa.z + eCA * pd.z;
+    f->V = f->a[0] + f->a[1] + f->a[2] + f->a[3];
+    /* each face's weights in the orientation that makes them positive (its S > 0) */
+    const float g0 = f->S[0] > 0.0f ? 1.0f : -1.0f, g1 = f->S[1] > 0.0f ? 1.0f : -1.0f;
+    const float g2 = f->S[2] > 0.0f ? 1.0f : -1.0f, g3 = f->S[3] > 0.0f ? 1.0f : -1.0f;
+    f->ok[0] = face_weights_ok(pc, pb, pa, -g0 * eAB, -g0 * eCA, -g0 * eBC);
+    f->ok[1] = face_weights_ok(pa, pb, pd, -g1 * eDB, g1 * eDA, g1 * eAB);
+    f->ok[2] = face_weights_ok(pb, pc, pd, -g2 * eDC, g2 * eDB, g2 * eBC);
+    f->ok[3] = face_weights_ok(pc, pa, pd, -g3 * eDA, g3 * eDC, g3 * eCA);
+}
+
+/* The ray's depths in the tet's closure allowed by its well-conditioned faces other than SKIP
+ * (the ill-conditioned one, and the entry face: -1 for none): [max of front-facing roots,
+ * min of back-facing roots] (the tet is convex). */
+VF_INLINE float2 tet_depth_range(const vf_tet_frame *f, int skip0, int skip1)
+{
+    float lo = -INFINITY, hi = INFINITY;
+    for (int j = 0; j < 4; ++j) {
+        if (j == skip0 || j == skip1 || !f->ok[j]) continue;
+        const float t = f->a[j] / f->S[j];
+        if (f->S[j] > 0.0f) hi = fmin(hi, t); else lo = fmax(lo, t);
+    }
+    return (float2)(lo, hi);
+}
+
+/* The scalar at depth t from the tet's linear field along the ray, where V is not rounding noise
+ * (not a sliver); else FALLBACK.  Kept within the tet's vertex values. */
+VF_INLINE float tet_scalar_at(const vf_tet_frame *f, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd, float t, float fallback)
+{
+    const float vmag = fabs(f->a[0]) + fabs(f->a[1]) + fabs(f->a[2]) + fabs(f->a[3]);
+    if (!(fabs(f->V) > 0x1p-11f * vmag)) return fallback;
+    /* lambda of D is face 0's, of C face 1's, of A face 2's, of B face 3's */
+    const float s = (pd.s * (f->a[0] - t * f->S[0]) + pc.s * (f->a[1] - t * f->S[1])
+                     + pa.s * (f->a[2] - t * f->S[2]) + pb.s * (f->a[3] - t * f->S[3])) / f->V;
+    return clamp(s, fmin(fmin(pa.s, pb.s), fmin(pc.s, pd.s)), fmax(fmax(pa.s, pb.s), fmax(pc.s, pd.s)));
+}
+
 /* The exit when the exit face's weights fail face_weights_ok: the ray runs (within rounding)
- * in that face's plane, so the exact exit depth is ill-posed but it is bounded, as the issue
+ * in that face's plane, so the exact exit depth is ill-posed, but it is bounded, as the issue
  * asks, by the entry depth and by the tet: the ray is in the tet's closure from t_in up to the
- * first crossing of another back-facing face's plane (the tet is convex), a well-conditioned
- * root.  Any depth in that range is a point of the ray on the exit face within rounding,
- * where the two tets' fields agree; the scalar there comes from the tet's linear field along
- * the ray (s_in + g dt), not from the face's noisy weights.
- *
- * In the ray frame (x, y, z = depth) the tet's barycentric coordinates along the ray are
- * lambda_j(t) = (alpha_j - t S_j) / V, per face opposite j taken inward (S_j > 0: back-facing,
- * the ray leaves that side), alpha_j = sum z E and S_j = sum E over its edge functions, and
- * V = sum alpha_j (sum S_j = 0).  The six edge functions are those the step has computed. */
+ * first crossing of another back-facing face's plane, a well-conditioned root.  Any depth in
+ * that range is a point of the ray on the exit face within rounding, where the two tets'
+ * fields agree; the scalar there comes from the tet's linear field along the ray (s_in + g dt),
+ * not from the face's noisy weights.  `exit`: walk_step's 0, 1, 2. */
 VF_COLD void walk_exit_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
                                float eAB, float eBC, float eCA, float eDA, float eDB, float eDC,
                                int exit, float t_in, float s_in, float *t_out, float *s_out)
 {
-    /* inward faces: opposite D (the entry face, C B A), C (A B D), A (B C D), B (C A D) */
-    const float SD = -(eAB + eBC + eCA), aD = -(eBC * pa.z + eCA * pb.z + eAB * pc.z);
-    const float SC = eDA - eDB + eAB, aC = -eDB * pa.z + eDA * pb.z + eAB * pd.z;
-    const float SA = eDB - eDC + eBC, aA = -eDC * pb.z + eDB * pc.z + eBC * pd.z;
-    const float SB = eDC - eDA + eCA, aB = -eDA * pc.z + eDC * pa.z + eCA * pd.z;
-    const float V = aD + aC + aA + aB;
-    /* the three candidate exits (exit index 0: A B D, 1: B C D, 2: C A D), as in walk_step */
-    const bool ok0 = face_weights_ok(pa, pb, pd, -eDB, eDA, eAB);
-    const bool ok1 = face_weights_ok(pb, pc, pd, -eDC, eDB, eBC);
-    const bool ok2 = face_weights_ok(pc, pa, pd, -eDA, eDC, eCA);
-    float t_hi = INFINITY;
-    if (exit != 0 && ok0) t_hi = fmin(t_hi, aC / SC);
-    if (exit != 1 && ok1) t_hi = fmin(t_hi, aA / SA);
-    if (exit != 2 && ok2) t_hi = fmin(t_hi, aB / SB);
+    vf_tet_frame f;
+    tet_frame(&f, pa, pb, pc, pd, eAB, eBC, eCA, eDA, eDB, eDC);
+    float t_hi = tet_depth_range(&f, 0, exit + 1).y;
     if (!(t_hi < INFINITY)) t_hi = fmax(fmax(pa.z, pb.z), fmax(pc.z, pd.z));
     t_hi = fmax(t_hi, t_in);
     /* the exit face's own (noisy) depth, kept where it lies in the admissible range */
-    const float Sx = exit == 0 ? SC : exit == 1 ? SA : SB, ax = exit == 0 ? aC : exit == 1 ? aA : aB;
-    const float tx = Sx > 0.0f ? ax / Sx : t_hi;
-    const float t = clamp(tx, t_in, t_hi);
-    /* ds/dt = -sum s_j S_j / V; trusted where V is not rounding noise (not a sliver) */
-    const float vmag = fabs(aD) + fabs(aC) + fabs(aA) + fabs(aB);
+    const float Sx = f.S[exit + 1];
+    const float t = clamp(Sx > 0.0f ? f.a[exit + 1] / Sx : t_hi, t_in, t_hi);
+    /* continuity with the entry: s_in + (t - t_in) ds/dt, ds/dt = -sum s_j S_j / V */
+    const float s_t = tet_scalar_at(&f, pa, pb, pc, pd, t, NAN), s_i = tet_scalar_at(&f, pa, pb, pc, pd, t_in, NAN);
     float s = s_in;
-    if (fabs(V) > 0x1p-11f * vmag) {
-        const float g = -(pd.s * SD + pc.s * SC + pa.s * SA + pb.s * SB) / V;
-        s = s_in + (t - t_in) * g;
-        /* the field along the ray stays within the tet's vertex values */
+    if (!isnan(s_t) && !isnan(s_i)) {
+        s = s_in + (s_t - s_i);
         s = clamp(s, fmin(fmin(pa.s, pb.s), fmin(pc.s, pd.s)), fmax(fmax(pa.s, pb.s), fmax(pc.s, pd.s)));
     }
     *t_out = t;
     *s_out = s;
+}
+
+/* The entry when the entry face (A, B, C) is seen (nearly) edge-on: a ray running in the plane of
+ * a boundary face (a lattice viewed along its faces: the sweep in tests/test_extremes.py entered
+ * 0.07 early and integrated a chord 5 % long).  As at the exit, the depth is bounded by the tet's
+ * other, well-conditioned faces: the ray enters the face's triangle where it crosses the plane of
+ * the neighbouring front-facing face. */
+VF_COLD void walk_enter_bounded(const vf_ray *ray, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
+                                float eAB, float eBC, float eCA, float *t_in, float *s_in)
+{
+    float eDA, eDB, eDC;
+    ray_esign(pd, pa, &eDA); ray_esign(pd, pb, &eDB); ray_esign(pd, pc, &eDC);
+    vf_tet_frame f;
+    tet_frame(&f, pa, pb, pc, pd, eAB, eBC, eCA, eDA, eDB, eDC);
+    const float2 r = tet_depth_range(&f, 0, -1);
+    const float lo = r.x > -INFINITY ? r.x : fmin(fmin(pa.z, pb.z), fmin(pc.z, pd.z));
+    const float hi = fmax(r.y < INFINITY ? r.y : fmax(fmax(pa.z, pb.z), fmax(pc.z, pd.z)), lo);
+    const float t = clamp(*t_in, lo, hi);
+    *s_in = tet_scalar_at(&f, pa, pb, pc, pd, t, *s_in);
+    *t_in = t;
 }
 
 /* One ray's walk through the mesh: where it is (tet T, entry face (A, B, C) with its
@@ -124,6 +178,8 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     ray_esign(pa, pb, &eAB); ray_esign(pb, pc, &eBC); ray_esign(pc, pa, &eCA);
     float t_in, s_in;
     VF_BARY(pa, pb, pc, eBC, eCA, eAB, t_in, s_in);
+    if (!face_weights_ok(pa, pb, pc, eBC, eCA, eAB))
+        walk_enter_bounded(ray0, pa, pb, pc, ray_project(ray0, w->PD), eAB, eBC, eCA, &t_in, &s_in);
     if (!ray0->projected) {
         /* Perspective: the entry point from the face's world plane, as at every exit (walk_step
          * says why: a needle's far vertices make the weights' depths ill-conditioned). */

@@ -4,10 +4,13 @@ where float32 cannot hold the cells, and the image of an offset mesh against the
 import meshio
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import meshgen
 import reference
 from helpers import TOL
+from test_fuzz import EPS32, DeviceView, check_image, outside, worst
 from vfray.camera import Camera
 from vfray.cli import main
 from vfray.mesh import MIN_EDGE_RATIO, from_arrays
@@ -84,3 +87,193 @@ def test_small_cells_in_a_big_domain_warn(tmp_path, capsys, device_spec):
         assert code == 0, err
         lines = [ln for ln in err.splitlines() if "float32 positions cannot hold" in ln]
         assert len(lines) == int(warn), err
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The bound (issue 10): for a valid mesh offset at most 1e4 sizes from the origin with its smallest edge at
+# least 2^-16 of its extent, the image is within BOUND of the float64 reference rendering of the device's
+# float32 positions, whatever the aspect ratio (to 1:1000), size (1e-3 to 1e3), projection, eye distance (to
+# ~100 diameters), with no lost rays.
+# ---------------------------------------------------------------------------------------------------------------
+
+BOUND = 2e-4
+_BOUND_FAST = settings(max_examples=25, deadline=None, database=None, derandomize=True, print_blob=True,
+                       suppress_health_check=list(HealthCheck))
+_BOUND_SLOW = settings(_BOUND_FAST, max_examples=600, derandomize=False)
+
+bound_scenes = st.fixed_dictionaries({
+    "family": st.sampled_from(["slab", "needle", "wedge", "cube"]),
+    "cells": st.tuples(st.integers(1, 4), st.integers(1, 3), st.integers(1, 3)),
+    "aspect": st.floats(0.0, 3.0),                 # log10 of the cells' aspect ratio
+    "log_size": st.floats(-3.0, 3.0),
+    "log_offset": st.one_of(st.none(), st.floats(0.0, 4.0)),   # offset / size
+    "rotation": st.integers(0, 2**31 - 1),
+    "projection": st.sampled_from(["ortho", "perspective"]),
+    "log_distance": st.floats(np.log10(1.5), 2.0),  # eye distance / diameter
+    "direction": st.integers(0, 2**31 - 1),
+    "theta": st.floats(0.1, 3.0),                   # optical depth across the mesh
+})
+
+
+def bound_mesh(p):
+    """The family's mesh: a Kuhn grid stretched into a slab (one thin axis), a needle (one long axis), a
+    wedge of boundary-layer cells (x -> x^k: the wall cell 10^-aspect of the others' height), or a plain
+    block; rotated at random, scaled, offset. Returns (points, tets, scalar in the unit grid's coordinates)."""
+    pts, tets = meshgen.grid_mesh(*p["cells"])
+    a = 10.0 ** p["aspect"]
+    if p["family"] == "slab":
+        unit = pts * [1.0 / a, 1.0, 1.0]
+    elif p["family"] == "needle":
+        unit = pts * [1.0, 1.0 / a, 1.0 / a]
+    elif p["family"] == "wedge":
+        n = p["cells"][0]
+        k = max(1.0, p["aspect"] / max(np.log10(n), 0.3)) if n > 1 else 1.0
+        unit = pts.copy()
+        unit[:, 0] = pts[:, 0] ** k
+        # the layer's cells are 1/n thick at the top, (1/n)^k at the wall
+    else:
+        unit = pts
+    scalar = pts[:, 0] + 0.5 * pts[:, 1] * pts[:, 2] + 0.25 * pts[:, 2]
+    rng = np.random.default_rng(p["rotation"])
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    size = 10.0 ** p["log_size"]
+    x = (unit - 0.5) @ q.T * size
+    if p["log_offset"] is not None:
+        d = rng.normal(size=3)
+        x += d / np.linalg.norm(d) * size * 10.0 ** p["log_offset"]
+    return x, tets, scalar
+
+
+def bound_camera(p, mesh):
+    lo, hi = mesh.bounds
+    c = 0.5 * (lo + hi)
+    diameter = float(np.linalg.norm(hi - lo))
+    rng = np.random.default_rng(p["direction"])
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    up = np.cross(d, rng.normal(size=3))
+    if p["projection"] == "ortho":
+        return Camera(eye=c + d * diameter, center=c, up=up, width=9, height=7, ortho=0.6 * diameter)
+    dist = diameter * 10.0 ** p["log_distance"]
+    fov = float(np.degrees(2 * np.arctan(0.6 * diameter / dist)))
+    return Camera(eye=c + d * dist, center=c, up=up, width=9, height=7, fov=fov)
+
+
+def check_bound(p, dev):
+    x, tets, scalar = bound_mesh(p)
+    mesh = from_arrays(x, tets, scalar)
+    assert not mesh.warnings, mesh.warnings
+    cam = bound_camera(p, mesh)
+    diameter = float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0]))
+    tf = {"color": [[0.0, 0.1, 0.3, 1.0], [1.0, 1.0, 0.9, 0.2], [1.75, 0.4, 1.0, 0.4]],
+          "extinction": [[0.0, p["theta"] / diameter], [1.75, 0.3 * p["theta"] / diameter]]}
+    view = DeviceView(mesh, cam, dev)
+    lo, hi, ref = view.reference_envelope(tf, 8 * EPS32 * view.span())
+    for name, cache in (("tile", "none"), ("ray", "hash")):
+        res = render(mesh, cam, tf, name, dev, face_cache=cache)
+        check_image(res.image, name, res.stats)
+        assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
+        err, px, where = worst(outside(res.image.astype(np.float64), lo, hi))
+        assert err <= BOUND, (f"{name}/{cache}: {err:.3g} > {BOUND} outside the float64 reference at {where}: image "
+                              f"{res.image[px].tolist()}, reference {ref[px].tolist()}")
+
+
+@_BOUND_FAST
+@given(p=bound_scenes)
+def test_bound(dev, p):
+    check_bound(p, dev)
+
+
+@pytest.mark.slow
+@_BOUND_SLOW
+@given(p=bound_scenes)
+def test_bound_long(dev, p):
+    check_bound(p, dev)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The sweep: views of a tetrahedralized grid whose pixel centres fall on its vertices, edges and faces (the
+# rays the exact traversal must neither lose nor double), alpha against the box's analytic chord.
+# ---------------------------------------------------------------------------------------------------------------
+
+SWEEP_TAU = 0.7
+_DIRS = np.array([d for d in np.ndindex(5, 5, 5) if d != (2, 2, 2)], float) - 2.0  # integer vectors in [-2, 2]^3
+
+
+def sweep_views(n_views, seed=0):
+    """Lattice views of the 3 x 3 x 3 grid [0, 3]^3: orthographic along integer directions (axes, face and body
+    diagonals, (1, 2, 0), ...) centred on a vertex, edge midpoint or face centre, 7 x 7 or 8 x 6 pixels 1/2 or
+    1/4 apart (so the pixel centres of axis views land on vertices and edge midpoints, and those of diagonal
+    views on edges and faces), up an integer vector too; every fifth view perspective from a lattice point."""
+    rng = np.random.default_rng(seed)
+    for k in range(n_views):
+        d = _DIRS[rng.integers(len(_DIRS))]
+        up = _DIRS[rng.integers(len(_DIRS))]
+        while np.linalg.norm(np.cross(d, up)) < 1e-9:
+            up = _DIRS[rng.integers(len(_DIRS))]
+        centre = rng.integers(0, 7, size=3) / 2.0   # lattice points and midpoints of [0, 3]^3
+        w, h = (7, 7) if rng.integers(2) else (8, 6)
+        spacing = 0.5 if rng.integers(2) else 0.25
+        if k % 5 == 4:
+            eye = centre + d / np.linalg.norm(d) * float(rng.integers(6, 12))
+            yield Camera(eye=eye, center=centre, up=up, width=w, height=h, fov=float(rng.choice([20.0, 40.0, 60.0])))
+        else:
+            yield Camera(eye=centre + 8.0 * d, center=centre, up=up, width=w, height=h, ortho=spacing * h / 2)
+
+
+def box_chords(origins, dirs, tmin, lo, hi):
+    """Length of each ray inside the box [lo, hi] (float64 slab test; a ray parallel to a slab is inside it or not)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (lo - origins) / dirs, (hi - origins) / dirs
+    inside = (origins >= lo) & (origins <= hi)
+    near = np.where(dirs == 0, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb))
+    far = np.where(dirs == 0, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb))
+    t0, t1 = np.maximum(near.max(axis=-1), tmin), far.min(axis=-1)
+    return np.maximum(t1 - t0, 0.0)
+
+
+def check_sweep(n_views, dev, seed=0):
+    pts, tets = meshgen.grid_mesh(3, 3, 3)
+    mesh = from_arrays(pts * 3.0, tets, np.zeros(len(pts)))
+    tf = {"color": [[0.0, 1.0, 1.0, 1.0]], "extinction": [[0.0, SWEEP_TAU]]}
+    view = None
+    lo, hi = mesh.centred.min(axis=0).astype(np.float64), mesh.centred.max(axis=0).astype(np.float64)
+    worst_err, lost = 0.0, 0
+    for k, cam in enumerate(sweep_views(n_views, seed)):
+        res = render(mesh, cam, tf, "tile", dev)
+        lost += res.stats["lost_rays"]
+        if view is None:
+            view = DeviceView(mesh, cam, dev)
+        view.camera, view.width, view.height = view_camera(mesh, cam, dev), cam.width, cam.height
+        origins, dirs, tmin, u, v = view.rays()
+        delta = 8 * EPS32 * 20.0
+        alphas = np.stack([1 - np.exp(-SWEEP_TAU * box_chords(origins + s * delta * w, dirs, tmin, lo, hi))
+                           for s, w in ((0, u), (1, u), (-1, u), (1, v), (-1, v))])
+        a = res.image[..., 3].astype(np.float64)
+        err = float(np.max(np.maximum(alphas.min(axis=0) - a, 0) + np.maximum(a - alphas.max(axis=0), 0)))
+        if err > 1e-5 or res.stats["lost_rays"]:
+            j, i = np.unravel_index(int(np.argmax(np.abs(a - alphas[0]))), a.shape)
+            raise AssertionError(f"view {k} {cam.describe()}: alpha {a[j, i]:.7f} against {alphas[:, j, i].tolist()} "
+                                 f"at (row {j}, col {i}), lost rays {res.stats['lost_rays']} "
+                                 f"{res.stats['lost_detail']}")
+        worst_err = max(worst_err, err)
+    return worst_err, lost
+
+
+def view_camera(mesh, cam, dev):
+    from vfray.render import _RENDERERS
+
+    r = next(r for (key, _), r in _RENDERERS.items() if r.mesh is mesh)
+    return r.camera_struct(cam)[0]
+
+
+def test_sweep_lattice_views(dev):
+    err, lost = check_sweep(60, dev)
+    assert lost == 0 and err <= 1e-5
+
+
+@pytest.mark.slow
+def test_sweep_lattice_views_long(dev):
+    """10^4 views (issue 10): no lost ray, alpha exact to 1e-5."""
+    err, lost = check_sweep(10_000, dev, seed=1)
+    assert lost == 0 and err <= 1e-5
