@@ -22,7 +22,8 @@ typedef struct {
     float4 up;       /* u = r x f */
     float4 forward;  /* f = normalize(center - eye) */
     float4 scale;    /* (sx, sy, tmin, perspective ? 1 : 0): image half-extents, clip */
-    int4 size;       /* (W, H, 0, 0) */
+    int4 size;       /* (W, rows, row0, H): the frame is W x H; this launch renders the band of
+                        rows row0 .. row0 + rows (image blocks, vfray.blocks), indexed from 0 */
 } vf_camera;
 
 typedef struct {
@@ -45,11 +46,13 @@ VF_INLINE float cam_dot(float3 a, float3 b) { return a.x * b.x + a.y * b.y + a.z
  * are parallel (scale.w, set by vfray.camera). */
 VF_INLINE bool cam_is_perspective(__constant const vf_camera *cam) { return cam->scale.w != 0.0f; }
 
-/* Pixel (i, j) sampled at its centre: x = 2(i+.5)/W - 1, y = 1 - 2(j+.5)/H, row 0 on top. */
+/* Pixel (i, j) of the band sampled at its centre: x = 2(i+.5)/W - 1, y = 1 - 2(j+row0+.5)/H, row 0
+ * on top.  The frame row and height enter the same integer expression whatever the band, so a
+ * pixel's ray is bitwise the same in every banding (and in one launch: row0 = 0, rows = H). */
 VF_INLINE vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
 {
     const float x = (float)(2 * i + 1) / (float)cam->size.x - 1.0f;
-    const float y = 1.0f - (float)(2 * j + 1) / (float)cam->size.y;
+    const float y = 1.0f - (float)(2 * (j + cam->size.z) + 1) / (float)cam->size.w;
     const float3 r = cam->right.xyz, u = cam->up.xyz, f = cam->forward.xyz;
     const float xs = x * cam->scale.x, ys = y * cam->scale.y;
     vf_ray ray;
@@ -74,9 +77,9 @@ VF_INLINE vf_ray cam_ray(__constant const vf_camera *cam, int i, int j)
     return ray;
 }
 
-/* Image-plane pixel coordinate of a point (continuous, pixel centres at integers), the
- * inverse of cam_ray's mapping; *zview gets its view depth.  Only for bounding boxes,
- * never for coverage (vfray.camera has the same mapping for tile grouping). */
+/* Image-plane pixel coordinate of a point (continuous, pixel centres at integers; rows counted
+ * from the band's first), the inverse of cam_ray's mapping; *zview gets its view depth.  Only
+ * for bounding boxes, never for coverage (vfray.camera has the same mapping for tile grouping). */
 VF_INLINE float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zview)
 {
     const float3 q = P - cam->origin.xyz;
@@ -84,8 +87,9 @@ VF_INLINE float2 cam_pixel(__constant const vf_camera *cam, float3 P, float *zvi
     const float Z = cam_dot(q, cam->forward.xyz);
     *zview = Z;
     if (cam_is_perspective(cam)) { X /= Z; Y /= Z; }
-    const float W = (float)cam->size.x, H = (float)cam->size.y;
-    return (float2)((X / cam->scale.x + 1.0f) * 0.5f * W - 0.5f, (1.0f - Y / cam->scale.y) * 0.5f * H - 0.5f);
+    const float W = (float)cam->size.x, H = (float)cam->size.w;
+    return (float2)((X / cam->scale.x + 1.0f) * 0.5f * W - 0.5f,
+                    (1.0f - Y / cam->scale.y) * 0.5f * H - 0.5f - (float)cam->size.z);
 }
 
 /* The camera frame of a world point, relative to the orthographic origin plane: (X, Y, depth, s),

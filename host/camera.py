@@ -18,7 +18,10 @@ CAMERA_DTYPE = np.dtype([
 
 @dataclasses.dataclass
 class Camera:
-    """eye, center, up; exactly one of `ortho` (half-height) and `fov` (vertical degrees)."""
+    """eye, center, up; exactly one of `ortho` (half-height) and `fov` (vertical degrees).
+
+    A band view (`band`) is the same camera restricted to rows row0 .. row0 + height of a
+    frame frame_height rows high: every pixel keeps its ray, so bands render the frame's pixels."""
 
     eye: tuple
     center: tuple
@@ -27,6 +30,8 @@ class Camera:
     height: int
     ortho: float | None = None
     fov: float | None = None
+    row0: int = 0                      # a band view's first row in the frame
+    frame_height: int | None = None    # the frame's height (None: this camera is the whole frame)
 
     def __post_init__(self):
         self.eye = np.asarray(self.eye, dtype=np.float64).reshape(3)
@@ -38,6 +43,10 @@ class Camera:
             raise CameraError("image width and height must be positive", f"{self.width}x{self.height}")
         if self.width * self.height > 2**31 - 1:
             raise CameraError("image has more than 2^31 pixels", f"{self.width}x{self.height}")
+        if self.frame_height is None:
+            self.frame_height = self.height
+        if not (0 <= self.row0 and self.row0 + self.height <= self.frame_height):
+            raise CameraError("band outside the frame", f"rows {self.row0}+{self.height} of {self.frame_height}")
         for name in ("eye", "center", "up"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise CameraError(f"--{name} is not finite", str(getattr(self, name)))
@@ -59,6 +68,20 @@ class Camera:
     def perspective(self) -> bool:
         return self.fov is not None
 
+    @property
+    def is_band(self) -> bool:
+        return self.height != self.frame_height
+
+    def band(self, row0: int, rows: int) -> Camera:
+        """The view of frame rows row0 .. row0 + rows (of the whole frame, whatever this camera is)."""
+        return dataclasses.replace(self, height=int(rows), row0=int(row0))
+
+    def whole(self) -> Camera:
+        """The whole frame this camera (or band view) belongs to."""
+        if not self.is_band:
+            return self
+        return dataclasses.replace(self, height=self.frame_height, row0=0, frame_height=None)
+
     def frame(self):
         """(f, r, u): forward, right, true up (gluLookAt)."""
         f = self.center - self.eye
@@ -69,7 +92,7 @@ class Camera:
         return f, r, u
 
     def half_extents(self) -> tuple[float, float]:
-        aspect = self.width / self.height
+        aspect = self.width / self.frame_height  # the frame's, in a band view too
         h = self.ortho if self.ortho is not None else math.tan(math.radians(self.fov) / 2)
         return h * aspect, h
 
@@ -97,12 +120,15 @@ class Camera:
         s["up"][0, :3] = u
         s["forward"][0, :3] = f
         s["scale"][0] = (sx, sy, np.float32(tmin) if np.isfinite(tmin) else -np.inf, 1.0 if self.perspective else 0.0)
-        s["size"][0] = (self.width, self.height, 0, 0)
+        s["size"][0] = (self.width, self.height, self.row0, self.frame_height)
         return s
 
     def describe(self) -> dict:
-        return {"eye": self.eye.tolist(), "center": self.center.tolist(), "up": self.up.tolist(),
-                "width": self.width, "height": self.height, "ortho": self.ortho, "fov": self.fov}
+        out = {"eye": self.eye.tolist(), "center": self.center.tolist(), "up": self.up.tolist(),
+               "width": self.width, "height": self.height, "ortho": self.ortho, "fov": self.fov}
+        if self.is_band:
+            out.update(row0=self.row0, frame_height=self.frame_height)
+        return out
 
 
 def default_camera(bounds, width: int, height: int, *, eye=None, center=None, up=None, ortho=None, fov=None) -> Camera:
@@ -122,9 +148,10 @@ def default_camera(bounds, width: int, height: int, *, eye=None, center=None, up
 
 
 def project_pixels(camera: Camera, points: np.ndarray) -> np.ndarray:
-    """(n, 2) continuous pixel coordinates (column, row; centres at integers) of world points (float64).
+    """(n, 2) continuous pixel coordinates (column, row; centres at integers; rows from a band's first)
+    of world points (float64).
 
-    The same mapping as cam_pixel in cl/vf_render.cl; only used for grouping, never for coverage."""
+    The same mapping as cam_pixel in cl/vf_camera.h; only used for grouping, never for coverage."""
     f, r, u = camera.frame()
     sx, sy = camera.half_extents()
     q = np.asarray(points, dtype=np.float64)[:, :3] - camera.eye
@@ -133,5 +160,5 @@ def project_pixels(camera: Camera, points: np.ndarray) -> np.ndarray:
         Z = q @ f
         with np.errstate(divide="ignore", invalid="ignore"):
             X, Y = X / Z, Y / Z
-    W, H = camera.width, camera.height
-    return np.stack([(X / sx + 1) * 0.5 * W - 0.5, (1 - Y / sy) * 0.5 * H - 0.5], axis=1)
+    W, H = camera.width, camera.frame_height
+    return np.stack([(X / sx + 1) * 0.5 * W - 0.5, (1 - Y / sy) * 0.5 * H - 0.5 - camera.row0], axis=1)

@@ -39,7 +39,7 @@ def host_visible_sets(cam_struct, P: np.ndarray, bbox: np.ndarray, face_count: n
     r, u, f = (s[k][:3].astype(np.float64) for k in ("right", "up", "forward"))
     sx, sy = float(s["scale"][0]), float(s["scale"][1])
     perspective = s["scale"][3] != 0
-    W, H = int(s["size"][0]), int(s["size"][1])
+    W, row0, H = int(s["size"][0]), int(s["size"][2]), int(s["size"][3])  # a band of a W x H frame
     box = np.asarray(bbox).astype(np.int64)
     bw = np.maximum(box[:, 2] - box[:, 0], 0)
     area = bw * np.maximum(box[:, 3] - box[:, 1], 0)
@@ -59,7 +59,7 @@ def host_visible_sets(cam_struct, P: np.ndarray, bbox: np.ndarray, face_count: n
             i = box[face, 0] + local % bw[face]
             j = box[face, 1] + local // bw[face]
             x = (2 * i + 1) / W - 1.0
-            y = 1.0 - (2 * j + 1) / H
+            y = 1.0 - (2 * (j + row0) + 1) / H
             if perspective:
                 d = f + (x * sx)[:, None] * r + (y * sy)[:, None] * u
                 d /= np.linalg.norm(d, axis=1, keepdims=True)

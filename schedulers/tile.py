@@ -84,7 +84,8 @@ class TileScheduler(SchedulerBase):
 
     def trace(self, frame) -> Work:
         R = self.params["tiles"] or max(1, frame.width // 32)
-        n_sets = self.params["sets"] or R * R
+        # R x R sets over the frame: a band (vfray.blocks) gets its share, so sets keep their size
+        n_sets = self.params["sets"] or max(1, R * R * frame.height // frame.camera.frame_height)
         group = self.params["group"] or (32 if frame.device.is_cpu else 64)
         mesh = frame.mesh.host
         hf = frame.mesh.halffaces(frame.visible)

@@ -42,7 +42,10 @@ def test_camera_struct_matches_dtype(dev, prog):
     cl.enqueue_copy(dev.queue, f4, bf)
     cl.enqueue_copy(dev.queue, i4, bi)
     assert np.array_equal(f4, np.stack([s[n][0] for n in names[:5]]))
-    assert list(i4) == [7, 5, 0, 0]
+    assert list(i4) == [7, 5, 0, 5]   # (W, rows, row0, H): the whole frame is one band
+    band = cam.band(2, 3).device_struct()
+    assert list(band["size"][0]) == [7, 3, 2, 5]
+    assert np.array_equal(band["scale"], s["scale"])  # a band keeps the frame's extents
 
 
 def esign_twin(ab):
