@@ -45,22 +45,76 @@ def atomic_path(path):
         raise
 
 
-def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> None:
-    """(H, W, 4) float32 premultiplied RGBA, row 0 on top, ZIP-compressed; string attributes are added to the header."""
-    import OpenEXR
+class ImageStreams:
+    """The image outputs of one frame, fed band by band in row order (`write(row0, rows)`): the EXR and
+    optionally the PNG preview, each written to a temporary file and renamed only when every row came.
 
-    img = np.ascontiguousarray(image, dtype=np.float32)
-    if img.ndim != 3 or img.shape[2] != 4:
-        raise ValueError(f"expected an (H, W, 4) image, got {img.shape}")
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    for k, v in (attributes or {}).items():
-        header[k] = str(v)
-    try:
-        with atomic_path(path) as tmp:
-            with OpenEXR.File(header, {"RGBA": img}) as f:
-                f.write(tmp)
-    except OSError as exc:
-        raise OutputError(f"cannot write EXR: {exc.strerror or exc}", str(path)) from None
+    Used as a context manager; an exception inside it leaves no output file (nor a temporary)."""
+
+    def __init__(self, exr, width: int, height: int, attributes: dict | None = None, png=None):
+        self.outputs = [(kind, path) for kind, path in (("EXR", exr), ("PNG", png)) if path]
+        self.width, self.height, self.attributes = int(width), int(height), attributes
+        self.row = 0
+        self._writers: list = []
+        self._stack = contextlib.ExitStack()
+
+    def __enter__(self):
+        from .exr import ScanlineWriter
+
+        for kind, path in self.outputs:
+            try:
+                tmp = self._stack.enter_context(atomic_path(path))
+                f = self._stack.enter_context(open(tmp, "wb"))
+                make = ScanlineWriter if kind == "EXR" else PngWriter
+                self._writers.append((kind, path, make(f, self.width, self.height, self.attributes)))
+            except OSError as exc:
+                self._abort(exc)
+                raise OutputError(f"cannot write {kind}: {exc.strerror or exc}", str(path)) from None
+            except BaseException as exc:
+                self._abort(exc)
+                raise
+        return self
+
+    def write(self, row0: int, rows: np.ndarray) -> None:
+        """Rows row0 .. row0 + len(rows) of the (H, W, 4) float32 premultiplied RGBA image; bands come in order."""
+        if row0 != self.row:
+            raise ValueError(f"band at row {row0}, expected row {self.row}")
+        for kind, path, w in self._writers:
+            try:
+                w.write(rows)
+            except OSError as exc:
+                raise OutputError(f"cannot write {kind}: {exc.strerror or exc}", str(path)) from None
+        self.row += len(rows)
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None:
+            self._abort(exc)
+            return False
+        for k, path, w in self._writers:       # the EXR's offset table, the PNG's last IDAT
+            try:
+                w.close()
+            except BaseException as e:
+                self._abort(e)
+                if isinstance(e, OSError):
+                    raise OutputError(f"cannot write {k}: {e.strerror or e}", str(path)) from None
+                raise
+        try:
+            self._stack.__exit__(None, None, None)   # close the files, rename the temporaries
+        except OSError as e:
+            raise OutputError(f"cannot write image: {e.strerror or e}", str(e.filename or "")) from None
+        return False
+
+    def _abort(self, exc: BaseException) -> None:
+        """Close and remove every temporary: atomic_path sees the exception and renames nothing."""
+        self._stack.__exit__(type(exc), exc, exc.__traceback__)
+
+
+def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> None:
+    """(H, W, 4) float32 premultiplied RGBA, row 0 on top, ZIP-compressed scanlines (vfray.exr);
+    string attributes are added to the header."""
+    img = _check_image(image)
+    with ImageStreams(path, img.shape[1], img.shape[0], attributes) as out:
+        out.write(0, img)
 
 
 def read_exr(path) -> np.ndarray:
@@ -81,22 +135,54 @@ def to_srgb8(image: np.ndarray) -> np.ndarray:
     return np.round(s * 255).astype(np.uint8)
 
 
+# Pixels converted to sRGB per pass: the float temporaries of to_srgb8 stay a few MB.
+PNG_SLICE_PIXELS = 1 << 18
+
+
+def _png_chunk(tag: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+
+class PngWriter:
+    """An sRGB preview over black (8-bit RGB PNG) written to the binary file F in row order: one
+    deflate stream over the filtered rows, emitted as IDAT chunks as it fills (no imaging library)."""
+
+    def __init__(self, f, width: int, height: int, attributes=None):
+        self.f, self.width, self.height, self.row = f, int(width), int(height), 0
+        self.z = zlib.compressobj(6)
+        f.write(b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)))
+
+    def write(self, rows: np.ndarray) -> None:
+        step = max(1, PNG_SLICE_PIXELS // self.width)
+        for k in range(0, len(rows), step):
+            rgb = to_srgb8(rows[k:k + step])
+            raw = np.concatenate([np.zeros((len(rgb), 1), np.uint8), rgb.reshape(len(rgb), 3 * self.width)], axis=1)
+            self._idat(self.z.compress(raw.tobytes()))   # filter type 0 (None) per row
+        self.row += len(rows)
+
+    def _idat(self, data: bytes) -> None:
+        if data:
+            self.f.write(_png_chunk(b"IDAT", data))
+
+    def close(self) -> None:
+        if self.row != self.height:
+            raise ValueError(f"{self.row} of the image's {self.height} rows written")
+        self._idat(self.z.flush())
+        self.f.write(_png_chunk(b"IEND", b""))
+
+
 def write_png(path, image: np.ndarray) -> None:
-    """An sRGB preview over black (8-bit RGB PNG; written with zlib, no imaging library needed)."""
-    rgb = to_srgb8(image)
-    h, w, _ = rgb.shape
-    raw = np.concatenate([np.zeros((h, 1), np.uint8), rgb.reshape(h, 3 * w)], axis=1).tobytes()
+    """An sRGB preview over black (8-bit RGB PNG) of an (H, W, 4) image."""
+    img = _check_image(image)
+    with ImageStreams(None, img.shape[1], img.shape[0], png=path) as out:
+        out.write(0, img)
 
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
-    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-           + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-    try:
-        with atomic_path(path) as tmp:
-            pathlib.Path(tmp).write_bytes(png)
-    except OSError as exc:
-        raise OutputError(f"cannot write PNG: {exc.strerror or exc}", str(path)) from None
+def _check_image(image) -> np.ndarray:
+    img = np.ascontiguousarray(image, dtype=np.float32)
+    if img.ndim != 3 or img.shape[2] != 4:
+        raise ValueError(f"expected an (H, W, 4) image, got {img.shape}")
+    return img
 
 
 def write_json(path, data: dict) -> None:

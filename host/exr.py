@@ -1,0 +1,98 @@
+"""A streaming scanline OpenEXR writer: float32 RGBA, ZIP compression (16-line chunks), written rows in order.
+
+OpenEXR's Python `File` writes whole images only, and its deprecated `OutputFile` streams
+scanlines but drops string attributes, so frames larger than memory are written here, in the
+file layout of the OpenEXR specification (single-part scanline): magic and version, the header
+attributes, an offset table (filled in at `close`), then one chunk per 16 lines. A chunk's lines
+hold each channel's W values in channel-name order (A, B, G, R); ZIP splits the bytes into even
+and odd halves, takes byte differences (the predictor) and deflates them (ImfZip.cpp); a chunk
+that does not shrink is stored raw, which readers recognise by its size."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+
+import numpy as np
+
+MAGIC, VERSION = 20000630, 2
+LONG_NAMES = 0x400          # version flag: attribute names longer than 31 bytes
+ZIP_LINES = 16              # lines per ZIP chunk (the image blocks are multiples of it)
+FLOAT, ZIP = 2, 3           # PixelType FLOAT, Compression ZIP_COMPRESSION
+CHANNELS = "ABGR"           # stored in name order; the columns of an RGBA row to take for each
+ORDER = [3, 2, 1, 0]
+LEVEL = 4                   # OpenEXR's default ZIP level
+
+
+def _attr(name: str, kind: str, value: bytes) -> bytes:
+    return name.encode() + b"\0" + kind.encode() + b"\0" + struct.pack("<i", len(value)) + value
+
+
+def header(width: int, height: int, attributes: dict | None = None) -> bytes:
+    """Magic, version and header attributes of a float32 RGBA ZIP scanline image (string ATTRIBUTES added)."""
+    chlist = b"".join(c.encode() + b"\0" + struct.pack("<iB3xii", FLOAT, 0, 1, 1) for c in CHANNELS) + b"\0"
+    box = struct.pack("<4i", 0, 0, width - 1, height - 1)
+    attrs = [("channels", "chlist", chlist), ("compression", "compression", bytes([ZIP])),
+             ("dataWindow", "box2i", box), ("displayWindow", "box2i", box), ("lineOrder", "lineOrder", b"\0"),
+             ("pixelAspectRatio", "float", struct.pack("<f", 1.0)),
+             ("screenWindowCenter", "v2f", struct.pack("<2f", 0.0, 0.0)),
+             ("screenWindowWidth", "float", struct.pack("<f", 1.0))]
+    attrs += [(str(k), "string", str(v).encode()) for k, v in (attributes or {}).items()]
+    flags = LONG_NAMES if any(len(k.encode()) > 31 for k, _, _ in attrs) else 0
+    return struct.pack("<ii", MAGIC, VERSION | flags) + b"".join(_attr(*a) for a in attrs) + b"\0"
+
+
+def zip_chunk(rows: np.ndarray) -> bytes:
+    """The stored bytes of one chunk of (n <= 16, W, 4) float32 RGBA lines."""
+    raw = np.ascontiguousarray(rows[..., ORDER].transpose(0, 2, 1), dtype="<f4").view(np.uint8).reshape(-1)
+    t = np.concatenate([raw[0::2], raw[1::2]])      # even bytes first, then odd ones
+    d = t.copy()
+    d[1:] -= t[:-1]                                  # predictor: d = t[i] - t[i-1] + 128 (mod 256)
+    d[1:] += 128
+    packed = zlib.compress(d.tobytes(), LEVEL)
+    return packed if len(packed) < raw.size else raw.tobytes()
+
+
+class ScanlineWriter:
+    """Write an (H, W, 4) float32 RGBA image to the binary file F in row order, any number of rows at a time.
+
+    `write` takes the next rows; lines short of a full chunk wait for the next call (the image
+    blocks come in multiples of 16, so they never do except at the end). `close` checks every row
+    came and fills in the offset table."""
+
+    def __init__(self, f, width: int, height: int, attributes: dict | None = None):
+        self.f, self.width, self.height = f, int(width), int(height)
+        f.write(header(self.width, self.height, attributes))
+        self.table_at = f.tell()
+        self.offsets = np.zeros(-(-self.height // ZIP_LINES), "<u8")
+        f.write(self.offsets.tobytes())      # placeholder, rewritten by close
+        self.row = 0                         # rows written so far, chunks and waiting lines
+        self.pending = np.zeros((0, self.width, 4), np.float32)
+
+    def write(self, rows: np.ndarray) -> None:
+        rows = np.asarray(rows, dtype=np.float32)
+        if rows.ndim != 3 or rows.shape[1:] != (self.width, 4):
+            raise ValueError(f"expected ({self.width}, 4) RGBA rows, got {rows.shape}")
+        if self.row + len(rows) > self.height:
+            raise ValueError(f"rows past the image's {self.height}")
+        self.row += len(rows)
+        if len(self.pending):
+            rows = np.concatenate([self.pending, rows])
+        # the first line of `rows` in the image
+        y0 = self.row - len(rows)
+        end = len(rows) if self.row == self.height else len(rows) // ZIP_LINES * ZIP_LINES
+        for k in range(0, end, ZIP_LINES):
+            data = zip_chunk(rows[k:k + ZIP_LINES])
+            y = y0 + k
+            self.offsets[y // ZIP_LINES] = self.f.tell()
+            self.f.write(struct.pack("<ii", y, len(data)))
+            self.f.write(data)
+        self.pending = rows[end:].copy()
+
+    def close(self) -> None:
+        if self.row != self.height:
+            raise ValueError(f"{self.row} of the image's {self.height} rows written")
+        end = self.f.tell()
+        self.f.seek(self.table_at)
+        self.f.write(self.offsets.tobytes())
+        self.f.seek(end)
