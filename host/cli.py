@@ -87,6 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
     g.add_argument("--png", metavar="PREVIEW.png", help="sRGB preview over black")
     g.add_argument("--stats", metavar="STATS.json", help="timings and counts as JSON")
+    g.add_argument("--max-memory", metavar="SIZE",
+                   help="memory the render may hold, host and device together (e.g. 1.5G, 800M; default: what the "
+                        "process holds and 80%% of the host's free memory, and the device's where it is separate): "
+                        "frames that need more are rendered and written in row bands")
     g.add_argument("--repeat", type=int, default=0, metavar="N", help="render N times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
@@ -132,6 +136,22 @@ def _check_camera_args(args) -> None:
            ortho=args.ortho if args.ortho is not None or args.fov is not None else 1.0, fov=args.fov)
 
 
+def _discard(row0, rows) -> None:
+    """The band sink of runs whose image is not kept (--repeat)."""
+
+
+class _TimedSink:
+    """A band sink that passes bands to WRITE and counts the seconds spent there."""
+
+    def __init__(self, write):
+        self.write, self.seconds = write, 0.0
+
+    def __call__(self, row0, rows) -> None:
+        t0 = time.perf_counter()
+        self.write(row0, rows)
+        self.seconds += time.perf_counter() - t0
+
+
 def cmd_render(args) -> int:
     from . import output
     from . import tf as tfmod
@@ -156,6 +176,9 @@ def cmd_render(args) -> int:
         raise UsageError("--repeat must be >= 0", str(args.repeat))
     if args.max_steps is not None and args.max_steps <= 0:
         raise UsageError("--max-steps must be positive", str(args.max_steps))
+    from .blocks import parse_size
+
+    max_bytes = parse_size(args.max_memory) if args.max_memory is not None else None
     from . import progress
 
     progress.QUIET = args.quiet
@@ -183,13 +206,22 @@ def cmd_render(args) -> int:
         tf = tfmod.default_for(mesh)
     renderer = Renderer(mesh, device, max_steps=args.max_steps)
     build_s = renderer.warm_build(scheduler)
+    attrs = {"software": "vfray", "vfray_scheduler": scheduler.label(), "vfray_device": device.name,
+             "vfray_mesh": str(args.mesh), "vfray_scalar": mesh.scalar_name}
     runs = []
-    result = renderer.render(camera, tf, scheduler)  # the warm-up when repeating
-    for _ in range(args.repeat):
-        result = renderer.render(camera, tf, scheduler)
-        runs.append(result.stats)
+    for _ in range(args.repeat):  # a warm-up and the timed runs but the last, their images not kept
+        runs.append(renderer.render_bands(renderer.plan(camera, tf, scheduler, max_bytes), _discard).stats)
+    # the frame written band by band as it is rendered: the plan refuses a budget too small for any band
+    # before an output file exists
+    plan = renderer.plan(camera, tf, scheduler, max_bytes)
+    with output.ImageStreams(out, camera.width, camera.height, attrs, png=args.png) as streams:
+        sink = _TimedSink(streams.write)
+        result = renderer.render_bands(plan, sink)
+    result.stats["timings_s"]["total"] -= sink.seconds   # the writers' time: reported on its own
+    if runs:
+        runs = runs[1:] + [result.stats]
     stats = median_stats(runs) if runs else result.stats
-    stats["timings_s"].update(load=t1 - t0, preprocess=t2 - t1, build=build_s)
+    stats["timings_s"].update(load=t1 - t0, preprocess=t2 - t1, build=build_s, write=sink.seconds)
     stats = {"device": device.name, "device_info": device.info(), "scheduler": scheduler.label(),
              "scheduler_params": scheduler.params, "mesh_file": str(args.mesh), "scalar": mesh.scalar_name,
              "camera": camera.describe(), **stats,
@@ -199,11 +231,6 @@ def cmd_render(args) -> int:
              "device_mesh_bytes": renderer.device_mesh_bytes,
              "device_mesh_bytes_per_tet": renderer.device_mesh_bytes / max(len(mesh.tets), 1)}
 
-    attrs = {"software": "vfray", "vfray_scheduler": scheduler.label(), "vfray_device": device.name,
-             "vfray_mesh": str(args.mesh), "vfray_scalar": mesh.scalar_name}
-    output.write_exr(out, result.image, attrs)
-    if args.png:
-        output.write_png(args.png, result.image)
     if args.stats:
         output.write_json(args.stats, stats)
     if stats["rays"] == 0:

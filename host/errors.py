@@ -42,5 +42,9 @@ class BuildError(DeviceError):
     """An OpenCL program failed to build; the message carries the build log."""
 
 
+class BudgetError(VfrayError):
+    """A frame whose smallest image block does not fit the memory budget (--max-memory)."""
+
+
 class OutputError(VfrayError):
     """An output path that cannot be written."""

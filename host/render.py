@@ -3,13 +3,15 @@ traversal (the scheduler's), compositing, statistics."""
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 import time
 
 import numpy as np
 
-from . import kernels, layout, stats
+from . import blocks, kernels, layout, progress, stats
+from .blocks import FRAGMENT_BYTES, PIXEL_BYTES  # noqa: F401 (the per-pixel and per-fragment device bytes)
 from .camera import Camera
 from .device import Device
 from .errors import DeviceError
@@ -17,9 +19,6 @@ from .frame import BufferPool, DeviceMesh, Fragments, Frame, TFTable
 from .schedulers import Work, create
 from .tf import TransferFunction
 
-# Bytes of device memory per pixel (counts, offsets, fill: 12; the image: 16) and per fragment
-# (colour, depth, face: 24; the ray lists some schedulers keep: 12).
-PIXEL_BYTES, FRAGMENT_BYTES = 12 + 16, 24 + 12
 # Pixels per chunk of the device prefix sum (offsets_* in cl/vf_render.cl): 4096² is 65,536 chunks.
 OFFSET_CHUNK = 256
 
@@ -33,7 +32,8 @@ class RenderResult:
 
 @dataclasses.dataclass
 class _Scan:
-    """What the scan conversion found: per visible face its box and visible-set size, per pixel its fragments."""
+    """What the scan conversion found: per visible face its box and visible-set size, per pixel its fragments
+    (`frags` None when they would not fit the frame's budget: the band is split)."""
 
     bbox: np.ndarray
     bbox_buf: object
@@ -41,7 +41,41 @@ class _Scan:
     face_count_buf: object
     rays: int              # pixels with at least one fragment
     max_depth: int         # the most fragments of one pixel
-    frags: Fragments
+    n_frags: int
+    frags: Fragments | None
+
+
+@dataclasses.dataclass
+class FramePlan:
+    """A frame's stages shared by all its bands, done once: the camera, TF and statistics buffers, the
+    projection, the visible faces and their frame-wide pixel boxes, and the band planner."""
+
+    camera: Camera
+    scheduler: object
+    launcher: kernels.Launcher
+    cam_buf: object
+    tf: TFTable
+    stats_buf: object
+    mesh: DeviceMesh
+    visible: np.ndarray
+    visible_buf: object
+    bbox: np.ndarray           # (nv, 4) pixel boxes in the frame (the bands' faces are those spanning them)
+    planner: blocks.BandPlanner
+    build_s: float
+    t0: float                  # when the frame's stages began
+    visible_s: float           # the visible faces and frame boxes
+
+
+@dataclasses.dataclass
+class _Band:
+    """One band's figures, summed over the bands into the frame's statistics."""
+
+    rows: int
+    scan: _Scan
+    work: Work
+    sched_stats: dict
+    launcher: kernels.Launcher
+    timings: dict
 
 
 class Renderer:
@@ -110,10 +144,26 @@ class Renderer:
         return self.build_seconds - t0
 
     # -- one frame ------------------------------------------------------------
-    def render(self, camera: Camera, tf: TransferFunction, scheduler) -> RenderResult:
+    def render(self, camera: Camera, tf: TransferFunction, scheduler, *, max_bytes: int | None = None) -> RenderResult:
+        """The whole frame as one (H, W, 4) image: one band when it fits MAX_BYTES (default: the free memory)."""
+        image = np.empty((camera.height, camera.width, 4), np.float32)
+
+        def keep(row0, rows):
+            image[row0:row0 + len(rows)] = rows
+
+        plan = self.plan(camera, tf, scheduler, max_bytes, sink_bytes=image.nbytes)
+        result = self.render_bands(plan, keep)
+        result.image = image
+        return result
+
+    def plan(self, camera: Camera, tf: TransferFunction, scheduler, max_bytes: int | None = None, *,
+             sink_bytes: int = 0) -> FramePlan:
+        """The stages every band shares, and the budget the bands are cut to (MAX_BYTES, SINK_BYTES held by
+        whoever takes the bands); raises BudgetError, before any traversal, when not even 16 rows fit."""
+        camera = camera.whole()
         launcher = kernels.Launcher(self.queue)
         build_s = self.warm_build(scheduler)
-        t = [time.perf_counter()]
+        t0 = time.perf_counter()
         cam_host = self.camera_struct(camera)
         cam_buf = self.pool.buffer(cam_host.nbytes, cam_host)
         bs, bv = tf.breakpoints()
@@ -121,26 +171,82 @@ class Renderer:
         stats_buf = self.pool.buffer(4 * stats.NSTATS, np.zeros(stats.NSTATS, np.int32))
         mesh = self.projection(launcher, camera, cam_buf)
         visible, vis_buf = self.visible_faces(launcher, cam_buf)
-        t.append(time.perf_counter())
-        scan = self.scan_conversion(launcher, cam_buf, camera, mesh, vis_buf, len(visible))
-        t.append(time.perf_counter())
-        frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=mesh, tf=tf_table,
-                      frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
-                      face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=stats_buf,
-                      device=self.device, launcher=launcher, pool=self.pool, build=self.program)
-        work, sched_stats = self.traversal(frame, scheduler)
-        t.append(time.perf_counter())
-        image_buf = self.compositing(launcher, scan.frags, camera, stats_buf)
-        t.append(time.perf_counter())
-        image = np.empty((camera.height, camera.width, 4), np.float32)
-        launcher.read("readback", image, image_buf)
+        nv = len(visible)
+        bbox = np.zeros((nv, 4), np.int32)
+        if nv:
+            launcher.read("readback", bbox, self.bounding_boxes(launcher, cam_buf, vis_buf, nv))
+        budget = blocks.make_budget(self.device, self.device_mesh_bytes, nv, max_bytes, sink_bytes)
+        planner = blocks.BandPlanner(budget, camera.width, camera.height,
+                                     blocks.fragment_bound(bbox, camera.height))
+        return FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,
+                         stats_buf=stats_buf, mesh=mesh, visible=visible, visible_buf=vis_buf, bbox=bbox,
+                         planner=planner, build_s=build_s, t0=t0, visible_s=time.perf_counter() - t0)
+
+    def render_bands(self, plan: FramePlan, sink) -> RenderResult:
+        """Render PLAN's frame band by band, handing each whole band to SINK(row0, (rows, W, 4) image) in row
+        order; the result's image is None, its statistics and work those of the whole frame."""
+        H = plan.camera.height
+        bar = progress.Progress("bands", H, enabled=False if progress.QUIET else None)
+        bands, row0 = [], 0
+        while row0 < H:
+            rows = plan.planner.next_rows(row0)
+            while True:
+                band = self.band(plan, row0, rows)
+                plan.planner.observe(row0, rows, band.scan.n_frags)
+                if band.scan.frags is not None:
+                    break
+                rows = plan.planner.split(row0, rows, band.scan.n_frags)   # scanned only: nothing emitted
+            image = self.finish_band(plan, band, row0)
+            sink(row0, image)
+            del image
+            bands.append(band)
+            row0 += rows
+            bar.update(row0, f"{len(bands)} band(s)")
+        bar.close()
         dev_stats = np.empty(stats.NSTATS, np.int32)
-        launcher.read("readback", dev_stats, stats_buf)
+        plan.launcher.read("readback", dev_stats, plan.stats_buf)
+        return RenderResult(None, self.statistics(plan, bands, dev_stats), _sum_work(bands))
+
+    def band(self, plan: FramePlan, row0: int, rows: int) -> _Band:
+        """Rows row0 .. row0 + rows: its faces (those whose frame box spans them), bounding boxes and scan; when
+        its fragments fit, the traversal too."""
+        launcher = kernels.Launcher(self.queue)
+        t = [time.perf_counter()]
+        camera = plan.camera.band(row0, rows)
+        cam_host = self.camera_struct(camera)
+        cam_buf = self.pool.buffer(cam_host.nbytes, cam_host)
+        if rows == plan.camera.height:
+            visible, vis_buf = plan.visible, plan.visible_buf
+        else:  # the frame's faces clipped to the band (sorted still: a subsequence)
+            visible = plan.visible[(plan.bbox[:, 1] < row0 + rows) & (plan.bbox[:, 3] > row0)]
+            vis_buf = self.pool.pooled("band_visible", 4 * max(len(visible), 1))
+            if len(visible):
+                launcher.upload("upload", vis_buf, visible)
+        W = camera.width
+        scan = self.scan_conversion(launcher, cam_buf, camera, plan.mesh, vis_buf, len(visible),
+                                    lambda n: bool(plan.planner.budget.fits(W, rows, n)))
         t.append(time.perf_counter())
-        timings = dict(zip(("visible_faces", "scan", "traverse", "composite", "readback"), np.diff(t).tolist()))
-        timings.update(build=build_s, total=t[-1] - t[0])
-        return RenderResult(image, self.statistics(camera, scan, len(visible), sched_stats, dev_stats, timings,
-                                                   launcher), work)
+        band = _Band(rows, scan, Work.empty(), {}, launcher, {"scan": t[1] - t[0]})
+        if scan.frags is None:
+            return band
+        frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=plan.mesh, tf=plan.tf,
+                      frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
+                      face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=plan.stats_buf,
+                      device=self.device, launcher=launcher, pool=self.pool, build=self.program)
+        band.work, band.sched_stats = self.traversal(frame, plan.scheduler)
+        band.timings["traverse"] = time.perf_counter() - t[1]
+        return band
+
+    def finish_band(self, plan: FramePlan, band: _Band, row0: int) -> np.ndarray:
+        """The band's compositing and its image read back."""
+        t0 = time.perf_counter()
+        npix = plan.camera.width * band.rows
+        image_buf = self.compositing(band.launcher, band.scan.frags, npix, plan.stats_buf)
+        t1 = time.perf_counter()
+        image = np.empty((band.rows, plan.camera.width, 4), np.float32)
+        band.launcher.read("readback", image, image_buf)
+        band.timings.update(composite=t1 - t0, readback=time.perf_counter() - t1)
+        return image
 
     def projection(self, launcher, camera: Camera, cam_buf) -> DeviceMesh:
         """The mesh the frame's traversal reads: in orthographic frames every vertex projected once
@@ -183,9 +289,10 @@ class Renderer:
                             cam_buf, dm.points, dm.bface, vis_buf, np.int32(nv), bbox_buf)
         return bbox_buf
 
-    def scan_conversion(self, launcher, cam_buf, camera: Camera, mesh: DeviceMesh, vis_buf, nv: int) -> _Scan:
+    def scan_conversion(self, launcher, cam_buf, camera: Camera, mesh: DeviceMesh, vis_buf, nv: int, fits) -> _Scan:
         """Each visible face's visible set, counted per pixel and per face; the fragment slots from a device
-        prefix sum (the host reads back per-face counts and three totals, nothing per pixel)."""
+        prefix sum (the host reads back per-face counts and three totals, nothing per pixel).  FITS(n) says
+        whether n fragments fit the budget; if not, none are allocated."""
         W, H = camera.width, camera.height
         npix = W * H
         pool = self.pool
@@ -218,12 +325,9 @@ class Renderer:
             launcher.read("readback", bbox, bbox_buf)
             launcher.read("readback", face_count, face_count_buf)
         n_frags = int(totals[0])
-        if n_frags >= 2**31:
-            raise DeviceError(f"{n_frags} ray segments exceed the 2^31 fragment limit", f"{W}x{H}")
-        need = npix * PIXEL_BYTES + n_frags * FRAGMENT_BYTES + self.device_mesh_bytes
-        if need > self.device.global_mem_bytes:
-            raise DeviceError(f"this frame needs about {need} bytes of device memory ({n_frags} ray segments at "
-                              f"{W}x{H}), the device has {self.device.global_mem_bytes}", "use a smaller image")
+        if not fits(n_frags):  # (offsets past 2^31 fragments are unusable: fits says no to them)
+            self.queue.finish()
+            return _Scan(bbox, bbox_buf, face_count, face_count_buf, int(totals[1]), int(totals[2]), n_frags, None)
         pix_fill_buf = pool.pooled("pix_fill", 4 * npix)
         launcher.fill("scan", pix_fill_buf, np.int32(0), 4 * npix)
         nf = max(n_frags, 1)
@@ -231,7 +335,7 @@ class Renderer:
                           c=pool.pooled("frag_c", 16 * nf), z=pool.pooled("frag_z", 4 * nf),
                           k=pool.pooled("frag_k", 4 * nf), n=n_frags)
         self.queue.finish()
-        return _Scan(bbox, bbox_buf, face_count, face_count_buf, int(totals[1]), int(totals[2]), frags)
+        return _Scan(bbox, bbox_buf, face_count, face_count_buf, int(totals[1]), int(totals[2]), n_frags, frags)
 
     def traversal(self, frame: Frame, scheduler) -> tuple[Work, dict]:
         """The scheduler casts every ray of every visible set (seed Algorithm 1) and writes its fragments."""
@@ -240,37 +344,59 @@ class Renderer:
         self.queue.finish()
         return work, sched_stats
 
-    def compositing(self, launcher, frags: Fragments, camera: Camera, stats_buf):
+    def compositing(self, launcher, frags: Fragments, npix: int, stats_buf):
         """Each pixel's fragments sorted by depth and composited front to back (non-convex meshes)."""
-        npix = camera.width * camera.height
         image_buf = self.pool.pooled("image", 16 * npix)
         launcher.launch("composite", kernels.kernel(self.program("vf_render.cl"), "composite"), _round(npix, 64), 64,
                         np.int32(npix), *frags.args(), image_buf, stats_buf)
         self.queue.finish()
         return image_buf
 
-    def statistics(self, camera: Camera, scan: _Scan, nv: int, sched_stats: dict, dev_stats, timings: dict,
-                   launcher) -> dict:
-        """The frame's `--stats`: counts, per-stage times, device times, lost rays, the scheduler's figures."""
+    def statistics(self, plan: FramePlan, bands: list, dev_stats) -> dict:
+        """The frame's `--stats`: counts, per-stage times, device times, lost rays, the scheduler's figures,
+        summed over the bands."""
+        sched_stats = stats.merge_scheduler_stats([b.sched_stats for b in bands])
         cell_steps = int(sched_stats.pop("cell_steps", 0))
-        rays = scan.rays
+        rays = sum(b.scan.rays for b in bands)
+        timings = {"visible_faces": plan.visible_s}
+        for k in ("scan", "traverse", "composite", "readback"):
+            timings[k] = sum(b.timings.get(k, 0.0) for b in bands)
+        timings.update(build=plan.build_s, total=time.perf_counter() - plan.t0)
+        device_s, launches = plan.launcher.device_seconds(), collections.Counter(plan.launcher.counts)
+        for b in bands:
+            for k, v in b.launcher.device_seconds().items():
+                device_s[k] = device_s.get(k, 0.0) + v
+            launches.update(b.launcher.counts)
         tr = timings["traverse"]
         return {
-            "width": camera.width, "height": camera.height,
+            "width": plan.camera.width, "height": plan.camera.height,
             "rays": rays,
-            "segments": scan.frags.n,
+            "segments": sum(b.scan.n_frags for b in bands),
             "cell_steps": cell_steps,
             "steps_per_s": cell_steps / tr if tr > 0 else 0.0,
             "rays_per_s": rays / tr if tr > 0 else 0.0,
             "lost_rays": stats.lost_rays(dev_stats),
             "lost_detail": stats.lost_detail(dev_stats),
-            "visible_faces": nv,
-            "max_depth_complexity": scan.max_depth,
+            "visible_faces": len(plan.visible),
+            "max_depth_complexity": max((b.scan.max_depth for b in bands), default=0),
+            "bands": len(bands),
+            "band_rows": [b.rows for b in bands],
+            "max_memory": plan.planner.budget.total,
             "timings_s": timings,
-            "device_s": launcher.device_seconds(),
-            "launches": dict(launcher.counts),
+            "device_s": device_s,
+            "launches": dict(launches),
             "scheduler_stats": sched_stats,
         }
+
+
+def _sum_work(bands: list) -> Work:
+    """The frame's work: every band's work units in band order."""
+    works = [b.work for b in bands if b.work.launches or len(b.work.cell_steps)]
+    if not works:
+        return Work.empty()
+    extras = stats.merge_scheduler_stats([w.extras for w in works])
+    return Work(works[0].unit, np.concatenate([w.cell_steps for w in works]),
+                np.concatenate([w.pixels for w in works]), sum(w.launches for w in works), extras)
 
 
 def _round(n: int, m: int) -> int:

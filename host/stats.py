@@ -32,3 +32,45 @@ def summarize(values) -> dict:
     mean = float(v.mean())
     return {"min": int(v.min()), "mean": mean, "max": int(v.max()), "count": int(v.size),
             "imbalance": float(v.max() / mean) if mean > 0 else 0.0}
+
+
+# Scheduler figures that describe the configuration (the same in every band), and ratios recomputed from sums.
+_SAME = frozenset({"tiles", "pixlist_size", "work_unit"})
+_RATIOS = {"cache_hit_rate": ("cache_hits", ("cache_hits", "cache_misses")),
+           "overlap": ("host_hidden_s", ("host_s",))}
+
+
+def merge_summaries(parts: list[dict]) -> dict:
+    """One `summarize` of the union of the work units summarised by PARTS."""
+    parts = [p for p in parts if p["count"]]
+    if not parts:
+        return summarize([])
+    count = sum(p["count"] for p in parts)
+    mean = sum(p["mean"] * p["count"] for p in parts) / count
+    hi = max(p["max"] for p in parts)
+    return {"min": min(p["min"] for p in parts), "mean": mean, "max": hi, "count": count,
+            "imbalance": float(hi / mean) if mean > 0 else 0.0}
+
+
+def merge_scheduler_stats(parts: list[dict]) -> dict:
+    """The frame's scheduler figures from its bands' (vfray.blocks): counts and seconds summed, the
+    configuration kept, work summaries merged, ratios recomputed.  One band's are returned as they are."""
+    if len(parts) == 1:
+        return dict(parts[0])
+    out: dict = {}
+    for part in parts:
+        for k, v in part.items():
+            if k == "work_per_item":
+                out.setdefault(k, []).append(v)
+            elif k not in out:
+                out[k] = v
+            elif k not in _SAME and isinstance(v, (int, float)) and not isinstance(v, bool):
+                out[k] += v
+    if "work_per_item" in out:  # {name: summary} per band
+        per = out["work_per_item"]
+        out["work_per_item"] = {name: merge_summaries([d[name] for d in per if name in d]) for name in per[0]}
+    for k, (num, dens) in _RATIOS.items():
+        if k in out:
+            den = sum(out.get(d, 0) for d in dens)
+            out[k] = out.get(num, 0) / den if den else 0.0
+    return out

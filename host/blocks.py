@@ -1,0 +1,175 @@
+"""Image blocks: a frame cut into full-width row bands that fit a memory budget (`--max-memory`).
+
+Band heights are multiples of 16, the EXR's ZIP chunk (vfray.exr), except the frame's last.
+A band's memory is its pixel buffers (device and host) and its fragments; the fragments are
+not known before the band's scan, so a band is planned from an upper bound (the visible
+faces' pixel boxes, row by row) scaled by the ratio the bands so far showed, and split in
+halves when its scan finds more than fit (vfray.render.Renderer.render_bands)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import resource
+
+import numpy as np
+
+from .errors import BudgetError, UsageError
+from .exr import ZIP_LINES
+
+# Device bytes per pixel (counts, offsets, fill: 12; the image: 16) and per fragment (colour, depth,
+# face: 24; the ray lists some schedulers keep: 12); host bytes per pixel (the band's image read back)
+# and per fragment (the per-ray work a ray list reads back).
+PIXEL_BYTES, FRAGMENT_BYTES = 12 + 16, 24 + 12
+HOST_PIXEL_BYTES, HOST_FRAGMENT_BYTES = 16, 4
+# Per visible face, device and host: its index, box, visible-set size, work counts, its vertices in
+# float64 (pixlist), tile entries.
+FACE_BYTES = 160
+# Host scratch of any band: pixlist's host scan of 2^19 box pixels at a time (~200 bytes each in
+# float64 temporaries), the writers' 16-line chunks and deflate state.
+SCRATCH_BYTES = 128 << 20
+# Of the host's free memory, the share the default budget takes.
+FREE_SHARE = 0.8
+
+_UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+
+
+def parse_size(text: str) -> int:
+    """Bytes of a size such as `1.5G`, `800M`, `64k`, `2GiB` or `1000000` (binary units)."""
+    m = re.fullmatch(r"\s*(\d+(?:\.\d*)?|\.\d+)\s*([kKmMgGtT]?)(?:i?[bB])?\s*", str(text))
+    if not m:
+        raise UsageError("--max-memory must be a size such as 1.5G, 800M or 1000000", repr(text))
+    n = int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+    if n <= 0:
+        raise UsageError("--max-memory must be positive", repr(text))
+    return n
+
+
+def host_free_bytes() -> int | None:
+    """MemAvailable of /proc/meminfo (Linux), else None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def resident_bytes() -> int:
+    """The process's resident memory now (/proc/self/statm), else its peak (getrusage)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def default_budget(device) -> int:
+    """What the process may hold: what it holds now and a share of the host's free memory, and the
+    device's global memory where that is not host memory (CPU devices allocate from the host)."""
+    free = host_free_bytes()
+    host = resident_bytes() + int(FREE_SHARE * free) if free is not None else device.global_mem_bytes
+    return host if device.is_cpu else host + device.global_mem_bytes
+
+
+@dataclasses.dataclass
+class Budget:
+    """The bytes bands may take: the total (`--max-memory` or `default_budget`) less what is held
+    before the first band (the process, the mesh on host and device) and the frame's fixed costs."""
+
+    total: int
+    held: int            # the process's resident memory, plus the device mesh where it is not host memory
+    fixed: int           # per-frame costs: visible faces, scratch, a sink holding the whole image
+    device_limit: int    # device bytes a band may take (global memory less the mesh)
+    alloc_limit: int     # the largest device buffer
+
+    @property
+    def available(self) -> int:
+        return self.total - self.held - self.fixed
+
+    def band_bytes(self, width: int, rows, frags) -> np.ndarray:
+        """Bytes of bands of ROWS rows holding FRAGS fragments (arrays or scalars)."""
+        npix = np.asarray(rows, np.int64) * width
+        f = np.asarray(frags, np.int64)
+        return npix * (PIXEL_BYTES + HOST_PIXEL_BYTES) + f * (FRAGMENT_BYTES + HOST_FRAGMENT_BYTES)
+
+    def fits(self, width: int, rows, frags) -> np.ndarray:
+        npix = np.asarray(rows, np.int64) * width
+        f = np.asarray(frags, np.int64)
+        device = npix * PIXEL_BYTES + f * FRAGMENT_BYTES
+        biggest = np.maximum(16 * npix, 16 * f)   # the image and the fragment colours
+        return ((self.band_bytes(width, rows, frags) <= self.available) & (device <= self.device_limit)
+                & (biggest <= self.alloc_limit) & (f < 2**31))   # fragment offsets are int32
+
+    def no_fit(self, width: int, rows: int, frags: int) -> BudgetError:
+        need = int(self.band_bytes(width, rows, frags)) + self.held + self.fixed
+        return BudgetError(f"a band of {rows} rows needs {need} bytes ({width}x{rows} pixels, {frags} ray segments, "
+                           f"{self.held + self.fixed} held), {self.total} available",
+                           "raise --max-memory or use a smaller image")
+
+
+def make_budget(device, renderer_device_bytes: int, nv: int, max_bytes: int | None, sink_bytes: int = 0) -> Budget:
+    """The budget of one frame on DEVICE (RENDERER_DEVICE_BYTES: the mesh), NV visible faces."""
+    total = int(max_bytes) if max_bytes is not None else default_budget(device)
+    held = resident_bytes() + (0 if device.is_cpu else int(renderer_device_bytes))
+    return Budget(total=total, held=held, fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes),
+                  device_limit=device.global_mem_bytes - int(renderer_device_bytes),
+                  alloc_limit=device.max_alloc_bytes)
+
+
+def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:
+    """Per frame row, an upper bound of its fragments: the widths of the visible faces' pixel boxes
+    (I0, J0, I1, J1, exclusive ends, frame rows) that span it (every fragment lies in its face's box)."""
+    box = np.asarray(bbox, np.int64).reshape(-1, 4)
+    w = np.maximum(box[:, 2] - box[:, 0], 0)
+    j0, j1 = np.clip(box[:, 1], 0, height), np.clip(box[:, 3], 0, height)
+    diff = np.zeros(height + 1, np.int64)
+    np.add.at(diff, j0, w)
+    np.add.at(diff, j1, -w)
+    return np.cumsum(diff[:-1])
+
+
+class BandPlanner:
+    """Cuts rows 0 .. H of a W-wide frame into bands, each the tallest that the budget allows by the
+    fragment estimate; `observe` refines the estimate from each band's scan."""
+
+    def __init__(self, budget: Budget, width: int, height: int, bound: np.ndarray):
+        self.budget, self.width, self.height = budget, int(width), int(height)
+        self.cum = np.concatenate([[0], np.cumsum(np.asarray(bound, np.int64))])
+        self.ratio = 1.0     # fragments / bound assumed: 1 until a band's scan shows less
+        self.seen = 0.0      # the largest ratio a scan showed (with a margin)
+        min_rows = min(ZIP_LINES, self.height)
+        if not budget.fits(self.width, min_rows, 0):
+            raise budget.no_fit(self.width, min_rows, 0)
+
+    def bound(self, row0: int, rows: int) -> int:
+        return int(self.cum[row0 + rows] - self.cum[row0])
+
+    def estimate(self, row0: int, rows) -> np.ndarray:
+        rows = np.asarray(rows, np.int64)
+        return np.ceil(self.ratio * (self.cum[row0 + rows] - self.cum[row0])).astype(np.int64)
+
+    def next_rows(self, row0: int) -> int:
+        """The height of the band starting at ROW0: a multiple of 16, or the rest of the frame."""
+        left = self.height - row0
+        cand = np.r_[np.arange(ZIP_LINES, left, ZIP_LINES, dtype=np.int64), left]
+        ok = self.budget.fits(self.width, cand, self.estimate(row0, cand))
+        return int(cand[ok][-1]) if ok.any() else int(cand[0])   # the scan decides the smallest band
+
+    def observe(self, row0: int, rows: int, frags: int) -> None:
+        """A band's scan found FRAGS: later bands assume the largest ratio to the bound seen so far, and a margin."""
+        b = self.bound(row0, rows)
+        if b > 0:
+            self.seen = max(self.seen, min(1.0, 1.25 * frags / b))
+            self.ratio = self.seen
+
+    def split(self, row0: int, rows: int, frags: int) -> int:
+        """A band whose FRAGS do not fit: the height to try instead (half, a multiple of 16)."""
+        if rows <= ZIP_LINES:
+            raise self.budget.no_fit(self.width, rows, frags)
+        self.observe(row0, rows, frags)
+        half = (rows // 2) // ZIP_LINES * ZIP_LINES
+        return max(ZIP_LINES, half)

@@ -1,0 +1,224 @@
+"""Image blocks (issue 10, frames of any size): banded frames are bitwise one launch's, the EXR and PNG
+streamed band by band read back as written, budgets too small fail before any output, and a 16K frame
+stays within its memory bound (--runslow)."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import meshio
+import numpy as np
+import pytest
+
+import meshgen
+from helpers import configs
+from vfray import blocks, output
+from vfray import tf as tfmod
+from vfray.camera import Camera
+from vfray.cli import main
+from vfray.errors import BudgetError, UsageError
+from vfray.exr import ScanlineWriter
+from vfray.mesh import from_arrays
+from vfray.render import Renderer
+from vfray.schedulers import create
+
+W, H = 45, 83   # H is no multiple of 16: the last band is short
+CAMERAS = [
+    dict(eye=(2.2, 1.7, 2.9), center=(0.45, 0.5, 0.55), up=(0.1, 1, 0), ortho=0.9),
+    dict(eye=(0.4, 0.55, 0.6), center=(1.0, 0.8, 0.3), up=(0, 1, 0), fov=80.0),  # eye inside the mesh
+]
+
+
+@pytest.fixture(scope="module")
+def scene(dev):
+    rng = np.random.default_rng(7)
+    pts, tets = meshgen.random_delaunay(rng, 60)
+    s = np.sin(3 * pts[:, 0]) + pts[:, 1] * pts[:, 2] * 2
+    tf = tfmod.from_dict(meshgen.random_tf(rng, float(s.min()), float(s.max()), 4, 5, 6.0))
+    return Renderer(from_arrays(pts, tets, s), dev), tf
+
+
+def banded(renderer, cam, tf, sched, band_bytes, *, patch=None):
+    """The frame rendered in bands under a budget leaving BAND_BYTES to a band; (image, stats)."""
+    plan = renderer.plan(cam, tf, sched)
+    b = plan.planner.budget
+    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + band_bytes)
+    if patch:
+        patch(plan.planner)
+    image = np.full((cam.height, cam.width, 4), np.nan, np.float32)
+    rows_seen = []
+
+    def sink(row0, rows):
+        assert row0 == sum(rows_seen)                  # in order, each band whole, once
+        rows_seen.append(len(rows))
+        image[row0:row0 + len(rows)] = rows
+
+    res = renderer.render_bands(plan, sink)
+    assert rows_seen == res.stats["band_rows"] and sum(rows_seen) == cam.height
+    assert all(r % 16 == 0 for r in rows_seen[:-1])
+    return image, res.stats
+
+
+# a band of ~30 rows of this frame and its fragments (~2 a pixel)
+BAND_BYTES = W * 30 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + W * 30 * 2 * (
+    blocks.FRAGMENT_BYTES + blocks.HOST_FRAGMENT_BYTES)
+
+
+@pytest.mark.parametrize("sched,cache", configs())
+def test_bands_are_bitwise_one_launch(scene, sched, cache):
+    renderer, tf = scene
+    for kw in CAMERAS:
+        cam = Camera(width=W, height=H, **kw)
+        one = renderer.render(cam, tf, create(sched, face_cache=cache))
+        assert one.stats["bands"] == 1
+        image, st = banded(renderer, cam, tf, create(sched, face_cache=cache), BAND_BYTES)
+        assert st["bands"] >= 3, st["band_rows"]
+        assert np.array_equal(image, one.image), f"max difference {np.nanmax(np.abs(image - one.image))}"
+        for k in ("rays", "segments", "cell_steps", "lost_rays", "visible_faces", "max_depth_complexity"):
+            assert st[k] == one.stats[k], k
+        assert st["lost_rays"] == 0
+
+
+def test_a_band_too_dense_is_split_and_redone(scene):
+    """A planner that underestimates the fragments plans bands too tall: their scan splits them,
+    and no band reaches the sink twice or in part."""
+    renderer, tf = scene
+    cam = Camera(width=W, height=H, **CAMERAS[1])
+    one = renderer.render(cam, tf, create("ray"))
+
+    splits = []
+
+    def underestimate(planner):
+        planner.ratio = 0.01
+        planner.observe = lambda *a: None
+        split = planner.split
+        planner.split = lambda *a: splits.append(a) or split(*a)
+
+    image, st = banded(renderer, cam, tf, create("ray"), BAND_BYTES, patch=underestimate)
+    assert splits and st["bands"] >= 3, (splits, st["band_rows"])
+    assert np.array_equal(image, one.image)
+
+
+def test_planner_rows_and_split():
+    budget = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9)
+    per_row = 100 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES)
+    p = blocks.BandPlanner(budget, 100, 1000, np.zeros(1000, np.int64))
+    rows = p.next_rows(0)
+    assert rows % 16 == 0 and rows * per_row <= 10**6 < (rows + 16) * per_row
+    assert p.next_rows(1000 - 7) == 7                       # the frame's last rows
+    assert p.split(0, 64, 0) == 32 and p.split(0, 40, 0) == 16
+    with pytest.raises(BudgetError, match="a band of 16 rows needs"):
+        p.split(0, 16, 10**6)
+    with pytest.raises(BudgetError, match=r"needs \d+ bytes .* 1000 available"):
+        blocks.BandPlanner(dataclasses.replace(budget, total=1000), 100, 1000, np.zeros(1000, np.int64))
+
+
+def test_fragment_bound_counts_box_widths_per_row():
+    bound = blocks.fragment_bound(np.array([[0, 1, 5, 3], [2, 2, 4, 6], [0, 0, 9, 0]]), 5)
+    assert list(bound) == [0, 5, 7, 2, 2]
+
+
+@pytest.mark.parametrize("text,n", [("1.5G", 3 << 29), ("800M", 800 << 20), ("64k", 64 << 10), ("2GiB", 2 << 30),
+                                    ("1000000", 10**6), (" 3 MB ", 3 << 20)])
+def test_parse_size(text, n):
+    assert blocks.parse_size(text) == n
+
+
+@pytest.mark.parametrize("text", ["", "abc", "1.5X", "-1G", "0", "1e9", "G"])
+def test_parse_size_errors(text):
+    with pytest.raises(UsageError):
+        blocks.parse_size(text)
+
+
+def test_exr_written_in_bands_reads_back(tmp_path):
+    import OpenEXR
+
+    rng = np.random.default_rng(3)
+    img = rng.random((H, W, 4)).astype(np.float32)
+    img[:20] = 0            # a run of zeros: chunks deflate well, others are stored raw
+    attrs = {"software": "vfray", "vfray_a_long_attribute_name_of_40_chars": "x"}
+    with output.ImageStreams(tmp_path / "b.exr", W, H, attrs) as out:
+        for r0, r1 in ((0, 16), (16, 48), (48, 80), (80, H)):
+            out.write(r0, img[r0:r1])
+    with OpenEXR.File(str(tmp_path / "b.exr")) as f:
+        assert np.array_equal(np.asarray(f.channels()["RGBA"].pixels), img)
+        assert f.header()["software"] == "vfray" and f.header()["vfray_a_long_attribute_name_of_40_chars"] == "x"
+        assert f.header()["compression"] == OpenEXR.ZIP_COMPRESSION
+    with open(tmp_path / "odd.exr", "wb") as f:    # rows in any grouping: short groups wait for their chunk
+        w = ScanlineWriter(f, W, H)
+        for r0 in range(0, H, 7):
+            w.write(img[r0:r0 + 7])
+        w.close()
+    assert np.array_equal(output.read_exr(tmp_path / "odd.exr"), img)
+
+
+def test_png_streamed_equals_the_whole_image(tmp_path, monkeypatch):
+    from PIL import Image
+
+    img = np.random.default_rng(4).random((H, W, 4)).astype(np.float32) * 1.2
+    output.write_png(tmp_path / "whole.png", img)
+    monkeypatch.setattr(output, "PNG_SLICE_PIXELS", 100)   # several sRGB passes and IDAT chunks per band
+    with output.ImageStreams(None, W, H, png=tmp_path / "bands.png") as out:
+        out.write(0, img[:32])
+        out.write(32, img[32:])
+    whole, bands = (np.asarray(Image.open(tmp_path / n)) for n in ("whole.png", "bands.png"))
+    assert np.array_equal(whole, output.to_srgb8(img)) and np.array_equal(bands, whole)
+
+
+def test_streams_leave_nothing_on_failure(tmp_path):
+    img = np.zeros((H, W, 4), np.float32)
+    with pytest.raises(RuntimeError):
+        with output.ImageStreams(tmp_path / "x.exr", W, H, png=tmp_path / "x.png") as out:
+            out.write(0, img[:16])
+            raise RuntimeError("render failed mid-frame")
+    with pytest.raises(ValueError, match="16 of the image's 83 rows"):
+        with output.ImageStreams(tmp_path / "y.exr", W, H) as out:
+            out.write(0, img[:16])
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.fixture(scope="module")
+def small_vtu(tmp_path_factory):
+    pts, tets = meshgen.grid_mesh(3, 3, 3)
+    path = tmp_path_factory.mktemp("mesh") / "grid.vtu"
+    meshio.write(str(path), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": pts[:, 0] + pts[:, 1] ** 2}))
+    return path
+
+
+def test_no_fit_fails_before_any_output(small_vtu, tmp_path, capsys, device_spec):
+    out = tmp_path / "o.exr"
+    code = main(["render", str(small_vtu), "-o", str(out), "--png", str(tmp_path / "o.png"),
+                 "--stats", str(tmp_path / "s.json"), "--max-memory", "1M", "--device", device_spec])
+    err = capsys.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    assert "needs" in err and "1048576 available" in err
+    assert not list(tmp_path.iterdir())                     # nothing written, not even a temporary
+
+
+def test_max_memory_errors_are_one_line(small_vtu, tmp_path, capsys):
+    code = main(["render", str(small_vtu), "-o", str(tmp_path / "o.exr"), "--max-memory", "lots"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.strip() == "vfray: --max-memory must be a size such as 1.5G, 800M or 1000000 ('lots')"
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.slow
+def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec):
+    """A 16384 x 16384 frame under --max-memory 1.5G: the child's peak resident set stays below 1.5 GB."""
+    limit = 3 << 29
+    cmd = [sys.executable, "-m", "vfray", "render", str(small_vtu), "--width", "16384", "--height", "16384",
+           "-o", str(tmp_path / "big.exr"), "--png", str(tmp_path / "big.png"), "--stats", str(tmp_path / "s.json"),
+           "--max-memory", "1.5G", "--device", device_spec, "--quiet"]
+    # a fresh parent, so that RUSAGE_CHILDREN sees this child only
+    probe = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
+             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024); sys.exit(r.returncode)")
+    r = subprocess.run([sys.executable, "-c", probe, *cmd], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    maxrss = int(r.stdout.split()[-1])
+    st = json.loads((tmp_path / "s.json").read_text())
+    print(f"16K frame: {st['bands']} bands, peak RSS {maxrss / 2**20:.0f} MiB, "
+          f"total {st['timings_s']['total']:.1f} s, write {st['timings_s']['write']:.1f} s")
+    assert maxrss < limit, f"peak resident set {maxrss} bytes"
+    assert st["bands"] > 1 and st["lost_rays"] == 0 and st["rays"] > 0
+    assert (tmp_path / "big.png").read_bytes()[16:24] == (16384).to_bytes(4, "big") * 2   # IHDR width, height
