@@ -85,24 +85,36 @@ class Budget:
     fixed: int           # per-frame costs: visible faces, scratch, a sink holding the whole image
     device_limit: int    # device bytes a band may take (global memory less the mesh)
     alloc_limit: int     # the largest device buffer
+    # The renderer's frame buffers only grow (vfray.frame.BufferPool): its pixel buffers stay as large as
+    # the most pixels of a band so far, its fragment buffers as the most fragments (`grown`).
+    peak_pixels: int = 0
+    peak_frags: int = 0
 
     @property
     def available(self) -> int:
         return self.total - self.held - self.fixed
 
+    def device_bytes(self, width: int, rows, frags) -> np.ndarray:
+        npix = np.maximum(np.asarray(rows, np.int64) * width, self.peak_pixels)
+        return npix * PIXEL_BYTES + np.maximum(np.asarray(frags, np.int64), self.peak_frags) * FRAGMENT_BYTES
+
     def band_bytes(self, width: int, rows, frags) -> np.ndarray:
-        """Bytes of bands of ROWS rows holding FRAGS fragments (arrays or scalars)."""
+        """Bytes of bands of ROWS rows holding FRAGS fragments (arrays or scalars): device and host."""
         npix = np.asarray(rows, np.int64) * width
-        f = np.asarray(frags, np.int64)
-        return npix * (PIXEL_BYTES + HOST_PIXEL_BYTES) + f * (FRAGMENT_BYTES + HOST_FRAGMENT_BYTES)
+        host = npix * HOST_PIXEL_BYTES + np.asarray(frags, np.int64) * HOST_FRAGMENT_BYTES
+        return self.device_bytes(width, rows, frags) + host
 
     def fits(self, width: int, rows, frags) -> np.ndarray:
         npix = np.asarray(rows, np.int64) * width
         f = np.asarray(frags, np.int64)
-        device = npix * PIXEL_BYTES + f * FRAGMENT_BYTES
         biggest = np.maximum(16 * npix, 16 * f)   # the image and the fragment colours
-        return ((self.band_bytes(width, rows, frags) <= self.available) & (device <= self.device_limit)
+        return ((self.band_bytes(width, rows, frags) <= self.available)
+                & (self.device_bytes(width, rows, frags) <= self.device_limit)
                 & (biggest <= self.alloc_limit) & (f < 2**31))   # fragment offsets are int32
+
+    def grown(self, pixels: int, frags: int) -> None:
+        """A band of PIXELS pixels and FRAGS fragments has been allocated."""
+        self.peak_pixels, self.peak_frags = max(self.peak_pixels, pixels), max(self.peak_frags, frags)
 
     def no_fit(self, width: int, rows: int, frags: int) -> BudgetError:
         need = int(self.band_bytes(width, rows, frags)) + self.held + self.fixed
@@ -111,13 +123,17 @@ class Budget:
                            "raise --max-memory or use a smaller image")
 
 
-def make_budget(device, renderer_device_bytes: int, nv: int, max_bytes: int | None, sink_bytes: int = 0) -> Budget:
-    """The budget of one frame on DEVICE (RENDERER_DEVICE_BYTES: the mesh), NV visible faces."""
+def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink_bytes: int = 0,
+                pool_bytes: int = 0, pool_pixels: int = 0, pool_frags: int = 0) -> Budget:
+    """The budget of one frame on DEVICE: MESH_BYTES of mesh on it, NV visible faces, SINK_BYTES held by
+    whoever takes the bands, and the renderer's frame buffers as earlier frames left them (POOL_BYTES
+    in all, room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them)."""
     total = int(max_bytes) if max_bytes is not None else default_budget(device)
-    held = resident_bytes() + (0 if device.is_cpu else int(renderer_device_bytes))
-    return Budget(total=total, held=held, fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes),
-                  device_limit=device.global_mem_bytes - int(renderer_device_bytes),
-                  alloc_limit=device.max_alloc_bytes)
+    # a CPU device's buffers are resident host memory: the pool's are counted as the bands', not twice
+    held = resident_bytes() - int(pool_bytes) if device.is_cpu else resident_bytes() + int(mesh_bytes)
+    return Budget(total=total, held=max(held, 0), fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes),
+                  device_limit=device.global_mem_bytes - int(mesh_bytes), alloc_limit=device.max_alloc_bytes,
+                  peak_pixels=int(pool_pixels), peak_frags=int(pool_frags))
 
 
 def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:

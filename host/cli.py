@@ -210,13 +210,14 @@ def cmd_render(args) -> int:
              "vfray_mesh": str(args.mesh), "vfray_scalar": mesh.scalar_name}
     runs = []
     for _ in range(args.repeat):  # a warm-up and the timed runs but the last, their images not kept
-        runs.append(renderer.render_bands(renderer.plan(camera, tf, scheduler, max_bytes), _discard).stats)
+        runs.append(renderer.render_bands(renderer.plan(camera, tf, scheduler, max_bytes), _discard,
+                                          keep_work=False).stats)
     # the frame written band by band as it is rendered: the plan refuses a budget too small for any band
     # before an output file exists
     plan = renderer.plan(camera, tf, scheduler, max_bytes)
     with output.ImageStreams(out, camera.width, camera.height, attrs, png=args.png) as streams:
         sink = _TimedSink(streams.write)
-        result = renderer.render_bands(plan, sink)
+        result = renderer.render_bands(plan, sink, keep_work=False)
     result.stats["timings_s"]["total"] -= sink.seconds   # the writers' time: reported on its own
     if runs:
         runs = runs[1:] + [result.stats]

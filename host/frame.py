@@ -43,6 +43,10 @@ class BufferPool:
             self._named[name] = buf
         return buf
 
+    def sizes(self) -> dict[str, int]:
+        """Bytes of each reused buffer, by name."""
+        return {name: int(b.size) for name, b in self._named.items()}
+
     def nbytes(self) -> int:
         """Bytes held by the reused buffers: after a frame, that frame's largest need."""
         return sum(int(b.size) for b in self._named.values())

@@ -74,8 +74,10 @@ class _Band:
     scan: _Scan
     work: Work
     sched_stats: dict
-    launcher: kernels.Launcher
+    launcher: kernels.Launcher | None   # dropped when the band is done: its events keep the arrays read back
     timings: dict
+    device_s: dict = dataclasses.field(default_factory=dict)
+    launches: collections.Counter = dataclasses.field(default_factory=collections.Counter)
 
 
 class Renderer:
@@ -175,18 +177,23 @@ class Renderer:
         bbox = np.zeros((nv, 4), np.int32)
         if nv:
             launcher.read("readback", bbox, self.bounding_boxes(launcher, cam_buf, vis_buf, nv))
-        budget = blocks.make_budget(self.device, self.device_mesh_bytes, nv, max_bytes, sink_bytes)
+        pool = self.pool.sizes()
+        budget = blocks.make_budget(self.device, self.device_mesh_bytes, nv, max_bytes, sink_bytes=sink_bytes,
+                                    pool_bytes=self.pool.nbytes(), pool_pixels=pool.get("pix_count", 0) // 4,
+                                    pool_frags=pool.get("frag_c", 0) // 16)
         planner = blocks.BandPlanner(budget, camera.width, camera.height,
                                      blocks.fragment_bound(bbox, camera.height))
         return FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,
                          stats_buf=stats_buf, mesh=mesh, visible=visible, visible_buf=vis_buf, bbox=bbox,
                          planner=planner, build_s=build_s, t0=t0, visible_s=time.perf_counter() - t0)
 
-    def render_bands(self, plan: FramePlan, sink) -> RenderResult:
+    def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True) -> RenderResult:
         """Render PLAN's frame band by band, handing each whole band to SINK(row0, (rows, W, 4) image) in row
-        order; the result's image is None, its statistics and work those of the whole frame."""
+        order; the result's image is None, its statistics and work those of the whole frame.  Without
+        KEEP_WORK the work record holds no per-unit arrays (they grow with the frame's ray segments)."""
         H = plan.camera.height
-        bar = progress.Progress("bands", H, enabled=False if progress.QUIET else None)
+        # rows done, redrawn on a terminal; in a log, one line a band once the frame has a second
+        bar = progress.Progress("render rows", H, enabled=False if progress.QUIET else None, notes=not progress.QUIET)
         bands, row0 = [], 0
         while row0 < H:
             rows = plan.planner.next_rows(row0)
@@ -194,14 +201,20 @@ class Renderer:
                 band = self.band(plan, row0, rows)
                 plan.planner.observe(row0, rows, band.scan.n_frags)
                 if band.scan.frags is not None:
+                    plan.planner.budget.grown(rows * plan.camera.width, band.scan.n_frags)
                     break
                 rows = plan.planner.split(row0, rows, band.scan.n_frags)   # scanned only: nothing emitted
             image = self.finish_band(plan, band, row0)
             sink(row0, image)
             del image
+            if not keep_work:
+                band.work = dataclasses.replace(band.work, cell_steps=band.work.cell_steps[:0],
+                                                pixels=band.work.pixels[:0])
             bands.append(band)
             row0 += rows
             bar.update(row0, f"{len(bands)} band(s)")
+            if row0 < H or len(bands) > 1:
+                bar.note(f"band {len(bands)}: rows {row0 - rows}-{row0 - 1}")
         bar.close()
         dev_stats = np.empty(stats.NSTATS, np.int32)
         plan.launcher.read("readback", dev_stats, plan.stats_buf)
@@ -246,6 +259,8 @@ class Renderer:
         image = np.empty((band.rows, plan.camera.width, 4), np.float32)
         band.launcher.read("readback", image, image_buf)
         band.timings.update(composite=t1 - t0, readback=time.perf_counter() - t1)
+        band.device_s, band.launches = band.launcher.device_seconds(), collections.Counter(band.launcher.counts)
+        band.launcher = None
         return image
 
     def projection(self, launcher, camera: Camera, cam_buf) -> DeviceMesh:
@@ -364,9 +379,9 @@ class Renderer:
         timings.update(build=plan.build_s, total=time.perf_counter() - plan.t0)
         device_s, launches = plan.launcher.device_seconds(), collections.Counter(plan.launcher.counts)
         for b in bands:
-            for k, v in b.launcher.device_seconds().items():
+            for k, v in b.device_s.items():
                 device_s[k] = device_s.get(k, 0.0) + v
-            launches.update(b.launcher.counts)
+            launches.update(b.launches)
         tr = timings["traverse"]
         return {
             "width": plan.camera.width, "height": plan.camera.height,

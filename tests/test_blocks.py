@@ -43,7 +43,8 @@ def banded(renderer, cam, tf, sched, band_bytes, *, patch=None):
     """The frame rendered in bands under a budget leaving BAND_BYTES to a band; (image, stats)."""
     plan = renderer.plan(cam, tf, sched)
     b = plan.planner.budget
-    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + band_bytes)
+    # as for a fresh renderer: its frame buffers not yet grown by the one-launch frame
+    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + band_bytes, peak_pixels=0, peak_frags=0)
     if patch:
         patch(plan.planner)
     image = np.full((cam.height, cam.width, 4), np.nan, np.float32)
@@ -112,6 +113,9 @@ def test_planner_rows_and_split():
         p.split(0, 16, 10**6)
     with pytest.raises(BudgetError, match=r"needs \d+ bytes .* 1000 available"):
         blocks.BandPlanner(dataclasses.replace(budget, total=1000), 100, 1000, np.zeros(1000, np.int64))
+    # device buffers grown for 320 rows stay: 320 x 100 x 28 bytes, the 104,000 left hold 65 rows' host bytes
+    budget.grown(100 * 320, 0)
+    assert p.next_rows(0) == 64
 
 
 def test_fragment_bound_counts_box_widths_per_row():
