@@ -10,6 +10,8 @@ that does not shrink is stored raw, which readers recognise by its size."""
 
 from __future__ import annotations
 
+import concurrent.futures
+import os
 import struct
 import zlib
 
@@ -22,6 +24,9 @@ FLOAT, ZIP = 2, 3           # PixelType FLOAT, Compression ZIP_COMPRESSION
 CHANNELS = "ABGR"           # stored in name order; the columns of an RGBA row to take for each
 ORDER = [3, 2, 1, 0]
 LEVEL = 4                   # OpenEXR's default ZIP level
+# Bytes of chunk temporaries (the lines, their reordered bytes and deltas, the deflated output: about
+# four times a chunk's size) in flight when chunks are compressed in parallel (zlib lets go of the GIL).
+SCRATCH = 64 << 20
 
 
 def _attr(name: str, kind: str, value: bytes) -> bytes:
@@ -68,6 +73,9 @@ class ScanlineWriter:
         f.write(self.offsets.tobytes())      # placeholder, rewritten by close
         self.row = 0                         # rows written so far, chunks and waiting lines
         self.pending = np.zeros((0, self.width, 4), np.float32)
+        chunk = 4 * ZIP_LINES * self.width * 16
+        self.window = max(1, min(os.cpu_count() or 1, SCRATCH // chunk))   # chunks compressed at once
+        self.pool = concurrent.futures.ThreadPoolExecutor(self.window) if self.window > 1 else None
 
     def write(self, rows: np.ndarray) -> None:
         rows = np.asarray(rows, dtype=np.float32)
@@ -81,15 +89,22 @@ class ScanlineWriter:
         # the first line of `rows` in the image
         y0 = self.row - len(rows)
         end = len(rows) if self.row == self.height else len(rows) // ZIP_LINES * ZIP_LINES
-        for k in range(0, end, ZIP_LINES):
-            data = zip_chunk(rows[k:k + ZIP_LINES])
-            y = y0 + k
-            self.offsets[y // ZIP_LINES] = self.f.tell()
-            self.f.write(struct.pack("<ii", y, len(data)))
-            self.f.write(data)
+        starts = range(0, end, ZIP_LINES)
+        for g in range(0, len(starts), self.window):   # a window of chunks at a time, written in order
+            ks = starts[g:g + self.window]
+            parts = [rows[k:k + ZIP_LINES] for k in ks]
+            packed = self.pool.map(zip_chunk, parts) if self.pool and len(parts) > 1 else map(zip_chunk, parts)
+            for k, data in zip(ks, packed):
+                y = y0 + k
+                self.offsets[y // ZIP_LINES] = self.f.tell()
+                self.f.write(struct.pack("<ii", y, len(data)))
+                self.f.write(data)
         self.pending = rows[end:].copy()
 
     def close(self) -> None:
+        if self.pool:
+            self.pool.shutdown()
+            self.pool = None
         if self.row != self.height:
             raise ValueError(f"{self.row} of the image's {self.height} rows written")
         end = self.f.tell()

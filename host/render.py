@@ -11,7 +11,6 @@ import time
 import numpy as np
 
 from . import blocks, kernels, layout, progress, stats
-from .blocks import FRAGMENT_BYTES, PIXEL_BYTES  # noqa: F401 (the per-pixel and per-fragment device bytes)
 from .camera import Camera
 from .device import Device
 from .errors import DeviceError
@@ -148,6 +147,7 @@ class Renderer:
     # -- one frame ------------------------------------------------------------
     def render(self, camera: Camera, tf: TransferFunction, scheduler, *, max_bytes: int | None = None) -> RenderResult:
         """The whole frame as one (H, W, 4) image: one band when it fits MAX_BYTES (default: the free memory)."""
+        camera = camera.whole()
         image = np.empty((camera.height, camera.width, 4), np.float32)
 
         def keep(row0, rows):

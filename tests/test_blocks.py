@@ -158,7 +158,7 @@ def test_exr_written_in_bands_reads_back(tmp_path):
 
 
 def test_png_streamed_equals_the_whole_image(tmp_path, monkeypatch):
-    from PIL import Image
+    from PIL import Image  # Pillow: a dependency of matplotlib
 
     img = np.random.default_rng(4).random((H, W, 4)).astype(np.float32) * 1.2
     output.write_png(tmp_path / "whole.png", img)
@@ -209,11 +209,12 @@ def test_max_memory_errors_are_one_line(small_vtu, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec):
-    """A 16384 x 16384 frame under --max-memory 1.5G: the child's peak resident set stays below 1.5 GB."""
-    limit = 3 << 29
+    """A 16384 x 16384 frame under --max-memory 1.3G: the child's peak resident set stays within that bound,
+    below 1.5 GB (10^9 bytes: the stricter reading)."""
+    limit = int(1.3 * 2**30)
     cmd = [sys.executable, "-m", "vfray", "render", str(small_vtu), "--width", "16384", "--height", "16384",
            "-o", str(tmp_path / "big.exr"), "--png", str(tmp_path / "big.png"), "--stats", str(tmp_path / "s.json"),
-           "--max-memory", "1.5G", "--device", device_spec, "--quiet"]
+           "--max-memory", "1.3G", "--device", device_spec, "--quiet"]
     # a fresh parent, so that RUSAGE_CHILDREN sees this child only
     probe = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
              "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024); sys.exit(r.returncode)")
@@ -223,6 +224,6 @@ def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec):
     st = json.loads((tmp_path / "s.json").read_text())
     print(f"16K frame: {st['bands']} bands, peak RSS {maxrss / 2**20:.0f} MiB, "
           f"total {st['timings_s']['total']:.1f} s, write {st['timings_s']['write']:.1f} s")
-    assert maxrss < limit, f"peak resident set {maxrss} bytes"
+    assert maxrss <= limit < 1.5e9, f"peak resident set {maxrss} bytes"
     assert st["bands"] > 1 and st["lost_rays"] == 0 and st["rays"] > 0
     assert (tmp_path / "big.png").read_bytes()[16:24] == (16384).to_bytes(4, "big") * 2   # IHDR width, height
