@@ -194,9 +194,10 @@ class Renderer:
         H = plan.camera.height
         # rows done, redrawn on a terminal; in a log, one line a band once the frame has a second
         bar = progress.Progress("render rows", H, enabled=False if progress.QUIET else None, notes=not progress.QUIET)
-        bands, row0 = [], 0
+        bands, row0, splits = [], 0, 0
         while row0 < H:
             rows = plan.planner.next_rows(row0)
+            redone_s = 0.0
             while True:
                 band = self.band(plan, row0, rows)
                 plan.planner.observe(row0, rows, band.scan.n_frags)
@@ -204,7 +205,10 @@ class Renderer:
                     plan.planner.budget.grown(rows * plan.camera.width, band.scan.n_frags)
                     break
                 rows = plan.planner.split(row0, rows, band.scan.n_frags)   # scanned only: nothing emitted
-            image = self.finish_band(plan, band, row0)
+                splits += 1
+                redone_s += band.timings["scan"]
+            band.timings["scan"] += redone_s
+            image = self.finish_band(plan, band)
             sink(row0, image)
             del image
             if not keep_work:
@@ -218,7 +222,7 @@ class Renderer:
         bar.close()
         dev_stats = np.empty(stats.NSTATS, np.int32)
         plan.launcher.read("readback", dev_stats, plan.stats_buf)
-        return RenderResult(None, self.statistics(plan, bands, dev_stats), _sum_work(bands))
+        return RenderResult(None, self.statistics(plan, bands, splits, dev_stats), _sum_work(bands))
 
     def band(self, plan: FramePlan, row0: int, rows: int) -> _Band:
         """Rows row0 .. row0 + rows: its faces (those whose frame box spans them), bounding boxes and scan; when
@@ -250,7 +254,7 @@ class Renderer:
         band.timings["traverse"] = time.perf_counter() - t[1]
         return band
 
-    def finish_band(self, plan: FramePlan, band: _Band, row0: int) -> np.ndarray:
+    def finish_band(self, plan: FramePlan, band: _Band) -> np.ndarray:
         """The band's compositing and its image read back."""
         t0 = time.perf_counter()
         npix = plan.camera.width * band.rows
@@ -367,9 +371,9 @@ class Renderer:
         self.queue.finish()
         return image_buf
 
-    def statistics(self, plan: FramePlan, bands: list, dev_stats) -> dict:
+    def statistics(self, plan: FramePlan, bands: list, splits: int, dev_stats) -> dict:
         """The frame's `--stats`: counts, per-stage times, device times, lost rays, the scheduler's figures,
-        summed over the bands."""
+        summed over the bands (SPLITS: bands scanned again smaller, their first scan's time in `scan`)."""
         sched_stats = stats.merge_scheduler_stats([b.sched_stats for b in bands])
         cell_steps = int(sched_stats.pop("cell_steps", 0))
         rays = sum(b.scan.rays for b in bands)
@@ -396,6 +400,7 @@ class Renderer:
             "max_depth_complexity": max((b.scan.max_depth for b in bands), default=0),
             "bands": len(bands),
             "band_rows": [b.rows for b in bands],
+            "band_splits": splits,
             "max_memory": plan.planner.budget.total,
             "timings_s": timings,
             "device_s": device_s,

@@ -97,7 +97,7 @@ def test_a_band_too_dense_is_split_and_redone(scene):
         planner.split = lambda *a: splits.append(a) or split(*a)
 
     image, st = banded(renderer, cam, tf, create("ray"), BAND_BYTES, patch=underestimate)
-    assert splits and st["bands"] >= 3, (splits, st["band_rows"])
+    assert splits and st["band_splits"] == len(splits) and st["bands"] >= 3, (splits, st["band_rows"])
     assert np.array_equal(image, one.image)
 
 
