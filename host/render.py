@@ -402,6 +402,7 @@ class Renderer:
             "band_rows": [b.rows for b in bands],
             "band_splits": splits,
             "max_memory": plan.planner.budget.total,
+            "memory_held": plan.planner.budget.held + plan.planner.budget.fixed,  # before the bands
             "timings_s": timings,
             "device_s": device_s,
             "launches": dict(launches),

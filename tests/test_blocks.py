@@ -207,6 +207,31 @@ def test_max_memory_errors_are_one_line(small_vtu, tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_cli_bands_write_the_one_launch_files(small_vtu, tmp_path, device_spec):
+    """`vfray render` under a --max-memory that leaves room for about a third of the frame writes, band by
+    band, the EXR and PNG of one launch (fresh processes: the memory held before the bands is alike)."""
+    from PIL import Image  # Pillow: a dependency of matplotlib
+
+    def render(tag, *extra):
+        out = tmp_path / tag
+        cmd = [sys.executable, "-m", "vfray", "render", str(small_vtu), "--width", "1024", "--height", "1000",
+               "-o", str(out.with_suffix(".exr")), "--png", str(out.with_suffix(".png")),
+               "--stats", str(out.with_suffix(".json")), "--device", device_spec, "--quiet", *extra]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        return json.loads(out.with_suffix(".json").read_text())
+
+    one = render("one")
+    assert one["bands"] == 1
+    frame = one["width"] * one["height"] * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + one["segments"] * (
+        blocks.FRAGMENT_BYTES + blocks.HOST_FRAGMENT_BYTES)
+    st = render("bands", "--max-memory", str(one["memory_held"] + frame // 3))
+    assert 3 <= st["bands"] <= 6, st["band_rows"]
+    assert np.array_equal(output.read_exr(tmp_path / "one.exr"), output.read_exr(tmp_path / "bands.exr"))
+    assert np.array_equal(*(np.asarray(Image.open(tmp_path / f"{t}.png")) for t in ("one", "bands")))
+    assert (st["rays"], st["segments"], st["cell_steps"]) == (one["rays"], one["segments"], one["cell_steps"])
+
+
 @pytest.mark.slow
 def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec):
     """A 16384 x 16384 frame under --max-memory 1.3G: the child's peak resident set stays within that bound,
