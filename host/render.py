@@ -183,9 +183,26 @@ class Renderer:
                                     pool_frags=pool.get("frag_c", 0) // 16)
         planner = blocks.BandPlanner(budget, camera.width, camera.height,
                                      blocks.fragment_bound(bbox, camera.height))
-        return FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,
+        plan = FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,
                          stats_buf=stats_buf, mesh=mesh, visible=visible, visible_buf=vis_buf, bbox=bbox,
-                         planner=planner, build_s=build_s, t0=t0, visible_s=time.perf_counter() - t0)
+                         planner=planner, build_s=build_s, t0=t0, visible_s=0.0)
+        self.check_bands(plan)
+        plan.visible_s = time.perf_counter() - t0
+        return plan
+
+    def check_bands(self, plan: FramePlan) -> None:
+        """Every band starts on a multiple of 16 rows, so the frame can be cut into bands if each 16-row band
+        fits.  Those that may not by the fragment bound are scanned now (no traversal): one that does not
+        fit raises BudgetError here, before any band is rendered or any output exists."""
+        W, H = plan.camera.width, plan.camera.height
+        starts = np.arange(0, H, blocks.ZIP_LINES)
+        rows = np.minimum(blocks.ZIP_LINES, H - starts)
+        budget = plan.planner.budget
+        doubtful = ~budget.fits(W, rows, [plan.planner.bound(int(r0), int(n)) for r0, n in zip(starts, rows)])
+        for r0, n in zip(starts[doubtful], rows[doubtful]):
+            frags = self.band(plan, int(r0), int(n), scan_only=True).scan.n_frags
+            if not budget.fits(W, int(n), frags):
+                raise budget.no_fit(W, int(n), frags)
 
     def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True) -> RenderResult:
         """Render PLAN's frame band by band, handing each whole band to SINK(row0, (rows, W, 4) image) in row
@@ -224,9 +241,9 @@ class Renderer:
         plan.launcher.read("readback", dev_stats, plan.stats_buf)
         return RenderResult(None, self.statistics(plan, bands, splits, dev_stats), _sum_work(bands))
 
-    def band(self, plan: FramePlan, row0: int, rows: int) -> _Band:
+    def band(self, plan: FramePlan, row0: int, rows: int, *, scan_only: bool = False) -> _Band:
         """Rows row0 .. row0 + rows: its faces (those whose frame box spans them), bounding boxes and scan; when
-        its fragments fit, the traversal too."""
+        its fragments fit (and not SCAN_ONLY), the traversal too."""
         launcher = kernels.Launcher(self.queue)
         t = [time.perf_counter()]
         camera = plan.camera.band(row0, rows)
@@ -241,7 +258,7 @@ class Renderer:
                 launcher.upload("upload", vis_buf, visible)
         W = camera.width
         scan = self.scan_conversion(launcher, cam_buf, camera, plan.mesh, vis_buf, len(visible),
-                                    lambda n: bool(plan.planner.budget.fits(W, rows, n)))
+                                    lambda n: not scan_only and bool(plan.planner.budget.fits(W, rows, n)))
         t.append(time.perf_counter())
         band = _Band(rows, scan, Work.empty(), {}, launcher, {"scan": t[1] - t[0]})
         if scan.frags is None:

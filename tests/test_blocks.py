@@ -101,6 +101,19 @@ def test_a_band_too_dense_is_split_and_redone(scene):
     assert np.array_equal(image, one.image)
 
 
+def test_a_frame_whose_16_rows_cannot_fit_fails_before_any_band(scene):
+    """Pixel buffers that fit but fragments that do not, even in 16 rows: the plan says so, the bytes
+    needed and available, before any band is traversed."""
+    renderer, tf = scene
+    cam = Camera(width=W, height=H, **CAMERAS[1])
+    plan = renderer.plan(cam, tf, create("ray"))
+    b = plan.planner.budget
+    room = W * 16 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + 10 * blocks.FRAGMENT_BYTES
+    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + room, peak_pixels=0, peak_frags=0)
+    with pytest.raises(BudgetError, match=rf"a band of 16 rows needs \d+ bytes \({W}x16 pixels, \d+ ray segments"):
+        renderer.check_bands(plan)
+
+
 def test_planner_rows_and_split():
     budget = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9)
     per_row = 100 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES)
