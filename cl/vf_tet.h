@@ -35,6 +35,9 @@
 VF_INLINE bool face_weights_ok(vf_pv p0, vf_pv p1, vf_pv p2, float l0, float l1, float l2)
 {
     const float S = l0 + l1 + l2;
+    /* the common case first, cheaply: a projected area that is no sliver of the face's reach */
+    const float r = fmax(fmax(fmax(fabs(p0.x), fabs(p0.y)), fmax(fabs(p1.x), fabs(p1.y))), fmax(fabs(p2.x), fabs(p2.y)));
+    if (S > 0x1p-10f * (r * r)) return true;
     const float rx = l0 * p0.x + l1 * p1.x + l2 * p2.x, ry = l0 * p0.y + l1 * p1.y + l2 * p2.y;
     const float m = fmax(p0.x * p0.x + p0.y * p0.y, fmax(p1.x * p1.x + p1.y * p1.y, p2.x * p2.x + p2.y * p2.y));
     return S > 0.0f && rx * rx + ry * ry <= 0x1p-24f * (S * S) * m;

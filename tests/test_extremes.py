@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 import meshgen
 import reference
+from envelope import EPS32, DeviceView, check_image, outside, worst
 from helpers import TOL
-from test_fuzz import EPS32, DeviceView, check_image, outside, worst
 from vfray.camera import Camera
 from vfray.cli import main
 from vfray.mesh import MIN_EDGE_RATIO, from_arrays
