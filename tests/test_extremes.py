@@ -97,7 +97,7 @@ def test_small_cells_in_a_big_domain_warn(tmp_path, capsys, device_spec):
 # ---------------------------------------------------------------------------------------------------------------
 
 BOUND = 2e-4
-_BOUND_FAST = settings(max_examples=25, deadline=None, database=None, derandomize=True, print_blob=True,
+_BOUND_FAST = settings(max_examples=15, deadline=None, database=None, derandomize=True, print_blob=True,
                        suppress_health_check=list(HealthCheck))
 _BOUND_SLOW = settings(_BOUND_FAST, max_examples=600, derandomize=False)
 

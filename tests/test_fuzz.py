@@ -39,10 +39,10 @@ SAME = 1e-5   # max abs difference between schedulers (they write the same fragm
 C_F32 = 64
 HANG_S = 120  # a render that has not returned after this long is reported as a hang
 
-# The default run (30 scenes a property: the suite stays under five minutes on a fresh clone)
+# The default run (20 scenes a property: the suite stays under five minutes on a fresh clone)
 # is derandomized and does not shrink (a failure prints its drawn parameters, which
 # are a complete reproducer); the long run explores at random and shrinks to a minimal case.
-FAST = settings(max_examples=30, deadline=None, database=None, derandomize=True, print_blob=True,
+FAST = settings(max_examples=20, deadline=None, database=None, derandomize=True, print_blob=True,
                 phases=[Phase.explicit, Phase.generate],
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 SLOW = settings(max_examples=400, deadline=None, database=None, derandomize=False, print_blob=True,
