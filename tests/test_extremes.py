@@ -109,7 +109,7 @@ bound_scenes = st.fixed_dictionaries({
     "log_offset": st.one_of(st.none(), st.floats(0.0, 4.0)),   # offset / size
     "rotation": st.integers(0, 2**31 - 1),
     "projection": st.sampled_from(["ortho", "perspective"]),
-    "log_distance": st.floats(np.log10(1.5), 2.0),  # eye distance / diameter
+    "log_distance": st.floats(np.log10(0.3), 2.0),  # eye distance / diameter (below ~0.5: inside)
     "direction": st.integers(0, 2**31 - 1),
     "theta": st.floats(0.1, 3.0),                   # optical depth across the mesh
 })
