@@ -42,7 +42,8 @@ class Camera:
         if self.width <= 0 or self.height <= 0:
             raise CameraError("image width and height must be positive", f"{self.width}x{self.height}")
         if self.width * self.height > 2**31 - 1:
-            raise CameraError("image has more than 2^31 pixels", f"{self.width}x{self.height}")
+            raise CameraError(f"image has {self.width * self.height:,} pixels, the limit is 2^31 - 1 "
+                              "(the kernels' int32 pixel indices)", f"{self.width}x{self.height}")
         if self.frame_height is None:
             self.frame_height = self.height
         if not (0 <= self.row0 and self.row0 + self.height <= self.frame_height):

@@ -277,3 +277,18 @@ def test_sweep_lattice_views_long(dev):
     """10^4 views (issue 10): no lost ray, alpha exact to 1e-5."""
     err, lost = check_sweep(10_000, dev, seed=1)
     assert lost == 0 and err <= 1e-5
+
+
+def test_frame_size_limit(tmp_path, capsys, device_spec):
+    """2^31 - 1 pixels are accepted (a camera, no rendering); one more is a one-line error naming the limit,
+    before anything is loaded or written."""
+    Camera(eye=(0, 0, 1), center=(0, 0, 0), up=(0, 1, 0), width=2**16, height=2**15 - 1, ortho=1.0)
+    pts, tets = meshgen.grid_mesh(1, 1, 1)
+    path = tmp_path / "cube.vtu"
+    meshio.write(str(path), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": pts[:, 0]}))
+    out = tmp_path / "big.exr"
+    code = main(["render", str(path), "--width", str(2**16), "--height", str(2**15), "-o", str(out),
+                 "--device", device_spec])
+    err = capsys.readouterr().err.strip()
+    assert code != 0 and len(err.splitlines()) == 1 and "2^31 - 1" in err, err
+    assert not out.exists()
