@@ -5,10 +5,12 @@
  * entry face's A, B, C).  Those signs are exact (vf_camera.h), so for the perturbed ray
  * exactly two faces of any tet are crossed: the step never loses or doubles a ray, on
  * shared edges, vertices, zero-volume tets or rays running along edges.  Scalar and depth
- * at the exit come from barycentric weights on the exit face (the "face parameters",
- * recomputed here or fetched from the face-buffer cache) and are carried forward, so
- * adjacent segments meet exactly.  Each segment is integrated exactly (seg_integrate,
- * vf_integrate.h). */
+ * at the exit come from barycentric weights on the exit face (orthographic rays) or from its
+ * plane (the "face parameters": perspective rays, and every ray with the face-buffer cache),
+ * and are carried forward, so adjacent segments meet exactly.  Where the exit (or entry) face
+ * is seen edge-on and its weights are rounding noise, the depth is bounded by the tet's other
+ * faces and the scalar follows the tet's field (walk_exit_bounded, walk_enter_bounded).  Each
+ * segment is integrated exactly (seg_integrate, vf_integrate.h). */
 #ifndef VF_TET_H
 #define VF_TET_H
 #pragma OPENCL FP_CONTRACT OFF
