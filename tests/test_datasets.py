@@ -47,14 +47,16 @@ def _views(mesh, w, h):
 
 
 def test_dataset_against_reference(dev, dataset, tmp_path):
-    """A coarse image of the real mesh against the brute-force float64 reference."""
+    """A coarse image of the real mesh against the brute-force float64 reference of the device's float32
+    positions (TetMesh.centred, the camera moved by the same shift: issue 10's reference)."""
     name, mesh, tf = dataset
-    pts = mesh.points[:, :3].astype(np.float64)
+    pts = mesh.centred.astype(np.float64)
     s = mesh.points[:, 3].astype(np.float64)
     for k, cam in enumerate(_views(mesh, 10, 8)):
         res = render(mesh, cam, tf, "ray", dev)
         assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
-        ref = reference.render_reference(pts, mesh.tets, s, tf.to_dict(), eye=cam.eye, center=cam.center, up=cam.up,
+        ref = reference.render_reference(pts, mesh.tets, s, tf.to_dict(), eye=cam.eye - mesh.shift,
+                                         center=cam.center - mesh.shift, up=cam.up,
                                          width=cam.width, height=cam.height, ortho_half_height=cam.ortho,
                                          fov_deg=cam.fov)
         assert ref[..., 3].max() > 0.05
