@@ -26,6 +26,14 @@
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP 9.21034037f
 
+/* The crossing lies on the face: a plane evaluation outside the face's depth and scalar range
+ * (a sliver's ill-conditioned normal) is not used. */
+VF_INLINE bool on_face(vf_pv p0, vf_pv p1, vf_pv p2, float t, float s)
+{
+    return t >= fmin(p0.z, fmin(p1.z, p2.z)) && t <= fmax(p0.z, fmax(p1.z, p2.z))
+        && s >= fmin(p0.s, fmin(p1.s, p2.s)) && s <= fmax(p0.s, fmax(p1.s, p2.s));
+}
+
 /* Trust in barycentric weights (l0, l1, l2) of the ray's crossing of the face (P0, P1, P2):
  * the point they give must project onto the ray (the origin of its frame) to within 2^-12 of
  * the face's size.  Weights fail this only when the face is seen (nearly) edge-on: the ray
@@ -38,7 +46,8 @@ VF_INLINE bool face_weights_ok(vf_pv p0, vf_pv p1, vf_pv p2, float l0, float l1,
 {
     const float S = l0 + l1 + l2;
     /* the common case first, cheaply: a projected area that is no sliver of the face's reach */
-    const float r = fmax(fmax(fmax(fabs(p0.x), fabs(p0.y)), fmax(fabs(p1.x), fabs(p1.y))), fmax(fabs(p2.x), fabs(p2.y)));
+    const float r = fmax(fmax(fmax(fabs(p0.x), fabs(p0.y)), fmax(fabs(p1.x), fabs(p1.y))),
+                         fmax(fabs(p2.x), fabs(p2.y)));
     if (S > 0x1p-10f * (r * r)) return true;
     const float rx = l0 * p0.x + l1 * p1.x + l2 * p2.x, ry = l0 * p0.y + l1 * p1.y + l2 * p2.y;
     const float m = fmax(p0.x * p0.x + p0.y * p0.y, fmax(p1.x * p1.x + p1.y * p1.y, p2.x * p2.x + p2.y * p2.y));
@@ -86,15 +95,20 @@ VF_INLINE float2 tet_depth_range(const vf_tet_frame *f, int skip0, int skip1)
     return (float2)(lo, hi);
 }
 
-/* The scalar at depth t from the tet's linear field along the ray, where V is not rounding noise
- * (not a sliver); else FALLBACK.  Kept within the tet's vertex values. */
-VF_INLINE float tet_scalar_at(const vf_tet_frame *f, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd, float t, float fallback)
+/* The tet's linear field along the ray, s(t) = s0 + g t (lambda of D is face 0's, of C face 1's,
+ * of A face 2's, of B face 3's); false where V is rounding noise (a sliver). */
+VF_INLINE bool tet_scalar_line(const vf_tet_frame *f, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd, float *s0, float *g)
 {
     const float vmag = fabs(f->a[0]) + fabs(f->a[1]) + fabs(f->a[2]) + fabs(f->a[3]);
-    if (!(fabs(f->V) > 0x1p-11f * vmag)) return fallback;
-    /* lambda of D is face 0's, of C face 1's, of A face 2's, of B face 3's */
-    const float s = (pd.s * (f->a[0] - t * f->S[0]) + pc.s * (f->a[1] - t * f->S[1])
-                     + pa.s * (f->a[2] - t * f->S[2]) + pb.s * (f->a[3] - t * f->S[3])) / f->V;
+    if (!(fabs(f->V) > 0x1p-11f * vmag)) return false;
+    *s0 = (pd.s * f->a[0] + pc.s * f->a[1] + pa.s * f->a[2] + pb.s * f->a[3]) / f->V;
+    *g = -(pd.s * f->S[0] + pc.s * f->S[1] + pa.s * f->S[2] + pb.s * f->S[3]) / f->V;
+    return true;
+}
+
+/* S clamped to the tet's vertex values (a linear field never leaves them). */
+VF_INLINE float tet_clamp_scalar(float s, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd)
+{
     return clamp(s, fmin(fmin(pa.s, pb.s), fmin(pc.s, pd.s)), fmax(fmax(pa.s, pb.s), fmax(pc.s, pd.s)));
 }
 
@@ -103,7 +117,7 @@ VF_INLINE float tet_scalar_at(const vf_tet_frame *f, vf_pv pa, vf_pv pb, vf_pv p
  * asks, by the entry depth and by the tet: the ray is in the tet's closure from t_in up to the
  * first crossing of another back-facing face's plane, a well-conditioned root.  Any depth in
  * that range is a point of the ray on the exit face within rounding, where the two tets'
- * fields agree; the scalar there comes from the tet's linear field along the ray (s_in + g dt),
+ * fields agree; the scalar there follows the tet's linear field along the ray (s_in + g dt),
  * not from the face's noisy weights.  `exit`: walk_step's 0, 1, 2. */
 VF_COLD void walk_exit_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
                                float eAB, float eBC, float eCA, float eDA, float eDB, float eDC,
@@ -117,15 +131,11 @@ VF_COLD void walk_exit_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
     /* the exit face's own (noisy) depth, kept where it lies in the admissible range */
     const float Sx = f.S[exit + 1];
     const float t = clamp(Sx > 0.0f ? f.a[exit + 1] / Sx : t_hi, t_in, t_hi);
-    /* continuity with the entry: s_in + (t - t_in) ds/dt, ds/dt = -sum s_j S_j / V */
-    const float s_t = tet_scalar_at(&f, pa, pb, pc, pd, t, NAN), s_i = tet_scalar_at(&f, pa, pb, pc, pd, t_in, NAN);
-    float s = s_in;
-    if (!isnan(s_t) && !isnan(s_i)) {
-        s = s_in + (s_t - s_i);
-        s = clamp(s, fmin(fmin(pa.s, pb.s), fmin(pc.s, pd.s)), fmax(fmax(pa.s, pb.s), fmax(pc.s, pd.s)));
-    }
+    /* continuity with the entry: s_in + (t - t_in) ds/dt (a sliver: s_in, a zero-length step) */
+    float s0, g;
+    *s_out = tet_scalar_line(&f, pa, pb, pc, pd, &s0, &g)
+             ? tet_clamp_scalar(s_in + (t - t_in) * g, pa, pb, pc, pd) : s_in;
     *t_out = t;
-    *s_out = s;
 }
 
 /* The entry when the entry face (A, B, C) is seen (nearly) edge-on: a ray running in the plane of
@@ -133,8 +143,8 @@ VF_COLD void walk_exit_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
  * 0.07 early and integrated a chord 5 % long).  As at the exit, the depth is bounded by the tet's
  * other, well-conditioned faces: the ray enters the face's triangle where it crosses the plane of
  * the neighbouring front-facing face. */
-VF_COLD void walk_enter_bounded(const vf_ray *ray, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd,
-                                float eAB, float eBC, float eCA, float *t_in, float *s_in)
+VF_COLD void walk_enter_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd, float eAB, float eBC, float eCA,
+                                float *t_in, float *s_in)
 {
     float eDA, eDB, eDC;
     ray_esign(pd, pa, &eDA); ray_esign(pd, pb, &eDB); ray_esign(pd, pc, &eDC);
@@ -144,7 +154,8 @@ VF_COLD void walk_enter_bounded(const vf_ray *ray, vf_pv pa, vf_pv pb, vf_pv pc,
     const float lo = r.x > -INFINITY ? r.x : fmin(fmin(pa.z, pb.z), fmin(pc.z, pd.z));
     const float hi = fmax(r.y < INFINITY ? r.y : fmax(fmax(pa.z, pb.z), fmax(pc.z, pd.z)), lo);
     const float t = clamp(*t_in, lo, hi);
-    *s_in = tet_scalar_at(&f, pa, pb, pc, pd, t, *s_in);
+    float s0, g;
+    if (tet_scalar_line(&f, pa, pb, pc, pd, &s0, &g)) *s_in = tet_clamp_scalar(s0 + g * t, pa, pb, pc, pd);
     *t_in = t;
 }
 
@@ -184,14 +195,12 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     float t_in, s_in;
     VF_BARY(pa, pb, pc, eBC, eCA, eAB, t_in, s_in);
     if (!face_weights_ok(pa, pb, pc, eBC, eCA, eAB))
-        walk_enter_bounded(ray0, pa, pb, pc, ray_project(ray0, w->PD), eAB, eBC, eCA, &t_in, &s_in);
+        walk_enter_bounded(pa, pb, pc, ray_project(ray0, w->PD), eAB, eBC, eCA, &t_in, &s_in);
     if (!ray0->projected) {
         /* Perspective: the entry point from the face's world plane, as at every exit (walk_step
          * says why: a needle's far vertices make the weights' depths ill-conditioned). */
         float t_p, s_p;
-        if (face_plane_exit(ray0, m->points, w->A, w->B, w->C, pa, &t_p, &s_p)
-                && t_p >= fmin(pa.z, fmin(pb.z, pc.z)) && t_p <= fmax(pa.z, fmax(pb.z, pc.z))
-                && s_p >= fmin(pa.s, fmin(pb.s, pc.s)) && s_p <= fmax(pa.s, fmax(pb.s, pc.s))) {
+        if (face_plane_exit(ray0, m->points, w->A, w->B, w->C, pa, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p)) {
             t_in = t_p; s_in = s_p;
         }
     }
@@ -265,10 +274,7 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
 #else
     ok = !ray->projected && face_plane_exit(ray, m->points, X, Y, D, px, &t_out, &s_out);
 #endif
-    /* the crossing lies on the face: a plane evaluation outside its depth and scalar range
-     * (a sliver's ill-conditioned normal) is not used */
-    ok = ok && t_out >= fmin(px.z, fmin(py.z, pd.z)) && t_out <= fmax(px.z, fmax(py.z, pd.z))
-            && s_out >= fmin(px.s, fmin(py.s, pd.s)) && s_out <= fmax(px.s, fmax(py.s, pd.s));
+    ok = ok && on_face(px, py, pd, t_out, s_out);
     if (!ok) {
         VF_BARY(px, py, pd, lA, lB, lD, t_out, s_out);
         if (!face_weights_ok(px, py, pd, lA, lB, lD))
