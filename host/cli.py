@@ -24,7 +24,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scalar", metavar="NAME",
                    help="point or cell array to render (default: density, else the first point array that varies "
                         "over the cells, else a cell array); 'constant': uniform density, for a mesh without arrays; "
-                        "a vector array is NAME_magnitude")
+                        "a vector array is its magnitude (NAME or NAME_magnitude) or NAME:K for component K "
+                        "(from 0, or x, y, z)")
     g.add_argument("--cell-to-point", action="store_true",
                    help="cell data averaged to the points (ParaView's Cell Data to Point Data) and rendered as point "
                         "data; by default cell data renders exactly, constant over each cell")
@@ -122,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("mesh", metavar="MESH", help="a mesh file (any format `vfray render` reads)")
     i.add_argument("--q", metavar="Q.bin", help="PLOT3D solution file for a PLOT3D grid")
     i.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file (NetCDF) for a SLAC mesh")
-    i.add_argument("--scalar", metavar="NAME", help="the point array `vfray render` would render")
+    i.add_argument("--scalar", metavar="NAME", help="the array `vfray render` would render (NAME, NAME:K)")
     i.add_argument("--time-step", type=int, metavar="K", help="Exodus II time step (default: the last)")
     i.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
     i.add_argument("--nan-policy", choices=("error", "drop"), default="error")

@@ -33,6 +33,8 @@ def describe(path, *, q=None, mode=None, scalar=None, time_step=None, weld=None,
         "min_edge_ratio": c.get("min_edge_ratio"),
         "precision": prec.name,
         "cell_arrays": _ranges(raw.cell_data),
+        "vectors": {k: int(v.shape[1]) for k, v in raw.vectors.items()},
+        "cell_vectors": {k: int(v.shape[1]) for k, v in raw.cell_vectors.items()},
         "device_mesh_bytes": layout.device_mesh_bytes(c["points"], c["tets"], c["boundary_faces"], prec.real_bytes,
                                                       cell_data=tm.cell_scalar is not None),
         "notes": notes(raw), "warnings": [*raw.info.get("warnings", []), *tm.warnings],
@@ -47,6 +49,11 @@ def _ranges(arrays: dict) -> dict:
 
 def _listed(ranges: dict) -> str:
     return "; ".join(f"{k} [{v['min']:.6g}, {v['max']:.6g}]" if v else k for k, v in ranges.items()) or "none"
+
+
+def _vectors(d: dict) -> str:
+    return "; ".join([f"{k} ({n} components)" for k, n in d["vectors"].items()]
+                     + [f"{k} ({n} components, cell data)" for k, n in d["cell_vectors"].items()])
 
 
 def _n(d: dict) -> str:
@@ -65,6 +72,8 @@ def text(d: dict) -> str:
              "  arrays:    " + _listed(d["point_arrays"])
              + (f" (skipped: {', '.join(d['skipped_arrays'])})" if d["skipped_arrays"] else ""),
              "  cell data: " + _listed(d["cell_arrays"]),
+             *([f"  vectors:   {_vectors(d)} (NAME:K for component K, NAME for the magnitude)"]
+               if d["vectors"] or d["cell_vectors"] else []),
              f"  scalar:    {d['scalar']}{' (cell data, constant per cell)' if d['cell_scalar'] else ''} "
              f"in [{d['scalar_range'][0]:.6g}, {d['scalar_range'][1]:.6g}]",
              f"  prepared:  {p['points']:,} points, {p['tets']:,} tets, {p['faces']:,} faces "

@@ -141,3 +141,15 @@ def test_no_module_level_cache_keeps_meshes_alive(dev):
     gc.collect()
     alive = [r() for r in refs if r() is not None]
     assert not alive, f"{len(alive)} of {len(refs)} objects still alive: {[type(a).__name__ for a in alive]}"
+
+
+def test_vector_component_renders_as_that_array(dev):
+    """'NAME:K' renders exactly what the component given as a scalar renders (bitwise: the same pipeline)."""
+    import meshio
+
+    pts, tets = meshgen.grid_mesh(2, 2, 2)
+    vel = np.stack([pts[:, 0], pts[:, 1] * pts[:, 2], 1 - pts[:, 2]], 1)
+    m = meshio.Mesh(pts, [("tetra", tets)], point_data={"velocity": vel})
+    a = vfray.render(vfray.load(m, scalar="velocity:1"), _camera(), device=dev)
+    b = vfray.render(vfray.Mesh.from_arrays(pts, tets, vel[:, 1]), _camera(), device=dev)
+    assert a.rgba.any() and np.array_equal(a.rgba, b.rgba)

@@ -494,3 +494,33 @@ def test_mesh_dataclass_from_loader(raw_meshes):
     m = raw_meshes["combustor"]
     assert isinstance(m, Mesh) and m.points.dtype == np.float64 and m.tets.dtype == np.int64
     assert m.info["format"] == "plot3d" and m.source.endswith("combxyz.bin")
+
+
+@pytest.mark.parametrize("reader", ["meshio", "vtk"])
+def test_vector_components(tmp_path, reader):
+    """A vector array renders by its magnitude (NAME or NAME_magnitude) or by one component (NAME:K, K from 0
+    or x/y/z), point and cell data alike, read by either reader; a component out of range is one line."""
+    from vfray.readers import choose_scalar, meshio_reader, vtk_reader
+    from vfray.readers.base import choose_cell_scalar
+
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [2, 0, 1]], float)
+    hexless = np.array([[0, 1, 2, 3], [1, 2, 3, 4], [1, 3, 4, 5]])
+    vel = np.stack([pts[:, 0] + 1, 2 * pts[:, 1], 3 * pts[:, 2] - pts[:, 0]], 1)
+    flux = np.array([[1.0, 2.0], [3.0, -4.0], [0.5, 7.0]])
+    path = tmp_path / "v.vtu"
+    meshio.write(path, meshio.Mesh(pts, [("tetra", hexless)], point_data={"velocity": vel},
+                                   cell_data={"flux": [flux]}))
+    raw = (meshio_reader.read if reader == "meshio" else vtk_reader.read)(str(path), ".vtu")
+    for spec, want in [("velocity:1", vel[:, 1]), ("VELOCITY:z", vel[:, 2]), ("velocity:0", vel[:, 0]),
+                       ("velocity", np.linalg.norm(vel, axis=1)), ("velocity:magnitude", np.linalg.norm(vel, axis=1))]:
+        assert choose_cell_scalar(raw, spec) is None
+        name, values = choose_scalar(raw, spec, raw.tets)
+        np.testing.assert_allclose(values, want, rtol=1e-15, err_msg=spec)
+    assert choose_scalar(raw, "velocity:z", raw.tets)[0] == "velocity:2"
+    for spec, want in [("flux:1", flux[:, 1]), ("flux", np.linalg.norm(flux, axis=1))]:
+        name = choose_cell_scalar(raw, spec)
+        np.testing.assert_allclose(raw.cell_data[name], want[raw.tet_cell], rtol=1e-15, err_msg=spec)
+    with pytest.raises(MeshError, match=r"'velocity:3': vector 'velocity' has 3 components: NAME:K takes K in 0\.\.2"):
+        choose_scalar(raw, "velocity:3", raw.tets)
+    with pytest.raises(MeshError, match=r"unknown scalar 'speed'; available: .*velocity:0\.\.2"):
+        choose_scalar(raw, "speed", raw.tets)

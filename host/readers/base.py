@@ -11,7 +11,7 @@ from ..errors import InputError, MeshError
 from .cells import split_structured
 
 __all__ = ["Mesh", "CONSTANT", "extension", "check_readable", "read_bytes", "scalars_from", "structured_mesh",
-           "choose_scalar"]
+           "choose_scalar", "vector_spec", "vector_values"]
 
 # --scalar constant: uniform density (1 everywhere), for a mesh whose shape and thickness is the picture.
 CONSTANT = "constant"
@@ -28,6 +28,8 @@ class Mesh:
     info: dict = field(default_factory=dict)
     cell_data: dict = field(default_factory=dict)   # name -> (m,) float64: one value per tet (its cell's)
     tet_cell: np.ndarray | None = None             # (m,) the file cell each tet came from (for cell_to_point)
+    vectors: dict = field(default_factory=dict)     # name -> (n, k) point arrays of k >= 2 components, as read
+    cell_vectors: dict = field(default_factory=dict)  # name -> (cells, k) file-cell arrays (tets map by tet_cell)
 
 
 def extension(path: str) -> str:
@@ -56,22 +58,28 @@ def read_bytes(path: str) -> bytes:
         raise InputError(f"cannot read file: {exc.strerror or exc}", path) from exc
 
 
-def cell_arrays_to_tets(arrays: dict, n_cells: int, tet_cell, info: dict, skip=()) -> dict:
+def cell_arrays_to_tets(arrays: dict, n_cells: int, tet_cell, info: dict, skip=(), vectors: dict | None = None
+                        ) -> dict:
     """The file's cell ARRAYS (name -> (n_cells,) or (n_cells, k)) as one scalar per tet through TET_CELL (the
-    cell each tet came from: volume.tetrahedralize), vectors as '<name>_magnitude'; where the owners are not
-    known (prisms, polyhedra, subdivided cells), none, and info['cell_data'] names them."""
+    cell each tet came from: volume.tetrahedralize), vectors as '<name>_magnitude' (and, in VECTORS, whole for
+    'NAME:K'); where the owners are not known (prisms, polyhedra, subdivided cells), none, and info['cell_data']
+    names them."""
     arrays = {k: v for k, v in arrays.items() if k not in skip}
-    scalars, _ = scalars_from(arrays, n_cells)
-    if not scalars:
+    found: dict = {}
+    scalars, _ = scalars_from(arrays, n_cells, vectors=found)
+    if not scalars and not found:
         return {}
     if tet_cell is None:
-        info["cell_data"] = list(scalars)
+        info["cell_data"] = list(scalars) or list(found)
         return {}
+    if vectors is not None:
+        vectors.update(found)
     return {k: v[tet_cell] for k, v in scalars.items()}
 
 
-def scalars_from(arrays: dict, n: int, skip_prefixes=()) -> tuple[dict, list]:
-    """Point arrays to float64 scalars: 1 component as is, 2 or 3 components as '<name>_magnitude'."""
+def scalars_from(arrays: dict, n: int, skip_prefixes=(), vectors: dict | None = None) -> tuple[dict, list]:
+    """Point arrays to float64 scalars: 1 component as is, 2 or 3 components as '<name>_magnitude'.  Arrays of
+    2 or more components also go, as read, into VECTORS (when given) for 'NAME:K' (choose_scalar)."""
     out, skipped = {}, []
     for name, arr in arrays.items():
         arr = np.asarray(arr)
@@ -80,20 +88,59 @@ def scalars_from(arrays: dict, n: int, skip_prefixes=()) -> tuple[dict, list]:
             continue
         if arr.ndim == 1 or (arr.ndim == 2 and arr.shape[1] == 1):
             out[name] = arr.reshape(n).astype(np.float64)
-        elif arr.ndim == 2 and arr.shape[1] in (2, 3) and arr.dtype.kind == "f":
-            out[f"{name}_magnitude"] = np.sqrt(np.einsum("ij,ij->i", arr, arr, dtype=np.float64))
-        else:
+            continue
+        vector = arr.ndim == 2 and vectors is not None
+        if vector:
+            vectors[name] = arr
+        if arr.ndim == 2 and arr.shape[1] in (2, 3) and arr.dtype.kind == "f":
+            out[f"{name}_magnitude"] = _magnitude(arr)
+        elif not vector:
             skipped.append(name)
     return out, skipped
 
 
-def structured_mesh(points, dims, point_data, source, info) -> Mesh:
+def _magnitude(arr: np.ndarray) -> np.ndarray:
+    a = np.asarray(arr, np.float64)
+    return np.sqrt(np.einsum("ij,ij->i", a, a))
+
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def vector_spec(vectors: dict, spec: str, source: str):
+    """(name, vector, component) when SPEC is 'NAME:K' (K from 0, or x, y, z, or 'magnitude') or 'NAME' for an
+    array of VECTORS (names case folded), component None for the magnitude; None when it names no vector."""
+    base, sep, comp = spec.rpartition(":")
+    if not sep:
+        base, comp = spec, "magnitude"
+    hits = [k for k in vectors if k == base] or [k for k in vectors if k.lower() == base.lower()]
+    if len(hits) != 1:
+        return None
+    name, arr = hits[0], vectors[hits[0]]
+    k = arr.shape[1]
+    c = comp.strip().lower()
+    index = _AXES.get(c, int(c) if c.isdigit() else None)
+    if c == "magnitude":
+        return f"{name}_magnitude", arr, None
+    if index is None or index >= k:
+        axes = ", x, y, z" if k == 3 else ""
+        raise MeshError(f"'{spec}': vector '{name}' has {k} components: NAME:K takes K in 0..{k - 1}{axes} or "
+                        f"magnitude", source)
+    return f"{name}:{index}", arr, index
+
+
+def vector_values(arr: np.ndarray, component) -> np.ndarray:
+    """The float64 COMPONENT (None: the magnitude) of a vector array."""
+    return _magnitude(arr) if component is None else np.asarray(arr[:, component], np.float64)
+
+
+def structured_mesh(points, dims, point_data, source, info, vectors: dict | None = None) -> Mesh:
     """A grid's points (node = i + ni*(j + nj*k)) as a Mesh of 5 tets per cell: PLOT3D and .vts both end here."""
     tets = split_structured(dims)
     ncells = len(tets) // 5
     info.update(dims=tuple(int(d) for d in dims), cells_in={"hexahedron": ncells}, split={"hexahedron": ncells})
     info["split_rule"] = "5 tets per hex, checkerboard parity"
-    return Mesh(points, tets, point_data, source, info)
+    return Mesh(points, tets, point_data, source, info, vectors=vectors or {})
 
 
 def _constant_over(values: np.ndarray, used: np.ndarray):
@@ -110,7 +157,7 @@ def choose_cell_scalar(mesh: Mesh, scalar: str | None) -> str | None:
     """The cell array to render, or None for point data: SCALAR when it names a cell array and no point
     array (case folded), or, with SCALAR None and no point data, density or the first cell array that varies."""
     cells = list(mesh.cell_data)
-    if not cells:
+    if not cells and not (scalar and mesh.cell_vectors):
         return None
     if scalar is None:
         if mesh.point_data:
@@ -119,12 +166,21 @@ def choose_cell_scalar(mesh: Mesh, scalar: str | None) -> str | None:
         varying = [k for k in cells if np.nanmin(mesh.cell_data[k]) != np.nanmax(mesh.cell_data[k])]
         return dens or next(iter(varying), cells[0])
     folded = scalar.lower()
-    if any(k.lower() == folded for k in mesh.point_data) or folded == CONSTANT:
+    if (any(k.lower() == folded for k in mesh.point_data) or folded == CONSTANT
+            or vector_spec(mesh.vectors, scalar, mesh.source)):
         return None
     if scalar in mesh.cell_data:
         return scalar
     hits = [k for k in cells if k.lower() == folded]
-    return hits[0] if len(hits) == 1 else None
+    if len(hits) == 1:
+        return hits[0]
+    spec = vector_spec(mesh.cell_vectors, scalar, mesh.source) if mesh.tet_cell is not None else None
+    if spec is None:
+        return None
+    name, arr, comp = spec
+    if name not in mesh.cell_data:   # one value per tet, through the cell it came from
+        mesh.cell_data[name] = vector_values(arr, comp)[np.asarray(mesh.tet_cell, np.int64)]
+    return name
 
 
 def cell_to_point(mesh: Mesh, name: str) -> np.ndarray:
@@ -154,7 +210,7 @@ def choose_scalar(mesh: Mesh, scalar: str | None, tets=None) -> tuple[str, np.nd
     n = len(mesh.points)
     if scalar is not None and scalar.lower() == CONSTANT and not any(k.lower() == CONSTANT for k in names):
         return CONSTANT, np.ones(n)
-    if not names:
+    if not names and not (scalar and mesh.vectors):
         cell = list(mesh.cell_data) or mesh.info.get("cell_data") or []
         why = (f"only cell data ({', '.join(cell)}), which this reader does not carry to the tets yet; "
                if cell else "")
@@ -166,21 +222,32 @@ def choose_scalar(mesh: Mesh, scalar: str | None, tets=None) -> tuple[str, np.nd
     used[flat[(flat >= 0) & (flat < n)]] = True
     const = {k: _constant_over(mesh.point_data[k], used) for k in names}
     varying = [k for k in names if const[k] is None]
+    folded = [k for k in names if scalar is not None and k.lower() == scalar.lower()]
     if scalar is None:
         dens = next((k for k in names if k.lower() == "density"), None)
         name = dens if dens in varying else next(iter(varying), dens or names[0])
     elif scalar in mesh.point_data:
         name = scalar
-    else:
-        folded = [k for k in names if k.lower() == scalar.lower()]
-        if len(folded) != 1:
-            raise MeshError(f"unknown scalar '{scalar}'; available: {', '.join(names)}", mesh.source)
+    elif len(folded) == 1:
         name = folded[0]
-    if const[name] is not None and used.any():
+    elif (spec := vector_spec(mesh.vectors, scalar, mesh.source)) is not None:
+        name, arr, comp = spec
+        values = vector_values(arr, comp)
+        _say_constant(mesh, name, _constant_over(values, used), varying, used)
+        return name, values
+    else:
+        comps = [f"{k}:0..{v.shape[1] - 1}" for k, v in mesh.vectors.items()]
+        raise MeshError(f"unknown scalar '{scalar}'; available: {', '.join(names + comps)}", mesh.source)
+    _say_constant(mesh, name, const[name], varying, used)
+    return name, np.asarray(mesh.point_data[name], np.float64)
+
+
+def _say_constant(mesh: Mesh, name: str, const, varying: list, used: np.ndarray) -> None:
+    """A chosen array constant over the cells renders as a uniform block: said once in mesh.info["warnings"]."""
+    if const is not None and used.any():
         others = [k for k in varying if k != name]
         alt = f"arrays that vary: {', '.join(others)} (--scalar NAME)" if others else "no array varies"
-        said = f"array '{name}' is constant ({float(const[name]):.6g}) over the cells: the image is uniform; {alt}"
+        said = f"array '{name}' is constant ({float(const):.6g}) over the cells: the image is uniform; {alt}"
         warnings = mesh.info.setdefault("warnings", [])
         if said not in warnings:  # prepare() again on the same mesh says it once
             warnings.append(said)
-    return name, np.asarray(mesh.point_data[name], np.float64)

@@ -238,9 +238,10 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
         if all(p.dtype.kind in "fiub" for p in parts) and len({p.shape[1:] for p in parts}) == 1:
             by_name[name] = np.concatenate(parts)
     n_cells = sum(len(c) for _, c in cells.blocks)
+    vectors, cell_vectors = {}, {}
     cell_data = cell_arrays_to_tets({k: v for k, v in by_name.items() if len(v) == n_cells}, n_cells, tet_cell,
-                                    cell_info)
-    point_data, skipped = scalars_from(arrays, len(points))
+                                    cell_info, vectors=cell_vectors)
+    point_data, skipped = scalars_from(arrays, len(points), vectors=vectors)
     skipped += [k for k in m.point_data if k not in arrays]
     info = {"format": "meshio", **cinfo, **steps}
     if nghost:
@@ -252,4 +253,4 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     if notes:
         info["reader_notes"] = notes  # what meshio printed (e.g. cells it could not read)
     info.update(cell_info)
-    return Mesh(points, tets, point_data, path, info, cell_data, tet_cell)
+    return Mesh(points, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)

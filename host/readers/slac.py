@@ -52,7 +52,7 @@ def read(path: str, mode: str | None) -> Mesh:
         "split": {},
     }
     n = len(coords)
-    point_data = {}
+    point_data, vectors = {}, {}
     if mode is not None:
         check_readable(mode)
         mvar = _read_netcdf(mode, "mode file")
@@ -64,9 +64,9 @@ def read(path: str, mode: str | None) -> Mesh:
                              mode)
         # |E| first: it is the natural scalar to render (README), so it is the default.
         ordered = dict(sorted(((k, fields[k]) for k in sized), key=lambda kv: kv[0] != "efield"))
-        point_data, skipped = scalars_from(ordered, n)
+        point_data, skipped = scalars_from(ordered, n, vectors=vectors)
         info["mode_source"] = mode
         for k in ("frequency", "qualityfactor"):
             if k in mvar and mvar[k].ndim == 0:
                 info[k] = float(mvar[k])
-    return Mesh(coords.astype(np.float64), tets, point_data, path, info)
+    return Mesh(coords.astype(np.float64), tets, point_data, path, info, vectors=vectors)

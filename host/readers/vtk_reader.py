@@ -212,10 +212,11 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
             points = vtk_to_numpy(first.GetPoints().GetData()).astype(np.float64)
         else:
             points = _grid_points(first, dims)
-        point_data, more = scalars_from(arrays, n)
+        vectors: dict = {}
+        point_data, more = scalars_from(arrays, n, vectors=vectors)
         if more:
             info["skipped_point_data"] = info.get("skipped_point_data", []) + more
-        return structured_mesh(points, dims, point_data, path, info)
+        return structured_mesh(points, dims, point_data, path, info, vectors)
     if not isinstance(first, vtkUnstructuredGrid):
         raise MeshError(f"a VTK {first.GetClassName()} holds no volume cells (surfaces only): nothing to render",
                         path)
@@ -234,15 +235,17 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
     lagrange = lagrange_lattice
     points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=lagrange)
     tet_cell = cinfo.pop("tet_cell")
-    point_data, more = scalars_from(arrays, len(points))
+    vectors, cell_vectors = {}, {}
+    point_data, more = scalars_from(arrays, len(points), vectors=vectors)
     if more:
         info["skipped_point_data"] = info.get("skipped_point_data", []) + more
     info.update(cinfo)
     cell_data = {}
     if info.get("cell_data") and (tet_cell is not None or len(blocks) == 1):
         info.pop("cell_data")
-        cell_data = cell_arrays_to_tets(_cell_arrays(blocks), offset, tet_cell, info, skip=_BOOKKEEPING)
-    return Mesh(points, tets, point_data, path, info, cell_data, tet_cell)
+        cell_data = cell_arrays_to_tets(_cell_arrays(blocks), offset, tet_cell, info, skip=_BOOKKEEPING,
+                                        vectors=cell_vectors)
+    return Mesh(points, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)
 
 
 def _cell_arrays(blocks) -> dict:

@@ -232,11 +232,12 @@ def read(path: str) -> Mesh:
     arrays = {}
     for el in piece.findall("./PointData/DataArray"):
         arrays[el.get("Name", f"array{len(arrays)}")] = read_array(el)
-    point_data, skipped = scalars_from(arrays, n)
+    vectors: dict = {}
+    point_data, skipped = scalars_from(arrays, n, vectors=vectors)
     info = {"format": "vts"}
     if skipped:
         info["skipped_point_data"] = skipped
     cell_arrays = [el.get("Name") for el in piece.findall("./CellData/DataArray")]
     if cell_arrays:
         info["ignored_cell_data"] = cell_arrays
-    return structured_mesh(points.astype(np.float64), dims, point_data, path, info)
+    return structured_mesh(points.astype(np.float64), dims, point_data, path, info, vectors)
