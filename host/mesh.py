@@ -418,7 +418,8 @@ def _precision_warnings(centred: np.ndarray, pc32: np.ndarray, tets: np.ndarray,
     shortest = np.full(len(tets), np.inf, pc32.dtype)
     collapsed = np.zeros(len(tets), bool)
     for a, b in _PAIRS:
-        l2 = sum(np.square(c[a] - c[b]) for c in cols)
+        with np.errstate(over="ignore"):   # a square past float32's range is an edge far from the shortest: inf
+            l2 = sum(np.square(c[a] - c[b]) for c in cols)
         zero = l2 == 0
         collapsed |= zero
         np.minimum(shortest, np.where(zero, np.inf, l2), out=shortest)
