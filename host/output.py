@@ -152,21 +152,40 @@ def _png_chunk(tag: bytes, data: bytes) -> bytes:
 
 
 class PngWriter:
-    """An sRGB preview over black (8-bit RGB PNG) written to the binary file F in row order: one
-    deflate stream over the filtered rows, emitted as IDAT chunks as it fills (no imaging library)."""
+    """An sRGB preview over black (8-bit RGB PNG) written to the binary file F in row order.
+
+    An image that comes whole (one band: every in-memory image) is Pillow's to encode.  One that comes in
+    bands (a frame beyond the memory budget) is deflated as it comes, as one stream of unfiltered rows in IDAT
+    chunks: Pillow encodes only an image it holds whole, which a 16384² preview (1 GiB) would break."""
 
     def __init__(self, f, width: int, height: int, attributes=None):
         self.f, self.width, self.height, self.row = f, int(width), int(height), 0
-        self.z = zlib.compressobj(6)
-        f.write(b"\x89PNG\r\n\x1a\n" + _png_chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)))
+        self.z = None
 
     def write(self, rows: np.ndarray) -> None:
-        step = max(1, PNG_SLICE_PIXELS // self.width)
-        for k in range(0, len(rows), step):
-            rgb = to_srgb8(rows[k:k + step])
+        if self.row == 0 and len(rows) == self.height:
+            from PIL import Image
+
+            rgb = np.empty((self.height, self.width, 3), np.uint8)
+            for k, part in self._slices(rows):
+                rgb[k:k + len(part)] = part
+            Image.fromarray(rgb).save(self.f, format="PNG", compress_level=6)
+            self.row = self.height
+            return
+        if self.z is None:
+            self.z = zlib.compressobj(6)
+            self.f.write(b"\x89PNG\r\n\x1a\n"
+                         + _png_chunk(b"IHDR", struct.pack(">IIBBBBB", self.width, self.height, 8, 2, 0, 0, 0)))
+        for _, rgb in self._slices(rows):
             raw = np.concatenate([np.zeros((len(rgb), 1), np.uint8), rgb.reshape(len(rgb), 3 * self.width)], axis=1)
             self._idat(self.z.compress(raw.tobytes()))   # filter type 0 (None) per row
         self.row += len(rows)
+
+    def _slices(self, rows: np.ndarray):
+        """(first row, 8-bit sRGB rows) a few MB at a time: to_srgb8's float temporaries stay small."""
+        step = max(1, PNG_SLICE_PIXELS // self.width)
+        for k in range(0, len(rows), step):
+            yield k, to_srgb8(rows[k:k + step])
 
     def _idat(self, data: bytes) -> None:
         if data:
@@ -175,8 +194,9 @@ class PngWriter:
     def close(self) -> None:
         if self.row != self.height:
             raise ValueError(f"{self.row} of the image's {self.height} rows written")
-        self._idat(self.z.flush())
-        self.f.write(_png_chunk(b"IEND", b""))
+        if self.z is not None:
+            self._idat(self.z.flush())
+            self.f.write(_png_chunk(b"IEND", b""))
 
 
 def write_png(path, image: np.ndarray) -> None:

@@ -235,7 +235,8 @@ class Pipeline:
         KEEP_WORK the work record holds no per-unit arrays (they grow with the frame's ray segments)."""
         H = plan.camera.height
         # rows done, redrawn on a terminal; in a log, one line a band once the frame has a second
-        bar = progress.Progress("render rows", H, enabled=False if progress.QUIET else None, notes=not progress.QUIET)
+        bar = progress.Progress("render", H, enabled=False if progress.QUIET else None, notes=not progress.QUIET,
+                                unit="rows")
         bands, row0, splits = [], 0, 0
         while row0 < H:
             rows = plan.planner.next_rows(row0)

@@ -183,6 +183,22 @@ def test_png_streamed_equals_the_whole_image(tmp_path, monkeypatch):
     assert np.array_equal(whole, output.to_srgb8(img)) and np.array_equal(bands, whole)
 
 
+def test_png_of_a_whole_image_is_pillows(tmp_path):
+    """An image that comes whole is encoded by Pillow, with PNG's row filters: a smooth gradient takes a
+    fraction of the unfiltered stream a banded frame gets, and decodes to the same pixels."""
+    from PIL import Image
+
+    y, x = np.mgrid[0:200, 0:300] / 300
+    img = np.stack([x, y, x * y, np.ones_like(x)], -1).astype(np.float32)
+    output.write_png(tmp_path / "whole.png", img)
+    with output.ImageStreams(None, 300, 200, png=tmp_path / "bands.png") as out:
+        out.write(0, img[:100])
+        out.write(100, img[100:])
+    sizes = [(tmp_path / n).stat().st_size for n in ("whole.png", "bands.png")]
+    assert sizes[0] < 0.2 * sizes[1], sizes
+    assert np.array_equal(np.asarray(Image.open(tmp_path / "whole.png")), output.to_srgb8(img))
+
+
 def test_streams_leave_nothing_on_failure(tmp_path):
     img = np.zeros((H, W, 4), np.float32)
     with pytest.raises(RuntimeError):

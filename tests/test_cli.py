@@ -153,3 +153,32 @@ def test_info_says_what_the_mesh_is(tmp_path, capsys, dev):
     assert "f [" in text and "g [" in text
     code, _, err = run(["info", tmp_path / "missing.vtu"], capsys)
     assert code != 0 and len(err.strip().splitlines()) == 1
+
+
+def test_progress_is_tqdm_on_a_terminal_and_lines_in_a_log():
+    """A terminal gets tqdm's one-line bar (label, count); a stream that is not a terminal gets nothing, or with
+    notes whole lines for a log; --quiet (enabled=False) nothing at all."""
+    import io
+
+    from vfray.progress import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty, log = Tty(), io.StringIO()
+    for stream, notes in ((tty, False), (log, True)):
+        bar = Progress("render", 40, stream=stream, delay=0.0, notes=notes, unit="rows")
+        for k in range(0, 41, 8):
+            bar.update(k, text=f"band at {k}")
+            bar.note(f"band at {k}")
+        bar.close()
+    assert "vfray: render" in tty.getvalue() and "40/40" in tty.getvalue() and "rows" in tty.getvalue()
+    assert "\r" in tty.getvalue() and "band at 40" in tty.getvalue()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 6 and lines[-1].startswith("vfray: render [40/40] band at 40") and "\r" not in log.getvalue()
+    quiet = Tty()
+    bar = Progress("render", 10, stream=quiet, enabled=False, delay=0.0)
+    bar.update(10)
+    bar.close()
+    assert quiet.getvalue() == ""

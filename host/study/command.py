@@ -58,7 +58,8 @@ class Study:
         done = self.results.done()
         n_base = 0 if args.no_baseline else len(self.datasets) * len(args.sizes)
         self.progress = Progress("compare", len(self.datasets) * len(args.sizes) * len(self.configs) + n_base,
-                                 enabled=sys.stderr.isatty() and not args.quiet, delay=0.0, notes=not args.quiet)
+                                 enabled=False if args.quiet else None, delay=0.0, notes=not args.quiet,
+                                 unit="runs")
         self.baselines = None if args.no_baseline else Baselines(self)
         t0 = time.perf_counter()
         interrupted = False
