@@ -70,6 +70,35 @@ def by_vtk():
     return {name: load(CORPUS / name) for name in EXPECT}
 
 
+CELL_DATA = [n for n in EXPECT if n.endswith(".vtu") and not n.startswith("linear")]
+
+
+@pytest.mark.parametrize("name", CELL_DATA)
+def test_cell_data_follows_every_cell_type_to_its_tets(by_vtk, name):
+    """Prisms, polyhedra and subdivided higher-order cells carry their cell data to every tet they became:
+    each tet's centroid lies inside the convex hull of its cell's nodes as VTK's reader gives them (a tet is
+    strictly inside its cell; a neighbour's hull only touches it), and its value is that cell's."""
+    from scipy.spatial import Delaunay
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+
+    reader = vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(CORPUS / name))
+    reader.Update()
+    grid = reader.GetOutput()
+    material = vtk_to_numpy(grid.GetCellData().GetArray("material"))
+    points = vtk_to_numpy(grid.GetPoints().GetData()).astype(np.float64)
+    raw = by_vtk[name]
+    assert raw.tet_cell is not None and len(np.unique(material)) > 1
+    centroids = raw.points[raw.tets].mean(axis=1)
+    for c in range(grid.GetNumberOfCells()):
+        ids = grid.GetCell(c).GetPointIds()
+        hull = Delaunay(points[[ids.GetId(k) for k in range(ids.GetNumberOfIds())]])
+        mine = raw.tet_cell == c
+        assert mine.any() and (hull.find_simplex(centroids[mine]) >= 0).all(), (name, c)
+    np.testing.assert_array_equal(raw.cell_data["material"], material[raw.tet_cell].astype(np.float64))
+
+
 @pytest.mark.parametrize("name", list(EXPECT))
 def test_vtk_reads_every_format_and_cell_type(by_vtk, name):
     raw = by_vtk[name]
@@ -89,8 +118,7 @@ def test_names_and_arrays(by_vtk):
         raw = by_vtk[name]
         assert list(raw.point_data) == ["temperature", "velocity_magnitude", "const field"], name
         # carried to the tets where every tet's cell is known, else named (the message for cell data)
-        carried, named = list(raw.cell_data), raw.info.get("cell_data", [])
-        assert (carried, named) in ((["material"], []), ([], ["material"])), (name, carried, named)
+        assert list(raw.cell_data) == ["material"] and "cell_data" not in raw.info, name   # carried to the tets
         assert raw.info["ignored"] == {"vertex": 1, "triangle": 1, "quad": 1}
         first = by_vtk[LINEAR[0]].point_data["temperature"]
         np.testing.assert_allclose(raw.point_data["temperature"], first, rtol=1e-6)
@@ -318,3 +346,38 @@ def test_a_vtk_that_does_not_import_counts_as_absent(monkeypatch):
         monkeypatch.undo()
         vtk_reader.available.cache_clear()
     assert vtk_reader.available()
+
+
+def test_structured_cell_data(tmp_path):
+    """A structured grid's cell data (.vts, read by VTK and by vfray's own decoder) reaches the 5 tets of each
+    cell (cell i + (ni-1)*(j + (nj-1)*k)), a vector's component too."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonCore import vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkStructuredGrid
+    from vtkmodules.vtkIOXML import vtkXMLStructuredGridWriter
+
+    dims = (4, 3, 2)
+    z, y, x = np.meshgrid(*(np.arange(d, dtype=float) for d in dims[::-1]), indexing="ij")
+    xyz = np.stack([x.ravel(), y.ravel() * 1.5, z.ravel() + 0.1 * x.ravel()], 1)
+    grid = vtkStructuredGrid()
+    grid.SetDimensions(*dims)
+    pts = vtkPoints()
+    pts.SetData(numpy_to_vtk(xyz, deep=True))
+    grid.SetPoints(pts)
+    ncell = 3 * 2 * 1
+    values = np.arange(ncell, dtype=float) ** 2 + 1
+    flux = np.stack([values, -values, 2 * values], 1)
+    for name, a in (("heat", values), ("flux", flux)):
+        arr = numpy_to_vtk(a, deep=True)
+        arr.SetName(name)
+        grid.GetCellData().AddArray(arr)
+    w = vtkXMLStructuredGridWriter()
+    w.SetFileName(str(tmp_path / "g.vts"))
+    w.SetInputData(grid)
+    assert w.Write() == 1
+    for raw in (load(tmp_path / "g.vts"), vts.read(str(tmp_path / "g.vts"))):
+        assert not raw.point_data and len(raw.tets) == 5 * ncell
+        np.testing.assert_array_equal(raw.cell_data["heat"], np.repeat(values, 5))
+        mesh = prepare(raw, scalar="flux:2")
+        assert mesh.scalar_name == "flux:2"
+        np.testing.assert_array_equal(raw.cell_data["flux:2"], np.repeat(2 * values, 5))

@@ -134,13 +134,18 @@ def vector_values(arr: np.ndarray, component) -> np.ndarray:
     return _magnitude(arr) if component is None else np.asarray(arr[:, component], np.float64)
 
 
-def structured_mesh(points, dims, point_data, source, info, vectors: dict | None = None) -> Mesh:
-    """A grid's points (node = i + ni*(j + nj*k)) as a Mesh of 5 tets per cell: PLOT3D and .vts both end here."""
+def structured_mesh(points, dims, point_data, source, info, vectors: dict | None = None,
+                    cell_arrays: dict | None = None) -> Mesh:
+    """A grid's points (node = i + ni*(j + nj*k)) as a Mesh of 5 tets per cell: PLOT3D and .vts both end here.
+    CELL_ARRAYS (name -> one value per cell, i fastest) reach the 5 tets of each cell."""
     tets = split_structured(dims)
     ncells = len(tets) // 5
     info.update(dims=tuple(int(d) for d in dims), cells_in={"hexahedron": ncells}, split={"hexahedron": ncells})
     info["split_rule"] = "5 tets per hex, checkerboard parity"
-    return Mesh(points, tets, point_data, source, info, vectors=vectors or {})
+    tet_cell = np.repeat(np.arange(ncells), 5)   # split_structured: cell c's 5 tets together, in cell order
+    cell_vectors: dict = {}
+    cell_data = cell_arrays_to_tets(cell_arrays or {}, ncells, tet_cell, info, vectors=cell_vectors)
+    return Mesh(points, tets, point_data, source, info, cell_data, tet_cell, vectors or {}, cell_vectors)
 
 
 def _constant_over(values: np.ndarray, used: np.ndarray):

@@ -152,17 +152,19 @@ def prism_faces(prisms: np.ndarray):
     return face_cell, offsets, conn
 
 
-def split_polyhedra(points, face_cell, offsets, conn, cell_ids=None, *, what="polyhedron"):
+def split_polyhedra(points, face_cell, offsets, conn, cell_ids=None, *, what="polyhedron", owners=False):
     """Convex polyhedra (faces as polygons: face f is conn[offsets[f]:offsets[f+1]] of cell face_cell[f])
     into tets: each face fanned from its lowest id, then coned from the cell's lowest id.
 
     A face's fan depends only on its ids, so the two cells sharing it cut it alike (a quad's fan is the
     lowest-id diagonal of the hexahedron split). A non-convex cell is refused with ValueError naming it.
+    With OWNERS, (tets, the cell each came from).
     """
     face_cell, offsets, conn = (np.asarray(a, np.int64) for a in (face_cell, offsets, conn))
     points = np.asarray(points, np.float64)
+    none = (np.zeros((0, 4), np.int64), np.zeros(0, np.int64)) if owners else np.zeros((0, 4), np.int64)
     if len(face_cell) == 0:
-        return np.zeros((0, 4), np.int64)
+        return none
     start, size = offsets[:-1], np.diff(offsets)
     ncell = int(face_cell.max()) + 1
     fmin = np.minimum.reduceat(conn, start)
@@ -175,14 +177,14 @@ def split_polyhedra(points, face_cell, offsets, conn, cell_ids=None, *, what="po
     ntri = np.where(fmin == cmin[face_cell], 0, size - 2)  # faces through the apex give flat tets: none
     f = np.repeat(np.arange(len(size)), ntri)
     if len(f) == 0:
-        return np.zeros((0, 4), np.int64)
+        return none
     j = np.arange(len(f)) - np.repeat(np.cumsum(ntri) - ntri, ntri) + 1
     a = conn[start[f] + pos[f]]
     b = conn[start[f] + (pos[f] + j) % size[f]]
     c = conn[start[f] + (pos[f] + j + 1) % size[f]]
     tets = np.stack([cmin[face_cell[f]], a, b, c], axis=1)
     _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_ids, what)
-    return tets
+    return (tets, face_cell[f]) if owners else tets
 
 
 def _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_ids, what):

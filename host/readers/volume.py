@@ -67,8 +67,8 @@ def _split_owned(name: str, conn: np.ndarray):
 
 def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=None):
     """(points, tets, arrays, info): `arrays` gains the values at nodes added for serendipity cells; info's
-    `tet_cell` is the file cell (its index over cells.blocks in order) each tet came from, where known (linear
-    tetra, hexahedron, voxel, wedge and pyramid cells; None when other cells are present).
+    `tet_cell` is the file cell (its index over cells.blocks in order, or the block's ids) each tet came from,
+    for every cell type (a subdivided higher-order cell's sub-tets and a polyhedron's tets share theirs).
 
     `lagrange(vtk_type, nodes)` -> (family, p, pz, lattice coords) places Lagrange cells' nodes (from VTK);
     without it Lagrange cells are refused.
@@ -79,7 +79,7 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
     linear = {}  # name -> list of (k, nodes) arrays
     linear_ids = {}  # name -> list of their file cell indices
     first = 0
-    subcells = {}
+    subcells, subcell_ids = {}, {}   # sub-cell type -> connectivity blocks, and the file cell of each row
     added, next_id = [], n
     unsupported = []
     for b, (vtype, conn) in enumerate(cells.blocks):
@@ -108,8 +108,9 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
             added += synth
             unused += scheme.unused * len(conn)
             linearised[name] = linearised.get(name, 0) + len(conn)
-            for sub, sc in subs.items():
+            for sub, sc in subs.items():   # cell-major: each cell's sub-cells together
                 subcells.setdefault(sub, []).append(sc)
+                subcell_ids.setdefault(sub, []).append(np.repeat(ids, len(sc) // max(len(conn), 1)))
         elif vtype in SURFACE:
             ignored[name] = ignored.get(name, 0) + len(conn)
         else:
@@ -133,22 +134,28 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
             if name != "tetra":
                 split[name] = split.get(name, 0) + len(conn)
         else:  # the prisms: their faces, then the polyhedron split
-            tets.append(_polyhedra(points, *prism_faces(conn), np.arange(len(conn)), name, source))
+            face_cell, offsets, faces = prism_faces(conn)
+            t, o = _polyhedra(points, face_cell, offsets, faces, np.concatenate(linear_ids[name]), name, source)
+            tets.append(t)
+            owner.append(o)
             split[name] = len(conn)
     nsub = 0
     for name, blocks in subcells.items():
-        tets.append(_SPLIT[name](np.concatenate(blocks)))
+        split_tets, rows = _split_owned(name, np.concatenate(blocks))
+        tets.append(split_tets)
+        owner.append(np.concatenate(subcell_ids[name])[rows])
         nsub += len(tets[-1])
     if cells.polyhedra is not None and len(cells.polyhedra[3]):
-        tets.append(_polyhedra(points, *cells.polyhedra, "polyhedron", source))
+        t, o = _polyhedra(points, *cells.polyhedra, "polyhedron", source)
+        tets.append(t)
+        owner.append(o)
         split["polyhedron"] = len(cells.polyhedra[3])
     if not tets:
         found = ", ".join(f"{k}: {v}" for k, v in cells_in.items()) or "none"
         raise MeshError(f"no volume cells (tetra, hexahedron, wedge, pyramid, ...); cells found: {found}", source)
     info = {"cells_in": cells_in, "split": split}
-    # owners are known when every tet came from a fixed split (prisms, polyhedra, subdivided cells: not kept)
-    owned = sum(len(o) for o in owner) == sum(len(t) for t in tets)
-    info["tet_cell"] = (np.concatenate(owner) if len(owner) > 1 else owner[0]) if owned and owner else None
+    # every tet knows its file cell: cell data is carried to the tets (a subdivided cell's sub-tets share it)
+    info["tet_cell"] = np.concatenate(owner) if len(owner) > 1 else owner[0]
     if linearised:
         info["linearised"] = linearised  # subdivided through all their nodes (higher_order)
         info["subdivided_tets"] = nsub
@@ -162,8 +169,10 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
 
 
 def _polyhedra(points, face_cell, offsets, conn, cell_ids, what, source):
+    """(tets, the cell of CELL_IDS each came from) of convex polyhedra."""
     try:
-        return split_polyhedra(points, face_cell, offsets, conn, cell_ids, what=what)
+        tets, local = split_polyhedra(points, face_cell, offsets, conn, cell_ids, what=what, owners=True)
+        return tets, np.asarray(cell_ids, np.int64)[local]
     except ValueError as exc:
         raise MeshError(str(exc), source) from exc
 

@@ -216,7 +216,9 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
         point_data, more = scalars_from(arrays, n, vectors=vectors)
         if more:
             info["skipped_point_data"] = info.get("skipped_point_data", []) + more
-        return structured_mesh(points, dims, point_data, path, info, vectors)
+        info.pop("cell_data", None)
+        return structured_mesh(points, dims, point_data, path, info, vectors,
+                               {k: v for k, v in _cell_arrays([first]).items() if k not in _BOOKKEEPING})
     if not isinstance(first, vtkUnstructuredGrid):
         raise MeshError(f"a VTK {first.GetClassName()} holds no volume cells (surfaces only): nothing to render",
                         path)
@@ -355,13 +357,13 @@ def _cells_of(ug, cells: Cells, offset: int = 0) -> None:
         new_conn = f_conn[_ranges(f_off[face_ids], fsize)]
         base = 0 if cells.polyhedra is None else len(cells.polyhedra[3])
         part = (np.repeat(np.arange(len(pcells)) + base, nf), np.concatenate([[0], np.cumsum(fsize)]), new_conn,
-                pcells)
+                pcells + offset)   # file cell indices over every block, as block_ids
         if cells.polyhedra is None:
             cells.polyhedra = part
         else:  # a second block: shift its face offsets behind the first's
             fc, fo, cc, ids = cells.polyhedra
             cells.polyhedra = (np.concatenate([fc, part[0]]), np.concatenate([fo, fo[-1] + part[1][1:]]),
-                               np.concatenate([cc, new_conn]), np.concatenate([ids, pcells]))
+                               np.concatenate([cc, new_conn]), np.concatenate([ids, part[3]]))
 
 
 def _ranges(starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:

@@ -187,7 +187,7 @@ def read(path: str) -> Mesh:
     if offsets and appended is None:
         raise InputError("arrays refer to appended data but there is no <AppendedData>", path)
 
-    def read_array(el) -> np.ndarray:
+    def read_array(el, n=n) -> np.ndarray:   # N tuples: the points' count, or the cells'
         name = el.get("Name", "Points")
         vtype = el.get("type")
         if vtype not in _VTK_TYPES:
@@ -237,7 +237,7 @@ def read(path: str) -> Mesh:
     info = {"format": "vts"}
     if skipped:
         info["skipped_point_data"] = skipped
-    cell_arrays = [el.get("Name") for el in piece.findall("./CellData/DataArray")]
-    if cell_arrays:
-        info["ignored_cell_data"] = cell_arrays
-    return structured_mesh(points.astype(np.float64), dims, point_data, path, info, vectors)
+    ncell = int(np.prod([max(d - 1, 0) for d in dims]))
+    cell_arrays = {el.get("Name", f"cell_array{k}"): read_array(el, ncell)
+                   for k, el in enumerate(piece.findall("./CellData/DataArray"))}
+    return structured_mesh(points.astype(np.float64), dims, point_data, path, info, vectors, cell_arrays)
