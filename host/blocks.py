@@ -91,17 +91,20 @@ class Budget:
     peak_pixels: int = 0
     peak_frags: int = 0
     real_bytes: int = 4  # the kernels' reals: 8 with --precision double
+    aov: bool = False    # the frame's AOVs: depth and steps per pixel on the device, steps per fragment
 
     @property
     def pixel_bytes(self) -> tuple[int, int]:
-        """(device, host) bytes per pixel: the image is 4 reals."""
+        """(device, host) bytes per pixel: the image is 4 reals; the AOVs add a depth (a real) and steps on
+        the device, and on the host those read back, the fragment count and the depth's world-unit copy."""
         extra = 4 * (self.real_bytes - 4)
-        return PIXEL_BYTES + extra, HOST_PIXEL_BYTES + extra
+        aov_device, aov_host = (self.real_bytes + 4, 2 * self.real_bytes + 8 + 4) if self.aov else (0, 0)
+        return PIXEL_BYTES + extra + aov_device, HOST_PIXEL_BYTES + extra + aov_host
 
     @property
     def fragment_bytes(self) -> int:
-        """Device bytes per fragment: colour (4 reals) and depth (1) grow with the reals."""
-        return FRAGMENT_BYTES + 5 * (self.real_bytes - 4)
+        """Device bytes per fragment: colour (4 reals) and depth (1) grow with the reals; the steps AOV adds 4."""
+        return FRAGMENT_BYTES + 5 * (self.real_bytes - 4) + (4 if self.aov else 0)
 
     @property
     def available(self) -> int:
@@ -138,7 +141,8 @@ class Budget:
 
 
 def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink_bytes: int = 0,
-                pool_bytes: int = 0, pool_pixels: int = 0, pool_frags: int = 0, real_bytes: int = 4) -> Budget:
+                pool_bytes: int = 0, pool_pixels: int = 0, pool_frags: int = 0, real_bytes: int = 4,
+                aov: bool = False) -> Budget:
     """The budget of one frame on DEVICE: MESH_BYTES of mesh on it, NV visible faces, SINK_BYTES held by
     whoever takes the bands, and the renderer's frame buffers as earlier frames left them (POOL_BYTES
     in all, room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them)."""
@@ -147,7 +151,8 @@ def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink
     held = resident_bytes() - int(pool_bytes) if device.is_cpu else resident_bytes() + int(mesh_bytes)
     return Budget(total=total, held=max(held, 0), fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes),
                   device_limit=device.global_mem_bytes - int(mesh_bytes), alloc_limit=device.max_alloc_bytes,
-                  peak_pixels=int(pool_pixels), peak_frags=int(pool_frags), real_bytes=int(real_bytes))
+                  peak_pixels=int(pool_pixels), peak_frags=int(pool_frags), real_bytes=int(real_bytes),
+                  aov=bool(aov))
 
 
 def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:

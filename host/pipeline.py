@@ -205,7 +205,7 @@ class Pipeline:
         budget = blocks.make_budget(self.device, self.device_mesh_bytes, nv, max_bytes, sink_bytes=sink_bytes,
                                     pool_bytes=self.pool.nbytes(), pool_pixels=pool.get("pix_count", 0) // 4,
                                     pool_frags=pool.get("frag_c", 0) // self.precision.vec4_bytes,
-                                    real_bytes=self.precision.real_bytes)
+                                    real_bytes=self.precision.real_bytes, aov=bool(aov))
         planner = blocks.BandPlanner(budget, camera.width, camera.height,
                                      blocks.fragment_bound(bbox, camera.height))
         plan = FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,

@@ -131,6 +131,19 @@ def test_planner_rows_and_split():
     assert p.next_rows(0) == 64
 
 
+def test_aov_buffers_are_in_the_band_budget():
+    """The AOVs' buffers count: per pixel a depth and steps on the device, those, the fragment count and the
+    depth's world-unit copy on the host; per fragment its steps. The same budget gives bands fewer rows."""
+    plain = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9)
+    aov, double = dataclasses.replace(plain, aov=True), dataclasses.replace(plain, aov=True, real_bytes=8)
+    assert np.subtract(aov.pixel_bytes, plain.pixel_bytes).tolist() == [4 + 4, 2 * 4 + 8 + 4]
+    assert np.subtract(double.pixel_bytes, dataclasses.replace(plain, real_bytes=8).pixel_bytes).tolist() == \
+        [8 + 4, 2 * 8 + 8 + 4]
+    assert aov.fragment_bytes == plain.fragment_bytes + 4
+    rows = [blocks.BandPlanner(b, 100, 1000, np.zeros(1000, np.int64)).next_rows(0) for b in (plain, aov)]
+    assert rows[1] < rows[0] and rows[1] * 100 * sum(aov.pixel_bytes) <= 10**6
+
+
 def test_fragment_bound_counts_box_widths_per_row():
     bound = blocks.fragment_bound(np.array([[0, 1, 5, 3], [2, 2, 4, 6], [0, 0, 9, 0]]), 5)
     assert list(bound) == [0, 5, 7, 2, 2]
