@@ -281,8 +281,10 @@ def test_higher_order_subdivision_fills_the_cell(vtk_type, nodes):
     if vtk_type in (27, 37):  # pyramids: corners, then mid-edges, base centre (VTK's pyramid numbering)
         corners, volume = PYRAMID, 1 / 3
         mids = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 4), (1, 4), (2, 4), (3, 4)]
-        pts = np.vstack([corners, [corners[list(e)].mean(0) for e in mids], corners[:4].mean(0)[None],
-                         np.zeros((max(nodes - 14, 0), 3))])[:nodes]
+        base = corners[:4].mean(0)
+        tris = [corners[[a, b, 4]].mean(0) for a, b in ((0, 1), (1, 2), (2, 3), (3, 0))]
+        body = base + 0.25 * (corners[4] - base)   # VTK's node 18: a quarter of the way up the axis
+        pts = np.vstack([corners, [corners[list(e)].mean(0) for e in mids], base[None], tris, body[None]])[:nodes]
     else:
         family = (higher_order.QUADRATIC[vtk_type] if vtk_type in higher_order.QUADRATIC
                   else lagrange_lattice(vtk_type, nodes))[0]
@@ -301,4 +303,4 @@ def test_higher_order_subdivision_fills_the_cell(vtk_type, nodes):
     vol = _volume(pts, tets)
     assert vol.sum() == pytest.approx(volume, rel=1e-12) and vol.min() > 1e-6
     used = np.unique(tets)
-    assert len(used) == len(pts) - scheme.unused and scheme.unused == (5 if vtk_type == 37 else 0)
+    assert len(used) == len(pts) - scheme.unused and scheme.unused == (4 if vtk_type == 37 else 0)

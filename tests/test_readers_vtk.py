@@ -32,12 +32,12 @@ EXPECT = {
     "polyhedra_legacy5.1_binary.vtk": (18, 28),
     "tetra10.vtu": (16, 24), "hexahedron20.vtu": (89, 80), "hexahedron27.vtu": (94, 80), "hexahedron24.vtu": (95, 80),
     "wedge15.vtu": (48, 48), "wedge12.vtu": (24, 32), "wedge18.vtu": (48, 48), "pyramid13.vtu": (32, 40),
-    "pyramid19.vtu": (32, 40), "lagrange_tetra20.vtu": (54, 54), "lagrange_hexahedron64.vtu": (302, 180),
+    "pyramid19.vtu": (40, 40), "lagrange_tetra20.vtu": (54, 54), "lagrange_hexahedron64.vtu": (302, 180),
     "lagrange_wedge18.vtu": (48, 48), "blocks_steps.exo": (12, 20),
     "hex20_blocks.exo": (96, 80),  # Exodus numbers a HEX20's nodes unlike VTK: both readers reorder them
     "linear_2pieces.pvtu": (42, 52),  # two pieces joined where their points coincide: conforming across them
 }
-UNUSED = {"pyramid19.vtu": 9, "tets_hexes_legacy3.0_ascii.vtk": 5, "linear_2pieces.pvtu": 4}
+UNUSED = {"pyramid19.vtu": 7, "tets_hexes_legacy3.0_ascii.vtk": 5, "linear_2pieces.pvtu": 4}
 # What meshio 5.3 gets wrong or cannot read, and the line vfray gives instead.
 MESHIO_REFUSES = {
     "linear_legacy5.1_binary.vtk": r"5\.x binary.*misreads; install vfray\[vtk\]",
@@ -196,6 +196,32 @@ def test_cell_errors():
         prepare(load(CORPUS / "no_arrays.vtu"))
     tm = prepare(load(CORPUS / "no_arrays.vtu"), "constant")
     assert tm.scalar_name == "constant" and tm.scalar_range == (1.0, 1.0)
+
+
+@pytest.mark.parametrize("vtk_type, nodes, why", [(74, 14, "VTK has no Lagrange pyramid cell"),
+                                                  (79, 27, "control points off the cell: write Lagrange cells")])
+def test_cells_without_a_subdivision_are_refused_saying_why(tmp_path, vtk_type, nodes, why):
+    """A Lagrange pyramid (VTK defines the type, not the cell) and a Bezier hexahedron, written by VTK."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonCore import vtkIdList, vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+
+    grid = vtkUnstructuredGrid()
+    pts = vtkPoints()
+    pts.SetData(numpy_to_vtk(np.random.default_rng(0).random((nodes, 3)), deep=True))
+    grid.SetPoints(pts)
+    ids = vtkIdList()
+    for k in range(nodes):
+        ids.InsertNextId(k)
+    grid.InsertNextCell(vtk_type, ids)
+    w = vtkXMLUnstructuredGridWriter()
+    w.SetFileName(str(tmp_path / "c.vtu"))
+    w.SetInputData(grid)
+    assert w.Write() == 1
+    with pytest.raises(MeshError, match=rf"cannot be split into tetrahedra; .*{why}.*c\.vtu") as err:
+        load(tmp_path / "c.vtu")
+    assert "\n" not in str(err.value)
 
 
 def test_constant_array_warns(by_vtk):

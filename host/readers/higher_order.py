@@ -124,6 +124,15 @@ _PYRAMID_SUBS = {
                          [9, 10, 11, 12, 4], [9, 10, 11, 12, 13]]),
     "tetra": np.array([[5, 9, 10, 13], [6, 10, 11, 13], [7, 11, 12, 13], [8, 12, 9, 13]]),
 }
+# The 19-node pyramid also has its body centre (18), on the axis inside the upside-down pyramid: that one
+# becomes a pyramid and four tets coned from it. Its four triangle-face centres (14-17) stay unused: a
+# neighbour without them (a 10-node tet, an 18-node wedge) cuts the shared triangle into 4, not 6, and
+# using them would break the conforming split.
+_PYRAMID19_SUBS = {
+    "pyramid": np.vstack([_PYRAMID_SUBS["pyramid"][:5], [[9, 10, 11, 12, 18]]]),
+    "tetra": np.vstack([_PYRAMID_SUBS["tetra"], [[9, 10, 13, 18], [10, 11, 13, 18], [11, 12, 13, 18],
+                                                 [12, 9, 13, 18]]]),
+}
 
 
 def scheme_for(vtk_type: int, nodes: int, lagrange=None) -> Scheme | None:
@@ -133,7 +142,7 @@ def scheme_for(vtk_type: int, nodes: int, lagrange=None) -> Scheme | None:
         if vtk_type == 27:
             synth = [([0, 1, 2, 3], [0, 1, 2, 3, 5, 6, 7, 8], [-0.25] * 4 + [0.5] * 4)]
             return Scheme(13, synth, _PYRAMID_SUBS)
-        return Scheme(19, [], _PYRAMID_SUBS, unused=5)  # its four triangle centres and body centre: not used
+        return Scheme(19, [], _PYRAMID19_SUBS, unused=4)  # its four triangle centres: not used
     if vtk_type in QUADRATIC:
         family, p, pz, coords = QUADRATIC[vtk_type]
         return lattice_scheme(family, p, pz, coords)

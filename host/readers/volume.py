@@ -118,7 +118,11 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
     if cells.polyhedra is not None and len(cells.polyhedra[3]):
         cells_in["polyhedron"] = cells_in.get("polyhedron", 0) + len(cells.polyhedra[3])
     if unsupported:
-        raise MeshError(f"cell type {', '.join(sorted(set(unsupported)))} cannot be split into tetrahedra", source)
+        names = sorted(set(unsupported))
+        why = ("; Bezier cells' nodes are control points off the cell: write Lagrange cells instead"
+               if any("BEZIER" in n for n in names) else
+               "; VTK has no Lagrange pyramid cell to place their nodes" if "VTK_LAGRANGE_PYRAMID" in names else "")
+        raise MeshError(f"cell type {', '.join(names)} cannot be split into tetrahedra{why}", source)
 
     arrays = dict(arrays)
     if added:
