@@ -27,7 +27,7 @@ import numpy as np
 from . import exr, output
 from . import precision as precisions
 from . import tf as tfmod
-from .camera import Camera, default_camera
+from .camera import Camera
 from .errors import UsageError
 from .mesh import TetMesh, prepare
 from .readers import CONSTANT, choose_scalar
@@ -314,7 +314,8 @@ class Renderer:
         return self.pipeline.precision
 
     def default_camera(self, width: int = DEFAULT_SIZE, height: int = DEFAULT_SIZE) -> Camera:
-        return default_camera(self.tet_mesh.bounds, width, height)
+        """The command line's default: the 'auto' view (the largest silhouette), framing the whole mesh."""
+        return Camera.view(self.tet_mesh, "auto", width, height)
 
     def _frame(self, camera, tf, scheduler, options):
         sched, opts = split_options(scheduler, options)

@@ -137,12 +137,60 @@ class Camera:
         s["size"][0] = (self.width, self.height, self.row0, self.frame_height)
         return s
 
+    @classmethod
+    def view(cls, mesh, name: str = "auto", width: int = 512, height: int = 512, *, fov: float | None = None
+             ) -> Camera:
+        """The camera of view NAME of MESH (a vfray.Mesh or a prepared TetMesh) framing all of it: one of
+        vfray.views.VIEWS (+z looks toward -z with +y up; +y and +x have +z up; iso looks from the (+1, +1, +1)
+        diagonal) or 'auto', the one whose orthographic silhouette is largest. Orthographic, or perspective
+        with FOV degrees."""
+        from . import views
+
+        tm = mesh.prepared() if hasattr(mesh, "prepared") else mesh
+        return cls(width=width, height=height, **views.framing(tm, name, width, height, fov=fov))
+
+    def azimuth(self, deg: float) -> Camera:
+        """The eye turned by DEG about the up vector through the centre (a turntable step)."""
+        up = self.up / np.linalg.norm(self.up)
+        return dataclasses.replace(self, eye=self.center + _rotate(self.eye - self.center, up, float(deg)))
+
+    def elevation(self, deg: float) -> Camera:
+        """The eye raised by DEG toward the up vector (negative: lowered) about the centre; its angle above the
+        plane across the up vector is clamped to ±89° so that the up vector never meets the view."""
+        up = self.up / np.linalg.norm(self.up)
+        v = self.eye - self.center
+        dist = float(np.linalg.norm(v))
+        now = math.degrees(math.asin(max(-1.0, min(1.0, float(np.dot(v, up)) / dist))))
+        target = math.radians(max(-MAX_ELEVATION, min(MAX_ELEVATION, now + float(deg))))
+        flat = v - np.dot(v, up) * up
+        flat = flat / np.linalg.norm(flat)
+        return dataclasses.replace(self, eye=self.center + dist * (math.cos(target) * flat + math.sin(target) * up))
+
+    def zoom(self, factor: float) -> Camera:
+        """Magnified FACTOR times: a smaller orthographic half-height, or a narrower perspective angle
+        (ParaView's Zoom: the eye stays where it is)."""
+        factor = float(factor)
+        if not (math.isfinite(factor) and factor > 0):
+            raise CameraError("--zoom must be a positive factor", str(factor))
+        if self.ortho is not None:
+            return dataclasses.replace(self, ortho=self.ortho / factor)
+        return dataclasses.replace(self, fov=math.degrees(2 * math.atan(math.tan(math.radians(self.fov) / 2) / factor)))
+
     def describe(self) -> dict:
         out = {"eye": self.eye.tolist(), "center": self.center.tolist(), "up": self.up.tolist(),
                "width": self.width, "height": self.height, "ortho": self.ortho, "fov": self.fov}
         if self.is_band:
             out.update(row0=self.row0, frame_height=self.frame_height)
         return out
+
+
+MAX_ELEVATION = 89.0   # Camera.elevation's clamp, degrees
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, deg: float) -> np.ndarray:
+    """V rotated by DEG about the unit AXIS (Rodrigues)."""
+    t = math.radians(deg)
+    return v * math.cos(t) + np.cross(axis, v) * math.sin(t) + axis * np.dot(axis, v) * (1 - math.cos(t))
 
 
 def default_camera(bounds, width: int, height: int, *, eye=None, center=None, up=None, ortho=None, fov=None) -> Camera:

@@ -14,6 +14,7 @@ from .errors import UsageError, VfrayError
 from .version import __version__
 
 DEBUG_ENV = "VFRAY_DEBUG"
+VIEW_NAMES = ("auto", "+z", "-z", "+y", "-y", "+x", "-x", "iso")   # vfray.views.VIEWS and its default
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
@@ -94,13 +95,22 @@ def build_parser() -> argparse.ArgumentParser:
     g = r.add_argument_group("Camera")
     g.add_argument("--width", type=positive_int, default=512, metavar="W")
     g.add_argument("--height", type=positive_int, default=512, metavar="H")
-    g.add_argument("--eye", nargs=3, type=float, metavar=("X", "Y", "Z"))
+    g.add_argument("--view", metavar="NAME", choices=VIEW_NAMES,
+                   help=f"{', '.join(VIEW_NAMES)}: +z looks toward -z with +y up, +y and +x have +z up, iso looks "
+                        "from the (+1, +1, +1) diagonal; auto (default): the view whose orthographic silhouette of the "
+                        "mesh is largest. Each frames the whole mesh")
+    g.add_argument("--eye", nargs=3, type=float, metavar=("X", "Y", "Z"), help="the eye (instead of a view's)")
     g.add_argument("--center", nargs=3, type=float, metavar=("X", "Y", "Z"))
     g.add_argument("--up", nargs=3, type=float, metavar=("X", "Y", "Z"))
     proj = g.add_mutually_exclusive_group()
     proj.add_argument("--ortho", type=positive_float, metavar="HALF_HEIGHT",
                       help="orthographic, image spans +-HALF_HEIGHT vertically")
     proj.add_argument("--fov", type=float, metavar="DEGREES", help="perspective, vertical field of view")
+    g.add_argument("--azimuth", type=float, metavar="DEG", help="turn the eye DEG about the view's up vector "
+                   "(the verbs apply in this order, after the view)")
+    g.add_argument("--elevation", type=float, metavar="DEG", help="raise the eye DEG toward the up vector (the "
+                   "result clamped to +-89 degrees)")
+    g.add_argument("--zoom", type=positive_float, metavar="F", help="magnify F times")
     add_scheduler_arguments(r)
     g = r.add_argument_group("Output")
     g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
@@ -160,9 +170,36 @@ def cmd_devices(args) -> int:
     return 0
 
 
+def camera_from_args(args, tet):
+    """The camera of the command line: --eye (with --center/--up: the mesh's frame for what is missing) or
+    --view (default auto) framing the whole mesh, --center/--up/--ortho overriding the view's; then the
+    verbs --azimuth, --elevation, --zoom in that order."""
+    from .camera import Camera, default_camera
+
+    if args.eye is not None:
+        cam = default_camera(tet.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
+                             ortho=args.ortho, fov=args.fov)
+    else:
+        cam = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
+        given = {k: v for k, v in (("center", args.center), ("up", args.up), ("ortho", args.ortho)) if v is not None}
+        if given:
+            cam = Camera(**{**{k: getattr(cam, k) for k in ("eye", "center", "up", "width", "height", "ortho",
+                                                           "fov")}, **given})
+    if args.azimuth:
+        cam = cam.azimuth(args.azimuth)
+    if args.elevation:
+        cam = cam.elevation(args.elevation)
+    if args.zoom is not None:
+        cam = cam.zoom(args.zoom)
+    return cam
+
+
 def _check_camera_args(args) -> None:
     """Refuse a bad view before any loading: the same checks Camera makes, on what was given."""
     from .camera import Camera
+
+    if args.eye is not None and args.view is not None:
+        raise UsageError("--view and --eye both place the eye: give one")
 
     full = args.eye is not None and args.center is not None  # else the mesh decides the frame
     Camera(eye=args.eye if full else (0.0, 0.0, 1.0), center=args.center if full else (0.0, 0.0, 0.0),
@@ -174,7 +211,6 @@ def cmd_render(args) -> int:
     """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
     from . import api, output, progress
     from . import tf as tfmod
-    from .camera import default_camera
     from .device import open_device
     from .readers import load, notes
     from .schedulers import all_params
@@ -208,8 +244,7 @@ def cmd_render(args) -> int:
     for line in [*raw.info.get("warnings", []), *tet.warnings]:
         print(f"vfray: warning: {line}", file=sys.stderr)
     t2 = time.perf_counter()
-    camera = default_camera(tet.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
-                            ortho=args.ortho, fov=args.fov)
+    camera = camera_from_args(args, tet)
     tf = tfmod.load(args.tf) if args.tf else None
     if any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
         if args.tf:

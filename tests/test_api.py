@@ -82,17 +82,24 @@ def test_the_api_from_a_fresh_interpreter(tmp_path, device_spec):
         assert (tmp_path / name).stat().st_size > 0
 
 
-def test_defaults_are_the_command_lines(dev):
-    """render() with no camera or TF: the command line's default camera (512 x 512, the whole mesh), its
-    default TF, scheduler tile; the same image `vfray render` writes."""
+def test_defaults_are_the_command_lines(dev, device_spec, tmp_path):
+    """render() with no camera or TF: the command line's default camera (512 x 512, the 'auto' view of the
+    whole mesh), its default TF, scheduler tile; the same image `vfray render` writes."""
+    from vfray.cli import main
+    from vfray.output import read_exr
+
     pts, tets, s = _grid()
     mesh = vfray.Mesh.from_arrays(pts, tets, s)
     img = vfray.render(mesh, device=dev)
     assert img.rgba.shape == (512, 512, 4) and img.stats["scheduler"] == "tile"
-    assert img.stats["camera"] == vfray.api.default_camera(mesh.bounds, 512, 512).describe()
+    assert img.stats["camera"] == vfray.Camera.view(mesh).describe()
     tf = vfray.TransferFunction.default(mesh)
     again = vfray.render(mesh, tf=tf, device=dev)
     assert np.array_equal(img.rgba, again.rgba)
+    meshio.write(str(tmp_path / "grid.vtu"), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": s}))
+    assert main(["render", str(tmp_path / "grid.vtu"), "-o", str(tmp_path / "cli.exr"), "--device", device_spec,
+                 "--quiet"]) == 0
+    assert np.array_equal(read_exr(tmp_path / "cli.exr"), img.rgba)
 
 
 def test_a_meshio_mesh_and_a_png_for_jupyter(dev):
