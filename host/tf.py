@@ -156,7 +156,8 @@ def load(path) -> TransferFunction:
 
 
 def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
-    """An informative default: cool-to-warm colour over the 1st-99th percentile of VALUES (the
+    """The default until December 2026 (the study keeps its own copy: vfray.study.pinned), for tests that
+    want a TF with a body and bright tails: cool-to-warm colour over the 1st-99th percentile of VALUES (the
     mesh's scalars; the range when not given), and an extinction that rises with the percentile
     rank, so the rare high values glow through a faint body; optical depth about 6 across the
     mesh (`length_scale`, e.g. its diagonal) at the top."""
@@ -176,11 +177,16 @@ def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
 
 
 def default_for(mesh) -> TransferFunction:
-    """The command line's default for a TetMesh: default() over its scalars, optical depth about 6 across its
-    bounding-box diagonal; for uniform density (`--scalar constant`), grey with optical depth 3 across it."""
+    """The command line's default for a TetMesh: viridis over the scalar range (32 knots) and an opacity ramp
+    from 0 at the bottom, in ParaView's unit distance (the cell size: vfray.presets.unit_distance), to the
+    opacity that makes a ray through the mesh's mean chord absorb 90 % at the top (presets.default_top):
+    neither opaque nor empty. For uniform density (`--scalar constant`), grey with optical depth 3 across
+    the bounding-box diagonal."""
+    from . import presets
     from .readers.base import CONSTANT
 
     if mesh.scalar_name == CONSTANT:
         tau = 3.0 / max(float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), 1e-30)
         return from_dict({"color": [[0.0, 0.9, 0.9, 0.9]], "extinction": [[0.0, tau]]})
-    return default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.values)
+    color, ext = presets.preset(presets.DEFAULT_CMAP, mesh, top=presets.default_top(mesh))
+    return TransferFunction(color, ext)

@@ -82,3 +82,34 @@ def test_the_command_line_s_preset_options(tmp_path, capsys, device_spec):
     assert main(base + ["--tf", str(tfp), "--cmap", "plasma"]) == 2
     assert "--tf is a whole transfer function" in capsys.readouterr().err
     assert main(base + ["--unit-distance", "-1"]) == 2
+
+
+def test_the_default_tf_is_viridis_with_a_ramp_through_the_mean_chord():
+    """The default: viridis over the scalar range (32 knots), opacity 0 at the bottom rising, per ParaView's
+    unit distance D, to the top value that makes a ray through the mean chord absorb 90 %; the chord of a
+    plate 1 x 1 x 0.1 seen from +z (its default view) is 0.1."""
+    pts, tets = meshgen.grid_mesh(4, 4, 2)
+    pts[:, 2] *= 0.1
+    mesh = vfray.Mesh.from_arrays(pts, tets, pts[:, 0])
+    tm = mesh.prepared()
+    assert vfray.views.auto_view(tm) == "+z"
+    assert presets.mean_chord(tm) == pytest.approx(0.1, rel=0.03)
+    d = presets.unit_distance(tm)
+    top = presets.default_top(tm)
+    assert top == pytest.approx(1 - 0.1 ** (d / presets.mean_chord(tm)), rel=1e-12)
+    tf = vfray.TransferFunction.default(mesh)
+    np.testing.assert_allclose(tf.color, vfray.TransferFunction.preset("viridis", mesh).color)
+    np.testing.assert_allclose(tf.extinction, [[0.0, 0.0], [1.0, -np.log1p(-top) / d]], rtol=1e-12)
+    # through the chord at the top of the range: 90 % absorbed
+    assert 1 - np.exp(-tf.extinction[-1, 1] * presets.mean_chord(tm)) == pytest.approx(presets.DEFAULT_ALPHA)
+
+
+def test_default_renders_of_the_datasets_are_neither_opaque_nor_empty(dev):
+    """The issue's rule for a first picture, on the four datasets in their default view (96 x 96): at least a
+    third of the covered pixels have an alpha between 0.05 and 0.95."""
+    for name in ("blunt_fin", "lox_post", "combustor", "slac_pillbox"):
+        mesh = vfray.datasets.load(name)
+        a = vfray.render(mesh, vfray.Camera.view(mesh, "auto", 96, 96), device=dev).rgba[..., 3]
+        covered = a > 1e-4
+        mid = ((a >= 0.05) & (a <= 0.95) & covered).sum() / covered.sum()
+        assert covered.sum() > 100 and mid >= 1 / 3, (name, mid)   # the pillbox: a sliver 7 px wide

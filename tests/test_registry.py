@@ -73,6 +73,6 @@ def test_load_and_default_tf(data_dir):
     assert isinstance(public, vfray.Mesh) and public.scalar_name == "density" and public.points.dtype == np.float64
     mesh = datasets.load_prepared("blunt_fin", data_dir)
     assert mesh.counts["tets"] == 187_395 and mesh.scalar_name == "density"
-    a = tfmod.default_for(mesh).to_dict()
-    b = tfmod.default(mesh.scalar_range, float(np.linalg.norm(mesh.bounds[1] - mesh.bounds[0])), mesh.points[:, 3])
-    assert a == b.to_dict()
+    a = tfmod.default_for(mesh)   # viridis and an opacity ramp from 0 (tests/test_presets.py: its top)
+    np.testing.assert_array_equal(a.color, vfray.TransferFunction.preset("viridis", mesh).color)
+    assert a.extinction[:, 0].tolist() == list(mesh.scalar_range) and a.extinction[0, 1] == 0 < a.extinction[1, 1]
