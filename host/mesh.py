@@ -46,6 +46,9 @@ class TetMesh:
     warnings: list = field(default_factory=list)  # one line each, for the command line to print
     precision: Precision = SINGLE                  # what the arrays were rounded to and decided in
     cell_scalar: np.ndarray | None = None          # (m,) cell data: the scalar of each tet (points' s then 0)
+    # (n,) int64: the raw mesh's index of each point (unused points are dropped, so the raw point arrays of
+    # other names, e.g. the walls' velocity, reach these points through it); None: the points as given
+    point_ids: np.ndarray | None = None
 
     @property
     def values(self) -> np.ndarray:
@@ -391,6 +394,7 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         warnings=warnings,
         precision=prec,
         cell_scalar=None if cells is None else np.ascontiguousarray(cells, dtype=prec.dtype),
+        point_ids=np.flatnonzero(used),
     )
 
 
