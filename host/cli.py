@@ -131,6 +131,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the precision whose preparation and device memory to report")
     i.add_argument("--json", action="store_true", help="the same as JSON on stdout")
 
+    s = sub.add_parser("surface", help="the mesh's boundary, or its no-slip walls, as a triangle surface (trimesh)")
+    s.add_argument("mesh", metavar="MESH", help="a mesh file (any format `vfray render` reads)")
+    s.add_argument("--q", metavar="Q.bin", help="PLOT3D solution file for a PLOT3D grid")
+    s.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file (NetCDF) for a SLAC mesh")
+    s.add_argument("--scalar", metavar="NAME", help="the array `vfray render` would render: with --nan-policy drop, "
+                   "the cells dropped are the render's (default: none, the shape alone)")
+    s.add_argument("--time-step", type=int, metavar="K", help="Exodus II time step (default: the last)")
+    s.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
+    s.add_argument("--nan-policy", choices=("error", "drop"), default="error")
+    s.add_argument("--precision", choices=precision.CHOICES, default="single",
+                   help="the precision whose preparation (tet orientation) the triangles' winding follows")
+    s.add_argument("-o", "--output", metavar="OUT", required=True,
+                   help="the surface file: .ply, .stl, .obj, .off or .glb (by suffix)")
+    w = s.add_mutually_exclusive_group()
+    w.add_argument("--walls", action="store_true",
+                   help="only the no-slip walls: boundary faces whose three vertices have |velocity| <= 1e-6 of its "
+                        "largest (the point array velocity, else velocity_magnitude)")
+    w.add_argument("--walls-where", metavar="EXPR",
+                   help="only the boundary faces whose three vertices satisfy ARRAY<=VALUE (or >=, <, >, ==; ARRAY "
+                        "a point array, NAME:K a vector's component)")
+
     c = sub.add_parser("compare", help="scheduler comparison study (the paper's tables)")
     c.add_argument("rest", nargs=argparse.REMAINDER)
     return p
@@ -149,6 +170,29 @@ def cmd_info(args) -> int:
     d = info.describe(args.mesh, q=args.q, mode=args.mode, scalar=args.scalar, time_step=args.time_step,
                       weld=args.weld, nan_policy=args.nan_policy, precision=args.precision)
     print(json.dumps(d, indent=2) if args.json else info.text(d))
+    return 0
+
+
+def cmd_surface(args) -> int:
+    """`vfray surface`: surface.surface_for's triangles written by surface.export, and one line saying what."""
+    from . import api, output, surface
+    from .errors import MeshError
+    from .readers import CONSTANT, load
+
+    surface.file_type(args.output)   # an unknown suffix, a bad expression or folder fails before the mesh is read
+    if args.walls_where is not None:
+        surface.parse_where(args.walls_where)
+    output.check_writable(args.output)
+    raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
+    mesh = api.Mesh(raw, args.scalar or CONSTANT, weld=args.weld, nan_policy=args.nan_policy)
+    s = surface.surface_for(mesh, args.walls, args.walls_where, precision=args.precision)
+    if not len(s.triangles):
+        raise MeshError(f"no boundary face is on the walls ({s.rule.removeprefix('walls: ')}): nothing written",
+                        args.mesh)
+    surface.export(args.output, s.vertices, s.triangles)
+    c = surface.closure(s.vertices, s.triangles)
+    shape = "closed" if c["closed"] else f"open ({c['open_edges']:,} open edges)"
+    print(f"{args.output}: {c['faces']:,} faces, {c['vertices']:,} vertices, {shape}; {s.rule}")
     return 0
 
 
@@ -251,6 +295,8 @@ def main(argv=None) -> int:
             return cmd_devices(args)
         if args.command == "info":
             return cmd_info(args)
+        if args.command == "surface":
+            return cmd_surface(args)
         return cmd_render(args)
     except VfrayError as exc:
         if debug:

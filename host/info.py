@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import layout
+from . import layout, surface
 from . import precision as precisions
 
 
@@ -37,6 +37,7 @@ def describe(path, *, q=None, mode=None, scalar=None, time_step=None, weld=None,
         "cell_vectors": {k: int(v.shape[1]) for k, v in raw.cell_vectors.items()},
         "device_mesh_bytes": layout.device_mesh_bytes(c["points"], c["tets"], c["boundary_faces"], prec.real_bytes,
                                                       cell_data=tm.cell_scalar is not None),
+        "boundary": surface.check(tm),
         "notes": notes(raw), "warnings": [*raw.info.get("warnings", []), *tm.warnings],
     }
 
@@ -60,6 +61,16 @@ def _n(d: dict) -> str:
     return ", ".join(f"{v:,} {k}" for k, v in d.items()) or "none"
 
 
+def _boundary(b: dict) -> str:
+    """The boundary line: closed and wound as surface.closure() found, its volume against the tets'."""
+    closed = "closed" if b["closed"] else (f"not closed ({b['open_edges']:,} open edges, {b['nonmanifold_edges']:,} "
+                                           "on more than two faces)")
+    wound = ("consistently wound" if b["consistent"] else
+             f"not consistently wound ({b['misoriented_edges']:,} edges traversed unequally each way)")
+    return (f"{b['faces']:,} faces, {closed}, {wound}; encloses {b['volume']:.6g} (tets: {b['tets_volume']:.6g}, "
+            f"rel. diff {'–' if b['rel_diff'] is None else format(b['rel_diff'], '.2g')})")
+
+
 def text(d: dict) -> str:
     """DESCRIBE's dict as the lines `vfray info` prints."""
     lo, hi = np.asarray(d["bounds"])
@@ -81,6 +92,7 @@ def text(d: dict) -> str:
              f"{p['degenerate']:,} of zero volume kept, {p['dropped_cells']:,} cells dropped, "
              f"{p['unused_points']:,} unused points removed"
              + (f", {p['welded']:,} points welded" if p["welded"] else ""),
+             f"  boundary:  {_boundary(d['boundary'])}",
              f"  smallest edge: {d['min_edge_ratio']:.3g} of the extent" if d["min_edge_ratio"] is not None else
              "  smallest edge: –",
              f"  device memory ({d['precision']}): {mem['total']:,} bytes ({mem['total'] / max(p['tets'], 1):.1f} per "

@@ -1,12 +1,16 @@
 """The boundary and wall surfaces (vfray.surface): winding, closure and volume on grids whose answer is known, the
-no-slip walls of the PLOT3D datasets."""
+no-slip walls of the PLOT3D datasets, `vfray surface` end to end and the boundary line of `vfray info`."""
 
+import json
+
+import meshio
 import numpy as np
 import pytest
 import trimesh
 
 import meshgen
 from vfray import api, datasets, surface
+from vfray.cli import main
 from vfray.errors import MeshError, OutputError, UsageError
 from vfray.mesh import from_arrays
 from vfray.readers import Mesh as RawMesh
@@ -180,3 +184,68 @@ def test_surface_export_refuses_an_unknown_suffix(tmp_path):
         surface.export(tmp_path / "x.gltf", *surface.boundary(_tm(pts, tets)))
     surface.export(tmp_path / "x.GLB", *surface.boundary(_tm(pts, tets)))
     assert trimesh.load(tmp_path / "x.GLB", force="mesh", process=False).faces.shape == (12, 3)
+
+
+@pytest.fixture(scope="module")
+def small_vtu(tmp_path_factory):
+    pts, tets = meshgen.grid_mesh(3, 3, 3)
+    path = tmp_path_factory.mktemp("mesh") / "grid.vtu"
+    meshio.write(str(path), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": pts[:, 0]}))
+    return path
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("suffix", [".ply", ".obj", ".off"])
+def test_surface_command_writes_what_trimesh_reads_back(small_vtu, tmp_path, capsys, suffix):
+    out = tmp_path / f"b{suffix}"
+    code, text, err = run(["surface", small_vtu, "-o", out], capsys)
+    assert code == 0, err
+    assert text.strip() == f"{out}: 108 faces, 56 vertices, closed; boundary"
+    back = trimesh.load(out, process=False, force="mesh")
+    assert back.faces.shape == (108, 3) and back.vertices.shape == (56, 3)
+    assert back.is_watertight and abs(back.volume - 1) < 1e-6
+    assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]   # no temporary left beside it
+    code, text, err = run(["surface", small_vtu, "-o", out, "--walls-where", "f>=1"], capsys)
+    assert code == 0 and text.strip().endswith("18 faces, 16 vertices, open (12 open edges); walls: f >= 1"), err
+    assert trimesh.load(out, process=False, force="mesh").faces.shape == (18, 3)
+
+
+def test_surface_command_of_plot3d_walls(tmp_path, capsys):
+    p = datasets.paths("blunt_fin")
+    out = tmp_path / "walls.stl"
+    code, text, err = run(["surface", p["mesh"], "--q", p["q"], "--walls", "-o", out], capsys)
+    assert code == 0, err
+    assert text.startswith(f"{out}: 4,837 faces, 2,520 vertices, open") and "|velocity_magnitude| <= 1e-06" in text
+    assert trimesh.load(out, process=False, force="mesh").faces.shape == (4837, 3)
+
+
+@pytest.mark.parametrize("args, code, needle", [
+    (["-o", "{tmp}/b.vtk"], 1, "cannot write a surface as '.vtk'"),
+    (["-o", "{tmp}/b"], 1, "cannot write a surface as 'no suffix'"),
+    (["-o", "{tmp}/missing/b.ply"], 1, "output folder does not exist"),
+    (["-o", "{tmp}/b.ply", "--walls"], 1, "--walls-where ARRAY<=VALUE"),
+    (["-o", "{tmp}/b.ply", "--walls-where", "f<<1"], 2, "is not ARRAY<=VALUE"),
+    (["-o", "{tmp}/b.ply", "--walls-where", "g<=1"], 1, "unknown point array 'g'; available: f"),
+    (["-o", "{tmp}/b.ply", "--walls-where", "f<0"], 1, "no boundary face is on the walls (f < 0): nothing written"),
+    (["-o", "{tmp}/b.ply", "--walls", "--walls-where", "f<0"], 2, "not allowed with argument"),
+    ([], 2, "required: -o/--output"),
+])
+def test_surface_command_errors_are_one_line(small_vtu, tmp_path, capsys, args, code, needle):
+    got, out, err = run(["surface", small_vtu, *[a.format(tmp=tmp_path) for a in args]], capsys)
+    assert got == code and needle in err, err
+    assert len(err.strip().splitlines()) == 1 and not out and not list(tmp_path.iterdir())
+
+
+def test_info_reports_the_boundary(small_vtu, capsys):
+    code, text, err = run(["info", small_vtu], capsys)
+    assert code == 0, err
+    assert "  boundary:  108 faces, closed, consistently wound; encloses 1 (tets: 1, rel. diff " in text
+    code, out, _ = run(["info", small_vtu, "--json"], capsys)
+    b = json.loads(out)["boundary"]
+    assert b["closed"] and b["consistent"] and b["faces"] == 108 and abs(b["volume"] - 1) < 1e-12
+    assert b["rel_diff"] < 1e-12 and abs(b["tets_volume"] - 1) < 1e-12
