@@ -22,14 +22,23 @@
 #define VF_TF_ARGS __global const real *tf_s, __global const real4 *tf_v, int tf_K
 /* VF_AOV (only when an image asks for its AOVs, vfray.api): each fragment also keeps its cell steps, frag_n. */
 #ifdef VF_AOV
-#define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
-    __global real4 *frag_c, __global real *frag_z, __global int *frag_k, __global int *frag_n
+#define VF_FRAG_AOV_ARGS , __global int *frag_n
 #define VF_FRAG_AOV_SETUP fr.n = frag_n;
 #else
-#define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
-    __global real4 *frag_c, __global real *frag_z, __global int *frag_k
+#define VF_FRAG_AOV_ARGS
 #define VF_FRAG_AOV_SETUP
 #endif
+/* VF_SURFACE (opaque surfaces in the volume, vfray --surface): each pixel's first surface hit, a depth
+ * every ray stops at (vf_surface.cl writes it; +inf where no surface is hit). */
+#ifdef VF_SURFACE
+#define VF_FRAG_SURF_ARGS , __global const real *surf_t
+#define VF_FRAG_SURF_SETUP fr.surf_t = surf_t;
+#else
+#define VF_FRAG_SURF_ARGS
+#define VF_FRAG_SURF_SETUP
+#endif
+#define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
+    __global real4 *frag_c, __global real *frag_z, __global int *frag_k VF_FRAG_AOV_ARGS VF_FRAG_SURF_ARGS
 
 /* The fragment buffers: pixel p owns slots pix_off[p] .. + pix_count[p], filled in any order. */
 typedef struct {
@@ -41,6 +50,9 @@ typedef struct {
 #ifdef VF_AOV
     __global int *n;                 /* the fragment's cell steps (the `steps` AOV) */
 #endif
+#ifdef VF_SURFACE
+    __global const real *surf_t;     /* the pixel's first surface hit: the rays' far end */
+#endif
 } vf_frags;
 
 /* The structs a trace kernel passes down (m, tf, fr), from VF_MESH_ARGS, VF_TF_ARGS, VF_FRAG_ARGS. */
@@ -49,7 +61,7 @@ typedef struct {
     VF_MESH_CELL_SETUP                                                                      \
     vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;                                        \
     vf_frags fr; fr.count = pix_count; fr.off = pix_off; fr.fill = pix_fill;                \
-    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP
+    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP VF_FRAG_SURF_SETUP
 
 inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_entry, int b, const vf_acc *acc)
 {
@@ -70,7 +82,12 @@ inline int frag_trace(const vf_mesh *m, const vf_tf *tf, const vf_frags *fr, __c
                       const vf_ray *ray, int p, int b, __global int *stats VF_CACHE_PARAM)
 {
     vf_acc acc;
-    const real t_entry = tet_trace(m, tf, ray, cam->scale.z, b, &acc, stats VF_CACHE_ARG);
+#ifdef VF_SURFACE
+    const real tfar = fr->surf_t[p];
+#else
+    const real tfar = VF_INF;
+#endif
+    const real t_entry = tet_trace(m, tf, ray, cam->scale.z, tfar, b, &acc, stats VF_CACHE_ARG);
     frag_write(fr, stats, p, t_entry, b, &acc);
     return acc.steps;
 }

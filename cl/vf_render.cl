@@ -159,10 +159,17 @@ __kernel void offsets_write(int npix, int chunk, __global const int *pix_count, 
 #define VF_COMPOSITE_AOV_IN
 #define VF_COMPOSITE_AOV_OUT
 #endif
+/* VF_SURFACE: the pixel's surface colour (rgb, 1 where a surface is hit, else 0), composited behind the
+ * fragments, which ended at it (VTK's intermixed geometry). */
+#ifdef VF_SURFACE
+#define VF_COMPOSITE_SURF , __global const real4 *surf_c
+#else
+#define VF_COMPOSITE_SURF
+#endif
 __kernel void composite(int npix, __global const int *pix_count, __global const int *pix_off,
                         __global const int *pix_fill, __global const real4 *frag_c,
                         __global const real *frag_z, __global const int *frag_k VF_COMPOSITE_AOV_IN,
-                        __global real4 *image, __global int *stats VF_COMPOSITE_AOV_OUT)
+                        __global real4 *image, __global int *stats VF_COMPOSITE_AOV_OUT VF_COMPOSITE_SURF)
 {
     const int p = get_global_id(0);
     if (p >= npix) return;
@@ -195,6 +202,10 @@ __kernel void composite(int npix, __global const int *pix_count, __global const 
         T *= R(1.0) - f.w;
         lz = bz; lk = bk;
     }
+#ifdef VF_SURFACE
+    const real4 sc = surf_c[p];
+    if (sc.w > R(0.0)) { C += T * sc.xyz; alpha += T; }
+#endif
     image[p] = (real4)(C, alpha);
 #ifdef VF_AOV
     if (filled == 0) depth[p] = VF_INF;

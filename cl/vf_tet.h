@@ -176,6 +176,9 @@ typedef struct {
     real t_in, s_in;   /* depth and scalar where the ray entered T */
     real tmin;         /* clip depth (perspective: the eye), in the walk's depths */
     real t_entry;      /* depth where the ray entered the mesh: the fragment's compositing order */
+#ifdef VF_SURFACE
+    real tfar;         /* the first surface hit (vf_surface.cl) in the walk's depths: the walk ends there */
+#endif
     vf_acc acc;
 } vf_walk;
 
@@ -286,6 +289,16 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
                               w->t_in, w->s_in, &t_out, &s_out);
     }
     t_out = fmax(t_out, w->t_in);  /* rays are monotone; guards rounding on slivers */
+#ifdef VF_SURFACE
+    /* An opaque surface inside this tet: the segment ends at its hit, where the scalar is the tet's linear
+     * field between the segment's ends (exact: linear along the ray in a tet), and so does the walk. */
+    const bool at_surface = t_out >= w->tfar;
+    if (at_surface) {
+        const real f = t_out > w->t_in ? (w->tfar - w->t_in) / (t_out - w->t_in) : R(0.0);
+        s_out = w->s_in + f * (s_out - w->s_in);
+        t_out = w->tfar;
+    }
+#endif
     /* The next step's loads (the next tet's XOR, then its new vertex) are issued before this
      * segment's integral, whose arithmetic then runs while they are in flight: one ray's steps
      * are otherwise a chain of load -> decide -> integrate -> load.  On the boundary (n < 0)
@@ -310,6 +323,9 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
         acc->v = tf_at(&acc->iv, s_out);
     }
 #endif
+#ifdef VF_SURFACE
+    if (at_surface) return false;
+#endif
     if (acc->tau >= VF_TAU_STOP || n < 0) return false;
     /* the exit face becomes the entry face (A, B, C) := (X, Y, D) */
     w->A = X; w->B = Y; w->C = D;
@@ -322,13 +338,18 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     return true;
 }
 
-/* Trace one ray through the mesh from external face b to its end.  Returns the entry depth;
+/* Trace one ray through the mesh from external face b to its end (or to TFAR, with VF_SURFACE: the
+ * surface the ray hits first, in the ray's original depths).  Returns the entry depth;
  * acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
-VF_INLINE real tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, real tmin, int b,
+VF_INLINE real tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, real tmin, real tfar, int b,
                        vf_acc *acc, __global int *stats VF_CACHE_PARAM)
 {
     vf_walk w;
     walk_enter(&w, m, tf, ray0, tmin, b);
+#ifdef VF_SURFACE
+    w.tfar = ray0->projected ? tfar : tfar - w.t_entry;   /* perspective walks measure from their entry */
+    if (w.t_in < w.tfar)   /* else the surface hides this visit: an empty fragment */
+#endif
     while (walk_step(&w, m, tf, stats VF_CACHE_ARG)) {}
     *acc = w.acc;
     return w.t_entry;

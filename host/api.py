@@ -40,7 +40,7 @@ from .version import __version__
 DEFAULT_SIZE = 512          # the default camera's width and height (the command line's --width/--height)
 DEFAULT_SCHEDULER = "tile"
 # the options a render takes besides the scheduler's own parameters
-RENDER_OPTIONS = ("precision", "max_memory", "max_steps")
+RENDER_OPTIONS = ("precision", "max_memory", "max_steps", "surface", "surface_color", "walls", "walls_where")
 # Arbitrary output variables a render adds when asked (`aov=`, `--aov`), and their EXR channels: depth (FLOAT:
 # distance along the ray to the first entry into the mesh, from the eye, or from the eye's plane in orthographic
 # views; +inf where no ray enters), steps (UINT: cell steps per pixel), fragments (UINT: entries into the mesh).
@@ -327,7 +327,30 @@ class Renderer:
         camera = self.default_camera() if camera is None else camera
         if not isinstance(camera, Camera):
             raise UsageError(f"camera must be a vfray.Camera, not {type(camera).__name__}")
+        self.pipeline.set_surface(self._surface(opts))   # before the programs are built: VF_SURFACE
         return camera, as_tf(tf, self.tet_mesh), sched, _max_bytes(opts["max_memory"])
+
+    def _surface(self, opts):
+        """The opaque surface of a frame (geometry.Surface or None): SURFACE (files, arrays, trimesh objects)
+        and, with WALLS or WALLS_WHERE, the mesh's walls (vfray.surface), in SURFACE_COLOR; kept while the
+        same options come back, so that a Renderer's frames upload it once."""
+        from . import geometry
+
+        key = (repr(opts["surface"]), opts["surface_color"], bool(opts["walls"]), opts["walls_where"])
+        if getattr(self, "_surface_key", None) == key:
+            return self._surface_value
+        color = geometry.DEFAULT_COLOR if opts["surface_color"] is None else tuple(opts["surface_color"])
+        parts = [geometry.as_surface(opts["surface"], color)] if opts["surface"] is not None else []
+        if opts["walls"] or opts["walls_where"] is not None:
+            from . import surface as walls
+
+            if self.mesh is None:
+                raise UsageError("walls need the vfray.Mesh (its point arrays), not a prepared TetMesh")
+            w = walls.surface_for(self.mesh, walls=True, where=opts["walls_where"], precision=self.precision)
+            parts.append(geometry.Surface(w.vertices, w.triangles, color, (w.rule,)))
+        value = geometry.Surface.join(parts, color) if parts else None
+        self._surface_key, self._surface_value = key, value
+        return value
 
     def attributes(self, sched) -> dict:
         """The EXR header's attributes: the software and its version, the device, scheduler, mesh, scalar,

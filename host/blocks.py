@@ -92,6 +92,7 @@ class Budget:
     peak_frags: int = 0
     real_bytes: int = 4  # the kernels' reals: 8 with --precision double
     aov: bool = False    # the frame's AOVs: depth and steps per pixel on the device, steps per fragment
+    surface: bool = False  # opaque surfaces: per pixel a depth key, a triangle id, the hit depth and colour
 
     @property
     def pixel_bytes(self) -> tuple[int, int]:
@@ -99,7 +100,8 @@ class Budget:
         the device, and on the host those read back, the fragment count and the depth's world-unit copy."""
         extra = 4 * (self.real_bytes - 4)
         aov_device, aov_host = (self.real_bytes + 4, 2 * self.real_bytes + 8 + 4) if self.aov else (0, 0)
-        return PIXEL_BYTES + extra + aov_device, HOST_PIXEL_BYTES + extra + aov_host
+        surf = 4 + 4 + 5 * self.real_bytes if self.surface else 0
+        return PIXEL_BYTES + extra + aov_device + surf, HOST_PIXEL_BYTES + extra + aov_host
 
     @property
     def fragment_bytes(self) -> int:
@@ -142,17 +144,18 @@ class Budget:
 
 def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink_bytes: int = 0,
                 pool_bytes: int = 0, pool_pixels: int = 0, pool_frags: int = 0, real_bytes: int = 4,
-                aov: bool = False) -> Budget:
+                aov: bool = False, surface_bytes: int = 0) -> Budget:
     """The budget of one frame on DEVICE: MESH_BYTES of mesh on it, NV visible faces, SINK_BYTES held by
     whoever takes the bands, and the renderer's frame buffers as earlier frames left them (POOL_BYTES
     in all, room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them)."""
     total = int(max_bytes) if max_bytes is not None else default_budget(device)
     # a CPU device's buffers are resident host memory: the pool's are counted as the bands', not twice
     held = resident_bytes() - int(pool_bytes) if device.is_cpu else resident_bytes() + int(mesh_bytes)
-    return Budget(total=total, held=max(held, 0), fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes),
+    return Budget(total=total, held=max(held, 0), fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes)
+                  + int(surface_bytes),
                   device_limit=device.global_mem_bytes - int(mesh_bytes), alloc_limit=device.max_alloc_bytes,
                   peak_pixels=int(pool_pixels), peak_frags=int(pool_frags), real_bytes=int(real_bytes),
-                  aov=bool(aov))
+                  aov=bool(aov), surface=surface_bytes > 0)
 
 
 def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:

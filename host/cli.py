@@ -111,6 +111,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--elevation", type=float, metavar="DEG", help="raise the eye DEG toward the up vector (the "
                    "result clamped to +-89 degrees)")
     g.add_argument("--zoom", type=positive_float, metavar="F", help="magnify F times")
+    g = r.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
+    g.add_argument("--surface", action="append", metavar="FILE", help="a surface trimesh reads (STL, OBJ, PLY, OFF, "
+                   "glTF); may be given more than once")
+    g.add_argument("--surface-color", nargs=3, type=float, metavar=("R", "G", "B"), help="in [0, 1] (default: a "
+                   "light grey)")
+    g.add_argument("--walls", action="store_true", help="the mesh's no-slip walls: boundary faces whose vertices "
+                   "all have zero velocity (|velocity| <= 1e-6 of its maximum)")
+    g.add_argument("--walls-where", metavar="EXPR", help="the boundary faces whose three vertices satisfy EXPR, "
+                   "ARRAY<=VALUE (also >=, <, >, ==)")
     add_scheduler_arguments(r)
     g = r.add_argument_group("Output")
     g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
@@ -298,7 +307,8 @@ def cmd_render(args) -> int:
     renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)
     stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
                                     max_memory=args.max_memory, attributes={"vfray_mesh": str(args.mesh)},
-                                    aov=args.aov)
+                                    aov=args.aov, surface=args.surface, surface_color=args.surface_color,
+                                    walls=args.walls, walls_where=args.walls_where)
     stats["timings_s"].update(load=t1 - t0, preprocess=t2 - t1)
     stats["mesh_file"] = str(args.mesh)
 

@@ -102,10 +102,13 @@ class Fragments:
     k: object   # visible (external) face, an index into the bface table (depth ties)
     n: int      # fragments in the frame
     steps: object = None   # each fragment's cell steps (VF_AOV: the `steps` AOV), else None
+    surf_t: object = None  # each pixel's first surface hit, the rays' far end (VF_SURFACE), else None
 
-    def args(self) -> tuple:
+    def args(self, surface: bool = True) -> tuple:
+        """VF_FRAG_ARGS (SURFACE False: without the surface's depths, as the compositing takes them)."""
         base = (self.pix_count, self.pix_off, self.pix_fill, self.c, self.z, self.k)
-        return base if self.steps is None else base + (self.steps,)
+        base += () if self.steps is None else (self.steps,)
+        return base + ((self.surf_t,) if surface and self.surf_t is not None else ())
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -79,6 +79,7 @@ class _Band:
     timings: dict
     device_s: dict = dataclasses.field(default_factory=dict)
     launches: collections.Counter = dataclasses.field(default_factory=collections.Counter)
+    surf_c: object = None   # with a surface: its colour per pixel, composited behind the fragments
 
 
 class Pipeline:
@@ -133,6 +134,13 @@ class Pipeline:
         self.defines = {**packed.defines(), **self.precision.defines(), **cell, **(defines or {})}
         self.pool = BufferPool(device)
         self.aov = False   # set by plan(): whether the frame's programs keep what its AOVs need
+        self.surface = None   # a geometry.DeviceSurface while frames draw opaque surfaces (set_surface)
+
+    def set_surface(self, surface) -> None:
+        """Draw SURFACE (a geometry.Surface, or None) in the frames that follow; uploaded once per surface."""
+        from .geometry import DeviceSurface
+
+        self.surface = DeviceSurface.of(surface, self, self.surface)
 
     def camera_struct(self, camera: Camera) -> np.ndarray:
         return camera.device_struct(self.mesh.bounds, self.device_mesh.shift, self.precision)
@@ -145,7 +153,8 @@ class Pipeline:
     def program(self, source: str, defines: dict | None = None):
         before = len(kernels.BUILD_SECONDS)
         aov = {"VF_AOV": True} if self.aov else {}   # the frame being planned asks for its AOVs
-        prog = kernels.build(self.ctx, source, {**self.defines, **aov, **(defines or {})})
+        surf = {"VF_SURFACE": True} if self.surface is not None else {}
+        prog = kernels.build(self.ctx, source, {**self.defines, **aov, **surf, **(defines or {})})
         if len(kernels.BUILD_SECONDS) > before:
             self.build_seconds += list(kernels.BUILD_SECONDS.values())[-1]
         return prog
@@ -205,7 +214,8 @@ class Pipeline:
         budget = blocks.make_budget(self.device, self.device_mesh_bytes, nv, max_bytes, sink_bytes=sink_bytes,
                                     pool_bytes=self.pool.nbytes(), pool_pixels=pool.get("pix_count", 0) // 4,
                                     pool_frags=pool.get("frag_c", 0) // self.precision.vec4_bytes,
-                                    real_bytes=self.precision.real_bytes, aov=bool(aov))
+                                    real_bytes=self.precision.real_bytes, aov=bool(aov),
+                                    surface_bytes=0 if self.surface is None else self.surface.nbytes)
         planner = blocks.BandPlanner(budget, camera.width, camera.height,
                                      blocks.fragment_bound(bbox, camera.height))
         plan = FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,
@@ -292,6 +302,9 @@ class Pipeline:
         band = _Band(rows, scan, Work.empty(), {}, launcher, {"scan": t[1] - t[0]})
         if scan.frags is None:
             return band
+        if self.surface is not None:   # the rays' far ends: the surface's first hits
+            surf_t, band.surf_c = self.surface.hits(launcher, cam_buf, camera)
+            scan.frags = dataclasses.replace(scan.frags, surf_t=surf_t)
         frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=plan.mesh, tf=plan.tf,
                       frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
                       face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=plan.stats_buf,
@@ -307,7 +320,8 @@ class Pipeline:
         t0 = time.perf_counter()
         W = plan.camera.width
         npix = W * band.rows
-        image_buf, aov_bufs = self.compositing(band.launcher, band.scan.frags, npix, plan.stats_buf, plan.aov)
+        image_buf, aov_bufs = self.compositing(band.launcher, band.scan.frags, npix, plan.stats_buf, plan.aov,
+                                               band.surf_c)
         t1 = time.perf_counter()
         image = np.empty((band.rows, W, 4), self.precision.dtype)
         band.launcher.read("readback", image, image_buf)
@@ -434,14 +448,15 @@ class Pipeline:
         self.queue.finish()
         return work, sched_stats
 
-    def compositing(self, launcher, frags: Fragments, npix: int, stats_buf, aov: bool = False):
+    def compositing(self, launcher, frags: Fragments, npix: int, stats_buf, aov: bool = False, surf_c=None):
         """Each pixel's fragments sorted by depth and composited front to back (non-convex meshes); with AOV
         also the first entry's depth and the cell steps per pixel. Returns (image, (depth, steps) or None)."""
         image_buf = self.pool.pooled("image", self.precision.vec4_bytes * npix)
         out = (self.pool.pooled("aov_depth", self.precision.real_bytes * npix),
                self.pool.pooled("aov_steps", 4 * npix)) if aov else ()
         launcher.launch("composite", kernels.kernel(self.program("vf_render.cl"), "composite"), _round(npix, 64), 64,
-                        np.int32(npix), *frags.args(), image_buf, stats_buf, *out)
+                        np.int32(npix), *frags.args(surface=False), image_buf, stats_buf, *out,
+                        *(() if surf_c is None else (surf_c,)))
         self.queue.finish()
         return image_buf, (out or None)
 
