@@ -171,7 +171,8 @@ def _as_mesh(mesh) -> Mesh | TetMesh:
 
 
 def as_tf(tf, mesh: TetMesh) -> tfmod.TransferFunction:
-    """TF as a TransferFunction: one already, its dict, a JSON file's path, or None (the default)."""
+    """TF as a TransferFunction: one already, its dict, a JSON file's path (vfray's or a ParaView preset), or
+    None (the default)."""
     if tf is None:
         return tfmod.default_for(mesh)
     if isinstance(tf, tfmod.TransferFunction):
@@ -179,7 +180,7 @@ def as_tf(tf, mesh: TetMesh) -> tfmod.TransferFunction:
     if isinstance(tf, dict):
         return tfmod.from_dict(tf)
     if isinstance(tf, (str, os.PathLike)):
-        return tfmod.load(tf)
+        return tfmod.load(tf, mesh)   # MESH: a ParaView preset's unit distance and scalar range
     raise UsageError(f"tf must be a vfray.TransferFunction, its dict or a JSON file, not {type(tf).__name__}")
 
 

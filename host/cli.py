@@ -7,6 +7,7 @@ import os
 import pathlib
 import sys
 import time
+import warnings
 
 from . import precision
 from .args import Parser, positive_float, positive_int
@@ -35,7 +36,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--nan-policy", choices=("error", "drop"), default="error",
                    help="NaN/inf in points or scalars: refuse (default) or drop the cells touching them")
     g = p.add_argument_group("Transfer function")
-    g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]}')
+    g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]}, or a '
+                   "ParaView colormap preset (FILE.json#NAME picks one; --range and --unit-distance apply)")
     g.add_argument("--cmap", metavar="NAME", help="a matplotlib colormap over the range (at most 32 knots), "
                    "instead of --tf (default with --range/--opacity/--unit-distance: viridis)")
     g.add_argument("--range", nargs=2, type=float, metavar=("LO", "HI"), help="the colormap's and opacity's range "
@@ -210,10 +212,16 @@ def cmd_render(args) -> int:
     t2 = time.perf_counter()
     camera = default_camera(tet.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
                             ortho=args.ortho, fov=args.fov)
-    tf = tfmod.load(args.tf) if args.tf else None
-    if any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
-        if args.tf:
+    tf = None
+    if args.tf:   # --range and --unit-distance go with a ParaView preset (tf.load refuses them otherwise)
+        if args.cmap is not None or args.opacity is not None:
             raise UsageError("--tf is a whole transfer function: give it or --cmap/--range/--opacity/--unit-distance")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tf = tfmod.load(args.tf, tet, range=args.range, unit_distance=args.unit_distance)
+        for w in caught:
+            print(f"vfray: warning: {w.message}", file=sys.stderr)
+    elif any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
         tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
                                            args.unit_distance)
     renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
-import pathlib
 
 import numpy as np
 
-from .errors import TransferFunctionError
+from .errors import TransferFunctionError, UsageError
 
 # Cool-to-warm (Moreland 2009) colour map, sampled at 5 points.
 COOL_TO_WARM = [
@@ -63,9 +61,20 @@ class TransferFunction:
         return from_dict(data, where)
 
     @classmethod
-    def from_json(cls, path) -> TransferFunction:
-        """The same dict from a JSON file."""
-        return load(path)
+    def from_json(cls, path, mesh=None, *, range=None, unit_distance=None) -> TransferFunction:
+        """The same dict from a JSON file, or a ParaView preset file (see from_paraview; MESH, RANGE and
+        UNIT_DISTANCE are for those)."""
+        return load(path, mesh, range=range, unit_distance=unit_distance)
+
+    @classmethod
+    def from_paraview(cls, source, mesh=None, *, range=None, unit_distance=None, name=None) -> TransferFunction:
+        """A colormap preset exported from ParaView (its JSON preset format; vfray.paraview says how each part
+        maps): SOURCE a path (`presets.json#Name` picks a preset, else the first) or the parsed JSON. RANGE
+        (LO, HI) rescales the preset's x values onto it (default: used as they are); opacities o per
+        UNIT_DISTANCE (default: MESH's average cell size) become tau = -ln(1 - o) / D."""
+        from . import paraview
+
+        return cls(*paraview.load(source, mesh, range=range, unit_distance=unit_distance, name=name))
 
     @classmethod
     def preset(cls, name: str, mesh, range=None, opacity: str = "ramp", unit_distance: float | None = None
@@ -140,19 +149,19 @@ def from_dict(data, where: str = "transfer function") -> TransferFunction:
     return TransferFunction(color, ext)
 
 
-def load(path) -> TransferFunction:
-    path = pathlib.Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise TransferFunctionError(f"cannot read transfer function: {exc.strerror}", str(path)) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise TransferFunctionError(
-            f"transfer function is not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", str(path)
-        ) from None
-    return from_dict(data, str(path))
+def load(path, mesh=None, *, range=None, unit_distance=None) -> TransferFunction:
+    """A JSON file: vfray's {"color", "extinction"} as it is, or a ParaView preset (`FILE#NAME` picks one)
+    over MESH with RANGE and UNIT_DISTANCE (TransferFunction.from_paraview)."""
+    from . import paraview
+
+    data, where, name = paraview.read(path)
+    if paraview.is_preset(data):
+        return TransferFunction(*paraview.load(data, mesh, range=range, unit_distance=unit_distance, name=name,
+                                               where=where))
+    if name is not None or range is not None or unit_distance is not None:
+        raise UsageError("--range, --unit-distance and #NAME are for ParaView presets; a vfray transfer function "
+                         "holds tau and is used as it is", where)
+    return from_dict(data, where)
 
 
 def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
