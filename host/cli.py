@@ -7,6 +7,7 @@ import os
 import pathlib
 import sys
 import time
+import typing
 
 from . import precision
 from .args import Parser, positive_float, positive_int
@@ -207,12 +208,53 @@ def _check_camera_args(args) -> None:
            ortho=args.ortho if args.ortho is not None or args.fov is not None else 1.0, fov=args.fov)
 
 
-def cmd_render(args) -> int:
-    """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
-    from . import api, output, progress
+class Scene(typing.NamedTuple):
+    """What the scene arguments (add_scene_arguments) make: the device, the mesh as given and prepared, the
+    transfer function (None: the default), the Renderer holding the mesh, and the seconds of load and prepare."""
+
+    device: object
+    mesh: object
+    tet: object
+    tf: object
+    renderer: object
+    timings: dict
+
+
+def load_scene(args) -> Scene:
+    """The scene of `vfray render` and `vfray orbit`: the device opened (and checked for the precision) before
+    the mesh is read; the reader's notes and warnings printed as lines of the command."""
+    from . import api
     from . import tf as tfmod
     from .device import open_device
     from .readers import load, notes
+
+    device = open_device(args.device)
+    prec = precision.get(args.precision)
+    prec.check(device)   # before the mesh is read: a device without float64 fails at once
+
+    t0 = time.perf_counter()
+    raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
+    t1 = time.perf_counter()
+    mesh = api.Mesh(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy, cell_to_point=args.cell_to_point)
+    tet = mesh.prepared(prec, warn=False)   # its warnings are printed below, as lines of the command
+    for line in notes(raw):
+        _log(args, f"vfray: {line}")
+    for line in [*raw.info.get("warnings", []), *tet.warnings]:
+        print(f"vfray: warning: {line}", file=sys.stderr)
+    t2 = time.perf_counter()
+    tf = tfmod.load(args.tf) if args.tf else None
+    if any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
+        if args.tf:
+            raise UsageError("--tf is a whole transfer function: give it or --cmap/--range/--opacity/--unit-distance")
+        tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
+                                           args.unit_distance)
+    renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)
+    return Scene(device, mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
+
+
+def cmd_render(args) -> int:
+    """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
+    from . import api, output, progress
     from .schedulers import all_params
 
     if args.scheduler == "help":
@@ -230,32 +272,12 @@ def cmd_render(args) -> int:
     api.aov_names(args.aov)   # a wrong name fails before anything is loaded
     scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
     _check_camera_args(args)
-    device = open_device(args.device)
-    prec = precision.get(args.precision)
-    prec.check(device)   # before the mesh is read: a device without float64 fails at once
-
-    t0 = time.perf_counter()
-    raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
-    t1 = time.perf_counter()
-    mesh = api.Mesh(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy, cell_to_point=args.cell_to_point)
-    tet = mesh.prepared(prec, warn=False)   # its warnings are printed below, as lines of the command
-    for line in notes(raw):
-        _log(args, f"vfray: {line}")
-    for line in [*raw.info.get("warnings", []), *tet.warnings]:
-        print(f"vfray: warning: {line}", file=sys.stderr)
-    t2 = time.perf_counter()
+    device, _, tet, tf, renderer, timings = load_scene(args)
     camera = camera_from_args(args, tet)
-    tf = tfmod.load(args.tf) if args.tf else None
-    if any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
-        if args.tf:
-            raise UsageError("--tf is a whole transfer function: give it or --cmap/--range/--opacity/--unit-distance")
-        tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
-                                           args.unit_distance)
-    renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)
     stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
                                     max_memory=args.max_memory, attributes={"vfray_mesh": str(args.mesh)},
                                     aov=args.aov)
-    stats["timings_s"].update(load=t1 - t0, preprocess=t2 - t1)
+    stats["timings_s"].update(timings)
     stats["mesh_file"] = str(args.mesh)
 
     if args.stats:
