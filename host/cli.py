@@ -1,4 +1,4 @@
-"""The command line: `vfray render`, `vfray devices`, `vfray compare`."""
+"""The command line: `vfray render`, `vfray orbit`, `vfray devices`, `vfray info`, `vfray compare`."""
 
 from __future__ import annotations
 
@@ -83,6 +83,39 @@ def scheduler_from_args(args):
     return create(args.scheduler, **params)
 
 
+def add_orbit_parser(sub) -> None:
+    """`vfray orbit`: render's scene, view and scheduler flags, and the turntable's own."""
+    o = sub.add_parser("orbit", help="a turntable around a mesh: N frames (EXR + PNG), optionally a GIF or MP4")
+    o.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (any format `vfray render` reads)")
+    add_scene_arguments(o)
+    g = o.add_argument_group("Camera")
+    g.add_argument("--frames", type=positive_int, required=True, metavar="N",
+                   help="frames around the full circle; frame k is turned 360 k / N degrees")
+    g.add_argument("--width", type=positive_int, default=512, metavar="W")
+    g.add_argument("--height", type=positive_int, default=512, metavar="H")
+    g.add_argument("--view", metavar="NAME", choices=VIEW_NAMES, help="the base view, as in `vfray render` "
+                   "(default: auto); the orbit turns about its up vector")
+    g.add_argument("--fov", type=float, metavar="DEGREES", help="perspective, vertical field of view (default: "
+                   "orthographic)")
+    g.add_argument("--elevation", type=float, default=0.0, metavar="DEG", help="raise the eye DEG toward the up "
+                   "vector (clamped to +-89 degrees) for every frame")
+    g.add_argument("--azimuth", type=float, default=0.0, metavar="START", help="the first frame's turn, degrees")
+    g.add_argument("--zoom", type=positive_float, metavar="F", help="magnify F times")
+    add_scheduler_arguments(o)
+    g = o.add_argument_group("Output")
+    g.add_argument("-o", "--output", required=True, metavar="DIR", help="folder of frame_0000.exr, "
+                   "frame_0000.png, ... and orbit.json (made if missing); a folder holding the same orbit resumes it")
+    movie = g.add_mutually_exclusive_group()
+    movie.add_argument("--gif", metavar="ORBIT.gif", help="the frames as a GIF looping forever (vfray[movie])")
+    movie.add_argument("--mp4", metavar="ORBIT.mp4", help="the frames as an H.264 MP4 (vfray[movie]; an odd size "
+                       "gets a black column or row)")
+    g.add_argument("--fps", type=positive_float, default=24.0, metavar="F", help="the movie's frames per second "
+                   "(default 24)")
+    g.add_argument("--restart", action="store_true", help="render every frame anew, replacing the orbit in DIR")
+    g.add_argument("--max-memory", metavar="SIZE", help="memory a frame may hold (as for `vfray render`)")
+    g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -127,6 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--repeat", type=positive_int, default=0, metavar="N",
                    help="render N >= 1 times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+    add_orbit_parser(sub)
 
     sub.add_parser("devices", help="list OpenCL devices and the SPEC to pass to --device")
 
@@ -295,6 +330,30 @@ def cmd_render(args) -> int:
     return 0
 
 
+def cmd_orbit(args) -> int:
+    """`vfray orbit`: the library's orbit (vfray.orbit) with the command line's arguments."""
+    from . import api, progress
+    from .camera import Camera
+    from .movie import check
+    from .orbit import orbit
+    from .schedulers import all_params
+
+    progress.QUIET = args.quiet
+    scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
+    for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read
+        if getattr(args, kind):
+            check(kind, getattr(args, kind), args.fps, folder=args.output)
+    _, _, tet, tf, renderer, _ = load_scene(args)
+    camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
+    if args.zoom is not None:
+        camera = camera.zoom(args.zoom)
+    result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
+                   azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
+                   scheduler=scheduler, max_memory=args.max_memory, log=lambda line: _log(args, f"vfray: {line}"))
+    _log(args, f"vfray: {result.summary()}")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
@@ -308,12 +367,14 @@ def main(argv=None) -> int:
             return cmd_devices(args)
         if args.command == "info":
             return cmd_info(args)
+        if args.command == "orbit":
+            return cmd_orbit(args)
         return cmd_render(args)
     except VfrayError as exc:
         if debug:
             raise
         print(f"vfray: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("vfray: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:   # an orbit's says how far it got and how to resume
+        print(f"vfray: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
