@@ -85,6 +85,8 @@ def scheduler_from_args(args):
 
 def add_orbit_parser(sub) -> None:
     """`vfray orbit`: render's scene, view and scheduler flags, and the turntable's own."""
+    from .movie import DEFAULT_FPS
+
     o = sub.add_parser("orbit", help="a turntable around a mesh: N frames (EXR + PNG), optionally a GIF or MP4")
     o.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (any format `vfray render` reads)")
     add_scene_arguments(o)
@@ -109,8 +111,8 @@ def add_orbit_parser(sub) -> None:
     movie.add_argument("--gif", metavar="ORBIT.gif", help="the frames as a GIF looping forever (vfray[movie])")
     movie.add_argument("--mp4", metavar="ORBIT.mp4", help="the frames as an H.264 MP4 (vfray[movie]; an odd size "
                        "gets a black column or row)")
-    g.add_argument("--fps", type=positive_float, default=24.0, metavar="F", help="the movie's frames per second "
-                   "(default 24)")
+    g.add_argument("--fps", type=positive_float, default=DEFAULT_FPS, metavar="F", help="the movie's frames per "
+                   f"second (default {DEFAULT_FPS:g})")
     g.add_argument("--restart", action="store_true", help="render every frame anew, replacing the orbit in DIR")
     g.add_argument("--max-memory", metavar="SIZE", help="memory a frame may hold (as for `vfray render`)")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")

@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from . import output, progress
+from . import movie, output, progress
 from .api import Renderer, as_tf, split_options
 from .camera import Camera
 from .errors import OutputError, UsageError
@@ -173,8 +173,6 @@ class Orbit:
 
     def movie(self, kind: str, path, fps: float) -> pathlib.Path:
         """The frames' PNGs as a GIF or an MP4 (vfray.movie) at PATH."""
-        from . import movie
-
         missing = [k for k in range(self.n) if not self.done(k)]
         if missing:
             raise OutputError(f"{len(missing)} frame(s) missing for the {kind.upper()}", str(self.paths(missing[0])[1]))
@@ -202,16 +200,14 @@ class OrbitResult:
 
 
 def orbit(mesh, directory, frames: int, *, camera: Camera | None = None, tf=None, elevation: float = 0.0,
-          azimuth: float = 0.0, device=None, gif=None, mp4=None, fps: float | None = None, restart: bool = False,
+          azimuth: float = 0.0, device=None, gif=None, mp4=None, fps: float = movie.DEFAULT_FPS, restart: bool = False,
           scheduler=None, log=None, **options) -> OrbitResult:
     """FRAMES frames around MESH (a vfray.Mesh, or a vfray.Renderer holding one: then no DEVICE) into
     DIRECTORY: frame_0000.exr and .png, ...; CAMERA is the base (default: the 'auto' view at 512 x 512), raised
     by ELEVATION degrees, and frame k is turned AZIMUTH + 360 k / FRAMES degrees about its up. A directory
     holding the same orbit resumes it (RESTART: renders it anew); GIF and MP4 name movies of the frames at FPS
-    (default 24; needs vfray[movie]). LOG takes one-line notes (None: none). OPTIONS as vfray.render's."""
-    from . import movie
-
-    fps = movie.DEFAULT_FPS if fps is None else float(fps)
+    (needs vfray[movie]). LOG takes one-line notes (None: none). OPTIONS as vfray.render's."""
+    fps = float(fps)
     movies = [(kind, path) for kind, path in zip(MOVIES, (gif, mp4)) if path is not None]
     for kind, path in movies:   # a missing extra or an unwritable path fails before any frame
         movie.check(kind, path, fps, folder=directory)
