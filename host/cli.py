@@ -1,4 +1,4 @@
-"""The command line: `vfray render`, `vfray devices`, `vfray compare`."""
+"""The command line: `vfray render`, `vfray orbit`, `vfray devices`, `vfray info`, `vfray compare`."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import os
 import pathlib
 import sys
 import time
+import typing
 import warnings
 
 from . import precision
@@ -57,6 +58,25 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                         "for meshes whose smallest cells float32 cannot hold (a warning at load says so)")
 
 
+def add_surface_arguments(p: argparse.ArgumentParser) -> None:
+    """Opaque surfaces drawn in the volume (vfray.geometry): render and orbit."""
+    g = p.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
+    g.add_argument("--surface", action="append", metavar="FILE", help="a surface trimesh reads (STL, OBJ, PLY, OFF, "
+                   "glTF); may be given more than once")
+    g.add_argument("--surface-color", nargs=3, type=float, metavar=("R", "G", "B"), help="in [0, 1] (default: a "
+                   "light grey)")
+    g.add_argument("--walls", action="store_true", help="the mesh's no-slip walls: boundary faces whose vertices "
+                   "all have zero velocity (|velocity| <= 1e-6 of its maximum)")
+    g.add_argument("--walls-where", metavar="EXPR", help="the boundary faces whose three vertices satisfy EXPR, "
+                   "ARRAY<=VALUE (also >=, <, >, ==)")
+
+
+def surface_options(args) -> dict:
+    """The render options of add_surface_arguments' flags."""
+    return {"surface": args.surface, "surface_color": args.surface_color, "walls": args.walls,
+            "walls_where": args.walls_where}
+
+
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
     """`--scheduler` and one flag per scheduler parameter, generated from the registry's parameter tables."""
     from .schedulers import all_params, names
@@ -82,6 +102,42 @@ def scheduler_from_args(args):
 
     params = {k: getattr(args, k) for k in all_params() if getattr(args, k, None) is not None}
     return create(args.scheduler, **params)
+
+
+def add_orbit_parser(sub) -> None:
+    """`vfray orbit`: render's scene, view and scheduler flags, and the turntable's own."""
+    from .movie import DEFAULT_FPS
+
+    o = sub.add_parser("orbit", help="a turntable around a mesh: N frames (EXR + PNG), optionally a GIF or MP4")
+    o.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (any format `vfray render` reads)")
+    add_scene_arguments(o)
+    g = o.add_argument_group("Camera")
+    g.add_argument("--frames", type=positive_int, required=True, metavar="N",
+                   help="frames around the full circle; frame k is turned 360 k / N degrees")
+    g.add_argument("--width", type=positive_int, default=512, metavar="W")
+    g.add_argument("--height", type=positive_int, default=512, metavar="H")
+    g.add_argument("--view", metavar="NAME", choices=VIEW_NAMES, help="the base view, as in `vfray render` "
+                   "(default: auto); the orbit turns about its up vector")
+    g.add_argument("--fov", type=float, metavar="DEGREES", help="perspective, vertical field of view (default: "
+                   "orthographic)")
+    g.add_argument("--elevation", type=float, default=0.0, metavar="DEG", help="raise the eye DEG toward the up "
+                   "vector (clamped to +-89 degrees) for every frame")
+    g.add_argument("--azimuth", type=float, default=0.0, metavar="START", help="the first frame's turn, degrees")
+    g.add_argument("--zoom", type=positive_float, metavar="F", help="magnify F times")
+    add_surface_arguments(o)
+    add_scheduler_arguments(o)
+    g = o.add_argument_group("Output")
+    g.add_argument("-o", "--output", required=True, metavar="DIR", help="folder of frame_0000.exr, "
+                   "frame_0000.png, ... and orbit.json (made if missing); a folder holding the same orbit resumes it")
+    movie = g.add_mutually_exclusive_group()
+    movie.add_argument("--gif", metavar="ORBIT.gif", help="the frames as a GIF looping forever (vfray[movie])")
+    movie.add_argument("--mp4", metavar="ORBIT.mp4", help="the frames as an H.264 MP4 (vfray[movie]; an odd size "
+                       "gets a black column or row)")
+    g.add_argument("--fps", type=positive_float, default=DEFAULT_FPS, metavar="F", help="the movie's frames per "
+                   f"second (default {DEFAULT_FPS:g})")
+    g.add_argument("--restart", action="store_true", help="render every frame anew, replacing the orbit in DIR")
+    g.add_argument("--max-memory", metavar="SIZE", help="memory a frame may hold (as for `vfray render`)")
+    g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -113,15 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--elevation", type=float, metavar="DEG", help="raise the eye DEG toward the up vector (the "
                    "result clamped to +-89 degrees)")
     g.add_argument("--zoom", type=positive_float, metavar="F", help="magnify F times")
-    g = r.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
-    g.add_argument("--surface", action="append", metavar="FILE", help="a surface trimesh reads (STL, OBJ, PLY, OFF, "
-                   "glTF); may be given more than once")
-    g.add_argument("--surface-color", nargs=3, type=float, metavar=("R", "G", "B"), help="in [0, 1] (default: a "
-                   "light grey)")
-    g.add_argument("--walls", action="store_true", help="the mesh's no-slip walls: boundary faces whose vertices "
-                   "all have zero velocity (|velocity| <= 1e-6 of its maximum)")
-    g.add_argument("--walls-where", metavar="EXPR", help="the boundary faces whose three vertices satisfy EXPR, "
-                   "ARRAY<=VALUE (also >=, <, >, ==)")
+    add_surface_arguments(r)
     add_scheduler_arguments(r)
     g = r.add_argument_group("Output")
     g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
@@ -137,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--repeat", type=positive_int, default=0, metavar="N",
                    help="render N >= 1 times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+
+    add_orbit_parser(sub)
 
     sub.add_parser("devices", help="list OpenCL devices and the SPEC to pass to --device")
 
@@ -262,12 +312,59 @@ def _check_camera_args(args) -> None:
            ortho=args.ortho if args.ortho is not None or args.fov is not None else 1.0, fov=args.fov)
 
 
-def cmd_render(args) -> int:
-    """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
-    from . import api, output, progress
+class Scene(typing.NamedTuple):
+    """What the scene arguments (add_scene_arguments) make: the device, the mesh as given and prepared, the
+    transfer function (None: the default), the Renderer holding the mesh, and the seconds of load and prepare."""
+
+    device: object
+    mesh: object
+    tet: object
+    tf: object
+    renderer: object
+    timings: dict
+
+
+def load_scene(args) -> Scene:
+    """The scene of `vfray render` and `vfray orbit`: the device opened (and checked for the precision) before
+    the mesh is read; the reader's notes and warnings printed as lines of the command."""
+    from . import api
     from . import tf as tfmod
     from .device import open_device
     from .readers import load, notes
+
+    device = open_device(args.device)
+    prec = precision.get(args.precision)
+    prec.check(device)   # before the mesh is read: a device without float64 fails at once
+
+    t0 = time.perf_counter()
+    raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
+    t1 = time.perf_counter()
+    mesh = api.Mesh(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy, cell_to_point=args.cell_to_point)
+    tet = mesh.prepared(prec, warn=False)   # its warnings are printed below, as lines of the command
+    for line in notes(raw):
+        _log(args, f"vfray: {line}")
+    for line in [*raw.info.get("warnings", []), *tet.warnings]:
+        print(f"vfray: warning: {line}", file=sys.stderr)
+    t2 = time.perf_counter()
+    tf = None
+    if args.tf:   # --range and --unit-distance go with a ParaView preset (tf.load refuses them otherwise)
+        if args.cmap is not None or args.opacity is not None:
+            raise UsageError("--tf is a whole transfer function: give it or --cmap/--range/--opacity/--unit-distance")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tf = tfmod.load(args.tf, tet, range=args.range, unit_distance=args.unit_distance)
+        for w in caught:
+            print(f"vfray: warning: {w.message}", file=sys.stderr)
+    elif any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
+        tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
+                                           args.unit_distance)
+    renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)
+    return Scene(device, mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
+
+
+def cmd_render(args) -> int:
+    """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
+    from . import api, output, progress
     from .schedulers import all_params
 
     if args.scheduler == "help":
@@ -285,39 +382,12 @@ def cmd_render(args) -> int:
     api.aov_names(args.aov)   # a wrong name fails before anything is loaded
     scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
     _check_camera_args(args)
-    device = open_device(args.device)
-    prec = precision.get(args.precision)
-    prec.check(device)   # before the mesh is read: a device without float64 fails at once
-
-    t0 = time.perf_counter()
-    raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
-    t1 = time.perf_counter()
-    mesh = api.Mesh(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy, cell_to_point=args.cell_to_point)
-    tet = mesh.prepared(prec, warn=False)   # its warnings are printed below, as lines of the command
-    for line in notes(raw):
-        _log(args, f"vfray: {line}")
-    for line in [*raw.info.get("warnings", []), *tet.warnings]:
-        print(f"vfray: warning: {line}", file=sys.stderr)
-    t2 = time.perf_counter()
+    device, _, tet, tf, renderer, timings = load_scene(args)
     camera = camera_from_args(args, tet)
-    tf = None
-    if args.tf:   # --range and --unit-distance go with a ParaView preset (tf.load refuses them otherwise)
-        if args.cmap is not None or args.opacity is not None:
-            raise UsageError("--tf is a whole transfer function: give it or --cmap/--range/--opacity/--unit-distance")
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            tf = tfmod.load(args.tf, tet, range=args.range, unit_distance=args.unit_distance)
-        for w in caught:
-            print(f"vfray: warning: {w.message}", file=sys.stderr)
-    elif any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
-        tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
-                                           args.unit_distance)
-    renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)
     stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
                                     max_memory=args.max_memory, attributes={"vfray_mesh": str(args.mesh)},
-                                    aov=args.aov, surface=args.surface, surface_color=args.surface_color,
-                                    walls=args.walls, walls_where=args.walls_where)
-    stats["timings_s"].update(load=t1 - t0, preprocess=t2 - t1)
+                                    aov=args.aov, **surface_options(args))
+    stats["timings_s"].update(timings)
     stats["mesh_file"] = str(args.mesh)
 
     if args.stats:
@@ -332,6 +402,31 @@ def cmd_render(args) -> int:
     _log(args, f"vfray: {out} {camera.width}x{camera.height} on {device.name}, {scheduler.label()}: "
                f"traverse {ts['traverse']:.3f} s, total {ts['total']:.3f} s, {stats['rays']} rays, "
                f"{stats['cell_steps']} cell steps ({stats['steps_per_s'] / 1e6:.1f} M/s)")
+    return 0
+
+
+def cmd_orbit(args) -> int:
+    """`vfray orbit`: the library's orbit (vfray.orbit) with the command line's arguments."""
+    from . import api, progress
+    from .camera import Camera
+    from .movie import check
+    from .orbit import orbit
+    from .schedulers import all_params
+
+    progress.QUIET = args.quiet
+    scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
+    for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read
+        if getattr(args, kind):
+            check(kind, getattr(args, kind), args.fps, folder=args.output)
+    _, _, tet, tf, renderer, _ = load_scene(args)
+    camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
+    if args.zoom is not None:
+        camera = camera.zoom(args.zoom)
+    result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
+                   azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
+                   scheduler=scheduler, max_memory=args.max_memory, log=lambda line: _log(args, f"vfray: {line}"),
+                   **surface_options(args))
+    _log(args, f"vfray: {result.summary()}")
     return 0
 
 
@@ -350,12 +445,14 @@ def main(argv=None) -> int:
             return cmd_info(args)
         if args.command == "surface":
             return cmd_surface(args)
+        if args.command == "orbit":
+            return cmd_orbit(args)
         return cmd_render(args)
     except VfrayError as exc:
         if debug:
             raise
         print(f"vfray: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("vfray: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:   # an orbit's says how far it got and how to resume
+        print(f"vfray: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
