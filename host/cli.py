@@ -430,6 +430,17 @@ def cmd_orbit(args) -> int:
     return 0
 
 
+def _joined_views(argv: list) -> list:
+    """`--view -x` as `--view=-x`: argparse would take the negative views' names for options."""
+    out = []
+    for a in argv:
+        if out and out[-1] == "--view" and a in ("-x", "-y", "-z"):
+            out[-1] = f"--view={a}"
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
@@ -438,7 +449,7 @@ def main(argv=None) -> int:
             from .study import main as compare_main
 
             return compare_main(argv[1:])
-        args = build_parser().parse_args(argv)
+        args = build_parser().parse_args(_joined_views(argv))
         if args.command == "devices":
             return cmd_devices(args)
         if args.command == "info":

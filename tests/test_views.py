@@ -123,6 +123,9 @@ def test_command_line_views_and_verbs(tmp_path, dev, device_spec):
     cam = Camera.view(mesh, "+x", 24, 20).azimuth(30).elevation(20).zoom(1.5)
     img = vfray.render(mesh, cam, device=dev)
     assert img.rgba.any() and np.array_equal(read_exr(tmp_path / "a.exr"), img.rgba)
+    assert main(args + ["-o", str(tmp_path / "n.exr"), "--view", "-x"]) == 0   # not taken for an option
+    np.testing.assert_array_equal(read_exr(tmp_path / "n.exr"),
+                                  vfray.render(mesh, Camera.view(mesh, "-x", 24, 20), device=dev).rgba)
     assert main(args + ["-o", str(tmp_path / "b.exr"), "--view", "+x", "--eye", "1", "2", "3"]) == 2
     assert main(args + ["-o", str(tmp_path / "c.exr"), "--view", "top"]) == 2
     assert not (tmp_path / "b.exr").exists() and not (tmp_path / "c.exr").exists()
