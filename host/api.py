@@ -293,22 +293,26 @@ class Renderer:
     re-upload. MAX_STEPS bounds a ray's cell steps (default: the number of tets)."""
 
     def __init__(self, mesh, device=None, *, precision=None, max_steps: int | None = None):
-        from .device import Device, open_device
-        from .pipeline import Pipeline
+        from . import distribute
+        from .device import Device, open_devices
 
         mesh = _as_mesh(mesh)
-        self.device = device if isinstance(device, Device) else open_device(device)
+        devices = ([device] if isinstance(device, Device) else list(device) if isinstance(device, (list, tuple))
+                   else open_devices(device))
+        self.device = devices[0]
         if isinstance(mesh, TetMesh):
             if precision is not None and precisions.get(precision) != mesh.precision:
                 raise UsageError(f"the mesh was prepared in {mesh.precision.name} precision, not {precision}")
             self.mesh, self.tet_mesh = None, mesh
         else:
             prec = precisions.get(precision)
-            prec.check(self.device)   # before preparing: a device without float64 fails at once
+            for d in devices:
+                prec.check(d)   # before preparing: a device without float64 fails at once
             self.mesh, self.tet_mesh = mesh, mesh.prepared(prec)
         if max_steps is not None and not int(max_steps) > 0:
             raise UsageError("max_steps must be positive", str(max_steps))
-        self.pipeline = Pipeline(self.tet_mesh, self.device, max_steps=max_steps)
+        self.pipelines = distribute.pipelines_for(self.tet_mesh, devices, max_steps)
+        self.pipeline = self.pipelines[0]
 
     @property
     def precision(self):
@@ -328,7 +332,9 @@ class Renderer:
         camera = self.default_camera() if camera is None else camera
         if not isinstance(camera, Camera):
             raise UsageError(f"camera must be a vfray.Camera, not {type(camera).__name__}")
-        self.pipeline.set_surface(self._surface(opts))   # before the programs are built: VF_SURFACE
+        surface = self._surface(opts)
+        for p in self.pipelines:
+            p.set_surface(surface)   # before the programs are built: VF_SURFACE
         return camera, as_tf(tf, self.tet_mesh), sched, _max_bytes(opts["max_memory"])
 
     def _surface(self, opts):
@@ -379,13 +385,26 @@ class Renderer:
         output variables to add (AOVS: depth, steps, fragments)."""
         camera, tf, sched, max_bytes = self._frame(camera, tf, scheduler, options)
         names = aov_names(aov)
-        self.pipeline.aov = bool(names)
-        build_s = self.pipeline.warm_build(sched)
-        res = self.pipeline.render(camera, tf, sched, max_bytes=max_bytes, aov=bool(names))
-        res.stats["timings_s"]["build"] = build_s
-        extra = {a: res.aovs[a] for a in names}
+        build_s = self._build(sched, bool(names))
+        if len(self.pipelines) > 1:
+            from .distribute import render_image
+
+            image, stats, aovs = render_image(self.pipelines, camera, tf, sched, max_bytes=max_bytes, aov=bool(names))
+        else:
+            res = self.pipeline.render(camera, tf, sched, max_bytes=max_bytes, aov=bool(names))
+            image, stats, aovs = res.image, res.stats, res.aovs
+        stats["timings_s"]["build"] = build_s
+        extra = {a: aovs[a] for a in names}
         attrs = {**self.attributes(sched), **({"vfray_aov": ",".join(names)} if names else {})}
-        return Image(res.image, self.frame_stats(res.stats, camera, sched), attrs, **extra)
+        return Image(image, self.frame_stats(stats, camera, sched), attrs, **extra)
+
+    def _build(self, sched, aov: bool) -> float:
+        """Every device's programs for SCHED (with or without the AOVs' kernels); the seconds spent building."""
+        seconds = 0.0
+        for p in self.pipelines:
+            p.aov = aov
+            seconds += p.warm_build(sched)
+        return seconds
 
     def render_to_file(self, path, camera: Camera | None = None, tf=None, *, preview=None, repeat: int = 0,
                        attributes: dict | None = None, scheduler=None, aov=(), **options) -> dict:
@@ -395,19 +414,29 @@ class Renderer:
         AOVS. Returns the stats."""
         camera, tf, sched, max_bytes = self._frame(camera, tf, scheduler, options)
         names = aov_names(aov)
-        self.pipeline.aov = bool(names)
         if not int(repeat) >= 0:
             raise UsageError("repeat must be >= 0", str(repeat))
         for p in (path, preview):
             if p:
                 output.check_writable(p)
-        build_s = self.pipeline.warm_build(sched)
+        build_s = self._build(sched, bool(names))
+        many = len(self.pipelines) > 1
+        if many:
+            from .distribute import render_frame, schedulers_for
+
+            scheds = schedulers_for(sched, len(self.pipelines))
+
+            def frame(sink, aov=False):   # the devices share the blocks (vfray.distribute)
+                return render_frame(self.pipelines, camera, tf, scheds, sink, max_bytes=max_bytes, aov=aov)
         runs = []
         for _ in range(int(repeat)):   # a warm-up and the timed runs but the last, their images not kept
+            if many:
+                runs.append(frame(_discard))
+                continue
             plan = self.pipeline.plan(camera, tf, sched, max_bytes)
             runs.append(self.pipeline.render_bands(plan, _discard, keep_work=False).stats)
         # the plan refuses a budget too small for any band before an output file exists
-        plan = self.pipeline.plan(camera, tf, sched, max_bytes, aov=bool(names))
+        plan = None if many else self.pipeline.plan(camera, tf, sched, max_bytes, aov=bool(names))
         attrs = {**self.attributes(sched), **(attributes or {})}
         if names:
             attrs["vfray_aov"] = ",".join(names)
@@ -418,11 +447,11 @@ class Renderer:
 
         with output.ImageStreams(path, camera.width, camera.height, attrs, png=preview, extra=extra) as streams:
             sink = _TimedSink(write)
-            result = self.pipeline.render_bands(plan, sink, keep_work=False)
-        result.stats["timings_s"]["total"] -= sink.seconds   # the writers' time: reported on its own
+            last = frame(sink, bool(names)) if many else self.pipeline.render_bands(plan, sink, keep_work=False).stats
+        last["timings_s"]["total"] -= sink.seconds   # the writers' time: reported on its own
         if runs:
-            runs = runs[1:] + [result.stats]
-        stats = median_stats(runs) if runs else result.stats
+            runs = runs[1:] + [last]
+        stats = median_stats(runs) if runs else last
         stats["timings_s"].update(build=build_s, write=sink.seconds)
         return self.frame_stats(stats, camera, sched)
 

@@ -93,6 +93,7 @@ class Budget:
     real_bytes: int = 4  # the kernels' reals: 8 with --precision double
     aov: bool = False    # the frame's AOVs: depth and steps per pixel on the device, steps per fragment
     surface: bool = False  # opaque surfaces: per pixel a depth key, a triangle id, the hit depth and colour
+    workers: int = 1     # devices of one process rendering bands at once (vfray.distribute): each gets a share
 
     @property
     def pixel_bytes(self) -> tuple[int, int]:
@@ -110,7 +111,7 @@ class Budget:
 
     @property
     def available(self) -> int:
-        return self.total - self.held - self.fixed
+        return (self.total - self.held - self.fixed) // self.workers
 
     def device_bytes(self, width: int, rows, frags) -> np.ndarray:
         npix = np.maximum(np.asarray(rows, np.int64) * width, self.peak_pixels)
@@ -144,7 +145,7 @@ class Budget:
 
 def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink_bytes: int = 0,
                 pool_bytes: int = 0, pool_pixels: int = 0, pool_frags: int = 0, real_bytes: int = 4,
-                aov: bool = False, surface_bytes: int = 0) -> Budget:
+                aov: bool = False, surface_bytes: int = 0, workers: int = 1) -> Budget:
     """The budget of one frame on DEVICE: MESH_BYTES of mesh on it, NV visible faces, SINK_BYTES held by
     whoever takes the bands, and the renderer's frame buffers as earlier frames left them (POOL_BYTES
     in all, room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them)."""
@@ -155,7 +156,7 @@ def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink
                   + int(surface_bytes),
                   device_limit=device.global_mem_bytes - int(mesh_bytes), alloc_limit=device.max_alloc_bytes,
                   peak_pixels=int(pool_pixels), peak_frags=int(pool_frags), real_bytes=int(real_bytes),
-                  aov=bool(aov), surface=surface_bytes > 0)
+                  aov=bool(aov), surface=surface_bytes > 0, workers=max(int(workers), 1))
 
 
 def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:

@@ -50,7 +50,9 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    "absorbs the fraction o (ParaView's scalar opacity unit distance; default: the average cell size)")
     g = p.add_argument_group("Device")
     g.add_argument("--device", metavar="SPEC",
-                   help="OpenCL device: P:D index or a name substring (see `vfray devices`)")
+                   help="OpenCL device: P:D index or a name substring (see `vfray devices`); a comma-separated list "
+                        "shares the frame's image blocks between devices (a SPEC named twice: another queue on it), "
+                        "`all` every device")
     g.add_argument("--max-steps", type=positive_int, metavar="N",
                    help="step bound per ray segment (default: number of tets)")
     g.add_argument("--precision", choices=precision.CHOICES, default="single",
@@ -329,12 +331,13 @@ def load_scene(args) -> Scene:
     the mesh is read; the reader's notes and warnings printed as lines of the command."""
     from . import api
     from . import tf as tfmod
-    from .device import open_device
+    from .device import open_devices
     from .readers import load, notes
 
-    device = open_device(args.device)
+    devices = open_devices(args.device)
     prec = precision.get(args.precision)
-    prec.check(device)   # before the mesh is read: a device without float64 fails at once
+    for device in devices:
+        prec.check(device)   # before the mesh is read: a device without float64 fails at once
 
     t0 = time.perf_counter()
     raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
@@ -358,8 +361,8 @@ def load_scene(args) -> Scene:
     elif any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
         tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
                                            args.unit_distance)
-    renderer = api.Renderer(mesh, device, precision=prec, max_steps=args.max_steps)
-    return Scene(device, mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
+    renderer = api.Renderer(mesh, devices, precision=prec, max_steps=args.max_steps)
+    return Scene(devices[0], mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
 
 
 def cmd_render(args) -> int:
@@ -399,7 +402,8 @@ def cmd_render(args) -> int:
               file=sys.stderr)
     ts = stats["timings_s"]
     _log(args, f"vfray: {tet.summary()}")
-    _log(args, f"vfray: {out} {camera.width}x{camera.height} on {device.name}, {scheduler.label()}: "
+    where = " + ".join(d["name"] for d in stats["devices"]) if "devices" in stats else device.name
+    _log(args, f"vfray: {out} {camera.width}x{camera.height} on {where}, {scheduler.label()}: "
                f"traverse {ts['traverse']:.3f} s, total {ts['total']:.3f} s, {stats['rays']} rays, "
                f"{stats['cell_steps']} cell steps ({stats['steps_per_s'] / 1e6:.1f} M/s)")
     return 0

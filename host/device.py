@@ -172,3 +172,42 @@ def open_device(spec: str | None = None, *, sub_units: int | None = None) -> Dev
     out = Device(dev, ctx, queue)
     _CACHE[key] = out
     return out
+
+
+ALL = "all"   # --device all: every device of every platform (never matched as a name)
+
+
+def open_devices(spec: str | None = None) -> list[Device]:
+    """The devices of a comma-separated SPEC list (`vfray devices`' SPECs; `all`: every device of every
+    platform). A SPEC named again opens one more in-order queue on the first one's context, so its mesh is
+    uploaded once (vfray.pipeline.Pipeline.on_queue): how one CPU runs as two workers."""
+    cl = _cl()
+    if spec is None or "," not in spec and spec.strip().lower() != ALL:
+        return [open_device(spec)]
+    if spec.strip().lower() == ALL:
+        devs = [d for _s, _p, d in list_devices()]
+    else:
+        names = [s.strip() for s in spec.split(",")]
+        if not all(names):
+            raise DeviceError("empty SPEC in the device list", spec)
+        if ALL in (n.lower() for n in names):
+            raise DeviceError("'all' stands alone: it is every device", spec)
+        devs = [find_device(n) for n in names]
+    out, seen = [], {}
+    for dev in devs:
+        first = seen.get(dev.int_ptr)
+        if first is None:
+            seen[dev.int_ptr] = first = open_device_of(dev)
+            out.append(first)
+        else:
+            queue = cl.CommandQueue(first.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
+            out.append(Device(first.device, first.context, queue))
+    return out
+
+
+def open_device_of(dev) -> Device:
+    """The cached Device (context and queue) of a pyopencl device."""
+    for s, _p, d in list_devices():
+        if d.int_ptr == dev.int_ptr:
+            return open_device(s)
+    raise DeviceError("device not found", dev.name)

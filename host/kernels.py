@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import importlib.resources
 import pathlib
+import threading
 import time
 
 import numpy as np
@@ -60,13 +61,16 @@ def build(context, source: str | pathlib.Path, defines: dict | None = None, incl
 
 
 def kernel(program, name: str):
-    """Fetch each cl.Kernel once and keep it (pyopencl creates a new one per attribute access)."""
-    k = program._vfray_kernels.get(name)
+    """Fetch each cl.Kernel once per thread and keep it (pyopencl creates a new one per attribute access). Per
+    thread: a kernel's arguments are set, then it is enqueued, and two threads (vfray.distribute's devices on
+    one context) must not set each other's."""
+    key = (name, threading.get_ident())
+    k = program._vfray_kernels.get(key)
     if k is None:
         import pyopencl as cl
 
         k = cl.Kernel(program, name)
-        program._vfray_kernels[name] = k
+        program._vfray_kernels[key] = k
     return k
 
 

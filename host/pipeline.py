@@ -4,6 +4,7 @@ traversal (the scheduler's), compositing, statistics."""
 from __future__ import annotations
 
 import collections
+import copy
 import dataclasses
 import math
 import time
@@ -136,6 +137,13 @@ class Pipeline:
         self.aov = False   # set by plan(): whether the frame's programs keep what its AOVs need
         self.surface = None   # a geometry.DeviceSurface while frames draw opaque surfaces (set_surface)
 
+    def on_queue(self, device: Device) -> Pipeline:
+        """This pipeline on DEVICE, another queue of the same context (a device SPEC named twice): the mesh
+        stays uploaded once; the frame buffers and surfaces are the new queue's own."""
+        other = copy.copy(self)
+        other.device, other.queue, other.pool, other.surface = device, device.queue, BufferPool(device), None
+        return other
+
     def set_surface(self, surface) -> None:
         """Draw SURFACE (a geometry.Surface, or None) in the frames that follow; uploaded once per surface."""
         from .geometry import DeviceSurface
@@ -190,7 +198,7 @@ class Pipeline:
         return result
 
     def plan(self, camera: Camera, tf: TransferFunction, scheduler, max_bytes: int | None = None, *,
-             sink_bytes: int = 0, aov: bool = False) -> FramePlan:
+             sink_bytes: int = 0, aov: bool = False, workers: int = 1) -> FramePlan:
         """The stages every band shares, and the budget the bands are cut to (MAX_BYTES, SINK_BYTES held by
         whoever takes the bands); raises BudgetError, before any traversal, when not even 16 rows fit. With
         AOV the bands' depth, steps and fragments are read back too (the sink gets them as a third argument)."""
@@ -215,7 +223,7 @@ class Pipeline:
                                     pool_bytes=self.pool.nbytes(), pool_pixels=pool.get("pix_count", 0) // 4,
                                     pool_frags=pool.get("frag_c", 0) // self.precision.vec4_bytes,
                                     real_bytes=self.precision.real_bytes, aov=bool(aov),
-                                    surface_bytes=0 if self.surface is None else self.surface.nbytes)
+                                    surface_bytes=0 if self.surface is None else self.surface.nbytes, workers=workers)
         planner = blocks.BandPlanner(budget, camera.width, camera.height,
                                      blocks.fragment_bound(bbox, camera.height))
         plan = FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,
@@ -239,46 +247,50 @@ class Pipeline:
             if not budget.fits(W, int(n), frags):
                 raise budget.no_fit(W, int(n), frags)
 
-    def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True) -> RenderResult:
+    def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True, blocks=None) -> RenderResult:
         """Render PLAN's frame band by band, handing each whole band to SINK(row0, (rows, W, 4) image) in row
         order; the result's image is None, its statistics and work those of the whole frame.  Without
-        KEEP_WORK the work record holds no per-unit arrays (they grow with the frame's ray segments)."""
+        KEEP_WORK the work record holds no per-unit arrays (they grow with the frame's ray segments).  BLOCKS
+        (vfray.distribute: an iterable of image blocks (row0, rows), rows a multiple of 16 but the frame's
+        last) renders only those, each cut into bands, and draws no progress."""
         H = plan.camera.height
         # rows done, redrawn on a terminal; in a log, one line a band once the frame has a second
-        bar = progress.Progress("render", H, enabled=False if progress.QUIET else None, notes=not progress.QUIET,
-                                unit="rows")
-        bands, row0, splits = [], 0, 0
-        while row0 < H:
-            rows = plan.planner.next_rows(row0)
-            redone_s = 0.0
-            while True:
-                band = self.band(plan, row0, rows)
-                plan.planner.observe(row0, rows, band.scan.n_frags)
-                if band.scan.frags is not None:
-                    plan.planner.budget.grown(rows * plan.camera.width, band.scan.n_frags)
-                    break
-                rows = plan.planner.split(row0, rows, band.scan.n_frags)   # scanned only: nothing emitted
-                splits += 1
-                redone_s += band.timings["scan"]
-            band.timings["scan"] += redone_s
-            image, extra = self.finish_band(plan, band)
-            if extra is None:
-                sink(row0, image)
-            else:
-                sink(row0, image, extra)
-            del image, extra
-            if not keep_work:
-                band.work = dataclasses.replace(band.work, cell_steps=band.work.cell_steps[:0],
-                                                pixels=band.work.pixels[:0])
-            bands.append(band)
-            row0 += rows
-            bar.update(row0, f"{len(bands)} band(s)")
-            if row0 < H or len(bands) > 1:
-                bar.note(f"band {len(bands)}: rows {row0 - rows}-{row0 - 1}")
+        quiet = progress.QUIET or blocks is not None
+        bar = progress.Progress("render", H, enabled=False if quiet else None, notes=not quiet, unit="rows")
+        bands, splits = [], 0
+        for b0, bn in [(0, H)] if blocks is None else blocks:
+            row0 = b0
+            while row0 < b0 + bn:
+                rows = min(plan.planner.next_rows(row0), b0 + bn - row0)
+                redone_s = 0.0
+                while True:
+                    band = self.band(plan, row0, rows)
+                    plan.planner.observe(row0, rows, band.scan.n_frags)
+                    if band.scan.frags is not None:
+                        plan.planner.budget.grown(rows * plan.camera.width, band.scan.n_frags)
+                        break
+                    rows = plan.planner.split(row0, rows, band.scan.n_frags)   # scanned only: nothing emitted
+                    splits += 1
+                    redone_s += band.timings["scan"]
+                band.timings["scan"] += redone_s
+                image, extra = self.finish_band(plan, band)
+                if extra is None:
+                    sink(row0, image)
+                else:
+                    sink(row0, image, extra)
+                del image, extra
+                if not keep_work:
+                    band.work = dataclasses.replace(band.work, cell_steps=band.work.cell_steps[:0],
+                                                    pixels=band.work.pixels[:0])
+                bands.append(band)
+                row0 += rows
+                bar.update(row0, f"{len(bands)} band(s)")
+                if row0 < H or len(bands) > 1:
+                    bar.note(f"band {len(bands)}: rows {row0 - rows}-{row0 - 1}")
         bar.close()
         dev_stats = np.empty(stats.NSTATS, np.int32)
         plan.launcher.read("readback", dev_stats, plan.stats_buf)
-        return RenderResult(None, stats.frame_statistics(plan, bands, splits, dev_stats), _sum_work(bands))
+        return RenderResult(None, stats.frame_statistics(plan, bands, splits, dev_stats), stats.frame_work(bands))
 
     def band(self, plan: FramePlan, row0: int, rows: int, *, scan_only: bool = False) -> _Band:
         """Rows row0 .. row0 + rows: its faces (those whose frame box spans them), bounding boxes and scan; when
@@ -459,16 +471,6 @@ class Pipeline:
                         *(() if surf_c is None else (surf_c,)))
         self.queue.finish()
         return image_buf, (out or None)
-
-
-def _sum_work(bands: list) -> Work:
-    """The frame's work: every band's work units in band order."""
-    works = [b.work for b in bands if b.work.launches or len(b.work.cell_steps)]
-    if not works:
-        return Work.empty()
-    extras = stats.merge_scheduler_stats([w.extras for w in works])
-    return Work(works[0].unit, np.concatenate([w.cell_steps for w in works]),
-                np.concatenate([w.pixels for w in works]), sum(w.launches for w in works), extras)
 
 
 def _round(n: int, m: int) -> int:

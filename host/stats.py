@@ -117,3 +117,13 @@ def frame_statistics(plan, bands: list, splits: int, dev_stats) -> dict:
         "launches": dict(launches),
         "scheduler_stats": sched_stats,
     }
+
+
+def frame_work(bands: list):
+    """The frame's work (a schedulers.Work): every band's work units in band order (BANDS: at least one)."""
+    works = [b.work for b in bands if b.work.launches or len(b.work.cell_steps)]
+    if not works:
+        return bands[0].work   # nothing traced: the first band's empty record
+    extras = merge_scheduler_stats([w.extras for w in works])
+    return type(works[0])(works[0].unit, np.concatenate([w.cell_steps for w in works]),
+                np.concatenate([w.pixels for w in works]), sum(w.launches for w in works), extras)
