@@ -420,8 +420,12 @@ class Renderer:
             if p:
                 output.check_writable(p)
         build_s = self._build(sched, bool(names))
-        many = len(self.pipelines) > 1
-        if many:
+        coordinator = getattr(self, "coordinator", None)   # rank 0 of an MPI job (vfray.mpi)
+        many = len(self.pipelines) > 1 or coordinator is not None
+        if coordinator is not None:
+            def frame(sink, aov=False):   # the ranks share the blocks
+                return coordinator.frame(self, camera, tf, sched, sink, max_bytes=max_bytes, aov=aov)
+        elif many:
             from .distribute import render_frame, schedulers_for
 
             scheds = schedulers_for(sched, len(self.pipelines))

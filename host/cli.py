@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 import pathlib
 import sys
@@ -187,6 +189,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--repeat", type=positive_int, default=0, metavar="N",
                    help="render N >= 1 times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
+    g = r.add_argument_group("Under mpiexec (vfray[mpi]): the frame's image blocks shared by the ranks")
+    g.add_argument("--mpi-timeout", type=positive_float, default=60.0, metavar="SECONDS",
+                   help="a rank silent this long in a frame ends the job (default 60)")
 
     add_orbit_parser(sub)
 
@@ -385,11 +390,34 @@ def cmd_render(args) -> int:
     api.aov_names(args.aov)   # a wrong name fails before anything is loaded
     scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
     _check_camera_args(args)
-    device, _, tet, tf, renderer, timings = load_scene(args)
-    camera = camera_from_args(args, tet)
-    stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
-                                    max_memory=args.max_memory, attributes={"vfray_mesh": str(args.mesh)},
-                                    aov=args.aov, **surface_options(args))
+    from . import mpi
+
+    c = mpi.comm() if mpi.launched() else None
+    if c is None or c.size == 1:
+        device, _, tet, tf, renderer, timings = load_scene(args)
+        camera = camera_from_args(args, tet)
+        stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
+                                        max_memory=args.max_memory, attributes={"vfray_mesh": str(args.mesh)},
+                                        aov=args.aov, **surface_options(args))
+    else:
+        try:   # every rank reads the scene; rank 0 hands out the blocks and writes (vfray.mpi)
+            if c.rank > 0:
+                args.quiet = progress.QUIET = True
+                with contextlib.redirect_stderr(io.StringIO()):   # rank 0 says what there is to say
+                    _, _, tet, tf, renderer, _ = load_scene(args)
+                mpi.serve(c, renderer, camera_from_args(args, tet), tf, scheduler, aov=args.aov,
+                          max_memory=args.max_memory, **surface_options(args))
+                return 0
+            device, _, tet, tf, renderer, timings = load_scene(args)
+            camera = camera_from_args(args, tet)
+            renderer.coordinator = mpi.Coordinator(c, args.mpi_timeout)
+            stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat,
+                                            scheduler=scheduler, max_memory=args.max_memory,
+                                            attributes={"vfray_mesh": str(args.mesh), "vfray_ranks": str(c.size)},
+                                            aov=args.aov, **surface_options(args))
+            renderer.coordinator.end()
+        except BaseException as exc:   # one line from rank 0, and the whole job ends
+            mpi.fail(c, exc)
     stats["timings_s"].update(timings)
     stats["mesh_file"] = str(args.mesh)
 
