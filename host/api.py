@@ -341,23 +341,12 @@ class Renderer:
         """The opaque surface of a frame (geometry.Surface or None): SURFACE (files, arrays, trimesh objects)
         and, with WALLS or WALLS_WHERE, the mesh's walls (vfray.surface), in SURFACE_COLOR; kept while the
         same options come back, so that a Renderer's frames upload it once."""
-        from . import geometry
 
         key = (repr(opts["surface"]), opts["surface_color"], bool(opts["walls"]), opts["walls_where"])
-        if getattr(self, "_surface_key", None) == key:
-            return self._surface_value
-        color = geometry.DEFAULT_COLOR if opts["surface_color"] is None else tuple(opts["surface_color"])
-        parts = [geometry.as_surface(opts["surface"], color)] if opts["surface"] is not None else []
-        if opts["walls"] or opts["walls_where"] is not None:
-            from . import surface as walls
+        if getattr(self, "_surface_key", None) != key:
+            self._surface_key, self._surface_value = key, surface_from(self.mesh, self.precision, opts)
+        return self._surface_value
 
-            if self.mesh is None:
-                raise UsageError("walls need the vfray.Mesh (its point arrays), not a prepared TetMesh")
-            w = walls.surface_for(self.mesh, walls=True, where=opts["walls_where"], precision=self.precision)
-            parts.append(geometry.Surface(w.vertices, w.triangles, color, (w.rule,)))
-        value = geometry.Surface.join(parts, color) if parts else None
-        self._surface_key, self._surface_value = key, value
-        return value
 
     def attributes(self, sched) -> dict:
         """The EXR header's attributes: the software and its version, the device, scheduler, mesh, scalar,
@@ -474,3 +463,20 @@ def render_to_file(path, mesh, camera: Camera | None = None, tf=None, *, device=
     opts = dict(options)
     r = Renderer(mesh, device, precision=opts.pop("precision", None), max_steps=opts.pop("max_steps", None))
     return r.render_to_file(path, camera, tf, preview=preview, repeat=repeat, scheduler=scheduler, aov=aov, **opts)
+
+
+def surface_from(mesh, precision, opts: dict):
+    """The opaque surface (geometry.Surface or None) of the render options OPTS (surface, surface_color, walls,
+    walls_where); walls need MESH, the vfray.Mesh (its point arrays), prepared in PRECISION."""
+    from . import geometry
+
+    color = geometry.DEFAULT_COLOR if opts.get("surface_color") is None else tuple(opts["surface_color"])
+    parts = [geometry.as_surface(opts["surface"], color)] if opts.get("surface") is not None else []
+    if opts.get("walls") or opts.get("walls_where") is not None:
+        from . import surface as walls
+
+        if mesh is None:
+            raise UsageError("walls need the vfray.Mesh (its point arrays), not a prepared TetMesh")
+        w = walls.surface_for(mesh, walls=True, where=opts.get("walls_where"), precision=precision)
+        parts.append(geometry.Surface(w.vertices, w.triangles, color, (w.rule,)))
+    return geometry.Surface.join(parts, color) if parts else None

@@ -190,6 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="render N >= 1 times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
     g = r.add_argument_group("Under mpiexec (vfray[mpi]): the frame's image blocks shared by the ranks")
+    g.add_argument("--distribute", choices=("image", "data"), default="image",
+                   help="image (default): every rank holds the mesh and takes image blocks; data: rank 0 cuts the "
+                        "mesh into one part per rank (for meshes no single device holds), fragments composited "
+                        "by the ranks owning the blocks")
     g.add_argument("--mpi-timeout", type=positive_float, default=60.0, metavar="SECONDS",
                    help="a rank silent this long in a frame ends the job (default 60)")
 
@@ -331,9 +335,10 @@ class Scene(typing.NamedTuple):
     timings: dict
 
 
-def load_scene(args) -> Scene:
+def load_scene(args, renderer: bool = True) -> Scene:
     """The scene of `vfray render` and `vfray orbit`: the device opened (and checked for the precision) before
-    the mesh is read; the reader's notes and warnings printed as lines of the command."""
+    the mesh is read; the reader's notes and warnings printed as lines of the command (no Renderer without
+    RENDERER: data-parallel MPI puts a part of the mesh on the device)."""
     from . import api
     from . import tf as tfmod
     from .device import open_devices
@@ -366,8 +371,39 @@ def load_scene(args) -> Scene:
     elif any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
         tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
                                            args.unit_distance)
-    renderer = api.Renderer(mesh, devices, precision=prec, max_steps=args.max_steps)
+    renderer = api.Renderer(mesh, devices, precision=prec, max_steps=args.max_steps) if renderer else None
     return Scene(devices[0], mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
+
+
+def _render_data(args, c, out, scheduler):
+    """`--distribute data` on rank C.rank: rank 0 reads and prepares the mesh, decides the camera, TF and
+    surfaces, sends every rank its part (vfray.mpi_data) and writes; the others render their part."""
+    from . import api, mpi_data, progress
+    from .device import open_devices
+
+    if c.rank > 0:
+        args.quiet = progress.QUIET = True
+        devices = open_devices(args.device)
+        part = mpi_data.scatter(c, None)
+        camera, tf, surface = c.bcast(None, root=0)
+        renderer = api.Renderer(part, devices, max_steps=args.max_steps)
+        mpi_data.serve(c, renderer, camera, tf, scheduler, timeout=args.mpi_timeout, max_memory=args.max_memory,
+                       surface=surface)
+        return None, None, part, camera, {}
+    device, mesh, tet, tf, _, timings = load_scene(args, renderer=False)
+    camera = camera_from_args(args, tet)
+    tf = api.as_tf(tf, tet)   # the default from the whole mesh, every rank the same
+    surface = api.surface_from(mesh, tet.precision, surface_options(args))
+    part = mpi_data.scatter(c, tet)
+    c.bcast((camera, tf, surface), root=0)
+    renderer = api.Renderer(part, open_devices(args.device), max_steps=args.max_steps)
+    renderer.coordinator = mpi_data.Coordinator(c, args.mpi_timeout)
+    stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
+                                    max_memory=args.max_memory, surface=surface, aov=args.aov,
+                                    attributes={"vfray_mesh": str(args.mesh), "vfray_ranks": str(c.size),
+                                                "vfray_distribute": "data"})
+    renderer.coordinator.end()
+    return stats, device, tet, camera, timings
 
 
 def cmd_render(args) -> int:
@@ -393,7 +429,16 @@ def cmd_render(args) -> int:
     from . import mpi
 
     c = mpi.comm() if mpi.launched() else None
-    if c is None or c.size == 1:
+    if args.distribute == "data" and (c is None or c.size == 1):
+        raise UsageError("--distribute data splits the mesh over MPI ranks: run it under mpiexec -n N")
+    if c is not None and c.size > 1 and args.distribute == "data":
+        try:
+            stats, device, tet, camera, timings = _render_data(args, c, out, scheduler)
+            if c.rank > 0:
+                return 0
+        except BaseException as exc:   # one line from rank 0, and the whole job ends
+            mpi.fail(c, exc)
+    elif c is None or c.size == 1:
         device, _, tet, tf, renderer, timings = load_scene(args)
         camera = camera_from_args(args, tet)
         stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,

@@ -53,7 +53,7 @@ class RankFailed(VfrayError):
 def fail(c, exc: BaseException) -> None:
     """End the job for EXC on this rank: rank 0 prints `vfray: rank K: …` (its own, or what a rank sent) and
     aborts every rank; another rank sends its line to rank 0 and waits to be aborted."""
-    if isinstance(exc, RankFailed):
+    if isinstance(exc, RankFailed) and c.rank == 0:
         _abort(c, f"vfray: {exc.args[0]}")
     line = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VfrayError) else str(exc)
     line = line.splitlines()[0] if line else type(exc).__name__
@@ -62,6 +62,26 @@ def fail(c, exc: BaseException) -> None:
     c.send(line, dest=0, tag=ERROR)
     time.sleep(TIMEOUT)   # rank 0 aborts the job on receiving it; should it be gone, end anyway
     os._exit(1)
+
+
+def receive(c, tag: int, timeout: float, expect=()):
+    """(source, message) of the next message of TAG, polled so that a rank's failure or silence ends the job:
+    a rank's ERROR raises RankFailed with its line; nothing for TIMEOUT seconds raises RankFailed naming the
+    ranks EXPECT still owes."""
+    from mpi4py import MPI
+
+    status, t0 = MPI.Status(), time.perf_counter()
+    while True:
+        if c.Iprobe(source=MPI.ANY_SOURCE, tag=ERROR, status=status):
+            src = status.Get_source()
+            raise RankFailed(f"rank {src}: {c.recv(source=src, tag=ERROR)}")
+        if c.Iprobe(source=MPI.ANY_SOURCE, tag=tag, status=status):
+            src = status.Get_source()
+            return src, c.recv(source=src, tag=tag)
+        if time.perf_counter() - t0 > timeout:
+            who = ", ".join(str(r) for r in sorted(expect)) or "?"
+            raise RankFailed(f"rank {who}: silent for {timeout:.0f} s in a frame (--mpi-timeout {timeout:g})")
+        time.sleep(0.001)   # MPICH's blocking receives would spin a core the renderer needs
 
 
 def _abort(c, line: str, code: int = 1) -> None:

@@ -138,8 +138,7 @@ class Pipeline:
         self.surface = None   # a geometry.DeviceSurface while frames draw opaque surfaces (set_surface)
 
     def on_queue(self, device: Device) -> Pipeline:
-        """This pipeline on DEVICE, another queue of the same context (a device SPEC named twice): the mesh
-        stays uploaded once; the frame buffers and surfaces are the new queue's own."""
+        """This pipeline on DEVICE, another queue of its context (a SPEC named twice): the mesh uploaded once."""
         other = copy.copy(self)
         other.device, other.queue, other.pool, other.surface = device, device.queue, BufferPool(device), None
         return other
@@ -247,12 +246,13 @@ class Pipeline:
             if not budget.fits(W, int(n), frags):
                 raise budget.no_fit(W, int(n), frags)
 
-    def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True, blocks=None) -> RenderResult:
+    def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True, blocks=None, finish=None
+                     ) -> RenderResult:
         """Render PLAN's frame band by band, handing each whole band to SINK(row0, (rows, W, 4) image) in row
         order; the result's image is None, its statistics and work those of the whole frame.  Without
         KEEP_WORK the work record holds no per-unit arrays (they grow with the frame's ray segments).  BLOCKS
-        (vfray.distribute: an iterable of image blocks (row0, rows), rows a multiple of 16 but the frame's
-        last) renders only those, each cut into bands, and draws no progress."""
+        (an iterable of image blocks (row0, rows), rows a multiple of 16 but the frame's last) renders only
+        those, each cut into bands, with no progress; FINISH replaces finish_band (vfray.mpi_data)."""
         H = plan.camera.height
         # rows done, redrawn on a terminal; in a log, one line a band once the frame has a second
         quiet = progress.QUIET or blocks is not None
@@ -273,7 +273,7 @@ class Pipeline:
                     splits += 1
                     redone_s += band.timings["scan"]
                 band.timings["scan"] += redone_s
-                image, extra = self.finish_band(plan, band)
+                image, extra = (finish or self.finish_band)(plan, band)
                 if extra is None:
                     sink(row0, image)
                 else:

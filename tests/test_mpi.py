@@ -82,3 +82,55 @@ def test_failures_end_the_job_and_leave_no_output(tunnels, tmp_path, device_spec
         ours = [x for x in r.stderr.splitlines() if x.startswith("vfray:")]
         assert len(ours) == 1 and re.match(line, ours[0]), r.stderr
         assert r.returncode == code and not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("n, case", [(2, "blunt_fin"), (3, "tunnels")])
+def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, device_spec, dev):
+    """--distribute data: rank 0 cuts the mesh into N parts (each rank holds about 1/N of the tets, its part
+    alone), the ranks' fragments composited by the blocks' owners: within 1e-5 of one process, no ray lost at
+    the seams; on the tunnel mesh in perspective, with a sphere inside whose far limits reach every rank."""
+    import trimesh
+
+    extra = []
+    if case == "blunt_fin":
+        bf = data_dir / "blunt_fin"
+        mesh_args = [str(bf / "bluntfinxyz.bin"), "--q", str(bf / "bluntfinq.bin")]
+        mesh = vfray.load(mesh_args[0], q=mesh_args[2])
+        cam = vfray.Camera.view(mesh, "auto", 64, 48)
+        surface = None
+    else:
+        ball = trimesh.creation.icosphere(subdivisions=2, radius=0.15)
+        ball.apply_translation((0.5, 0.3, 0.5))
+        ball.export(tmp_path / "ball.stl")
+        surface = tmp_path / "ball.stl"
+        mesh_args = [str(tunnels), "--view", "iso", "--fov", "35"]
+        extra = ["--surface", str(surface)]
+        mesh = vfray.load(tunnels)
+        cam = vfray.Camera.view(mesh, "iso", 64, 48, fov=35.0)
+    out = tmp_path / "o.exr"
+    r = _mpirun(n, [*mesh_args, *extra, "--width", "64", "--height", "48", "--distribute", "data", "-o", str(out),
+                    "--stats", str(tmp_path / "s.json"), "--device", device_spec, "--quiet"])
+    assert r.returncode == 0, r.stderr
+    one = vfray.render(mesh, cam, device=dev, surface=surface)
+    assert np.abs(read_exr(out) - one.rgba).max() < 1e-5
+    st = json.loads((tmp_path / "s.json").read_text())
+    m = len(mesh.prepared().tets)
+    assert st["lost_rays"] == 0 and st["rays"] == one.stats["rays"]
+    assert sum(d["tets"] for d in st["devices"]) == m and max(d["tets"] for d in st["devices"]) <= -(-m // n)
+    assert st["cell_steps"] == one.stats["cell_steps"]   # every cell step of the one process, once
+
+
+def test_bisection_cuts_through_many_cells():
+    """The parts are spatially compact and of equal size; their seams are faces shared across parts."""
+    from vfray import mpi_data
+
+    pts, tets = meshgen.block_with_hole(6, 3)
+    tm = vfray.Mesh.from_arrays(pts, tets, pts[:, 0]).prepared()
+    cen = tm.positions[tm.tets.astype(np.int64)].mean(axis=1)
+    owner = mpi_data.bisect(cen, 3)
+    assert np.ptp(np.bincount(owner)) <= 1
+    parts = [mpi_data.part_of(tm, np.flatnonzero(owner == r)) for r in range(3)]
+    seams = sum(len(p.boundary) for p in parts) - len(tm.boundary)
+    assert seams > 50
+    for p in parts:   # the same device coordinates and frame for every part
+        assert np.array_equal(p.shift, tm.shift) and np.array_equal(p.bounds, tm.bounds)
