@@ -128,6 +128,8 @@ def add_orbit_parser(sub) -> None:
                    "vector (clamped to +-89 degrees) for every frame")
     g.add_argument("--azimuth", type=float, default=0.0, metavar="START", help="the first frame's turn, degrees")
     g.add_argument("--zoom", type=positive_float, metavar="F", help="magnify F times")
+    o.add_argument("--mpi-timeout", type=positive_float, default=60.0, metavar="SECONDS",
+                   help="under mpiexec: a rank silent this long on a frame ends the job (default 60)")
     add_surface_arguments(o)
     add_scheduler_arguments(o)
     g = o.add_argument_group("Output")
@@ -495,14 +497,36 @@ def cmd_orbit(args) -> int:
     for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read
         if getattr(args, kind):
             check(kind, getattr(args, kind), args.fps, folder=args.output)
-    _, _, tet, tf, renderer, _ = load_scene(args)
-    camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
-    if args.zoom is not None:
-        camera = camera.zoom(args.zoom)
-    result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
-                   azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
-                   scheduler=scheduler, max_memory=args.max_memory, log=lambda line: _log(args, f"vfray: {line}"),
-                   **surface_options(args))
+    from . import mpi
+
+    c = mpi.comm() if mpi.launched() else None
+    ranks = c is not None and c.size > 1
+    try:   # under mpiexec every rank holds the scene; rank 0 hands out whole frames (vfray.mpi.orbit_frames)
+        if ranks and c.rank > 0:
+            args.quiet = progress.QUIET = True
+            with contextlib.redirect_stderr(io.StringIO()):   # rank 0 says what there is to say
+                _, _, tet, tf, renderer, _ = load_scene(args)
+        else:
+            _, _, tet, tf, renderer, _ = load_scene(args)
+        camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
+        if args.zoom is not None:
+            camera = camera.zoom(args.zoom)
+        if ranks and c.rank > 0:
+            from .orbit import Orbit
+
+            mpi.orbit_serve(c, Orbit(renderer, args.output, args.frames, camera, tf, elevation=args.elevation,
+                                     azimuth=args.azimuth, scheduler=scheduler, max_memory=args.max_memory,
+                                     **surface_options(args)))
+            return 0
+        runner = (lambda o, todo, bar: mpi.orbit_frames(c, o, todo, bar, args.mpi_timeout)) if ranks else None
+        result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
+                       azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
+                       scheduler=scheduler, max_memory=args.max_memory, runner=runner,
+                       log=lambda line: _log(args, f"vfray: {line}"), **surface_options(args))
+    except BaseException as exc:
+        if ranks:
+            mpi.fail(c, exc)   # one line from rank 0, and the whole job ends
+        raise
     _log(args, f"vfray: {result.summary()}")
     return 0
 

@@ -243,3 +243,70 @@ def serve(c, renderer, camera, tf, scheduler, *, aov=(), **options) -> None:
             plan = pipe.plan(camera, tf, sched, max_bytes, aov=bool(names))
             st = pipe.render_bands(plan, send, keep_work=False, blocks=stream(first)).stats
         c.send((st, pipe.device.name, time.perf_counter() - start), dest=0, tag=STATS)
+
+
+def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[float]:
+    """Rank 0 of `mpiexec … vfray orbit`: the frames TODO (what a resumed orbit still needs) handed out whole,
+    one at a time, to whichever rank asks, rank 0 rendering frames in a thread meanwhile; BAR counts them.
+    Every rank writes the frames it renders (each whole, renamed when done). The seconds of each frame."""
+    from mpi4py import MPI
+
+    frames = _Blocks(todo)
+    seconds: list = []
+    local: dict = {}
+
+    def render_local():
+        try:
+            _fault(0)
+            while (k := frames.take()) is not None:
+                seconds.extend(orbit.render([k]))
+                local["done"] = local.get("done", 0) + 1
+        except BaseException as exc:   # noqa: BLE001 - reported through the main thread
+            local["error"] = exc
+
+    thread = threading.Thread(target=render_local, name="vfray-rank0", daemon=True)
+    thread.start()
+    status, ended = MPI.Status(), set()
+    heard = dict.fromkeys(range(1, c.size), time.perf_counter())
+    shown = 0
+    while len(ended) < c.size - 1 or thread.is_alive():
+        busy = False
+        while c.Iprobe(source=MPI.ANY_SOURCE, tag=MPI.ANY_TAG, status=status):
+            busy = True
+            src, tag = status.Get_source(), status.Get_tag()
+            msg = c.recv(source=src, tag=tag)
+            heard[src] = time.perf_counter()
+            if tag == ERROR:
+                raise RankFailed(f"rank {src}: {msg}")
+            if tag == REQUEST:
+                if msg is not None:   # the seconds of the frame it finished
+                    seconds.append(msg)
+                    local["remote"] = local.get("remote", 0) + 1
+                k = frames.take()
+                c.send(k, dest=src, tag=BLOCK)
+                if k is None:
+                    ended.add(src)
+                    heard.pop(src, None)
+        if "error" in local:
+            raise local["error"]
+        done = local.get("done", 0) + local.get("remote", 0)
+        if bar is not None and done > shown:
+            bar.step(done - shown)
+            bar.update()
+            shown = done
+        now = time.perf_counter()
+        for w, since in heard.items():
+            if now - since > timeout:
+                raise RankFailed(f"rank {w}: silent for {now - since:.0f} s on a frame (--mpi-timeout {timeout:g})")
+        if not busy:
+            time.sleep(0.005)
+    thread.join()
+    return seconds
+
+
+def orbit_serve(c, orbit) -> None:
+    """A rank > 0 of `mpiexec … vfray orbit`: whole frames, as rank 0 hands them out, until it has none."""
+    _fault(c.rank)
+    c.send(None, dest=0, tag=REQUEST)
+    while (k := c.recv(source=0, tag=BLOCK)) is not None:
+        c.send(orbit.render([k])[0], dest=0, tag=REQUEST)

@@ -204,12 +204,13 @@ class OrbitResult:
 
 def orbit(mesh, directory, frames: int, *, camera: Camera | None = None, tf=None, elevation: float = 0.0,
           azimuth: float = 0.0, device=None, gif=None, mp4=None, fps: float = movie.DEFAULT_FPS, restart: bool = False,
-          scheduler=None, log=None, **options) -> OrbitResult:
+          scheduler=None, log=None, runner=None, **options) -> OrbitResult:
     """FRAMES frames around MESH (a vfray.Mesh, or a vfray.Renderer holding one: then no DEVICE) into
     DIRECTORY: frame_0000.exr and .png, ...; CAMERA is the base (default: the 'auto' view at 512 x 512), raised
     by ELEVATION degrees, and frame k is turned AZIMUTH + 360 k / FRAMES degrees about its up. A directory
     holding the same orbit resumes it (RESTART: renders it anew); GIF and MP4 name movies of the frames at FPS
-    (needs vfray[movie]). LOG takes one-line notes (None: none). OPTIONS as vfray.render's."""
+    (needs vfray[movie]). LOG takes one-line notes (None: none). RUNNER(orbit, frames, bar) renders the frames
+    still to do instead of this process alone (vfray.mpi.orbit_frames). OPTIONS as vfray.render's."""
     fps = float(fps)
     movies = [(kind, path) for kind, path in zip(MOVIES, (gif, mp4)) if path is not None]
     for kind, path in movies:   # a missing extra or an unwritable path fails before any frame
@@ -232,7 +233,7 @@ def orbit(mesh, directory, frames: int, *, camera: Camera | None = None, tf=None
     bar = progress.Progress("orbit", o.n, enabled=False if progress.QUIET else None, unit="frames", delay=0.0)
     bar.update(len(skipped))
     try:
-        seconds = o.render(todo, bar)
+        seconds = o.render(todo, bar) if runner is None else runner(o, todo, bar)
     finally:
         bar.close()
     written = [str(o.movie(kind, path, fps)) for kind, path in movies]

@@ -134,3 +134,22 @@ def test_bisection_cuts_through_many_cells():
     assert seams > 50
     for p in parts:   # the same device coordinates and frame for every part
         assert np.array_equal(p.shift, tm.shift) and np.array_equal(p.bounds, tm.bounds)
+
+
+def test_orbit_over_ranks_resumes(tunnels, tmp_path, device_spec, dev):
+    """`mpiexec -n 2 vfray orbit`: rank 0 hands out whole frames, both ranks render and write them; each frame
+    is bitwise the one-process orbit's; a re-run renders only the frame whose file went missing."""
+    from vfray.orbit import frame_camera
+
+    args = [MPIEXEC, "-n", "2", sys.executable, "-m", "vfray", "orbit", str(tunnels), "--frames", "5", "--width",
+            "32", "--height", "24", "-o", str(tmp_path / "orb"), "--device", device_spec]
+    r = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    mesh = vfray.load(tunnels)
+    base = vfray.Camera.view(mesh, "auto", 32, 24)
+    for k in range(5):
+        one = vfray.render(mesh, frame_camera(base, k, 5, 0.0), device=dev).rgba
+        assert np.array_equal(read_exr(tmp_path / "orb" / f"frame_{k:04d}.exr"), one), k
+    (tmp_path / "orb" / "frame_0002.png").unlink()
+    r = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "1 rendered, 4 skipped" in r.stderr, r.stderr
