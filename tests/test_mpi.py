@@ -63,19 +63,22 @@ def test_ranks_render_one_process_s_image(n, case, tunnels, data_dir, tmp_path, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o.exr", "s.json"]   # no temporaries left
 
 
-@pytest.mark.parametrize("fault, line, code", [
-    ("1:raise", r"vfray: rank 1: RuntimeError: injected fault", 1),
-    ("0:raise", r"vfray: rank 0: RuntimeError: injected fault", 1),
-    ("1:hang", r"vfray: rank 1: silent for \d+ s in a frame \(--mpi-timeout 2\)", 1),
-    ("1:exit", None, None),
+@pytest.mark.parametrize("fault, line, code, mode", [
+    ("1:raise", r"vfray: rank 1: RuntimeError: injected fault", 1, "image"),
+    ("0:raise", r"vfray: rank 0: RuntimeError: injected fault", 1, "image"),
+    ("1:hang", r"vfray: rank 1: silent for \d+ s in a frame \(--mpi-timeout 2\)", 1, "image"),
+    ("1:exit", None, None, "image"),
+    ("1:raise", r"vfray: rank 1: RuntimeError: injected fault", 1, "data"),
+    ("1:hang", r"vfray: rank 1: silent for \d+ s in a frame \(--mpi-timeout 2\)", 1, "data"),
 ])
-def test_failures_end_the_job_and_leave_no_output(tunnels, tmp_path, device_spec, fault, line, code):
+def test_failures_end_the_job_and_leave_no_output(tunnels, tmp_path, device_spec, fault, line, code, mode):
     """An exception on a worker or on rank 0: rank 0's one line, exit 1, no file at all; a silent rank:
     reported after --mpi-timeout; a rank killed outright: the job ends non-zero (the launcher kills the
     others with SIGKILL, so only temporaries may remain, never the output)."""
     out = tmp_path / "o.exr"
     r = _mpirun(2, [str(tunnels), "--width", "40", "--height", "40", "-o", str(out), "--png", str(tmp_path / "o.png"),
-                    "--device", device_spec, "--quiet", "--mpi-timeout", "2"], env={"VFRAY_MPI_FAULT": fault})
+                    "--device", device_spec, "--quiet", "--mpi-timeout", "2", "--distribute", mode],
+                env={"VFRAY_MPI_FAULT": fault})
     assert r.returncode != 0
     assert not out.exists() and not (tmp_path / "o.png").exists()
     if line is not None:
