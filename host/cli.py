@@ -518,7 +518,7 @@ def cmd_orbit(args) -> int:
                                      azimuth=args.azimuth, scheduler=scheduler, max_memory=args.max_memory,
                                      **surface_options(args)))
             return 0
-        runner = (lambda o, todo, bar: mpi.orbit_frames(c, o, todo, bar, args.mpi_timeout)) if ranks else None
+        runner = mpi.orbit_runner(c, args.mpi_timeout) if ranks else None
         result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
                        azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
                        scheduler=scheduler, max_memory=args.max_memory, runner=runner,

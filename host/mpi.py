@@ -113,7 +113,7 @@ class Coordinator:
     def frame(self, renderer, camera, tf, sched, sink, *, max_bytes=None, aov=False) -> dict:
         c = self.c
         for w in self.workers:
-            c.send("frame", dest=w, tag=CONTROL)
+            c.send(("frame", camera), dest=w, tag=CONTROL)   # an orbit's frames each have theirs
         pipe = renderer.pipeline
         blocks = _Blocks(blocks_of(camera.height, c.size))
         ready: dict = {}
@@ -218,7 +218,8 @@ def serve(c, renderer, camera, tf, scheduler, *, aov=(), **options) -> None:
     renderer._build(sched, bool(names))
     pipe = renderer.pipeline
     faulted = False
-    while c.recv(source=0, tag=CONTROL) == "frame":
+    while (msg := c.recv(source=0, tag=CONTROL)) != "end":
+        camera = msg[1]
         start = time.perf_counter()
         if not faulted:
             faulted = True
@@ -304,8 +305,30 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
     return seconds
 
 
+def orbit_runner(c, timeout: float = TIMEOUT):
+    """Rank 0's vfray.orbit runner: whole frames over the ranks (orbit_frames) when there are at least as many
+    frames to render as ranks; else each frame's image blocks over the ranks (Coordinator)."""
+    def run(orbit, todo, bar):
+        whole = len(todo) >= c.size
+        c.bcast("frames" if whole else "blocks", root=0)
+        if whole:
+            return orbit_frames(c, orbit, todo, bar, timeout)
+        orbit.renderer.coordinator = Coordinator(c, timeout)
+        try:
+            return orbit.render(todo, bar)
+        finally:
+            orbit.renderer.coordinator.end()
+            orbit.renderer.coordinator = None
+    return run
+
+
 def orbit_serve(c, orbit) -> None:
-    """A rank > 0 of `mpiexec … vfray orbit`: whole frames, as rank 0 hands them out, until it has none."""
+    """A rank > 0 of `mpiexec … vfray orbit`: whole frames as rank 0 hands them out until it has none, or, with
+    fewer frames than ranks, the blocks of each frame."""
+    if c.bcast(None, root=0) == "blocks":
+        o = orbit
+        serve(c, o.renderer, o.base, o.tf, o.scheduler, **o.options)
+        return
     _fault(c.rank)
     c.send(None, dest=0, tag=REQUEST)
     while (k := c.recv(source=0, tag=BLOCK)) is not None:

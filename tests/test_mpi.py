@@ -156,3 +156,18 @@ def test_orbit_over_ranks_resumes(tunnels, tmp_path, device_spec, dev):
     (tmp_path / "orb" / "frame_0002.png").unlink()
     r = subprocess.run(args, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "1 rendered, 4 skipped" in r.stderr, r.stderr
+
+
+def test_orbit_with_fewer_frames_than_ranks_shares_each_frame(tunnels, tmp_path, device_spec, dev):
+    """2 frames on 3 ranks: each frame's image blocks go over the ranks; the frames are still bitwise."""
+    from vfray.orbit import frame_camera
+
+    r = subprocess.run([MPIEXEC, "-n", "3", sys.executable, "-m", "vfray", "orbit", str(tunnels), "--frames", "2",
+                        "--width", "40", "--height", "36", "-o", str(tmp_path / "orb"), "--device", device_spec,
+                        "--quiet"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    mesh = vfray.load(tunnels)
+    base = vfray.Camera.view(mesh, "auto", 40, 36)
+    for k in range(2):
+        one = vfray.render(mesh, frame_camera(base, k, 2, 0.0), device=dev).rgba
+        assert np.array_equal(read_exr(tmp_path / "orb" / f"frame_{k:04d}.exr"), one), k
