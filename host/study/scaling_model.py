@@ -11,11 +11,12 @@ Image mode, N ranks, B(N) image blocks (vfray.distribute.blocks_of: 4 per rank, 
 Data mode, N ranks (parts of T/N tets by recursive coordinate bisection):
     T = t_f·N^(-2/3) + a·S·imb/N + b·P + c·seg(N)/N + 32·seg(N)/N·(N-1)/N / BW + lat·B(N)·(N-1)/N
         + 16·P·(N-1)/N / BW
-        every rank scans and reads back the whole frame's pixels (b·P is not divided); seg(N) = R·d(N)
-        fragments, d(N) = 1 + (d2 - 1)·(N^(1/3) - 1)/(2^(1/3) - 1) (a ray crosses ~N^(1/3) parts; d2 measured
-        at 2 ranks); each fragment is 32 B on the wire (pixel int64, depth, face, RGBA float32) and costs c
-        to sort and composite in NumPy on its owner (fitted on the 2-rank data frames); imb: the ranks'
-        cell-step imbalance (RCB balances tets, not steps; measured at 2 ranks, held constant).
+        every rank scans and reads back the whole frame's pixels (b·P is not divided); seg(N) = seg(1)·d(N)
+        fragments, d(N) = 1 + (d2 - 1)·(N^(1/3) - 1)/(2^(1/3) - 1) (a ray crosses ~N^(1/3) parts; d2: the
+        2-rank segments over the 1-rank ones); each fragment is 32 B on the wire (pixel int64, depth, face,
+        RGBA float32) and costs c to sort and composite in NumPy on its owner (fitted on the 2-rank data
+        frames); imb: the ranks' cell-step imbalance (RCB balances tets, not steps; measured at 2 ranks, held
+        constant).
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def fit(doc) -> dict:
         per[d] = {"S": st["cell_steps"], "P": st["width"] * st["height"], "R": st["rays"],
                   "F": st["visible_faces"], "t_f": t.get("visible_faces", 0.0),
                   "tets": sum(x.get("tets", 0) for x in two["devices"]) if two else None,
-                  "d2": two["segments"] / max(two["rays"], 1) if two else 1.0,
+                  "seg1": st["segments"], "d2": two["segments"] / max(st["segments"], 1) if two else 1.0,
                   "imb": max(steps) / np.mean(steps) if two else 1.0,
                   "bytes_per_tet": st.get("device_mesh_bytes_per_tet")}
     # every measured frame has the same P, so b is the 512² frame's intercept as much as a cost per pixel
@@ -97,7 +98,7 @@ def predict_image(p, q, n, height=None) -> float:
 
 
 def segments(q, n) -> float:
-    return q["R"] * (1 + (q["d2"] - 1) * (n ** (1 / 3) - 1) / (2 ** (1 / 3) - 1))
+    return q.get("seg1", q["R"]) * (1 + (q["d2"] - 1) * (n ** (1 / 3) - 1) / (2 ** (1 / 3) - 1))
 
 
 def predict_data(p, q, n, height=None, seg=None, c=None) -> float:
@@ -196,7 +197,7 @@ def report(doc) -> str:
          f"* a = {p['a'] * 1e9:.1f} ns per cell step, b = {p['b'] * 1e9:.0f} ns per pixel (least squares over "
          f"{len(p['per'])} datasets); c = {p['c'] * 1e9:.0f} ns per fragment (sort + composite + send, fitted on the "
          f"2-rank data frames); local link {LOCAL_BW / 1e9:.0f} GB/s, {LOCAL_LAT * 1e6:.0f} µs (assumed)", ""]
-    L += ["| dataset | S cell steps | P pixels | R rays | F visible faces | t_f s | d(2) segments/ray | "
+    L += ["| dataset | S cell steps | P pixels | R rays | F visible faces | t_f s | d(2) segments 2/1 rank | "
           "step imbalance (data, 2) | device B/tet |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for d, q in sorted(p["per"].items()):
         L.append(f"| {d} | {q['S']:,} | {q['P']:,} | {q['R']:,} | {q['F']:,} | {q['t_f']:.4f} | {q['d2']:.3f} | "
