@@ -236,14 +236,15 @@ class Coordinator:
             c.send("frame", dest=w, tag=CONTROL)
         _fault(0)
         own = render(c, renderer.pipeline, camera, tf, sched, sink, max_bytes=max_bytes, timeout=self.timeout)
-        got = {0: (own, renderer.pipeline.device.name, len(renderer.tet_mesh.tets))}
+        pipe = renderer.pipeline
+        got = {0: (own, pipe.device.name, len(renderer.tet_mesh.tets), pipe.device_mesh_bytes)}
         while len(got) < c.size:
             src, msg = receive(c, STATS, self.timeout, set(range(1, c.size)) - set(got))
             got[src] = msg
         parts = [got[r][0] for r in range(c.size)]
         devices = [{"name": name, "rank": r, "rays": st["rays_composited"], "cell_steps": st["cell_steps"],
-                    "busy_s": st["busy_s"], "bands": st["bands"], "tets": tets}
-                   for r, (st, name, tets) in sorted(got.items())]
+                    "busy_s": st["busy_s"], "bands": st["bands"], "tets": tets, "device_mesh_bytes": nbytes}
+                   for r, (st, name, tets, nbytes) in sorted(got.items())]
         out = merge_frame_stats(parts, devices, time.perf_counter() - t0)
         out["rays"] = sum(st["rays_composited"] for st in parts)   # a pixel is one ray, whatever parts it crosses
         out["rays_per_s"] = out["rays"] / out["timings_s"]["traverse"] if out["timings_s"]["traverse"] > 0 else 0.0
@@ -264,5 +265,6 @@ def serve(c, renderer, camera, tf, scheduler, *, timeout: float = TIMEOUT, **opt
             faulted = True
             _fault(c.rank)
         st = render(c, renderer.pipeline, camera, tf, sched, None, max_bytes=max_bytes, timeout=timeout)
-        c.send((st, renderer.pipeline.device.name, len(renderer.tet_mesh.tets)), dest=0, tag=STATS)
+        c.send((st, renderer.pipeline.device.name, len(renderer.tet_mesh.tets), renderer.pipeline.device_mesh_bytes),
+               dest=0, tag=STATS)
 

@@ -121,6 +121,8 @@ def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, devi
     assert st["lost_rays"] == 0 and st["rays"] == one.stats["rays"]
     assert sum(d["tets"] for d in st["devices"]) == m and max(d["tets"] for d in st["devices"]) <= -(-m // n)
     assert st["cell_steps"] == one.stats["cell_steps"]   # every cell step of the one process, once
+    whole = one.stats["device_mesh_bytes"]
+    assert all(d["device_mesh_bytes"] < 1.6 * whole / n for d in st["devices"])   # about 1/N (seams add faces)
 
 
 def test_bisection_cuts_through_many_cells():
