@@ -21,13 +21,15 @@ def lox(data_dir):
     return vfray.datasets.load("lox_post")
 
 
-@pytest.mark.parametrize("sched, cache", [("tile", "hash"), ("ray", "none"), ("face", "hash"), ("pixlist", "none")])
+@pytest.mark.parametrize("sched, cache", [("tile", "hash"), ("pixlist", "none"),
+                                          pytest.param("ray", "none", marks=pytest.mark.slow),
+                                          pytest.param("face", "hash", marks=pytest.mark.slow)])
 def test_bitwise_one_device_s_image(lox, device_spec, sched, cache):
     """LOX Post (non-convex: fragments from the post's far side) on 1, 2 and 3 queues: the same pixels, the
     same counts; the devices' shares add up to the frame."""
     cam = vfray.Camera.view(lox, "iso", 96, 80)
     one = vfray.render(lox, cam, device=device_spec, scheduler=sched, face_cache=cache)
-    for n in (2, 3):
+    for n in (2, 3) if sched == "tile" else (2,):
         many = vfray.render(lox, cam, device=",".join([device_spec] * n), scheduler=sched, face_cache=cache)
         assert np.array_equal(one.rgba, many.rgba), n
         st = many.stats

@@ -101,7 +101,7 @@ def test_a_sphere_inside_a_constant_cube(dev, view, sched):
     assert (~tie).sum() > 0.8 * N * N
 
 
-@pytest.mark.parametrize("view", list(CAMERAS))
+@pytest.mark.parametrize("view", ["ortho", pytest.param("persp", marks=pytest.mark.slow)])
 def test_the_sphere_in_double_precision(dev, view):
     """The same in float64 kernels: within 1e-12 (measured 9e-15)."""
     sphere = _sphere()

@@ -39,7 +39,10 @@ def tunnels(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("n, case", [(2, "blunt_fin"), (3, "tunnels")])
+SLOW = pytest.mark.slow   # the default run keeps one case of each kind: 2 and 3 ranks, image and data modes
+
+
+@pytest.mark.parametrize("n, case", [(2, "blunt_fin"), pytest.param(3, "tunnels", marks=SLOW)])
 def test_ranks_render_one_process_s_image(n, case, tunnels, data_dir, tmp_path, device_spec, dev):
     """2 ranks on Blunt Fin, 3 (oversubscribed on 2 cores) on a mesh with a tunnel: the EXR rank 0 wrote is
     bitwise the image of one process; the ranks' rays add up to the frame's."""
@@ -65,11 +68,11 @@ def test_ranks_render_one_process_s_image(n, case, tunnels, data_dir, tmp_path, 
 
 @pytest.mark.parametrize("fault, line, code, mode", [
     ("1:raise", r"vfray: rank 1: RuntimeError: injected fault", 1, "image"),
-    ("0:raise", r"vfray: rank 0: RuntimeError: injected fault", 1, "image"),
+    pytest.param("0:raise", r"vfray: rank 0: RuntimeError: injected fault", 1, "image", marks=SLOW),
     ("1:hang", r"vfray: rank 1: silent for \d+ s in a frame \(--mpi-timeout 2\)", 1, "image"),
     ("1:exit", None, None, "image"),
-    ("1:raise", r"vfray: rank 1: RuntimeError: injected fault", 1, "data"),
-    ("1:hang", r"vfray: rank 1: silent for \d+ s in a frame \(--mpi-timeout 2\)", 1, "data"),
+    pytest.param("1:raise", r"vfray: rank 1: RuntimeError: injected fault", 1, "data", marks=SLOW),
+    pytest.param("1:hang", r"vfray: rank 1: silent for \d+ s in a frame \(--mpi-timeout 2\)", 1, "data", marks=SLOW),
 ])
 def test_failures_end_the_job_and_leave_no_output(tunnels, tmp_path, device_spec, fault, line, code, mode):
     """An exception on a worker or on rank 0: rank 0's one line, exit 1, no file at all; a silent rank:
@@ -87,7 +90,7 @@ def test_failures_end_the_job_and_leave_no_output(tunnels, tmp_path, device_spec
         assert r.returncode == code and not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("n, case", [(2, "blunt_fin"), (3, "tunnels")])
+@pytest.mark.parametrize("n, case", [pytest.param(2, "blunt_fin", marks=SLOW), (3, "tunnels")])
 def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, device_spec, dev):
     """--distribute data: rank 0 cuts the mesh into N parts (each rank holds about 1/N of the tets, its part
     alone), the ranks' fragments composited by the blocks' owners: within 1e-5 of one process, no ray lost at
@@ -160,6 +163,7 @@ def test_orbit_over_ranks_resumes(tunnels, tmp_path, device_spec, dev):
     assert r.returncode == 0 and "1 rendered, 4 skipped" in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_orbit_with_fewer_frames_than_ranks_shares_each_frame(tunnels, tmp_path, device_spec, dev):
     """2 frames on 3 ranks: each frame's image blocks go over the ranks; the frames are still bitwise."""
     from vfray.orbit import frame_camera
