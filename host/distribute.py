@@ -61,7 +61,7 @@ def merge_frame_stats(parts: list[dict], devices: list[dict], wall_s: float) -> 
     return out
 
 
-class _Blocks:
+class BlockQueue:
     """The shared queue: `take()` gives a device its next block, None when the frame has none left."""
 
     def __init__(self, blocks):
@@ -92,7 +92,7 @@ def render_frame(pipelines, camera, tf, schedulers, sink, *, max_bytes: int | No
     and is raised here."""
     t0 = time.perf_counter()
     camera = camera.whole()
-    blocks = _Blocks(blocks_of(camera.height, len(pipelines)))
+    blocks = BlockQueue(blocks_of(camera.height, len(pipelines)))
     ready: dict = {}
     cond = threading.Condition()
 

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from .distribute import _Blocks, blocks_of, merge_frame_stats
+from .distribute import BlockQueue, blocks_of, merge_frame_stats
 from .errors import VfrayError
 
 TIMEOUT = 60.0   # --mpi-timeout's default, seconds
@@ -115,7 +115,7 @@ class Coordinator:
         for w in self.workers:
             c.send(("frame", camera), dest=w, tag=CONTROL)   # an orbit's frames each have theirs
         pipe = renderer.pipeline
-        blocks = _Blocks(blocks_of(camera.height, c.size))
+        blocks = BlockQueue(blocks_of(camera.height, c.size))
         ready: dict = {}
         lock = threading.Lock()
         local: dict = {}
@@ -252,7 +252,7 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
     Every rank writes the frames it renders (each whole, renamed when done). The seconds of each frame."""
     from mpi4py import MPI
 
-    frames = _Blocks(todo)
+    frames = BlockQueue(todo)
     seconds: list = []
     local: dict = {}
 
