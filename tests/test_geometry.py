@@ -86,7 +86,8 @@ def _reference(cam, tris, color):
 
 
 @pytest.mark.parametrize("view", list(CAMERAS))
-@pytest.mark.parametrize("sched", ["tile", "ray", "face", "pixlist"])
+@pytest.mark.parametrize("sched", ["tile", "ray", pytest.param("face", marks=pytest.mark.slow),
+                                   pytest.param("pixlist", marks=pytest.mark.slow)])
 def test_a_sphere_inside_a_constant_cube(dev, view, sched):
     """The chord up to the sphere, then its colour behind: every pixel within 1e-5 of the float64 reference
     (measured 1.4e-6 orthographic, 3.4e-6 perspective; the rays that graze a facet edge, where the facet and

@@ -144,6 +144,7 @@ def test_bisection_cuts_through_many_cells():
         assert np.array_equal(p.shift, tm.shift) and np.array_equal(p.bounds, tm.bounds)
 
 
+@pytest.mark.slow
 def test_orbit_over_ranks_resumes(tunnels, tmp_path, device_spec, dev):
     """`mpiexec -n 2 vfray orbit`: rank 0 hands out whole frames, both ranks render and write them; each frame
     is bitwise the one-process orbit's; a re-run renders only the frame whose file went missing."""

@@ -222,6 +222,7 @@ def test_a_configuration_carries_its_parameters(tiny_mesh, tmp_path, device_spec
     assert recs[0]["tile_sets"] == 2 and all(r["lost_rays"] == 0 for r in recs)
 
 
+@pytest.mark.slow
 def test_study_measures_what_double_costs(tiny_mesh, tmp_path, device_spec):
     """--precision single,double: every configuration in both, the same rays and cell steps, float64 records
     labelled @double, a side-by-side table with the ratio; the baseline and the target check stay float32's."""
