@@ -52,7 +52,8 @@ def read(path: str, qpath: str | None) -> Mesh:
     order, dims, layout = _header(raw, path, "grid", layouts, _PAD)
     n = dims[0] * dims[1] * dims[2]
     xyz = np.frombuffer(raw, f"{order}f4", 3 * n, offset=12).reshape(3, n)
-    points = np.ascontiguousarray(xyz.T, dtype=np.float64)
+    with np.errstate(invalid="ignore"):   # a signalling NaN stays NaN: prepare() refuses it (nan_policy)
+        points = np.ascontiguousarray(xyz.T, dtype=np.float64)
     info = {"format": "plot3d", "byte_order": "big" if order == ">" else "little"}
     if layout == "iblank":
         # README pitfall 4: IBLANK -1 marks overlap points, not holes; keep every point, just report.
