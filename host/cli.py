@@ -277,6 +277,15 @@ def cmd_orbit(args) -> int:
     from .orbit import orbit
     from .schedulers import all_params
 
+    if args.scheduler == "help":   # as vfray render: the registry's schedulers and their flags
+        from .schedulers import describe
+
+        print(describe())
+        return 0
+    given = (("MESH", args.mesh), ("--frames", args.frames), ("-o/--output", args.output))
+    missing = [name for name, value in given if value is None]
+    if missing:
+        raise UsageError(f"the following arguments are required: {', '.join(missing)}", "vfray orbit")
     progress.QUIET = args.quiet
     scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
     for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read

@@ -103,10 +103,10 @@ def add_orbit_parser(sub) -> None:
     from .movie import DEFAULT_FPS
 
     o = sub.add_parser("orbit", help="a turntable around a mesh: N frames (EXR + PNG), optionally a GIF or MP4")
-    o.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (any format `vfray render` reads)")
+    o.add_argument("mesh", metavar="MESH", nargs="?", help="tetrahedral mesh (any format `vfray render` reads)")
     add_scene_arguments(o)
     g = o.add_argument_group("Camera")
-    g.add_argument("--frames", type=positive_int, required=True, metavar="N",
+    g.add_argument("--frames", type=positive_int, metavar="N",
                    help="frames around the full circle; frame k is turned 360 k / N degrees")
     g.add_argument("--width", type=positive_int, default=512, metavar="W")
     g.add_argument("--height", type=positive_int, default=512, metavar="H")
@@ -123,7 +123,7 @@ def add_orbit_parser(sub) -> None:
     add_surface_arguments(o)
     add_scheduler_arguments(o)
     g = o.add_argument_group("Output")
-    g.add_argument("-o", "--output", required=True, metavar="DIR", help="folder of frame_0000.exr, "
+    g.add_argument("-o", "--output", metavar="DIR", help="folder of frame_0000.exr, "
                    "frame_0000.png, ... and orbit.json (made if missing); a folder holding the same orbit resumes it")
     movie = g.add_mutually_exclusive_group()
     movie.add_argument("--gif", metavar="ORBIT.gif", help="the frames as a GIF looping forever (vfray[movie])")

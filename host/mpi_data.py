@@ -247,6 +247,7 @@ class Coordinator:
                    for r, (st, name, tets, nbytes) in sorted(got.items())]
         out = merge_frame_stats(parts, devices, time.perf_counter() - t0)
         out["rays"] = sum(st["rays_composited"] for st in parts)   # a pixel is one ray, whatever parts it crosses
+        out["visible_faces"] = sum(st["visible_faces"] for st in parts)   # each rank's part has its own
         out["rays_per_s"] = out["rays"] / out["timings_s"]["traverse"] if out["timings_s"]["traverse"] > 0 else 0.0
         return out
 
