@@ -16,6 +16,7 @@ import concurrent.futures
 import threading
 import time
 
+from .kernels import forget_thread
 from .stats import merge_scheduler_stats
 
 # Blocks per device in a frame: enough that the last blocks, taken by whichever device is free, even out
@@ -103,12 +104,15 @@ def render_frame(pipelines, camera, tf, schedulers, sink, *, max_bytes: int | No
 
     def work(pipe, sched):
         start = time.perf_counter()
-        first = blocks.take()
-        if first is None:
-            return None, 0.0
-        plan = pipe.plan(camera, tf, sched, max_bytes, aov=aov, workers=len(pipelines), sink_bytes=sink_bytes)
-        res = pipe.render_bands(plan, keep, keep_work=False, blocks=blocks.stream(first))
-        return res.stats, time.perf_counter() - start
+        try:
+            first = blocks.take()
+            if first is None:
+                return None, 0.0
+            plan = pipe.plan(camera, tf, sched, max_bytes, aov=aov, workers=len(pipelines), sink_bytes=sink_bytes)
+            res = pipe.render_bands(plan, keep, keep_work=False, blocks=blocks.stream(first))
+            return res.stats, time.perf_counter() - start
+        finally:
+            forget_thread()
 
     with concurrent.futures.ThreadPoolExecutor(len(pipelines), thread_name_prefix="vfray-device") as pool:
         futures = [pool.submit(work, p, s) for p, s in zip(pipelines, schedulers)]

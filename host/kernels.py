@@ -74,6 +74,15 @@ def kernel(program, name: str):
     return k
 
 
+def forget_thread() -> None:
+    """Drop this thread's kernels (vfray.distribute's device threads end with their frame): their arguments
+    would keep that frame's buffers alive, and a new thread's kernels are fetched anew."""
+    me = threading.get_ident()
+    for prog in _PROGRAMS.values():
+        for key in [k for k in prog._vfray_kernels if k[1] == me]:
+            del prog._vfray_kernels[key]
+
+
 class Launcher:
     """Every enqueue and readback goes through here: one event per label,
     so `--stats` and the harness read device times."""

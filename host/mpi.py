@@ -24,6 +24,7 @@ import numpy as np
 
 from .distribute import BlockQueue, blocks_of, merge_frame_stats
 from .errors import VfrayError
+from .kernels import forget_thread
 
 TIMEOUT = 60.0   # --mpi-timeout's default, seconds
 FAULT_ENV = "VFRAY_MPI_FAULT"
@@ -138,6 +139,8 @@ class Coordinator:
                 local["busy"] = time.perf_counter() - start
             except BaseException as exc:   # noqa: BLE001 - reported through the main thread
                 local["error"] = exc
+            finally:
+                forget_thread()
 
         thread = threading.Thread(target=render_local, name="vfray-rank0", daemon=True)
         thread.start()
@@ -264,6 +267,8 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
                 local["done"] = local.get("done", 0) + 1
         except BaseException as exc:   # noqa: BLE001 - reported through the main thread
             local["error"] = exc
+        finally:
+            forget_thread()
 
     thread = threading.Thread(target=render_local, name="vfray-rank0", daemon=True)
     thread.start()

@@ -98,3 +98,20 @@ def test_device_lists(device_spec):
     pts, tets = meshgen.grid_mesh(2, 2, 2)
     r = vfray.Renderer(vfray.Mesh.from_arrays(pts, tets, pts[:, 0]), f"{device_spec},{device_spec}")
     assert len(r.pipelines) == 2 and r.pipelines[0].device_mesh is r.pipelines[1].device_mesh   # uploaded once
+
+
+def test_device_threads_leave_no_kernels_behind(device_spec):
+    """A device thread's cl.Kernel objects (per thread: their arguments are set, then enqueued) go with it: kept,
+    their last arguments would hold each frame's buffers, frame after frame."""
+    import threading
+
+    from vfray import kernels
+
+    pts, tets = meshgen.grid_mesh(3, 3, 3)
+    r = vfray.Renderer(vfray.Mesh.from_arrays(pts, tets, pts[:, 0]), f"{device_spec},{device_spec}")
+    cam = vfray.Camera.view(r.tet_mesh, "iso", 24, 40)
+    for _ in range(3):
+        r.render(cam)
+    alive = {t.ident for t in threading.enumerate()}
+    held = [k for prog in kernels._PROGRAMS.values() for k in prog._vfray_kernels]
+    assert all(ident in alive for _name, ident in held)
