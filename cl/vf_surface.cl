@@ -2,9 +2,9 @@
  * its rays stop (VF_SURFACE in vf_frame.h and vf_tet.h) and the colour composited behind them.
  *
  * Three passes over the band, all 32-bit atomics (no 64-bit atomics needed on any device):
- *   surface_depth  one work-item per triangle: every pixel of its box that its triangle covers keeps the
- *                  nearest hit's float32 depth as an order-preserving key (surf_key);
- *   surface_pick   again per triangle: where its hit has the pixel's nearest bits, the lowest triangle id
+ *   surface_hits   one work-item per triangle, pick 0: every pixel of its box that its triangle covers keeps
+ *                  the nearest hit's float32 depth as an order-preserving key (surf_key);
+ *   surface_hits   again, pick 1: where its hit has the pixel's nearest key, the lowest triangle id
  *                  (deterministic whatever the scheduling);
  *   surface_shade  one work-item per pixel: the chosen triangle's hit depth in the kernels' reals and its
  *                  headlight shading.
@@ -50,29 +50,12 @@ VF_INLINE int4 surf_box(__constant const vf_camera *cam, __global const real4 *w
                   clamp((int)ceil(x1) + 2, 0, W), clamp((int)ceil(y1) + 2, 0, H));
 }
 
-/* Per triangle: the nearest hit's depth key per pixel (atomic_min; the buffer starts at 0xFFFFFFFF). */
-__kernel void surface_depth(__constant const vf_camera *cam, __global const real4 *world,
-                            __global const real4 *verts, __global const int4 *tris, int ntri,
-                            __global uint *depth_bits)
-{
-    const int k = get_global_id(0);
-    if (k >= ntri) return;
-    const int4 tri = tris[k];
-    const int4 box = surf_box(cam, world, tri);
-    const real4 A = verts[tri.x], B = verts[tri.y], C = verts[tri.z];
-    const int W = cam->size.x;
-    for (int j = box.y; j < box.w; ++j)
-        for (int i = box.x; i < box.z; ++i) {
-            const vf_ray ray = cam_ray(cam, i, j);
-            real t;
-            if (surf_hit(&ray, A, B, C, cam->scale.z, &t)) atomic_min(&depth_bits[j * W + i], surf_key(t));
-        }
-}
-
-/* Per triangle: where its hit is the pixel's nearest, the lowest such triangle id (atomic_min). */
-__kernel void surface_pick(__constant const vf_camera *cam, __global const real4 *world,
-                           __global const real4 *verts, __global const int4 *tris, int ntri,
-                           __global const uint *depth_bits, __global int *tri_id)
+/* Per triangle, two passes over the pixels of its box that it covers.  PICK 0: the nearest hit's depth key
+ * per pixel (atomic_min; depth_bits starts at 0xFFFFFFFF).  PICK 1: where its hit has the pixel's nearest
+ * key, the lowest such triangle id (atomic_min: deterministic whatever the scheduling). */
+__kernel void surface_hits(__constant const vf_camera *cam, __global const real4 *world,
+                           __global const real4 *verts, __global const int4 *tris, int ntri, int pick,
+                           __global uint *depth_bits, __global int *tri_id)
 {
     const int k = get_global_id(0);
     if (k >= ntri) return;
@@ -85,8 +68,9 @@ __kernel void surface_pick(__constant const vf_camera *cam, __global const real4
             const int p = j * W + i;
             const vf_ray ray = cam_ray(cam, i, j);
             real t;
-            if (surf_hit(&ray, A, B, C, cam->scale.z, &t) && surf_key(t) == depth_bits[p])
-                atomic_min(&tri_id[p], k);
+            if (!surf_hit(&ray, A, B, C, cam->scale.z, &t)) continue;
+            if (!pick) atomic_min(&depth_bits[p], surf_key(t));
+            else if (surf_key(t) == depth_bits[p]) atomic_min(&tri_id[p], k);
         }
 }
 

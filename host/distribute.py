@@ -168,21 +168,10 @@ def schedulers_for(scheduler, n: int) -> list:
 
 def render_image(pipelines, camera, tf, scheduler, *, max_bytes=None, aov: bool = False):
     """The whole frame in memory over PIPELINES: (image, stats, aovs or None), as Pipeline.render gives."""
-    import numpy as np
+    from .frame import WholeFrame
 
     camera = camera.whole()
-    H, W = camera.height, camera.width
-    dtype = pipelines[0].precision.dtype
-    image = np.empty((H, W, 4), dtype)
-    aovs = {"depth": np.empty((H, W), dtype), "steps": np.empty((H, W), np.uint32),
-            "fragments": np.empty((H, W), np.uint32)} if aov else None
-
-    def keep(row0, rows, extra=None):
-        image[row0:row0 + len(rows)] = rows
-        for k, v in (extra or {}).items():
-            aovs[k][row0:row0 + len(rows)] = v
-
-    held = image.nbytes + (sum(a.nbytes for a in aovs.values()) if aov else 0)
-    stats = render_frame(pipelines, camera, tf, schedulers_for(scheduler, len(pipelines)), keep, max_bytes=max_bytes,
-                         aov=aov, sink_bytes=held)
-    return image, stats, aovs
+    whole = WholeFrame(camera, pipelines[0].precision.dtype, aov)
+    stats = render_frame(pipelines, camera, tf, schedulers_for(scheduler, len(pipelines)), whole.keep,
+                         max_bytes=max_bytes, aov=aov, sink_bytes=whole.nbytes)
+    return whole.image, stats, whole.aovs

@@ -172,3 +172,21 @@ class Frame:
         out = np.empty(n, np.int32)
         self.read("readback", out, self.counters[name])
         return out
+
+
+class WholeFrame:
+    """A frame held whole in memory, filled band by band (`keep` is the bands' sink): the (H, W, 4) image and,
+    with AOV, its depth, steps and fragments; `nbytes` is what it holds (the budget's sink bytes)."""
+
+    def __init__(self, camera: Camera, dtype, aov: bool = False):
+        H, W = camera.height, camera.width
+        self.image = np.empty((H, W, 4), dtype)
+        self.aovs = {"depth": np.empty((H, W), dtype), "steps": np.empty((H, W), np.uint32),
+                     "fragments": np.empty((H, W), np.uint32)} if aov else None
+        self.nbytes = self.image.nbytes + (sum(a.nbytes for a in self.aovs.values()) if aov else 0)
+
+    def keep(self, row0: int, rows, extra=None) -> None:
+        self.image[row0:row0 + len(rows)] = rows
+        for k, v in (extra or {}).items():
+            self.aovs[k][row0:row0 + len(rows)] = v
+

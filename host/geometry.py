@@ -140,10 +140,9 @@ class DeviceSurface:
         verts = projected_buf if projected_buf is not None else self.world
         n = np.int32(self.n_tris)
         gs = -(-max(self.n_tris, 1) // 64) * 64
-        launcher.launch("surface", kernels.kernel(prog, "surface_depth"), gs, 64, cam_buf, self.world, verts,
-                        self.tris, n, depth)
-        launcher.launch("surface", kernels.kernel(prog, "surface_pick"), gs, 64, cam_buf, self.world, verts,
-                        self.tris, n, depth, pick)
+        for which in (0, 1):   # the nearest depth, then the triangle that has it
+            launcher.launch("surface", kernels.kernel(prog, "surface_hits"), gs, 64, cam_buf, self.world, verts,
+                            self.tris, n, np.int32(which), depth, pick)
         launcher.launch("surface", kernels.kernel(prog, "surface_shade"), -(-npix // 64) * 64, 64, cam_buf,
                         self.world, verts, self.tris, np.int32(npix), pick, self.color, surf_t, surf_c)
         return surf_t, surf_c

@@ -104,6 +104,23 @@ def _fault(rank: int) -> None:
         time.sleep(3600)
 
 
+def _rank0_thread(work, local: dict) -> threading.Thread:
+    """Rank 0's own share of the work, WORK(), in a thread beside the one that serves the ranks (MPI calls stay
+    in the main thread); an exception lands in LOCAL["error"] for the main thread to raise."""
+    def run():
+        try:
+            _fault(0)
+            work()
+        except BaseException as exc:   # noqa: BLE001 - reported through the main thread
+            local["error"] = exc
+        finally:
+            forget_thread()
+
+    thread = threading.Thread(target=run, name="vfray-rank0", daemon=True)
+    thread.start()
+    return thread
+
+
 class Coordinator:
     """Rank 0's side: Renderer.render_to_file calls `frame` for every frame it renders (warm-ups included)."""
 
@@ -127,23 +144,16 @@ class Coordinator:
                 ready[row0] = (image, extra)
 
         def render_local():
-            try:
-                start = time.perf_counter()
-                _fault(0)
-                first = blocks.take()
-                if first is None:
-                    local["stats"] = None
-                    return
-                plan = pipe.plan(camera, tf, sched, max_bytes, aov=aov)
-                local["stats"] = pipe.render_bands(plan, keep, keep_work=False, blocks=blocks.stream(first)).stats
-                local["busy"] = time.perf_counter() - start
-            except BaseException as exc:   # noqa: BLE001 - reported through the main thread
-                local["error"] = exc
-            finally:
-                forget_thread()
+            start = time.perf_counter()
+            first = blocks.take()
+            if first is None:
+                local["stats"] = None
+                return
+            plan = pipe.plan(camera, tf, sched, max_bytes, aov=aov)
+            local["stats"] = pipe.render_bands(plan, keep, keep_work=False, blocks=blocks.stream(first)).stats
+            local["busy"] = time.perf_counter() - start
 
-        thread = threading.Thread(target=render_local, name="vfray-rank0", daemon=True)
-        thread.start()
+        thread = _rank0_thread(render_local, local)
         stats: dict = {}
         holding = dict.fromkeys(self.workers, time.perf_counter())   # rank -> when last heard, until its stats
         row = 0
@@ -260,18 +270,11 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
     local: dict = {}
 
     def render_local():
-        try:
-            _fault(0)
-            while (k := frames.take()) is not None:
-                seconds.extend(orbit.render([k]))
-                local["done"] = local.get("done", 0) + 1
-        except BaseException as exc:   # noqa: BLE001 - reported through the main thread
-            local["error"] = exc
-        finally:
-            forget_thread()
+        while (k := frames.take()) is not None:
+            seconds.extend(orbit.render([k]))
+            local["done"] = local.get("done", 0) + 1
 
-    thread = threading.Thread(target=render_local, name="vfray-rank0", daemon=True)
-    thread.start()
+    thread = _rank0_thread(render_local, local)
     status, ended = MPI.Status(), set()
     heard = dict.fromkeys(range(1, c.size), time.perf_counter())
     shown = 0

@@ -15,7 +15,7 @@ from . import blocks, kernels, layout, progress, stats
 from .camera import Camera
 from .device import Device
 from .errors import DeviceError
-from .frame import BufferPool, DeviceMesh, Fragments, Frame, TFTable
+from .frame import BufferPool, DeviceMesh, Fragments, Frame, TFTable, WholeFrame
 from .schedulers import Work, create
 from .tf import TransferFunction
 
@@ -180,20 +180,10 @@ class Pipeline:
         """The whole frame as one (H, W, 4) image: one band when it fits MAX_BYTES (default: the free memory);
         with AOV also its depth, steps and fragments (RenderResult.aovs)."""
         camera = camera.whole()
-        H, W = camera.height, camera.width
-        image = np.empty((H, W, 4), self.precision.dtype)
-        aovs = {"depth": np.empty((H, W), self.precision.dtype), "steps": np.empty((H, W), np.uint32),
-                "fragments": np.empty((H, W), np.uint32)} if aov else None
-
-        def keep(row0, rows, extra=None):
-            image[row0:row0 + len(rows)] = rows
-            for k, v in (extra or {}).items():
-                aovs[k][row0:row0 + len(rows)] = v
-
-        held = image.nbytes + (sum(a.nbytes for a in aovs.values()) if aov else 0)
-        plan = self.plan(camera, tf, scheduler, max_bytes, sink_bytes=held, aov=aov)
-        result = self.render_bands(plan, keep)
-        result.image, result.aovs = image, aovs
+        whole = WholeFrame(camera, self.precision.dtype, aov)
+        plan = self.plan(camera, tf, scheduler, max_bytes, sink_bytes=whole.nbytes, aov=aov)
+        result = self.render_bands(plan, whole.keep)
+        result.image, result.aovs = whole.image, whole.aovs
         return result
 
     def plan(self, camera: Camera, tf: TransferFunction, scheduler, max_bytes: int | None = None, *,

@@ -148,17 +148,11 @@ def test_bisection_cuts_through_many_cells():
 def test_orbit_over_ranks_resumes(tunnels, tmp_path, device_spec, dev):
     """`mpiexec -n 2 vfray orbit`: rank 0 hands out whole frames, both ranks render and write them; each frame
     is bitwise the one-process orbit's; a re-run renders only the frame whose file went missing."""
-    from vfray.orbit import frame_camera
-
     args = [MPIEXEC, "-n", "2", sys.executable, "-m", "vfray", "orbit", str(tunnels), "--frames", "5", "--width",
             "32", "--height", "24", "-o", str(tmp_path / "orb"), "--device", device_spec]
     r = subprocess.run(args, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    mesh = vfray.load(tunnels)
-    base = vfray.Camera.view(mesh, "auto", 32, 24)
-    for k in range(5):
-        one = vfray.render(mesh, frame_camera(base, k, 5, 0.0), device=dev).rgba
-        assert np.array_equal(read_exr(tmp_path / "orb" / f"frame_{k:04d}.exr"), one), k
+    _assert_orbit_frames(tunnels, tmp_path / "orb", 5, 32, 24, dev)
     (tmp_path / "orb" / "frame_0002.png").unlink()
     r = subprocess.run(args, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "1 rendered, 4 skipped" in r.stderr, r.stderr
@@ -167,14 +161,19 @@ def test_orbit_over_ranks_resumes(tunnels, tmp_path, device_spec, dev):
 @pytest.mark.slow
 def test_orbit_with_fewer_frames_than_ranks_shares_each_frame(tunnels, tmp_path, device_spec, dev):
     """2 frames on 3 ranks: each frame's image blocks go over the ranks; the frames are still bitwise."""
-    from vfray.orbit import frame_camera
-
     r = subprocess.run([MPIEXEC, "-n", "3", sys.executable, "-m", "vfray", "orbit", str(tunnels), "--frames", "2",
                         "--width", "40", "--height", "36", "-o", str(tmp_path / "orb"), "--device", device_spec,
                         "--quiet"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    mesh = vfray.load(tunnels)
-    base = vfray.Camera.view(mesh, "auto", 40, 36)
-    for k in range(2):
-        one = vfray.render(mesh, frame_camera(base, k, 2, 0.0), device=dev).rgba
-        assert np.array_equal(read_exr(tmp_path / "orb" / f"frame_{k:04d}.exr"), one), k
+    _assert_orbit_frames(tunnels, tmp_path / "orb", 2, 40, 36, dev)
+
+
+def _assert_orbit_frames(path, folder, n, width, height, dev):
+    """Every frame of an N-frame orbit of PATH (default view) in FOLDER is bitwise the one-process render."""
+    from vfray.orbit import frame_camera
+
+    mesh = vfray.load(path)
+    base = vfray.Camera.view(mesh, "auto", width, height)
+    for k in range(n):
+        one = vfray.render(mesh, frame_camera(base, k, n, 0.0), device=dev).rgba
+        assert np.array_equal(read_exr(folder / f"frame_{k:04d}.exr"), one), k
