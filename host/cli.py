@@ -218,22 +218,14 @@ def cmd_render(args) -> int:
     c = mpi.comm() if mpi.launched() else None
     if args.distribute == "data" and (c is None or c.size == 1):
         raise UsageError("--distribute data splits the mesh over MPI ranks: run it under mpiexec -n N")
-    if c is not None and c.size > 1 and args.distribute == "data":
-        try:
+    ranks = c is not None and c.size > 1
+    try:   # under mpiexec: one line from rank 0 for a failure on any rank, and the whole job ends (vfray.mpi)
+        if ranks and args.distribute == "data":
             stats, device, tet, camera, timings = _render_data(args, c, out, scheduler)
             if c.rank > 0:
                 return 0
-        except BaseException as exc:   # one line from rank 0, and the whole job ends
-            mpi.fail(c, exc)
-    elif c is None or c.size == 1:
-        device, _, tet, tf, renderer, timings = load_scene(args)
-        camera = camera_from_args(args, tet)
-        stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
-                                        max_memory=args.max_memory, attributes={"vfray_mesh": str(args.mesh)},
-                                        aov=args.aov, **surface_options(args))
-    else:
-        try:   # every rank reads the scene; rank 0 hands out the blocks and writes (vfray.mpi)
-            if c.rank > 0:
+        else:   # image mode: every rank reads the scene; rank 0 hands out the blocks and writes
+            if ranks and c.rank > 0:
                 args.quiet = progress.QUIET = True
                 with contextlib.redirect_stderr(io.StringIO()):   # rank 0 says what there is to say
                     _, _, tet, tf, renderer, _ = load_scene(args)
@@ -242,14 +234,19 @@ def cmd_render(args) -> int:
                 return 0
             device, _, tet, tf, renderer, timings = load_scene(args)
             camera = camera_from_args(args, tet)
-            renderer.coordinator = mpi.Coordinator(c, args.mpi_timeout)
+            attrs = {"vfray_mesh": str(args.mesh)}
+            if ranks:
+                renderer.coordinator = mpi.Coordinator(c, args.mpi_timeout)
+                attrs["vfray_ranks"] = str(c.size)
             stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat,
-                                            scheduler=scheduler, max_memory=args.max_memory,
-                                            attributes={"vfray_mesh": str(args.mesh), "vfray_ranks": str(c.size)},
+                                            scheduler=scheduler, max_memory=args.max_memory, attributes=attrs,
                                             aov=args.aov, **surface_options(args))
-            renderer.coordinator.end()
-        except BaseException as exc:   # one line from rank 0, and the whole job ends
+            if ranks:
+                renderer.coordinator.end()
+    except BaseException as exc:
+        if ranks:
             mpi.fail(c, exc)
+        raise
     stats["timings_s"].update(timings)
     stats["mesh_file"] = str(args.mesh)
 
