@@ -34,55 +34,31 @@
 /* BEGIN GENERATED ea_series (scripts/gen_special_coeffs.py) */
 #define EA_S_POLY 2.500000000e-01f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_POLY dropped */
 /* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 7 terms, Horner in fma; the leading s is added in the last fma */
-VF_INLINE float ea_series_alpha(float s)
-{
-    return fma(s, s * (fma(s, fma(s, fma(s, fma(s, fma(s, 1.984127011e-04f, -1.388888923e-03f), 8.333333768e-03f), -4.166666791e-02f), 1.666666716e-01f), -5.000000000e-01f)), s);
-}
+#define EA_SERIES_ALPHA(s, K) fma(s, s * (fma(s, fma(s, fma(s, fma(s, fma(s, K(1.984127011e-04f), K(-1.388888923e-03f)), K(8.333333768e-03f)), K(-4.166666791e-02f)), K(1.666666716e-01f)), K(-5.000000000e-01f))), s)
+VF_INLINE float ea_series_alpha(float s) { return EA_SERIES_ALPHA(s, ); }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 27 terms */
-VF_INLINE float ea_series_D(float s, float delta)
-{
-    float D = -6.012506219e-06f;
-    D = fma(delta, D, fma(s, fma(s, -1.803751729e-05f, 6.613756705e-05f), -1.322751341e-04f));
-    D = fma(delta, D, fma(s, fma(s, fma(s, 6.613756705e-05f, -3.306878207e-04f), 1.190476236e-03f), -2.380952472e-03f));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, 2.314814810e-05f, -1.653439103e-04f), 9.920635493e-04f), -4.761904944e-03f), 1.666666754e-02f), -3.333333507e-02f));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, -3.858024866e-05f, 2.976190590e-04f), -1.984127099e-03f), 1.111111138e-02f), -5.000000075e-02f), 1.666666716e-01f), -3.333333433e-01f));
-    return fma(delta, D, (s * s) * (fma(s, fma(s, fma(s, fma(s, fma(s, -1.488095295e-04f, 9.920635493e-04f), -5.555555690e-03f), 2.500000037e-02f), -8.333333582e-02f), 1.666666716e-01f)));
-}
+#define EA_SERIES_D(s, delta, K) fma(delta, fma(delta, fma(delta, fma(delta, fma(delta, K(-6.012506219e-06f), fma(s, fma(s, K(-1.803751729e-05f), K(6.613756705e-05f)), K(-1.322751341e-04f))), fma(s, fma(s, fma(s, K(6.613756705e-05f), K(-3.306878207e-04f)), K(1.190476236e-03f)), K(-2.380952472e-03f))), fma(s, fma(s, fma(s, fma(s, fma(s, K(2.314814810e-05f), K(-1.653439103e-04f)), K(9.920635493e-04f)), K(-4.761904944e-03f)), K(1.666666754e-02f)), K(-3.333333507e-02f))), fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, K(-3.858024866e-05f), K(2.976190590e-04f)), K(-1.984127099e-03f)), K(1.111111138e-02f)), K(-5.000000075e-02f)), K(1.666666716e-01f)), K(-3.333333433e-01f))), (s * s) * (fma(s, fma(s, fma(s, fma(s, fma(s, K(-1.488095295e-04f), K(9.920635493e-04f)), K(-5.555555690e-03f)), K(2.500000037e-02f)), K(-8.333333582e-02f)), K(1.666666716e-01f))))
+VF_INLINE float ea_series_D(float s, float delta) { return EA_SERIES_D(s, delta, ); }
 /* END GENERATED ea_series */
 
 /* BEGIN GENERATED ea_series_thin (scripts/gen_special_coeffs.py) */
 #define EA_S_THIN 3.125000000e-02f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_THIN dropped */
 /* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 5 terms, Horner in fma; the leading s is added in the last fma */
-VF_INLINE float ea_series_alpha_thin(float s)
-{
-    return fma(s, s * (fma(s, fma(s, fma(s, 8.333333768e-03f, -4.166666791e-02f), 1.666666716e-01f), -5.000000000e-01f)), s);
-}
+#define EA_SERIES_ALPHA_THIN(s, K) fma(s, s * (fma(s, fma(s, fma(s, K(8.333333768e-03f), K(-4.166666791e-02f)), K(1.666666716e-01f)), K(-5.000000000e-01f))), s)
+VF_INLINE float ea_series_alpha_thin(float s) { return EA_SERIES_ALPHA_THIN(s, ); }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 14 terms */
-VF_INLINE float ea_series_D_thin(float s, float delta)
-{
-    float D = -1.322751341e-04f;
-    D = fma(delta, D, fma(s, 1.190476236e-03f, -2.380952472e-03f));
-    D = fma(delta, D, fma(s, fma(s, -4.761904944e-03f, 1.666666754e-02f), -3.333333507e-02f));
-    D = fma(delta, D, fma(s, fma(s, fma(s, 1.111111138e-02f, -5.000000075e-02f), 1.666666716e-01f), -3.333333433e-01f));
-    return fma(delta, D, (s * s) * (fma(s, fma(s, fma(s, -5.555555690e-03f, 2.500000037e-02f), -8.333333582e-02f), 1.666666716e-01f)));
-}
+#define EA_SERIES_D_THIN(s, delta, K) fma(delta, fma(delta, fma(delta, fma(delta, K(-1.322751341e-04f), fma(s, K(1.190476236e-03f), K(-2.380952472e-03f))), fma(s, fma(s, K(-4.761904944e-03f), K(1.666666754e-02f)), K(-3.333333507e-02f))), fma(s, fma(s, fma(s, K(1.111111138e-02f), K(-5.000000075e-02f)), K(1.666666716e-01f)), K(-3.333333433e-01f))), (s * s) * (fma(s, fma(s, fma(s, K(-5.555555690e-03f), K(2.500000037e-02f)), K(-8.333333582e-02f)), K(1.666666716e-01f))))
+VF_INLINE float ea_series_D_thin(float s, float delta) { return EA_SERIES_D_THIN(s, delta, ); }
 /* END GENERATED ea_series_thin */
 
 /* BEGIN GENERATED ea_series_ultra (scripts/gen_special_coeffs.py) */
 #define EA_S_ULTRA 3.906250000e-03f   /* s <= this: series; terms below 1e-08 of the weight at s = EA_S_ULTRA dropped */
 /* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 3 terms, Horner in fma; the leading s is added in the last fma */
-VF_INLINE float ea_series_alpha_ultra(float s)
-{
-    return fma(s, s * (fma(s, 1.666666716e-01f, -5.000000000e-01f)), s);
-}
+#define EA_SERIES_ALPHA_ULTRA(s, K) fma(s, s * (fma(s, K(1.666666716e-01f), K(-5.000000000e-01f))), s)
+VF_INLINE float ea_series_alpha_ultra(float s) { return EA_SERIES_ALPHA_ULTRA(s, ); }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 8 terms */
-VF_INLINE float ea_series_D_ultra(float s, float delta)
-{
-    float D = -2.380952472e-03f;
-    D = fma(delta, D, fma(s, 1.666666754e-02f, -3.333333507e-02f));
-    D = fma(delta, D, fma(s, fma(s, -5.000000075e-02f, 1.666666716e-01f), -3.333333433e-01f));
-    return fma(delta, D, (s * s) * (fma(s, -8.333333582e-02f, 1.666666716e-01f)));
-}
+#define EA_SERIES_D_ULTRA(s, delta, K) fma(delta, fma(delta, fma(delta, K(-2.380952472e-03f), fma(s, K(1.666666754e-02f), K(-3.333333507e-02f))), fma(s, fma(s, K(-5.000000075e-02f), K(1.666666716e-01f)), K(-3.333333433e-01f))), (s * s) * (fma(s, K(-8.333333582e-02f), K(1.666666716e-01f))))
+VF_INLINE float ea_series_D_ultra(float s, float delta) { return EA_SERIES_D_ULTRA(s, delta, ); }
 /* END GENERATED ea_series_ultra */
 
 /* BEGIN GENERATED ea_gauss (scripts/gen_special_coeffs.py) */
@@ -185,40 +161,20 @@ __constant double2 EA_GLD_WEIGHT[20] = {
 /* BEGIN GENERATED ea_series_double_ultra (scripts/gen_special_coeffs.py) */
 #define EA_SD_ULTRA 3.90625000000000000e-03   /* s <= this: series; terms below 1e-17 of the weight at s = EA_SD_ULTRA dropped */
 /* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 6 terms, Horner in fma; the leading s is added in the last fma */
-VF_INLINE double ea_series_alpha_double_ultra(double s)
-{
-    return fma(s, s * (fma(s, fma(s, fma(s, fma(s, -1.38888888888888894e-03, 8.33333333333333322e-03), -4.16666666666666644e-02), 1.66666666666666657e-01), -5.00000000000000000e-01)), s);
-}
+#define EA_SERIES_ALPHA_DOUBLE_ULTRA(s, K) fma(s, s * (fma(s, fma(s, fma(s, fma(s, K(-1.38888888888888894e-03), K(8.33333333333333322e-03)), K(-4.16666666666666644e-02)), K(1.66666666666666657e-01)), K(-5.00000000000000000e-01))), s)
+VF_INLINE double ea_series_alpha_double_ultra(double s) { return EA_SERIES_ALPHA_DOUBLE_ULTRA(s, ); }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 24 terms */
-VF_INLINE double ea_series_D_double_ultra(double s, double delta)
-{
-    double D = -6.01250601250601222e-06;
-    D = fma(delta, D, fma(s, fma(s, -1.80375180375180375e-05, 6.61375661375661420e-05), -1.32275132275132284e-04));
-    D = fma(delta, D, fma(s, fma(s, fma(s, 6.61375661375661420e-05, -3.30687830687830669e-04), 1.19047619047619058e-03), -2.38095238095238117e-03));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, -1.65343915343915335e-04, 9.92063492063492008e-04), -4.76190476190476233e-03), 1.66666666666666664e-02), -3.33333333333333329e-02));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, 2.97619047619047646e-04, -1.98412698412698402e-03), 1.11111111111111115e-02), -5.00000000000000028e-02), 1.66666666666666657e-01), -3.33333333333333315e-01));
-    return fma(delta, D, (s * s) * (fma(s, fma(s, fma(s, fma(s, 9.92063492063492008e-04, -5.55555555555555577e-03), 2.50000000000000014e-02), -8.33333333333333287e-02), 1.66666666666666657e-01)));
-}
+#define EA_SERIES_D_DOUBLE_ULTRA(s, delta, K) fma(delta, fma(delta, fma(delta, fma(delta, fma(delta, K(-6.01250601250601222e-06), fma(s, fma(s, K(-1.80375180375180375e-05), K(6.61375661375661420e-05)), K(-1.32275132275132284e-04))), fma(s, fma(s, fma(s, K(6.61375661375661420e-05), K(-3.30687830687830669e-04)), K(1.19047619047619058e-03)), K(-2.38095238095238117e-03))), fma(s, fma(s, fma(s, fma(s, K(-1.65343915343915335e-04), K(9.92063492063492008e-04)), K(-4.76190476190476233e-03)), K(1.66666666666666664e-02)), K(-3.33333333333333329e-02))), fma(s, fma(s, fma(s, fma(s, fma(s, K(2.97619047619047646e-04), K(-1.98412698412698402e-03)), K(1.11111111111111115e-02)), K(-5.00000000000000028e-02)), K(1.66666666666666657e-01)), K(-3.33333333333333315e-01))), (s * s) * (fma(s, fma(s, fma(s, fma(s, K(9.92063492063492008e-04), K(-5.55555555555555577e-03)), K(2.50000000000000014e-02)), K(-8.33333333333333287e-02)), K(1.66666666666666657e-01))))
+VF_INLINE double ea_series_D_double_ultra(double s, double delta) { return EA_SERIES_D_DOUBLE_ULTRA(s, delta, ); }
 /* END GENERATED ea_series_double_ultra */
 /* BEGIN GENERATED ea_series_double_thin (scripts/gen_special_coeffs.py) */
 #define EA_SD_THIN 3.12500000000000000e-02   /* s <= this: series; terms below 1e-17 of the weight at s = EA_SD_THIN dropped */
 /* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, 8 terms, Horner in fma; the leading s is added in the last fma */
-VF_INLINE double ea_series_alpha_double_thin(double s)
-{
-    return fma(s, s * (fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, -2.48015873015873016e-05, 1.98412698412698413e-04), -1.38888888888888894e-03), 8.33333333333333322e-03), -4.16666666666666644e-02), 1.66666666666666657e-01), -5.00000000000000000e-01)), s);
-}
+#define EA_SERIES_ALPHA_DOUBLE_THIN(s, K) fma(s, s * (fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, K(-2.48015873015873016e-05), K(1.98412698412698413e-04)), K(-1.38888888888888894e-03)), K(8.33333333333333322e-03)), K(-4.16666666666666644e-02)), K(1.66666666666666657e-01)), K(-5.00000000000000000e-01))), s)
+VF_INLINE double ea_series_alpha_double_thin(double s) { return EA_SERIES_ALPHA_DOUBLE_THIN(s, ); }
 /* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), exact rational Taylor coefficients; 40 terms */
-VF_INLINE double ea_series_D_double_thin(double s, double delta)
-{
-    double D = -7.70834104167437482e-09;
-    D = fma(delta, D, fma(s, 1.15625115625115621e-07, -2.31250231250231241e-07));
-    D = fma(delta, D, fma(s, fma(s, fma(s, 1.54166820833487503e-07, -8.09375809375809410e-07), 3.00625300625300611e-06), -6.01250601250601222e-06));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, -5.39583872917206274e-07, 3.50729517396184067e-06), -1.80375180375180375e-05), 6.61375661375661420e-05), -1.32275132275132284e-04));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, 1.40291806958473623e-06, -1.05218855218855224e-05), 6.61375661375661420e-05), -3.30687830687830669e-04), 1.19047619047619058e-03), -2.38095238095238117e-03));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, -2.80583613916947245e-06, 2.31481481481481470e-05), -1.65343915343915335e-04), 9.92063492063492008e-04), -4.76190476190476233e-03), 1.66666666666666664e-02), -3.33333333333333329e-02));
-    D = fma(delta, D, fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, 4.40917107583774212e-06, -3.85802469135802461e-05), 2.97619047619047646e-04), -1.98412698412698402e-03), 1.11111111111111115e-02), -5.00000000000000028e-02), 1.66666666666666657e-01), -3.33333333333333315e-01));
-    return fma(delta, D, (s * s) * (fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, 1.92901234567901231e-05, -1.48809523809523823e-04), 9.92063492063492008e-04), -5.55555555555555577e-03), 2.50000000000000014e-02), -8.33333333333333287e-02), 1.66666666666666657e-01)));
-}
+#define EA_SERIES_D_DOUBLE_THIN(s, delta, K) fma(delta, fma(delta, fma(delta, fma(delta, fma(delta, fma(delta, fma(delta, K(-7.70834104167437482e-09), fma(s, K(1.15625115625115621e-07), K(-2.31250231250231241e-07))), fma(s, fma(s, fma(s, K(1.54166820833487503e-07), K(-8.09375809375809410e-07)), K(3.00625300625300611e-06)), K(-6.01250601250601222e-06))), fma(s, fma(s, fma(s, fma(s, K(-5.39583872917206274e-07), K(3.50729517396184067e-06)), K(-1.80375180375180375e-05)), K(6.61375661375661420e-05)), K(-1.32275132275132284e-04))), fma(s, fma(s, fma(s, fma(s, fma(s, K(1.40291806958473623e-06), K(-1.05218855218855224e-05)), K(6.61375661375661420e-05)), K(-3.30687830687830669e-04)), K(1.19047619047619058e-03)), K(-2.38095238095238117e-03))), fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, K(-2.80583613916947245e-06), K(2.31481481481481470e-05)), K(-1.65343915343915335e-04)), K(9.92063492063492008e-04)), K(-4.76190476190476233e-03)), K(1.66666666666666664e-02)), K(-3.33333333333333329e-02))), fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, K(4.40917107583774212e-06), K(-3.85802469135802461e-05)), K(2.97619047619047646e-04)), K(-1.98412698412698402e-03)), K(1.11111111111111115e-02)), K(-5.00000000000000028e-02)), K(1.66666666666666657e-01)), K(-3.33333333333333315e-01))), (s * s) * (fma(s, fma(s, fma(s, fma(s, fma(s, fma(s, K(1.92901234567901231e-05), K(-1.48809523809523823e-04)), K(9.92063492063492008e-04)), K(-5.55555555555555577e-03)), K(2.50000000000000014e-02)), K(-8.33333333333333287e-02)), K(1.66666666666666657e-01))))
+VF_INLINE double ea_series_D_double_thin(double s, double delta) { return EA_SERIES_D_DOUBLE_THIN(s, delta, ); }
 /* END GENERATED ea_series_double_thin */
 #define EA_NODE EA_GLD_NODE
 #define EA_WEIGHT EA_GLD_WEIGHT

@@ -251,31 +251,33 @@ def ea_series(report: list, s0: float = EA_S_POLY, suffix: str = "", macro: str 
 
     def horner(coefs, x):
         # fused: one rounding per term, and one dependent operation instead of two (the series is
-        # the latency chain of most cell steps); fma is correctly rounded on every OpenCL device
-        expr = lit(coefs[-1])
+        # the latency chain of most cell steps); fma is correctly rounded on every OpenCL device.
+        # Literals are K(c): K empty in the scalar functions, a vector cast in the packet walk
+        # (cl/vf_packet.h), so both evaluate the same operations in the same order, bitwise alike.
+        expr = f"K({lit(coefs[-1])})"
         for c in coefs[-2::-1]:
-            expr = f"fma({x}, {expr}, {lit(c)})"
+            expr = f"fma({x}, {expr}, K({lit(c)}))"
         return expr
 
+    name = suffix.upper()
+    # D's Horner in delta, nested: the same operations as a chain of statements
+    d_expr = horner(polys[mmax], "s")
+    for m in range(mmax - 1, 0, -1):
+        d_expr = f"fma(delta, {d_expr}, {horner(polys[m], 's')})"
+    d_expr = f"fma(delta, {d_expr}, (s * s) * ({horner(polys[0], 's')}))"
     lines = [
         f"#define {macro} {lit(s0)}   /* s <= this: series; "
         f"terms below {tol:g} of the weight at s = {macro} dropped */",
         f"/* alpha(s) = 1 - e^-s = s + s (s (-1/2 + s/6 - ...)), Taylor, {na} terms, Horner in fma; "
         "the leading s is added in the last fma */",
-        f"VF_INLINE {real} ea_series_alpha{suffix}({real} s)",
-        "{",
-        f"    return fma(s, s * ({horner([float(alpha[(j, 0)]) for j in range(2, na + 1)], 's')}), s);",
-        "}",
+        f"#define EA_SERIES_ALPHA{name}(s, K) "
+        f"fma(s, s * ({horner([float(alpha[(j, 0)]) for j in range(2, na + 1)], 's')}), s)",
+        f"VF_INLINE {real} ea_series_alpha{suffix}({real} s) {{ return EA_SERIES_ALPHA{name}(s, ); }}",
         "/* D = w_f - w_b = s^2 P_0(s) + delta (P_1(s) + delta (P_2(s) + ...)), "
         f"exact rational Taylor coefficients; {n_terms - na} terms */",
-        f"VF_INLINE {real} ea_series_D{suffix}({real} s, {real} delta)",
-        "{",
-        f"    {real} D = {horner(polys[mmax], 's')};",
+        f"#define EA_SERIES_D{name}(s, delta, K) {d_expr}",
+        f"VF_INLINE {real} ea_series_D{suffix}({real} s, {real} delta) {{ return EA_SERIES_D{name}(s, delta, ); }}",
     ]
-    for m in range(mmax - 1, 0, -1):
-        lines.append(f"    D = fma(delta, D, {horner(polys[m], 's')});")
-    lines.append(f"    return fma(delta, D, (s * s) * ({horner(polys[0], 's')}));")
-    lines.append("}")
     report.append(f"ea series ({real}) s<={s0}: {n_terms} coefficients (alpha {na}, D {[len(p) for p in polys]})")
     return "\n".join(lines)
 
