@@ -4,6 +4,25 @@
 #pragma OPENCL FP_CONTRACT OFF
 #define VF_CACHE_SHARED   /* with VF_CACHE_SIZE > 0 the work-group shares one face-buffer cache */
 #include "vf_frame.h"
+#ifdef VF_PACKET
+#include "vf_packet.h"
+#endif
+
+/* The ray of pair Q, traced alone (walk_enter, walk_step): its fragment and its cell steps in work[Q]. */
+inline void trace_pair(__constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf, const vf_frags *fr,
+                       __global const int *visible, __global const int2 *pairs, int q, __global int *work,
+                       __global int *stats VF_CACHE_PARAM)
+{
+    const int2 pr = pairs[q];
+    const int hf = visible[pr.x];
+    const int W = cam->size.x;
+    const vf_ray ray = cam_ray(cam, pr.y % W, pr.y / W);
+    real4 A, B, C;
+    mesh_face_points(m, hf, &A, &B, &C);
+    if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[q] = 0; return; }
+    VF_CACHE_RETAG(pr.x)
+    work[q] = frag_trace(m, tf, fr, cam, &ray, pr.y, hf, stats VF_CACHE_ARG);
+}
 
 /* trace_rays: cast the rays pairs[base .. base + n) (Algorithm 1, lines 4-16, one ray each).
  *   NDRange  1-D, >= n work-items (padded to the group size; the extra ones only help flush).
@@ -13,6 +32,7 @@
  *   Reads    cam, mesh, TF, visible, pairs (.x index into visible, .y pixel), pix_count, pix_off.
  *   Writes   one fragment per ray (pix_fill, frag_*), work[base + gid] = its cell steps (0 if
  *            rejected), stats (VF_STAT_*), cache_stats (hits, misses). */
+#ifndef VF_PACKET
 __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_ARGS,
                          __global const int *visible, __global const int2 *pairs, int base, int n,
                          VF_FRAG_ARGS, __global int *work, __global int *stats VF_CACHE_KERNEL_PARAMS)
@@ -21,14 +41,87 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     VF_TRACE_SETUP
     VF_CACHE_OPEN_SHARED(-1)   /* tagged per ray below */
     if (gid >= n) return;
-    const int2 pr = pairs[base + gid];
-    const int hf = visible[pr.x];
-    const int W = cam->size.x;
-    const vf_ray ray = cam_ray(cam, pr.y % W, pr.y / W);
-    real4 A, B, C;
-    mesh_face_points(&m, hf, &A, &B, &C);
-    if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[base + gid] = 0; return; }
-    VF_CACHE_RETAG(pr.x)
-    work[base + gid] = frag_trace(&m, &tf, &fr, cam, &ray, pr.y, hf, stats VF_CACHE_ARG);
+    trace_pair(cam, &m, &tf, &fr, visible, pairs, base + gid, work, stats VF_CACHE_ARG);
     VF_CACHE_CLOSE
 }
+#else
+/* Lane L takes the work-item's next ray (pair *next, up to END) that enters its face; false when none
+ * is left.  Rejected pairs are counted as in trace_pair. */
+VF_INLINE bool packet_fill(vf_packet *P, int l, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
+                           __global const int *visible, __global const int2 *pairs, int *next, int end,
+                           __global int *work, __global int *stats)
+{
+    const int W = cam->size.x;
+    while (*next < end) {
+        const int q = (*next)++;
+        const int2 pr = pairs[q];
+        const int hf = visible[pr.x];
+        const vf_ray ray = cam_ray(cam, pr.y % W, pr.y / W);
+        real4 A, B, C;
+        mesh_face_points(m, hf, &A, &B, &C);
+        if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[q] = 0; continue; }
+        vf_walk w;
+        walk_enter(&w, m, tf, &ray, cam->scale.z, hf);
+        packet_put(P, l, &w);
+        P->q[l] = q; P->hf[l] = hf; P->pix[l] = pr.y;
+        return true;
+    }
+    P->live[l] = 0;
+    return false;
+}
+
+/* trace_rays with packets: work-item gid casts the rays of pairs base + gid * VF_PACKET_RAYS .. (+
+ * VF_PACKET_RAYS, up to n), VF_PACKET at a time (vf_packet.h); each ray's fragment and work[] as above.
+ * Perspective frames trace them one by one.
+ *   NDRange  1-D, >= ceil(n / VF_PACKET_RAYS) work-items; group any size. */
+__kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_ARGS,
+                         __global const int *visible, __global const int2 *pairs, int base, int n,
+                         VF_FRAG_ARGS, __global int *work, __global int *stats)
+{
+    const int gid = get_global_id(0);
+    VF_TRACE_SETUP
+    if (gid >= (n + VF_PACKET_RAYS - 1) / VF_PACKET_RAYS) return;
+    int next = base + gid * VF_PACKET_RAYS;
+    const int end = base + min(n, (gid + 1) * VF_PACKET_RAYS);
+    if (cam_is_perspective(cam)) {
+        for (; next < end; ++next) trace_pair(cam, &m, &tf, &fr, visible, pairs, next, work, stats);
+        return;
+    }
+    const float tmin = cam->scale.z;
+
+    vf_packet P;
+    P.live = (intP)(0);
+    P.T = P.A = P.B = P.C = P.D = (intP)(0);
+    for (int l = 0; l < VF_PACKET; ++l) packet_fill(&P, l, cam, &m, &tf, visible, pairs, &next, end, work, stats);
+    while (any(P.live)) {
+        /* the vector steps run on a copy held in registers; P, whose lanes the loop below indexes, lives
+         * in memory (indexed by a variable lane, all of it would) */
+        intP slow, done;
+        vf_packet R = P;
+        do {
+            packet_step(&R, &m, &tf, tmin, &slow, &done);
+#ifdef VF_PACKET_COUNT   /* profiling only (scripts/profile): slow lane-steps, live lane-steps, packet steps */
+            { int s_ = 0, l_ = 0; for (int i = 0; i < VF_PACKET; ++i) { s_ -= slow[i]; l_ -= R.live[i]; }
+              atomic_add(&stats[4], s_); atomic_add(&stats[6], l_); atomic_inc(&stats[7]); }
+#endif
+        } while (!any(slow | done));
+#ifdef VF_PACKET_COUNT
+        atomic_inc(&stats[5]);
+#endif
+        P = R;
+        for (int l = 0; l < VF_PACKET; ++l) {
+            if (slow[l]) {   /* this lane's step as walk_step takes it */
+                vf_walk w;
+                packet_get(&P, l, tmin, &w);
+                const bool go = walk_step(&w, &m, &tf, stats);
+                packet_put(&P, l, &w);
+                if (go) continue;
+            } else if (!done[l]) {
+                continue;
+            }
+            packet_finish(&P, l, &fr, work, stats);
+            packet_fill(&P, l, cam, &m, &tf, visible, pairs, &next, end, work, stats);
+        }
+    }
+}
+#endif

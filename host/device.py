@@ -130,6 +130,23 @@ class Device:
     def has_fp64(self) -> bool:
         return has_fp64(self.device)
 
+    def packet_width(self) -> int:
+        """Rays one work-item walks side by side, one SIMD lane each (cl/vf_packet.h): a CPU's float vector
+        width (16 with AVX-512, 8 with AVX2; one work-item is otherwise one lane on PoCL); 1 on a GPU, which
+        already runs a work-item per lane."""
+        if not self.is_cpu:
+            return 1
+        return 16 if int(self.device.preferred_vector_width_float) >= 16 else 8
+
+    def packet_gather(self) -> bool:
+        """Whether 16-lane packets read memory with AVX-512's gather instruction (VF_GATHER_AVX512): PoCL
+        compiling for an x86-64 CPU whose float vectors are 16 wide (its clang then targets AVX-512; the
+        kernel checks __AVX512F__ and refuses to build otherwise)."""
+        import platform
+
+        return (self.is_pocl and self.is_cpu and platform.machine().lower() in ("x86_64", "amd64")
+                and self.packet_width() == 16)
+
     def preferred_group_size(self) -> int:
         """Work-group size for 1-D ray kernels: the SIMD width multiple on GPUs, a small group on CPUs."""
         return 64 if self.is_cpu else 128

@@ -111,6 +111,18 @@ class Fragments:
         return base + ((self.surf_t,) if surface and self.surf_t is not None else ())
 
 
+@dataclasses.dataclass(frozen=True)
+class BuildTraits:
+    """What a scheduler's programs depend on beyond its own parameters: the device, and the defines every
+    program of the pipeline is built with (layout, precision, cell data, AOVs, surfaces)."""
+
+    device: Device
+    defines: dict
+
+    def has(self, name: str) -> bool:
+        return bool(self.defines.get(name))
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Frame:
     """One frame's inputs to the traversal; a scheduler launches and reads back only through it."""
@@ -132,6 +144,7 @@ class Frame:
     launcher: Launcher
     pool: BufferPool
     build: object                # (source, defines) -> cl.Program, built once and cached
+    traits: BuildTraits          # what its programs are built for (Scheduler.programs)
     counters: dict = dataclasses.field(default_factory=dict)
 
     @property

@@ -15,7 +15,7 @@ from . import blocks, kernels, layout, progress, stats
 from .camera import Camera
 from .device import Device
 from .errors import DeviceError
-from .frame import BufferPool, DeviceMesh, Fragments, Frame, TFTable, WholeFrame
+from .frame import BufferPool, BuildTraits, DeviceMesh, Fragments, Frame, TFTable, WholeFrame
 from .schedulers import Work, create
 from .tf import TransferFunction
 
@@ -157,11 +157,15 @@ class Pipeline:
         return int(self.device_mesh_bytes) + self.pool.nbytes()
 
     # -- programs -------------------------------------------------------------
-    def program(self, source: str, defines: dict | None = None):
-        before = len(kernels.BUILD_SECONDS)
+    def traits(self) -> BuildTraits:
+        """The device and the defines every program is built with now."""
         aov = {"VF_AOV": True} if self.aov else {}   # the frame being planned asks for its AOVs
         surf = {"VF_SURFACE": True} if self.surface is not None else {}
-        prog = kernels.build(self.ctx, source, {**self.defines, **aov, **surf, **(defines or {})})
+        return BuildTraits(self.device, {**self.defines, **aov, **surf})
+
+    def program(self, source: str, defines: dict | None = None):
+        before = len(kernels.BUILD_SECONDS)
+        prog = kernels.build(self.ctx, source, {**self.traits().defines, **(defines or {})})
         if len(kernels.BUILD_SECONDS) > before:
             self.build_seconds += list(kernels.BUILD_SECONDS.values())[-1]
         return prog
@@ -170,7 +174,7 @@ class Pipeline:
         """Build every program the frame and SCHEDULER use; returns the seconds spent building."""
         t0 = self.build_seconds
         self.program("vf_render.cl")
-        for source, defines in scheduler.programs():
+        for source, defines in scheduler.programs(self.traits()):
             self.program(source, defines)
         return self.build_seconds - t0
 
@@ -310,7 +314,8 @@ class Pipeline:
         frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=plan.mesh, tf=plan.tf,
                       frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
                       face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=plan.stats_buf,
-                      device=self.device, launcher=launcher, pool=self.pool, build=self.program)
+                      device=self.device, launcher=launcher, pool=self.pool, build=self.program,
+                      traits=self.traits())
         band.work, band.sched_stats = self.traversal(frame, plan.scheduler)
         band.timings["traverse"] = time.perf_counter() - t[1]
         return band

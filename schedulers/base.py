@@ -68,8 +68,9 @@ class Scheduler(Protocol):
     PARAMS: ClassVar[tuple]
     params: dict
 
-    def programs(self) -> list[tuple[str, dict]]:
-        """(source, defines) of every program this scheduler launches, to build them before timing."""
+    def programs(self, traits) -> list[tuple[str, dict]]:
+        """(source, defines) of every program this scheduler launches with TRAITS (vfray.frame.BuildTraits: the
+        device and the pipeline's defines), to build them before timing."""
 
     def trace(self, frame) -> Work:
         """Launch the traversal of every visible set through `frame`; return the work each unit did."""
@@ -107,7 +108,7 @@ class SchedulerBase:
                                      repr(value)) from None
             if p.choices and value not in p.choices:
                 what = "face cache" if key == "face_cache" else f"{key} of scheduler '{self.name}'"
-                raise UsageError(f"unknown {what} '{value}'", f"valid: {', '.join(p.choices)}")
+                raise UsageError(f"unknown {what} '{value}'", f"valid: {', '.join(map(str, p.choices))}")
             self.params[key] = value
         size = self.params["cache_size"]
         if not 1 <= size <= 1 << 16:
@@ -182,7 +183,7 @@ def param_table(cls) -> str:
     """The markdown parameter table of CLS, as its docstring shows it."""
     rows = ["| parameter | default | meaning |", "|---|---|---|"]
     for p in cls.all_params().values():
-        choices = f" ({' / '.join(p.choices)})" if p.choices else ""
+        choices = f" ({' / '.join(map(str, p.choices))})" if p.choices else ""
         rows.append(f"| {p.name} | {p.default} | {p.help}{choices} |")
     return "\n".join(rows)
 
@@ -259,6 +260,6 @@ def describe() -> str:
         cls = REGISTRY[n]
         out.append(f"{n}: {(cls.__doc__ or '').strip().splitlines()[0]}")
         for p in cls.all_params().values():
-            choices = f" ({' | '.join(p.choices)})" if p.choices else ""
+            choices = f" ({' | '.join(map(str, p.choices))})" if p.choices else ""
             out.append(f"    {p.name + '=' + str(p.default):<16} {p.help}{choices}")
     return "\n".join(out)

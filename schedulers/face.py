@@ -26,7 +26,7 @@ class FaceScheduler(SchedulerBase):
               "local memory)", metavar="N"),
     )
 
-    def programs(self):
+    def programs(self, traits):
         return [("vf_trace_face.cl", self.cache_defines())]
 
     def trace(self, frame) -> Work:

@@ -12,7 +12,7 @@ from vfray.mesh import FACE_VERTS
 from vfray.progress import Progress
 
 from .base import Param, SchedulerBase, Work, register
-from .ray import launch_ray_list
+from .ray import PACKET_PARAM, launch_ray_list, trace_defines
 
 CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
 
@@ -99,10 +99,11 @@ class PixListScheduler(SchedulerBase):
         Param("batch", int, 0, "t: rays per pixList = work-items per launch (0: from the device: CPU 2^16, GPU 2048 "
               "per compute unit)", metavar="T"),
         Param("group", int, 0, "work-group size (0: device default)", metavar="N"),
+        PACKET_PARAM,
     )
 
-    def programs(self):
-        return [("vf_trace.cl", self.cache_defines())]
+    def programs(self, traits):
+        return [("vf_trace.cl", trace_defines(self, traits))]
 
     def trace(self, frame) -> Work:
         dev = frame.device

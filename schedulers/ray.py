@@ -9,11 +9,36 @@ from vfray.progress import wait_events
 
 from .base import Param, SchedulerBase, Work, register
 
+PACKET_RAYS = 4   # rays per lane of a packet work-item: a lane whose ray ends takes the next (cl/vf_trace.cl)
+PACKET_PARAM = Param("packet", int, 0, "rays walked side by side per work-item, one SIMD lane each (0: the device's "
+                     "choice, vfray.device.Device.packet_width; 1: one ray per work-item)", metavar="W",
+                     choices=(0, 1, 4, 8, 16))
+
+
+def packet_width(sched, traits) -> int:
+    """Lanes of trace_rays' packets (cl/vf_packet.h) for programs built with TRAITS (vfray.frame.BuildTraits): the
+    scheduler's `packet`, else the device's; 1 where the packet walk does not apply (the face-buffer cache,
+    float64, cell data, surfaces)."""
+    if sched.cached or any(traits.has(k) for k in ("VF_DOUBLE", "VF_CELL_DATA", "VF_SURFACE")):
+        return 1
+    return sched.params["packet"] or traits.device.packet_width()
+
+
+def trace_defines(sched, traits) -> dict:
+    """trace_rays' build defines: the cache's, or the packet's width, rays per work-item and memory reads."""
+    w = packet_width(sched, traits)
+    if w == 1:
+        return sched.cache_defines()
+    gather = {"VF_GATHER_AVX512": True} if w == 16 and traits.device.packet_gather() else {}
+    return {"VF_PACKET": w, "VF_PACKET_RAYS": w * PACKET_RAYS, **gather}
+
 
 def launch_ray_list(sched, frame, pairs_buf, base: int, n: int, work_buf, *, group: int, wait_for=None):
     """One launch of trace_rays over pairs[base : base+n]; returns its event."""
-    kern = kernels.kernel(frame.program("vf_trace.cl", sched.cache_defines()), "trace_rays")
-    gs = -(-n // group) * group
+    defines = trace_defines(sched, frame.traits)
+    kern = kernels.kernel(frame.program("vf_trace.cl", defines), "trace_rays")
+    items = -(-n // defines["VF_PACKET_RAYS"]) if "VF_PACKET" in defines else n
+    gs = -(-items // group) * group
     return frame.launch("traverse", kern, gs, group, frame.cam_buf, *frame.mesh.args(), *frame.tf.args(),
                         frame.visible_buf, pairs_buf, np.int32(base), np.int32(n), *frame.frags.args(),
                         work_buf, frame.stats_buf, *sched.cache_args(frame), wait_for=wait_for)
@@ -31,10 +56,11 @@ class RayScheduler(SchedulerBase):
     PARAMS = (
         Param("batch", int, 0, "rays per launch (0: auto, 2^20; short launches keep GPU watchdogs happy)", metavar="T"),
         Param("group", int, 0, "work-group size (0: device default)", metavar="N"),
+        PACKET_PARAM,
     )
 
-    def programs(self):
-        return [("vf_trace.cl", self.cache_defines())]
+    def programs(self, traits):
+        return [("vf_trace.cl", trace_defines(self, traits))]
 
     def trace(self, frame) -> Work:
         nv = len(frame.visible)

@@ -79,7 +79,7 @@ class TileScheduler(SchedulerBase):
         Param("batch", int, 0, "sets per launch (0: auto: all up to 256, else an eighth; GPU watchdogs)", metavar="T"),
     )
 
-    def programs(self):
+    def programs(self, traits):
         return [("vf_trace_tile.cl", self.cache_defines())]
 
     def trace(self, frame) -> Work:

@@ -1,0 +1,359 @@
+/* Packets: VF_PACKET rays walked side by side by one work-item, one SIMD lane each (issue 9).
+ *
+ * A scalar walk (vf_tet.h) runs one lane of a CPU core's vector unit, about 180 cycles a cell step.
+ * Here each field of the walk is a VF_PACKET-wide vector (struct of arrays), and one step of every
+ * lane is computed at once: the three edge functions against the new vertex (FindNextFace), the exit
+ * selects, the exit face's barycentric depth and scalar, the transfer function at the exit and the
+ * segment's exact weights.  Only the memory reads are per lane (the tet's neighbour, the next XOR,
+ * the next vertex: gathers written as lane loops).
+ *
+ * Exactness: a lane takes the vector step only where walk_step would run the same operations in the
+ * same order (FP_CONTRACT off; the series literals are shared with the scalar code, vf_integrate.h),
+ * so its state is bitwise what the scalar walk computes.  Every other case is "slow": the edge
+ * functions' rounding ties (ray_esign's fma tier), no exit found, the step bound, an exit face seen
+ * edge-on (walk_exit_bounded), a transfer-function breakpoint inside the segment, the clip depth;
+ * the lane's state is then handed to walk_step itself for that one step.  Weights outside the series
+ * (s > EA_S_POLY) are the scalar ea_weights, lane by lane.  So images are bitwise the same for every
+ * packet width (tests/test_packet.py).
+ *
+ * The walk ends lane by lane: its fragment is written and the lane takes the work-item's next ray
+ * (VF_PACKET_RAYS per work-item), so lanes stay busy until the work-item's rays run out.
+ *
+ * Orthographic frames only (vf_ray.projected: every ray shares the frame of project_vertices); no
+ * face-buffer cache, float32, no surfaces or cell data: vfray.device.packet_width and the ray
+ * scheduler build width 1 for everything else, and perspective frames run the scalar walk. */
+#ifndef VF_PACKET_H
+#define VF_PACKET_H
+#pragma OPENCL FP_CONTRACT OFF
+#include "vf_frame.h"
+
+#if defined(VF_DOUBLE) || VF_CACHE_SIZE > 0 || defined(VF_SURFACE) || defined(VF_CELL_DATA)
+#error "VF_PACKET is float32 without the face-buffer cache, surfaces or cell data (vfray.schedulers.ray)"
+#endif
+#if VF_PACKET == 4
+typedef float4 realP;
+typedef int4 intP;
+#define as_intP as_int4
+#define as_uintP as_uint4
+#elif VF_PACKET == 8
+typedef float8 realP;
+typedef int8 intP;
+#define as_intP as_int8
+#define as_uintP as_uint8
+#elif VF_PACKET == 16
+typedef float16 realP;
+typedef int16 intP;
+#define as_intP as_int16
+#define as_uintP as_uint16
+#else
+#error "VF_PACKET: 4, 8 or 16 lanes"
+#endif
+#ifndef VF_PACKET_RAYS
+#error "VF_PACKET_RAYS: rays per work-item (vfray.schedulers.ray sets it with VF_PACKET)"
+#endif
+
+#if VF_PACKET == 16
+typedef uint16 uintP;
+#elif VF_PACKET == 8
+typedef uint8 uintP;
+#else
+typedef uint4 uintP;
+#endif
+#if defined(VF_GATHER_AVX512) && (VF_PACKET != 16 || !defined(__AVX512F__))
+#error "VF_GATHER_AVX512: 16 lanes on a compiler targeting AVX-512 (vfray.device.Device.packet_gather)"
+#endif
+
+/* The memory reads, one 32-bit word per lane at BASE[IDX]: AVX-512's gather instruction where the host
+ * chose it (VF_GATHER_AVX512, vfray.device), else a load per lane.  Indices are in range (callers clamp). */
+VF_INLINE realP packet_gather_f(__global const float *base, intP idx)
+{
+#ifdef VF_GATHER_AVX512
+    return __builtin_ia32_gathersiv16sf((float16)(0.0f), (const __private void *)(size_t)base, idx, (short)-1, 4);
+#else
+    realP v;
+#pragma unroll
+    for (int l = 0; l < VF_PACKET; ++l) v[l] = base[idx[l]];
+    return v;
+#endif
+}
+
+VF_INLINE uintP packet_gather_u(__global const uint *base, intP idx)
+{
+#ifdef VF_GATHER_AVX512
+    return as_uint16(__builtin_ia32_gathersiv16si((int16)(0), (const __private void *)(size_t)base, idx, (short)-1, 4));
+#else
+    uintP v;
+#pragma unroll
+    for (int l = 0; l < VF_PACKET; ++l) v[l] = base[idx[l]];
+    return v;
+#endif
+}
+
+/* tet_field (vf_mesh.h) of every lane: the WIDTH-bit field at bit OFFSET of tet T's words */
+VF_INLINE intP packet_tet_field(__global const uint *w, intP T, intP offset, int width)
+{
+    const intP word = T * VF_TET_WORDS + (offset >> 5);
+    const uintP lo = packet_gather_u(w, word), hi = packet_gather_u(w, word + 1);
+    const uintP sh = as_uintP(offset & 31);
+    const uintP both = (lo >> sh) | select((uintP)(0), hi << ((uintP)(32) - sh), as_intP(sh) != 0);
+    const uint mask = width >= 32 ? 0xffffffffu : (1u << width) - 1u;
+    return as_intP(both & mask);
+}
+
+/* the series' literals as vectors (EA_SERIES_*(s, K) in vf_integrate.h) */
+#define VF_PK(c) ((realP)(c))
+
+/* A packet: walk_step's state (vf_walk) of every lane, one vector per field.  A projected vertex is
+ * its (x, y) in the ray's frame, depth z and scalar s (vf_pv); D's is kept as read (PD, the camera
+ * frame), its ray-frame x, y are taken each step. */
+typedef struct {
+    intP live;                                /* -1: the lane holds a walk */
+    intP T, A, B, C, D;
+    realP PDx, PDy, PDz, PDs;
+    realP ax, ay, az, as, bx, by, bz, bs, cx, cy, cz, cs;
+    realP eAB, eBC, eCA;
+    realP t_in, s_in, t_entry;
+    realP px, py;                             /* the lane's ray: its (x, y) in the camera frame */
+    realP Cr, Cg, Cb, Tr, tau;                /* vf_acc */
+    intP steps;
+    intP k;                                   /* vf_tf_interval */
+    realP blo, bhi, slo, inv, lo_r, lo_g, lo_b, lo_t, hi_r, hi_g, hi_b, hi_t;
+    realP v_r, v_g, v_b, v_t;                 /* vf_acc.v */
+    intP q, hf, pix;                          /* its pair, visible face and pixel */
+} vf_packet;
+
+/* lane L's walk as walk_step takes it (a projected ray reads only its p) */
+VF_INLINE void packet_get(const vf_packet *P, int l, float tmin, vf_walk *w)
+{
+    w->ray.projected = 1;
+    w->ray.p = (real2)(P->px[l], P->py[l]);
+    w->ray.o = w->ray.d = w->ray.u = w->ray.v = w->ray.oz = (real3)(R(0.0));
+    w->T = P->T[l]; w->A = P->A[l]; w->B = P->B[l]; w->C = P->C[l]; w->D = P->D[l];
+    w->PD = (real4)(P->PDx[l], P->PDy[l], P->PDz[l], P->PDs[l]);
+    w->pa.x = P->ax[l]; w->pa.y = P->ay[l]; w->pa.z = P->az[l]; w->pa.s = P->as[l];
+    w->pb.x = P->bx[l]; w->pb.y = P->by[l]; w->pb.z = P->bz[l]; w->pb.s = P->bs[l];
+    w->pc.x = P->cx[l]; w->pc.y = P->cy[l]; w->pc.z = P->cz[l]; w->pc.s = P->cs[l];
+    w->eAB = P->eAB[l]; w->eBC = P->eBC[l]; w->eCA = P->eCA[l];
+    w->t_in = P->t_in[l]; w->s_in = P->s_in[l]; w->tmin = tmin; w->t_entry = P->t_entry[l];
+    w->acc.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
+    w->acc.T = P->Tr[l]; w->acc.tau = P->tau[l]; w->acc.steps = P->steps[l];
+    w->acc.iv.k = P->k[l]; w->acc.iv.blo = P->blo[l]; w->acc.iv.bhi = P->bhi[l];
+    w->acc.iv.slo = P->slo[l]; w->acc.iv.inv = P->inv[l];
+    w->acc.iv.vlo = (real4)(P->lo_r[l], P->lo_g[l], P->lo_b[l], P->lo_t[l]);
+    w->acc.iv.vhi = (real4)(P->hi_r[l], P->hi_g[l], P->hi_b[l], P->hi_t[l]);
+    w->acc.v = (real4)(P->v_r[l], P->v_g[l], P->v_b[l], P->v_t[l]);
+}
+
+/* ... and back into lane L */
+VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w)
+{
+    P->live[l] = -1;
+    P->px[l] = w->ray.p.x; P->py[l] = w->ray.p.y;
+    P->T[l] = w->T; P->A[l] = w->A; P->B[l] = w->B; P->C[l] = w->C; P->D[l] = w->D;
+    P->PDx[l] = w->PD.x; P->PDy[l] = w->PD.y; P->PDz[l] = w->PD.z; P->PDs[l] = w->PD.w;
+    P->ax[l] = w->pa.x; P->ay[l] = w->pa.y; P->az[l] = w->pa.z; P->as[l] = w->pa.s;
+    P->bx[l] = w->pb.x; P->by[l] = w->pb.y; P->bz[l] = w->pb.z; P->bs[l] = w->pb.s;
+    P->cx[l] = w->pc.x; P->cy[l] = w->pc.y; P->cz[l] = w->pc.z; P->cs[l] = w->pc.s;
+    P->eAB[l] = w->eAB; P->eBC[l] = w->eBC; P->eCA[l] = w->eCA;
+    P->t_in[l] = w->t_in; P->s_in[l] = w->s_in; P->t_entry[l] = w->t_entry;
+    P->Cr[l] = w->acc.C.x; P->Cg[l] = w->acc.C.y; P->Cb[l] = w->acc.C.z;
+    P->Tr[l] = w->acc.T; P->tau[l] = w->acc.tau; P->steps[l] = w->acc.steps;
+    P->k[l] = w->acc.iv.k; P->blo[l] = w->acc.iv.blo; P->bhi[l] = w->acc.iv.bhi;
+    P->slo[l] = w->acc.iv.slo; P->inv[l] = w->acc.iv.inv;
+    P->lo_r[l] = w->acc.iv.vlo.x; P->lo_g[l] = w->acc.iv.vlo.y; P->lo_b[l] = w->acc.iv.vlo.z; P->lo_t[l] = w->acc.iv.vlo.w;
+    P->hi_r[l] = w->acc.iv.vhi.x; P->hi_g[l] = w->acc.iv.vhi.y; P->hi_b[l] = w->acc.iv.vhi.z; P->hi_t[l] = w->acc.iv.vhi.w;
+    P->v_r[l] = w->acc.v.x; P->v_g[l] = w->acc.v.y; P->v_b[l] = w->acc.v.z; P->v_t[l] = w->acc.v.w;
+}
+
+/* ea_weights (vf_integrate.h) of every lane in ON: the three series tiers as vectors (each only when
+ * a lane needs it), the quadrature and closed forms lane by lane through the scalar function. */
+VF_INLINE void packet_weights(realP xf, realP xb, intP on, realP *wf, realP *wb)
+{
+    const realP s = 0.5f * (xf + xb);
+    const realP delta = 0.5f * xb - 0.5f * xf;
+    const intP u = s <= EA_S_ULTRA, th = ~u & (s <= EA_S_THIN), po = ~(u | th) & (s <= EA_S_POLY);
+    realP a = (realP)(0.0f), D = (realP)(0.0f);
+    if (any(on & u)) { a = select(a, EA_SERIES_ALPHA_ULTRA(s, VF_PK), u); D = select(D, EA_SERIES_D_ULTRA(s, delta, VF_PK), u); }
+    if (any(on & th)) { a = select(a, EA_SERIES_ALPHA_THIN(s, VF_PK), th); D = select(D, EA_SERIES_D_THIN(s, delta, VF_PK), th); }
+    if (any(on & po)) { a = select(a, EA_SERIES_ALPHA(s, VF_PK), po); D = select(D, EA_SERIES_D(s, delta, VF_PK), po); }
+    /* ea_weights_of, then ea_weights' clamp */
+    realP f = clamp(0.5f * (a + D), 0.0f, 1.0f), b = clamp(0.5f * (a - D), 0.0f, 1.0f);
+    const intP rest = on & ~(u | th | po);
+    if (any(rest)) {
+        for (int l = 0; l < VF_PACKET; ++l) {
+            if (!rest[l]) continue;
+            const real2 w = ea_weights(xf[l], xb[l]);
+            f[l] = w.x; b[l] = w.y;
+        }
+    }
+    *wf = f; *wb = b;
+}
+
+/* ray_esign (vf_camera.h) of every lane, all its tiers: the sign of E(a -> b), a = (ax, ay), b = (bx, by) */
+VF_INLINE intP packet_esign(realP ax, realP ay, realP bx, realP by, realP *e)
+{
+    const intP one = (intP)(1), neg = (intP)(-1), zero = (intP)(0);
+    const realP p = ax * by, q = ay * bx;
+    *e = p - q;
+    const realP ep = fma(ax, by, -p), eq = fma(ay, bx, -q);
+    const intP t1 = select(neg, one, p > q), t2 = select(neg, one, ep > eq);
+    const intP t3 = select(neg, one, ay > by), t4 = select(neg, one, bx > ax);
+    return select(select(select(select(zero, t4, ax != bx), t3, ay != by), t2, ep != eq), t1, p != q);
+}
+
+/* face_weights_ok (vf_tet.h) of every lane: the exit face's weights are well conditioned */
+VF_INLINE intP packet_weights_ok(realP p0x, realP p0y, realP p1x, realP p1y, realP p2x, realP p2y,
+                                 realP l0, realP l1, realP l2)
+{
+    const realP S = l0 + l1 + l2;
+    const realP r = fmax(fmax(fmax(fabs(p0x), fabs(p0y)), fmax(fabs(p1x), fabs(p1y))), fmax(fabs(p2x), fabs(p2y)));
+    const intP quick = S > 0x1p-10f * (r * r);
+    const realP rx = l0 * p0x + l1 * p1x + l2 * p2x, ry = l0 * p0y + l1 * p1y + l2 * p2y;
+    const realP mm = fmax(p0x * p0x + p0y * p0y, fmax(p1x * p1x + p1y * p1y, p2x * p2x + p2y * p2y));
+    return quick | ((S > 0.0f) & (rx * rx + ry * ry <= 0x1p-24f * (S * S) * mm));
+}
+
+/* acc_piece (vf_integrate.h) of the lanes in MASK: length D, (r, g, b, tau) linear from va to vb */
+VF_INLINE void packet_piece(vf_packet *P, intP mask, realP D, realP va_r, realP va_g, realP va_b, realP va_t,
+                            realP vb_r, realP vb_g, realP vb_b, realP vb_t)
+{
+    const intP on = mask & (D > 0.0f);
+    if (!any(on)) return;
+    const realP xf = D * va_t, xb = D * vb_t;
+    realP wf, wb;
+    packet_weights(xf, xb, on, &wf, &wb);
+    P->Cr = select(P->Cr, P->Cr + P->Tr * (va_r * wf + vb_r * wb), on);
+    P->Cg = select(P->Cg, P->Cg + P->Tr * (va_g * wf + vb_g * wb), on);
+    P->Cb = select(P->Cb, P->Cb + P->Tr * (va_b * wf + vb_b * wb), on);
+    P->Tr = select(P->Tr, P->Tr * (1.0f - (wf + wb)), on);
+    P->tau = select(P->tau, P->tau + 0.5f * (xf + xb), on);
+}
+
+/* tf_enter (vf_tf.h) of interval K in the lanes in MASK */
+VF_INLINE void packet_tf_enter(vf_packet *P, const vf_tf *tf, intP mask, intP k)
+{
+    const int K = tf->K;
+    const intP i0 = clamp(k, 0, K - 1), i1 = clamp(k + 1, 0, K - 1);
+    __global const float *tv = (__global const float *)tf->v;
+    const realP s0 = packet_gather_f(tf->s, i0), s1 = packet_gather_f(tf->s, i1);
+    const realP r0 = packet_gather_f(tv, 4 * i0), g0 = packet_gather_f(tv + 1, 4 * i0);
+    const realP b0 = packet_gather_f(tv + 2, 4 * i0), t0 = packet_gather_f(tv + 3, 4 * i0);
+    const realP r1 = packet_gather_f(tv, 4 * i1), g1 = packet_gather_f(tv + 1, 4 * i1);
+    const realP b1 = packet_gather_f(tv + 2, 4 * i1), t1 = packet_gather_f(tv + 3, 4 * i1);
+    const intP lo_in = k >= 0, hi_in = k + 1 < K, inner = lo_in & hi_in;
+    const realP blo = select((realP)(-VF_INF), s0, lo_in), bhi = select((realP)(VF_INF), s1, hi_in);
+    const realP inv = select((realP)(0.0f), select((realP)(0.0f), 1.0f / (bhi - blo), bhi > blo), inner);
+    P->k = select(P->k, k, mask);
+    P->blo = select(P->blo, blo, mask); P->bhi = select(P->bhi, bhi, mask);
+    P->slo = select(P->slo, select((realP)(0.0f), blo, inner), mask); P->inv = select(P->inv, inv, mask);
+    /* outside the table both ends are its end value: v[0] below (i0 = 0), v[K-1] above (i0 = K-1) */
+    P->lo_r = select(P->lo_r, r0, mask); P->lo_g = select(P->lo_g, g0, mask);
+    P->lo_b = select(P->lo_b, b0, mask); P->lo_t = select(P->lo_t, t0, mask);
+    P->hi_r = select(P->hi_r, select(r0, r1, inner), mask); P->hi_g = select(P->hi_g, select(g0, g1, inner), mask);
+    P->hi_b = select(P->hi_b, select(b0, b1, inner), mask); P->hi_t = select(P->hi_t, select(t0, t1, inner), mask);
+}
+
+/* One cell step of every live lane that walk_step would take with the operations below; *slow gets
+ * the live lanes it cannot take (their state untouched: walk_step takes them), *done the lanes whose
+ * walk ended with this step (their accumulator is final). */
+VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, float tmin, intP *slow, intP *done)
+{
+    const intP live = P->live;
+    intP bad = P->steps >= (intP)(m->max_steps);
+    /* FindNextFace: D in the ray's frame against the entry face's vertices, every tier of ray_esign (a
+     * structured grid seen along its lines stacks vertices exactly behind one another: ties are common) */
+    const realP dx = P->PDx - P->px, dy = P->PDy - P->py;
+    realP eDA, eDB, eDC;
+    const intP sA = packet_esign(dx, dy, P->ax, P->ay, &eDA), sB = packet_esign(dx, dy, P->bx, P->by, &eDB);
+    const intP sC = packet_esign(dx, dy, P->cx, P->cy, &eDC);
+    const intP e0 = (sA == 1) & (sB == -1), e1 = (sB == 1) & (sC == -1), e2 = (sC == 1) & (sA == -1);
+    bad |= ~(e0 | e1 | e2);
+    /* the exit face (X, Y, D) and the vertex opposite it, as walk_step selects them */
+    const intP opp = select(select(P->B, P->A, e1), P->C, e0);
+    const intP X = select(select(P->C, P->B, e1), P->A, e0);
+    const intP Y = select(select(P->A, P->C, e1), P->B, e0);
+#define VF_SEL3(a, b, c) select(select((c), (b), e1), (a), e0)
+    const realP xx = VF_SEL3(P->ax, P->bx, P->cx), xy = VF_SEL3(P->ay, P->by, P->cy);
+    const realP xz = VF_SEL3(P->az, P->bz, P->cz), xs = VF_SEL3(P->as, P->bs, P->cs);
+    const realP yx = VF_SEL3(P->bx, P->cx, P->ax), yy = VF_SEL3(P->by, P->cy, P->ay);
+    const realP yz = VF_SEL3(P->bz, P->cz, P->az), ys = VF_SEL3(P->bs, P->cs, P->as);
+    const realP lA = VF_SEL3(-eDB, -eDC, -eDA), lB = VF_SEL3(eDA, eDB, eDC);
+    const realP lD = VF_SEL3(P->eAB, P->eBC, P->eCA);
+#undef VF_SEL3
+    const intP loc = -((X < opp) + (Y < opp) + (P->D < opp));   /* tet_slot: -1 per true compare */
+    intP n;
+    {
+        const intP v = packet_tet_field(m->tets, P->T, VF_TET_VBITS + loc * VF_TET_NBITS, VF_TET_NBITS);
+        n = select(v, (intP)(-1), as_uintP(v) == (uintP)(VF_TET_NONE));   /* tet_neighbour */
+    }
+    /* the exit's depth and scalar from the face's weights (VF_BARY), trusted where face_weights_ok */
+    const realP S = lA + lB + lD, iS = 1.0f / S;
+    const intP nz = S != 0.0f;
+    realP t_out = select((xz + yz + P->PDz) / 3.0f, (lA * xz + lB * yz + lD * P->PDz) * iS, nz);
+    const realP s_out = select((xs + ys + P->PDs) / 3.0f, (lA * xs + lB * ys + lD * P->PDs) * iS, nz);
+    bad |= ~packet_weights_ok(xx, xy, yx, yy, dx, dy, lA, lB, lD);
+    t_out = fmax(t_out, P->t_in);
+    /* the next step's loads (walk_step issues them before the integral too) */
+    const intP more = n >= 0;
+    const intP xo = packet_tet_field(m->tets, max(n, 0), (intP)(0), VF_TET_VBITS);   /* tet_xor */
+    const intP Dn = select((intP)(0), xo ^ X ^ Y ^ P->D, more);
+    __global const float *pts = (__global const float *)m->points;
+    const realP nx = packet_gather_f(pts, 4 * Dn), ny = packet_gather_f(pts + 1, 4 * Dn);
+    const realP nzv = packet_gather_f(pts + 2, 4 * Dn), ns = packet_gather_f(pts + 3, 4 * Dn);
+    /* seg_integrate, past the clip depth (else walk_step clips; a NaN scalar: walk_step too) */
+    bad |= (t_out <= tmin) | (P->t_in < tmin) | (s_out != s_out);
+    const intP go = live & ~bad;
+    /* a piece up to every breakpoint crossed, in the direction of travel */
+    realP ta = P->t_in, va_r = P->v_r, va_g = P->v_g, va_b = P->v_b, va_t = P->v_t;
+    const realP ds = s_out - P->s_in, dt = t_out - P->t_in;
+    intP cross = go & ~((s_out >= P->blo) & (s_out < P->bhi));
+    for (int guard = 0; guard <= tf->K && any(cross); ++guard) {
+        const intP up = s_out >= P->bhi;
+        const realP sb = select(P->blo, P->bhi, up);
+        const realP tb = clamp(P->t_in + dt * ((sb - P->s_in) / ds), ta, t_out);
+        const intP kb = clamp(select(P->k, P->k + 1, up), 0, tf->K - 1);   /* the breakpoint's own value */
+        __global const float *tv = (__global const float *)tf->v;
+        const realP vb_r = packet_gather_f(tv, 4 * kb), vb_g = packet_gather_f(tv + 1, 4 * kb);
+        const realP vb_b = packet_gather_f(tv + 2, 4 * kb), vb_t = packet_gather_f(tv + 3, 4 * kb);
+        packet_piece(P, cross, tb - ta, va_r, va_g, va_b, va_t, vb_r, vb_g, vb_b, vb_t);
+        packet_tf_enter(P, tf, cross, select(P->k - 1, P->k + 1, up));
+        ta = select(ta, tb, cross);
+        va_r = select(va_r, vb_r, cross); va_g = select(va_g, vb_g, cross);
+        va_b = select(va_b, vb_b, cross); va_t = select(va_t, vb_t, cross);
+        cross &= ~((s_out >= P->blo) & (s_out < P->bhi));
+    }
+    /* the rest lies in the current interval: tf_at, and the last piece */
+    const realP w = clamp((s_out - P->slo) * P->inv, 0.0f, 1.0f);
+    const realP vr = P->lo_r + w * (P->hi_r - P->lo_r), vg = P->lo_g + w * (P->hi_g - P->lo_g);
+    const realP vb = P->lo_b + w * (P->hi_b - P->lo_b), vt = P->lo_t + w * (P->hi_t - P->lo_t);
+    packet_piece(P, go, t_out - ta, va_r, va_g, va_b, va_t, vr, vg, vb, vt);
+    P->v_r = select(P->v_r, vr, go); P->v_g = select(P->v_g, vg, go);
+    P->v_b = select(P->v_b, vb, go); P->v_t = select(P->v_t, vt, go);
+    P->steps = select(P->steps, P->steps + 1, go);
+    *done = go & ((P->tau >= VF_TAU_STOP) | ~more);
+    *slow = live & bad;
+    /* the exit face becomes the entry face (A, B, C) := (X, Y, D) */
+    const intP on_ = go & more;
+    P->A = select(P->A, X, on_); P->B = select(P->B, Y, on_); P->C = select(P->C, P->D, on_);
+    P->ax = select(P->ax, xx, on_); P->ay = select(P->ay, xy, on_); P->az = select(P->az, xz, on_); P->as = select(P->as, xs, on_);
+    P->bx = select(P->bx, yx, on_); P->by = select(P->by, yy, on_); P->bz = select(P->bz, yz, on_); P->bs = select(P->bs, ys, on_);
+    P->cx = select(P->cx, dx, on_); P->cy = select(P->cy, dy, on_); P->cz = select(P->cz, P->PDz, on_); P->cs = select(P->cs, P->PDs, on_);
+    P->eAB = select(P->eAB, lD, on_); P->eBC = select(P->eBC, lA, on_); P->eCA = select(P->eCA, lB, on_);
+    P->t_in = select(P->t_in, t_out, on_); P->s_in = select(P->s_in, s_out, on_);
+    P->T = select(P->T, n, on_);
+    P->D = select(P->D, Dn, on_);
+    P->PDx = select(P->PDx, nx, on_); P->PDy = select(P->PDy, ny, on_);
+    P->PDz = select(P->PDz, nzv, on_); P->PDs = select(P->PDs, ns, on_);
+}
+
+/* lane L's ray has ended: its fragment (frag_trace's) and its cell steps */
+VF_INLINE void packet_finish(const vf_packet *P, int l, const vf_frags *fr, __global int *work, __global int *stats)
+{
+    vf_acc a;
+    a.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
+    a.T = P->Tr[l]; a.tau = P->tau[l]; a.steps = P->steps[l];
+    frag_write(fr, stats, P->pix[l], P->t_entry[l], P->hf[l], &a);
+    work[P->q[l]] = a.steps;
+}
+
+#endif

@@ -1,0 +1,155 @@
+"""Packets (cl/vf_packet.h): trace_rays walking several rays per work-item, one SIMD lane each.
+
+A lane takes the vector step only where walk_step would run the same operations, and hands every other
+step to walk_step itself, so the image must be bitwise the same for every width: these tests compare the
+widths with each other (and width 1 is the scalar walk the fidelity tests check against the float64
+reference), on the cases that send lanes down each path: rays along grid lines (ray_esign's tie tiers),
+transfer-function breakpoints inside segments, step zero-width TF steps, the step bound, thick pieces
+(the scalar weights lane by lane), non-convex meshes (several fragments per pixel), perspective frames
+(the scalar walk inside the packet kernel)."""
+
+import types
+
+import numpy as np
+import pytest
+
+import meshgen
+from helpers import hex_block
+from vfray import tf as tfmod
+from vfray.camera import Camera
+from vfray.device import Device
+from vfray.errors import UsageError
+from vfray.frame import BuildTraits
+from vfray.mesh import from_arrays
+from vfray.pipeline import Pipeline
+from vfray.readers.cells import split_hexahedra
+from vfray.schedulers import create
+from vfray.schedulers.ray import packet_width, trace_defines
+
+WIDTHS = (1, 4, 8, 16)
+
+
+def _render_widths(pipe, cam, tf, scheduler="ray", aov=False):
+    out = {}
+    for w in WIDTHS:
+        res = pipe.render(cam, tf, create(scheduler, packet=w), aov=aov)
+        out[w] = res
+    return out
+
+
+def _assert_same(results, what):
+    ref = results[1]
+    for w, res in results.items():
+        assert np.array_equal(res.image, ref.image, equal_nan=True), (
+            f"{what}: packet {w} differs from the scalar walk by {np.nanmax(np.abs(res.image - ref.image)):.3g}")
+        for key in ("cell_steps", "lost_rays", "rays"):
+            assert res.stats[key] == ref.stats[key], f"{what}: packet {w} {key} {res.stats[key]} != {ref.stats[key]}"
+
+
+def _lattice(n=6, seed=3, cube=False):
+    pts, hexes = hex_block(n, n, n, seed=seed) if cube else hex_block(n, n - 1, n - 2, seed=seed)
+    values = np.sin(3 * pts[:, 0]) + pts[:, 1] * pts[:, 2] / n
+    return from_arrays(pts, split_hexahedra(hexes), values)
+
+
+def _many_knots_tf(lo, hi, k=40, tau=3.0, seed=0):
+    """K colour and K extinction knots, with two zero-width steps (inv = 0 in tf_enter)."""
+    rng = np.random.default_rng(seed)
+    s = np.sort(lo + (hi - lo) * (0.02 + 0.96 * rng.random(k)))
+    s[2] = s[1]
+    s[k // 2] = s[k // 2 - 1]
+    color = np.column_stack([s, rng.random((k, 3))])
+    ext = np.column_stack([s, tau * rng.random(k)])
+    return tfmod.TransferFunction(color, ext)
+
+
+@pytest.mark.parametrize("view", ["axis", "on-lines", "diagonal", "grazing"])
+def test_lattice_views_are_bitwise_the_scalar_walk(dev, view):
+    """A hex lattice seen along its lines stacks vertices exactly behind one another: ray_esign's ties.
+    `on-lines`: a 5^3 lattice and pixel centres at its vertex columns (half-integers from the centre), so
+    rays run along its edges and meet vertices exactly (the perturbation's own tiers)."""
+    tm = _lattice(5 if view == "on-lines" else 6, cube=view == "on-lines")
+    lo, hi = tm.bounds
+    c = 0.5 * (lo + hi)
+    eye = {"axis": c + [0, 0, 20], "on-lines": c + [0, 0, 20], "diagonal": c + [11, 13, 17],
+           "grazing": c + [0.01, 0, 20]}[view]
+    size, half = ((32, 32), 16.0) if view == "on-lines" else ((64, 48), 0.6 * float(np.max(hi - lo)))
+    cam = Camera(eye=eye, center=c, up=(0, 1, 0), width=size[0], height=size[1], ortho=half)
+    tf = _many_knots_tf(*tm.scalar_range)
+    _assert_same(_render_widths(Pipeline(tm, dev), cam, tf), f"lattice {view}")
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_random_meshes_and_tfs_are_bitwise_the_scalar_walk(dev, seed):
+    rng = np.random.default_rng(seed)
+    pts, tets = meshgen.random_delaunay(rng, 60 + 40 * seed)
+    tm = from_arrays(pts, tets, rng.random(len(pts)) * 4 - 1)
+    tf = tfmod.from_dict(meshgen.random_tf(rng, -1, 3, 6, 9, tau_max=[0.5, 8.0, 60.0][seed]))
+    d = rng.normal(size=3)
+    c = np.full(3, 0.5)
+    cam = Camera(eye=c + 4 * d / np.linalg.norm(d), center=c, up=(0, 0, 1), width=56, height=56, ortho=0.9)
+    _assert_same(_render_widths(Pipeline(tm, dev), cam, tf), f"random mesh {seed}")
+
+
+@pytest.mark.parametrize("scheduler", ["ray", "pixlist"])
+def test_non_convex_meshes_and_aovs_are_bitwise_the_scalar_walk(dev, scheduler):
+    """Rays leave and re-enter the mesh (several fragments per pixel); the steps AOV counts each."""
+    pts, tets = meshgen.block_with_hole(n=6, nz=3)
+    tm = from_arrays(pts, tets, pts[:, 0] + 2 * pts[:, 2])
+    c = np.array([0.5, 0.5, 0.5])
+    cam = Camera(eye=c + [0.3, -4, 1.2], center=c, up=(0, 0, 1), width=48, height=40, ortho=0.8)
+    res = _render_widths(Pipeline(tm, dev), cam, _many_knots_tf(*tm.scalar_range, k=12), scheduler, aov=True)
+    _assert_same(res, f"block with a hole, {scheduler}")
+    for w, r in res.items():
+        for name, aov in r.aovs.items():
+            assert np.array_equal(aov, res[1].aovs[name], equal_nan=True), f"AOV {name}, packet {w}"
+
+
+def test_step_bound_is_bitwise_the_scalar_walk(dev):
+    """Lanes at the bound are walk_step's: counted once each, their fragments what they gathered."""
+    tm = _lattice(8)
+    lo, hi = tm.bounds
+    c = 0.5 * (lo + hi)
+    cam = Camera(eye=c + [3, 5, 20], center=c, up=(0, 1, 0), width=40, height=40, ortho=0.7 * float(np.max(hi - lo)))
+    tf = _many_knots_tf(*tm.scalar_range, k=8, tau=0.05)
+    res = _render_widths(Pipeline(tm, dev, max_steps=5), cam, tf)
+    assert res[1].stats["lost_detail"]["step_bound"] > 0
+    _assert_same(res, "step bound 5")
+    for r in res.values():
+        assert r.stats["lost_detail"] == res[1].stats["lost_detail"]
+
+
+def test_perspective_frames_trace_alone(dev):
+    """Perspective rays fan out (no shared frame): the packet kernel traces them with the scalar walk."""
+    tm = _lattice()
+    lo, hi = tm.bounds
+    c = 0.5 * (lo + hi)
+    cam = Camera(eye=c + [2, 3, 12], center=c, up=(0, 1, 0), width=48, height=48, fov=35)
+    _assert_same(_render_widths(Pipeline(tm, dev), cam, _many_knots_tf(*tm.scalar_range)), "perspective")
+
+
+def test_packet_width_is_a_choice_of_the_device_and_of_the_build(dev):
+    plain = BuildTraits(dev, {})
+    assert packet_width(create("ray"), plain) == dev.packet_width()
+    assert packet_width(create("ray", packet=4), plain) == 4
+    assert packet_width(create("pixlist", packet=16), plain) == 16
+    # the packet walk is float32, without the face-buffer cache, cell data or surfaces: width 1 there
+    assert packet_width(create("ray", face_cache="hash", packet=8), plain) == 1
+    for define in ("VF_DOUBLE", "VF_CELL_DATA", "VF_SURFACE"):
+        assert packet_width(create("ray", packet=8), BuildTraits(dev, {define: True})) == 1
+    assert trace_defines(create("ray", packet=8), plain) == {"VF_PACKET": 8, "VF_PACKET_RAYS": 32}
+    assert trace_defines(create("ray", packet=1), plain) == {}
+    gather = {"VF_GATHER_AVX512": True} if dev.packet_gather() else {}
+    assert trace_defines(create("ray", packet=16), plain) == {"VF_PACKET": 16, "VF_PACKET_RAYS": 64, **gather}
+    # one predicate in vfray.device: a CPU packs rays into its float vectors, a GPU runs one per work-item
+    def fake(cpu, width):
+        return types.SimpleNamespace(is_cpu=cpu, device=types.SimpleNamespace(preferred_vector_width_float=width))
+
+    assert Device.packet_width(fake(True, 16)) == 16 and Device.packet_width(fake(True, 8)) == 8
+    assert Device.packet_width(fake(True, 4)) == 8 and Device.packet_width(fake(False, 16)) == 1
+
+
+@pytest.mark.parametrize("bad", [2, 3, 32, -1])
+def test_packet_width_outside_the_choices_is_a_usage_error(bad):
+    with pytest.raises(UsageError, match="packet"):
+        create("ray", packet=bad)
