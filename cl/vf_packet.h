@@ -89,11 +89,25 @@ VF_INLINE uintP packet_gather_u(__global const uint *base, intP idx)
 #endif
 }
 
-/* tet_field (vf_mesh.h) of every lane: the WIDTH-bit field at bit OFFSET of tet T's words */
-VF_INLINE intP packet_tet_field(__global const uint *w, intP T, intP offset, int width)
+/* tet T's words (vf_mesh.h) in every lane, all read at once: the step takes its neighbour from them with
+ * no memory read on its critical path (T -> exit -> neighbour -> its words -> its new vertex) */
+VF_INLINE void packet_tet_words(__global const uint *w, intP T, uintP *words)
 {
-    const intP word = T * VF_TET_WORDS + (offset >> 5);
-    const uintP lo = packet_gather_u(w, word), hi = packet_gather_u(w, word + 1);
+#pragma unroll
+    for (int i = 0; i < VF_TET_WORDS; ++i) words[i] = packet_gather_u(w, T * VF_TET_WORDS + i);
+}
+
+/* tet_field (vf_mesh.h) of every lane from its tet's WORDS: the WIDTH-bit field at bit OFFSET (a field
+ * never reaches past the tet's last word: the bits beyond it are read as 0) */
+VF_INLINE intP packet_tet_field(const uintP *words, intP offset, int width)
+{
+    const intP word = offset >> 5;
+    uintP lo = words[0], hi = VF_TET_WORDS > 1 ? words[1] : (uintP)(0);
+#pragma unroll
+    for (int i = 1; i < VF_TET_WORDS; ++i) {
+        lo = select(lo, words[i], word == i);
+        hi = select(hi, i + 1 < VF_TET_WORDS ? words[i + 1] : (uintP)(0), word == i);
+    }
     const uintP sh = as_uintP(offset & 31);
     const uintP both = (lo >> sh) | select((uintP)(0), hi << ((uintP)(32) - sh), as_intP(sh) != 0);
     const uint mask = width >= 32 ? 0xffffffffu : (1u << width) - 1u;
@@ -109,6 +123,7 @@ VF_INLINE intP packet_tet_field(__global const uint *w, intP T, intP offset, int
 typedef struct {
     intP live;                                /* -1: the lane holds a walk */
     intP T, A, B, C, D;
+    uintP tw[VF_TET_WORDS];                   /* T's packed words (packet_tet_words) */
     realP PDx, PDy, PDz, PDs;
     realP ax, ay, az, as, bx, by, bz, bs, cx, cy, cz, cs;
     realP eAB, eBC, eCA;
@@ -144,10 +159,11 @@ VF_INLINE void packet_get(const vf_packet *P, int l, float tmin, vf_walk *w)
     w->acc.v = (real4)(P->v_r[l], P->v_g[l], P->v_b[l], P->v_t[l]);
 }
 
-/* ... and back into lane L */
-VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w)
+/* ... and back into lane L (with its tet's words, read from M) */
+VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w, const vf_mesh *m)
 {
     P->live[l] = -1;
+    for (int i = 0; i < VF_TET_WORDS; ++i) P->tw[i][l] = m->tets[(size_t)w->T * VF_TET_WORDS + i];
     P->px[l] = w->ray.p.x; P->py[l] = w->ray.p.y;
     P->T[l] = w->T; P->A[l] = w->A; P->B[l] = w->B; P->C[l] = w->C; P->D[l] = w->D;
     P->PDx[l] = w->PD.x; P->PDy[l] = w->PD.y; P->PDz[l] = w->PD.z; P->PDs[l] = w->PD.w;
@@ -164,6 +180,9 @@ VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w)
     P->hi_r[l] = w->acc.iv.vhi.x; P->hi_g[l] = w->acc.iv.vhi.y; P->hi_b[l] = w->acc.iv.vhi.z; P->hi_t[l] = w->acc.iv.vhi.w;
     P->v_r[l] = w->acc.v.x; P->v_g[l] = w->acc.v.y; P->v_b[l] = w->acc.v.z; P->v_t[l] = w->acc.v.w;
 }
+
+/* one lane's weights past the series (quadrature, closed forms): a call, so the hot loop stays small */
+VF_COLD real2 packet_weights_lane(real xf, real xb) { return ea_weights(xf, xb); }
 
 /* ea_weights (vf_integrate.h) of every lane in ON: the three series tiers as vectors (each only when
  * a lane needs it), the quadrature and closed forms lane by lane through the scalar function. */
@@ -182,7 +201,7 @@ VF_INLINE void packet_weights(realP xf, realP xb, intP on, realP *wf, realP *wb)
     if (any(rest)) {
         for (int l = 0; l < VF_PACKET; ++l) {
             if (!rest[l]) continue;
-            const real2 w = ea_weights(xf[l], xb[l]);
+            const real2 w = packet_weights_lane(xf[l], xb[l]);
             f[l] = w.x; b[l] = w.y;
         }
     }
@@ -217,11 +236,19 @@ VF_INLINE intP packet_weights_ok(realP p0x, realP p0y, realP p1x, realP p1y, rea
 VF_INLINE void packet_piece(vf_packet *P, intP mask, realP D, realP va_r, realP va_g, realP va_b, realP va_t,
                             realP vb_r, realP vb_g, realP vb_b, realP vb_t)
 {
+#ifdef VF_PROFILE_NO_INTEGRATION   /* profiling only (scripts/profile): traversal alone, as walk_step's */
+    P->tau = select(P->tau, P->tau + 1e-6f * D, mask);
+    return;
+#endif
     const intP on = mask & (D > 0.0f);
     if (!any(on)) return;
     const realP xf = D * va_t, xb = D * vb_t;
     realP wf, wb;
+#ifdef VF_PROFILE_NO_WEIGHTS   /* profiling only (scripts/profile): what the exact weights cost */
+    wf = wb = 0.25f * (xf + xb);
+#else
     packet_weights(xf, xb, on, &wf, &wb);
+#endif
     P->Cr = select(P->Cr, P->Cr + P->Tr * (va_r * wf + vb_r * wb), on);
     P->Cg = select(P->Cg, P->Cg + P->Tr * (va_g * wf + vb_g * wb), on);
     P->Cb = select(P->Cb, P->Cb + P->Tr * (va_b * wf + vb_b * wb), on);
@@ -283,7 +310,7 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     const intP loc = -((X < opp) + (Y < opp) + (P->D < opp));   /* tet_slot: -1 per true compare */
     intP n;
     {
-        const intP v = packet_tet_field(m->tets, P->T, VF_TET_VBITS + loc * VF_TET_NBITS, VF_TET_NBITS);
+        const intP v = packet_tet_field(P->tw, VF_TET_VBITS + loc * VF_TET_NBITS, VF_TET_NBITS);
         n = select(v, (intP)(-1), as_uintP(v) == (uintP)(VF_TET_NONE));   /* tet_neighbour */
     }
     /* the exit's depth and scalar from the face's weights (VF_BARY), trusted where face_weights_ok */
@@ -295,7 +322,9 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     t_out = fmax(t_out, P->t_in);
     /* the next step's loads (walk_step issues them before the integral too) */
     const intP more = n >= 0;
-    const intP xo = packet_tet_field(m->tets, max(n, 0), (intP)(0), VF_TET_VBITS);   /* tet_xor */
+    uintP nw[VF_TET_WORDS];
+    packet_tet_words(m->tets, max(n, 0), nw);
+    const intP xo = packet_tet_field(nw, (intP)(0), VF_TET_VBITS);   /* tet_xor */
     const intP Dn = select((intP)(0), xo ^ X ^ Y ^ P->D, more);
     __global const float *pts = (__global const float *)m->points;
     const realP nx = packet_gather_f(pts, 4 * Dn), ny = packet_gather_f(pts + 1, 4 * Dn);
@@ -307,6 +336,9 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     realP ta = P->t_in, va_r = P->v_r, va_g = P->v_g, va_b = P->v_b, va_t = P->v_t;
     const realP ds = s_out - P->s_in, dt = t_out - P->t_in;
     intP cross = go & ~((s_out >= P->blo) & (s_out < P->bhi));
+#ifdef VF_PROFILE_NO_INTEGRATION
+    cross = (intP)(0);
+#endif
     for (int guard = 0; guard <= tf->K && any(cross); ++guard) {
         const intP up = s_out >= P->bhi;
         const realP sb = select(P->blo, P->bhi, up);
@@ -341,6 +373,8 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     P->eAB = select(P->eAB, lD, on_); P->eBC = select(P->eBC, lA, on_); P->eCA = select(P->eCA, lB, on_);
     P->t_in = select(P->t_in, t_out, on_); P->s_in = select(P->s_in, s_out, on_);
     P->T = select(P->T, n, on_);
+#pragma unroll
+    for (int i = 0; i < VF_TET_WORDS; ++i) P->tw[i] = select(P->tw[i], nw[i], on_);
     P->D = select(P->D, Dn, on_);
     P->PDx = select(P->PDx, nx, on_); P->PDy = select(P->PDy, ny, on_);
     P->PDz = select(P->PDz, nzv, on_); P->PDs = select(P->PDs, ns, on_);

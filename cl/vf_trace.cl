@@ -62,7 +62,7 @@ VF_INLINE bool packet_fill(vf_packet *P, int l, __constant const vf_camera *cam,
         if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[q] = 0; continue; }
         vf_walk w;
         walk_enter(&w, m, tf, &ray, cam->scale.z, hf);
-        packet_put(P, l, &w);
+        packet_put(P, l, &w, m);
         P->q[l] = q; P->hf[l] = hf; P->pix[l] = pr.y;
         return true;
     }
@@ -114,7 +114,7 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
                 vf_walk w;
                 packet_get(&P, l, tmin, &w);
                 const bool go = walk_step(&w, &m, &tf, stats);
-                packet_put(&P, l, &w);
+                packet_put(&P, l, &w, &m);
                 if (go) continue;
             } else if (!done[l]) {
                 continue;
