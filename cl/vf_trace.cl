@@ -100,14 +100,7 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
         vf_packet R = P;
         do {
             packet_step(&R, &m, &tf, tmin, &slow, &done);
-#ifdef VF_PACKET_COUNT   /* profiling only (scripts/profile): slow lane-steps, live lane-steps, packet steps */
-            { int s_ = 0, l_ = 0; for (int i = 0; i < VF_PACKET; ++i) { s_ -= slow[i]; l_ -= R.live[i]; }
-              atomic_add(&stats[4], s_); atomic_add(&stats[6], l_); atomic_inc(&stats[7]); }
-#endif
         } while (!any(slow | done));
-#ifdef VF_PACKET_COUNT
-        atomic_inc(&stats[5]);
-#endif
         P = R;
         for (int l = 0; l < VF_PACKET; ++l) {
             if (slow[l]) {   /* this lane's step as walk_step takes it */
