@@ -37,7 +37,13 @@ def launch_ray_list(sched, frame, pairs_buf, base: int, n: int, work_buf, *, gro
     """One launch of trace_rays over pairs[base : base+n]; returns its event."""
     defines = trace_defines(sched, frame.traits)
     kern = kernels.kernel(frame.program("vf_trace.cl", defines), "trace_rays")
-    items = -(-n // defines["VF_PACKET_RAYS"]) if "VF_PACKET" in defines else n
+    items = n
+    if "VF_PACKET" in defines:
+        items = -(-n // defines["VF_PACKET_RAYS"])
+        # a packet work-item casts VF_PACKET_RAYS rays: groups of the default size / VF_PACKET keep about as
+        # many rays a group as one-ray work-items do, so that small frames still make a group per core
+        if not sched.params["group"]:
+            group = max(1, group // defines["VF_PACKET"])
     gs = -(-items // group) * group
     return frame.launch("traverse", kern, gs, group, frame.cam_buf, *frame.mesh.args(), *frame.tf.args(),
                         frame.visible_buf, pairs_buf, np.int32(base), np.int32(n), *frame.frags.args(),
