@@ -332,35 +332,43 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     /* seg_integrate, past the clip depth (else walk_step clips; a NaN scalar: walk_step too) */
     bad |= (t_out <= tmin) | (P->t_in < tmin) | (s_out != s_out);
     const intP go = live & ~bad;
-    /* a piece up to every breakpoint crossed, in the direction of travel */
+    /* One piece per pending lane a pass, as seg_integrate's loop takes them: up to the next breakpoint
+     * crossed in the direction of travel, or, once the current interval holds the exit scalar, the last
+     * piece to the exit (tf_at there) -- one weights evaluation a pass for both kinds. */
     realP ta = P->t_in, va_r = P->v_r, va_g = P->v_g, va_b = P->v_b, va_t = P->v_t;
     const realP ds = s_out - P->s_in, dt = t_out - P->t_in;
-    intP cross = go & ~((s_out >= P->blo) & (s_out < P->bhi));
+    __global const float *tv = (__global const float *)tf->v;
+    intP pending = go;
+    for (int guard = 0; guard <= tf->K && any(pending); ++guard) {
+        intP fin = pending & (s_out >= P->blo) & (s_out < P->bhi);
 #ifdef VF_PROFILE_NO_INTEGRATION
-    cross = (intP)(0);
+        fin = pending;
 #endif
-    for (int guard = 0; guard <= tf->K && any(cross); ++guard) {
+        const intP cross = pending & ~fin;
+        /* the last piece's end: tf_at(s_out) in the current interval */
+        const realP w = clamp((s_out - P->slo) * P->inv, 0.0f, 1.0f);
+        realP vb_r = P->lo_r + w * (P->hi_r - P->lo_r), vb_g = P->lo_g + w * (P->hi_g - P->lo_g);
+        realP vb_b = P->lo_b + w * (P->hi_b - P->lo_b), vb_t = P->lo_t + w * (P->hi_t - P->lo_t);
+        realP tb = t_out;
         const intP up = s_out >= P->bhi;
-        const realP sb = select(P->blo, P->bhi, up);
-        const realP tb = clamp(P->t_in + dt * ((sb - P->s_in) / ds), ta, t_out);
-        const intP kb = clamp(select(P->k, P->k + 1, up), 0, tf->K - 1);   /* the breakpoint's own value */
-        __global const float *tv = (__global const float *)tf->v;
-        const realP vb_r = packet_gather_f(tv, 4 * kb), vb_g = packet_gather_f(tv + 1, 4 * kb);
-        const realP vb_b = packet_gather_f(tv + 2, 4 * kb), vb_t = packet_gather_f(tv + 3, 4 * kb);
-        packet_piece(P, cross, tb - ta, va_r, va_g, va_b, va_t, vb_r, vb_g, vb_b, vb_t);
-        packet_tf_enter(P, tf, cross, select(P->k - 1, P->k + 1, up));
-        ta = select(ta, tb, cross);
-        va_r = select(va_r, vb_r, cross); va_g = select(va_g, vb_g, cross);
-        va_b = select(va_b, vb_b, cross); va_t = select(va_t, vb_t, cross);
-        cross &= ~((s_out >= P->blo) & (s_out < P->bhi));
+        if (any(cross)) {   /* a crossing piece's end: the breakpoint, with its own value */
+            const realP sb = select(P->blo, P->bhi, up);
+            tb = select(t_out, clamp(P->t_in + dt * ((sb - P->s_in) / ds), ta, t_out), cross);
+            const intP kb = clamp(select(P->k, P->k + 1, up), 0, tf->K - 1);
+            vb_r = select(vb_r, packet_gather_f(tv, 4 * kb), cross);
+            vb_g = select(vb_g, packet_gather_f(tv + 1, 4 * kb), cross);
+            vb_b = select(vb_b, packet_gather_f(tv + 2, 4 * kb), cross);
+            vb_t = select(vb_t, packet_gather_f(tv + 3, 4 * kb), cross);
+        }
+        packet_piece(P, pending, tb - ta, va_r, va_g, va_b, va_t, vb_r, vb_g, vb_b, vb_t);
+        if (any(cross)) packet_tf_enter(P, tf, cross, select(P->k - 1, P->k + 1, up));
+        /* crossing lanes go on from the breakpoint; finished lanes keep the exit's value for the next step */
+        ta = tb;
+        va_r = vb_r; va_g = vb_g; va_b = vb_b; va_t = vb_t;
+        P->v_r = select(P->v_r, vb_r, fin); P->v_g = select(P->v_g, vb_g, fin);
+        P->v_b = select(P->v_b, vb_b, fin); P->v_t = select(P->v_t, vb_t, fin);
+        pending &= ~fin;
     }
-    /* the rest lies in the current interval: tf_at, and the last piece */
-    const realP w = clamp((s_out - P->slo) * P->inv, 0.0f, 1.0f);
-    const realP vr = P->lo_r + w * (P->hi_r - P->lo_r), vg = P->lo_g + w * (P->hi_g - P->lo_g);
-    const realP vb = P->lo_b + w * (P->hi_b - P->lo_b), vt = P->lo_t + w * (P->hi_t - P->lo_t);
-    packet_piece(P, go, t_out - ta, va_r, va_g, va_b, va_t, vr, vg, vb, vt);
-    P->v_r = select(P->v_r, vr, go); P->v_g = select(P->v_g, vg, go);
-    P->v_b = select(P->v_b, vb, go); P->v_t = select(P->v_t, vt, go);
     P->steps = select(P->steps, P->steps + 1, go);
     *done = go & ((P->tau >= VF_TAU_STOP) | ~more);
     *slow = live & bad;

@@ -47,7 +47,7 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
 #else
 /* Lane L takes the work-item's next ray (pair *next, up to END) that enters its face; false when none
  * is left.  Rejected pairs are counted as in trace_pair. */
-VF_INLINE bool packet_fill(vf_packet *P, int l, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
+VF_COLD bool packet_fill(vf_packet *P, int l, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
                            __global const int *visible, __global const int2 *pairs, int *next, int end,
                            __global int *work, __global int *stats)
 {
@@ -68,6 +68,17 @@ VF_INLINE bool packet_fill(vf_packet *P, int l, __constant const vf_camera *cam,
     }
     P->live[l] = 0;
     return false;
+}
+
+/* Lane L's step as walk_step takes it (the vector step could not: vf_packet.h); false once its walk ended.
+ * A call, as packet_fill: the rare paths stay out of the vector loop's code (and its build time). */
+VF_COLD bool packet_slow_step(vf_packet *P, int l, float tmin, const vf_mesh *m, const vf_tf *tf, __global int *stats)
+{
+    vf_walk w;
+    packet_get(P, l, tmin, &w);
+    const bool go = walk_step(&w, m, tf, stats);
+    packet_put(P, l, &w, m);
+    return go;
 }
 
 /* trace_rays with packets: work-item gid casts the rays of pairs base + gid * VF_PACKET_RAYS .. (+
@@ -103,12 +114,8 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
         } while (!any(slow | done));
         P = R;
         for (int l = 0; l < VF_PACKET; ++l) {
-            if (slow[l]) {   /* this lane's step as walk_step takes it */
-                vf_walk w;
-                packet_get(&P, l, tmin, &w);
-                const bool go = walk_step(&w, &m, &tf, stats);
-                packet_put(&P, l, &w, &m);
-                if (go) continue;
+            if (slow[l]) {
+                if (packet_slow_step(&P, l, tmin, &m, &tf, stats)) continue;
             } else if (!done[l]) {
                 continue;
             }
