@@ -325,7 +325,7 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     uintP nw[VF_TET_WORDS];
     packet_tet_words(m->tets, max(n, 0), nw);
     const intP xo = packet_tet_field(nw, (intP)(0), VF_TET_VBITS);   /* tet_xor */
-    const intP Dn = select((intP)(0), xo ^ X ^ Y ^ P->D, more);
+    const intP Dn = select((intP)(0), xo ^ X ^ Y ^ P->D, more & live);   /* an empty lane reads vertex 0 */
     __global const float *pts = (__global const float *)m->points;
     const realP nx = packet_gather_f(pts, 4 * Dn), ny = packet_gather_f(pts + 1, 4 * Dn);
     const realP nzv = packet_gather_f(pts + 2, 4 * Dn), ns = packet_gather_f(pts + 3, 4 * Dn);

@@ -45,29 +45,39 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     VF_CACHE_CLOSE
 }
 #else
-/* Lane L takes the work-item's next ray (pair *next, up to END) that enters its face; false when none
- * is left.  Rejected pairs are counted as in trace_pair. */
-VF_COLD bool packet_fill(vf_packet *P, int l, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
-                           __global const int *visible, __global const int2 *pairs, int *next, int end,
-                           __global int *work, __global int *stats)
+/* The work-item's next ray (pair *next, up to END) that enters its face, entered into W (walk_enter): its
+ * pair, face and pixel in Q (x, y, z); false when none is left.  Rejected pairs are counted as in
+ * trace_pair.  A call: the entry's code stays out of the vector loop's (and its build time). */
+VF_COLD bool next_walk(__constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf, __global const int *visible,
+                       __global const int2 *pairs, int *next, int end, __global int *work, __global int *stats,
+                       vf_walk *w, int4 *q)
 {
     const int W = cam->size.x;
     while (*next < end) {
-        const int q = (*next)++;
-        const int2 pr = pairs[q];
+        const int k = (*next)++;
+        const int2 pr = pairs[k];
         const int hf = visible[pr.x];
         const vf_ray ray = cam_ray(cam, pr.y % W, pr.y / W);
         real4 A, B, C;
         mesh_face_points(m, hf, &A, &B, &C);
-        if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[q] = 0; continue; }
-        vf_walk w;
-        walk_enter(&w, m, tf, &ray, cam->scale.z, hf);
-        packet_put(P, l, &w, m);
-        P->q[l] = q; P->hf[l] = hf; P->pix[l] = pr.y;
+        if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); work[k] = 0; continue; }
+        walk_enter(w, m, tf, &ray, cam->scale.z, hf);
+        *q = (int4)(k, hf, pr.y, 0);
         return true;
     }
-    P->live[l] = 0;
     return false;
+}
+
+/* Lane L takes the work-item's next ray, or is left empty */
+VF_INLINE void packet_fill(vf_packet *P, int l, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
+                           __global const int *visible, __global const int2 *pairs, int *next, int end,
+                           __global int *work, __global int *stats)
+{
+    vf_walk w;
+    int4 q;
+    if (!next_walk(cam, m, tf, visible, pairs, next, end, work, stats, &w, &q)) { P->live[l] = 0; return; }
+    packet_put(P, l, &w, m);
+    P->q[l] = q.x; P->hf[l] = q.y; P->pix[l] = q.z;
 }
 
 /* Lane L's step as walk_step takes it (the vector step could not: vf_packet.h); false once its walk ended.
@@ -100,28 +110,30 @@ __kernel void trace_rays(__constant const vf_camera *cam, VF_MESH_ARGS, VF_TF_AR
     }
     const float tmin = cam->scale.z;
 
+    /* Every lane starts empty.  Each round: lanes whose walk ended write their fragment and take the next
+     * ray; then the vector steps run, on a copy held in registers (P, whose lanes the loop indexes, lives in
+     * memory: indexed by a variable lane, all of it would), until a lane is slow or done.  Empty lanes hold
+     * tet 0 and vertex ids 0, so their (unused) reads stay in range. */
     vf_packet P;
-    P.live = (intP)(0);
-    P.T = P.A = P.B = P.C = P.D = (intP)(0);
-    for (int l = 0; l < VF_PACKET; ++l) packet_fill(&P, l, cam, &m, &tf, visible, pairs, &next, end, work, stats);
-    while (any(P.live)) {
-        /* the vector steps run on a copy held in registers; P, whose lanes the loop below indexes, lives
-         * in memory (indexed by a variable lane, all of it would) */
-        intP slow, done;
-        vf_packet R = P;
-        do {
-            packet_step(&R, &m, &tf, tmin, &slow, &done);
-        } while (!any(slow | done));
-        P = R;
+    P.live = P.T = P.A = P.B = P.C = P.D = (intP)(0);
+    for (int i = 0; i < VF_TET_WORDS; ++i) P.tw[i] = (uintP)(0);
+    intP slow = (intP)(0), done = (intP)(-1);
+    for (;;) {
         for (int l = 0; l < VF_PACKET; ++l) {
             if (slow[l]) {
                 if (packet_slow_step(&P, l, tmin, &m, &tf, stats)) continue;
             } else if (!done[l]) {
                 continue;
             }
-            packet_finish(&P, l, &fr, work, stats);
+            if (P.live[l]) packet_finish(&P, l, &fr, work, stats);
             packet_fill(&P, l, cam, &m, &tf, visible, pairs, &next, end, work, stats);
         }
+        if (!any(P.live)) break;
+        vf_packet R = P;
+        do {
+            packet_step(&R, &m, &tf, tmin, &slow, &done);
+        } while (!any(slow | done));
+        P = R;
     }
 }
 #endif
