@@ -153,3 +153,15 @@ def test_packet_width_is_a_choice_of_the_device_and_of_the_build(dev):
 def test_packet_width_outside_the_choices_is_a_usage_error(bad):
     with pytest.raises(UsageError, match="packet"):
         create("ray", packet=bad)
+
+
+def test_fewer_rays_than_lanes(dev):
+    """A packet whose lanes are not all filled: the empty lanes step alongside, reading only tet 0 and
+    vertex 0, and the image is the scalar walk's."""
+    pts, tets = meshgen.two_tets()
+    tm = from_arrays(pts, tets, pts[:, 2])
+    c = pts.mean(axis=0)
+    cam = Camera(eye=c + [0.1, 0.2, 5], center=c, up=(0, 1, 0), width=5, height=4, ortho=0.6)
+    res = _render_widths(Pipeline(tm, dev), cam, _many_knots_tf(*tm.scalar_range, k=8))
+    assert 0 < res[1].stats["rays"] < 16
+    _assert_same(res, "two tets, a few rays")
