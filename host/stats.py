@@ -38,7 +38,7 @@ def summarize(values) -> dict:
 
 
 # Scheduler figures that describe the configuration (the same in every band), and ratios recomputed from sums.
-_SAME = frozenset({"tiles", "pixlist_size", "work_unit"})
+_SAME = frozenset({"tiles", "pixlist_size", "work_unit", "packet"})
 _RATIOS = {"cache_hit_rate": ("cache_hits", ("cache_hits", "cache_misses")),
            "overlap": ("host_hidden_s", ("host_s",))}
 

@@ -12,7 +12,7 @@ from vfray.mesh import FACE_VERTS
 from vfray.progress import Progress
 
 from .base import Param, SchedulerBase, Work, register
-from .ray import PACKET_PARAM, launch_ray_list, trace_defines
+from .ray import PACKET_PARAM, launch_ray_list, packet_width, trace_defines
 
 CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
 
@@ -158,5 +158,6 @@ class PixListScheduler(SchedulerBase):
         exposed = max(0.0, wall - busy)
         hidden = min(host_s, max(0.0, host_s - exposed))
         return Work("work-item (one ray)", work, np.ones(len(work), np.int32), k,
-                    {"pixlist_size": t, "host_s": host_s, "device_s": busy, "wall_s": wall, "host_hidden_s": hidden,
+                    {"pixlist_size": t, "packet": packet_width(self, frame.traits), "host_s": host_s, "device_s": busy,
+                     "wall_s": wall, "host_hidden_s": hidden,
                      "overlap": hidden / host_s if host_s > 0 else 0.0})

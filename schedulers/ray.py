@@ -86,4 +86,5 @@ class RayScheduler(SchedulerBase):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)
         wait_events("traverse", frame.launcher.events["traverse"])
         work = self.read_work(frame, work_buf, n)
-        return Work("work-item (one ray)", work, np.ones(n, np.int32), frame.launcher.counts["traverse"])
+        return Work("work-item (one ray)", work, np.ones(n, np.int32), frame.launcher.counts["traverse"],
+                    {"packet": packet_width(self, frame.traits)})

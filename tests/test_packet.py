@@ -44,6 +44,8 @@ def _assert_same(results, what):
             f"{what}: packet {w} differs from the scalar walk by {np.nanmax(np.abs(res.image - ref.image)):.3g}")
         for key in ("cell_steps", "lost_rays", "rays"):
             assert res.stats[key] == ref.stats[key], f"{what}: packet {w} {key} {res.stats[key]} != {ref.stats[key]}"
+        got = res.stats["scheduler_stats"]["packet"]
+        assert got == w, f"{what}: --stats says packet {got}, not {w}"
 
 
 def _lattice(n=6, seed=3, cube=False):
