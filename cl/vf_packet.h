@@ -1,27 +1,28 @@
 /* Packets: VF_PACKET rays walked side by side by one work-item, one SIMD lane each (issue 9).
  *
- * A scalar walk (vf_tet.h) runs one lane of a CPU core's vector unit, about 180 cycles a cell step.
- * Here each field of the walk is a VF_PACKET-wide vector (struct of arrays), and one step of every
- * lane is computed at once: the three edge functions against the new vertex (FindNextFace), the exit
- * selects, the exit face's barycentric depth and scalar, the transfer function at the exit and the
- * segment's exact weights.  Only the memory reads are per lane (the tet's neighbour, the next XOR,
- * the next vertex: gathers written as lane loops).
+ * On PoCL a work-item is one lane of a core's vector unit: the scalar walk (vf_tet.h) leaves the
+ * others idle, at ~150-250 cycles a cell step.  Here each field of the walk is a VF_PACKET-wide
+ * vector (a struct of arrays) and one step of every lane is computed at once: the three edge
+ * functions against the new vertex with every tier of ray_esign (a structured grid seen along its
+ * lines stacks vertices exactly behind one another, so its ties are common), the exit selects, the
+ * exit face's barycentric depth and scalar, one piece per pass up to each TF breakpoint crossed and
+ * then to the exit, and the series tiers of the exact weights.  The memory reads are gathers
+ * (AVX-512's where the host chose VF_GATHER_AVX512, else a load per lane).
  *
  * Exactness: a lane takes the vector step only where walk_step would run the same operations in the
- * same order (FP_CONTRACT off; the series literals are shared with the scalar code, vf_integrate.h),
- * so its state is bitwise what the scalar walk computes.  Every other case is "slow": the edge
- * functions' rounding ties (ray_esign's fma tier), no exit found, the step bound, an exit face seen
- * edge-on (walk_exit_bounded), a transfer-function breakpoint inside the segment, the clip depth;
- * the lane's state is then handed to walk_step itself for that one step.  Weights outside the series
- * (s > EA_S_POLY) are the scalar ea_weights, lane by lane.  So images are bitwise the same for every
- * packet width (tests/test_packet.py).
+ * same order (FP_CONTRACT off; the series literals are one macro text with the scalar code's,
+ * vf_integrate.h), so its state is bitwise what the scalar walk computes.  The rest is "slow" and
+ * handed to walk_step itself for that one step: the step bound, no exit found, an exit face seen
+ * edge-on (walk_exit_bounded), the clip depth, a NaN scalar.  Weights past the series (s > EA_S_POLY)
+ * are the scalar ea_weights, lane by lane.  So images are bitwise the same for every packet width
+ * (tests/test_packet.py).
  *
- * The walk ends lane by lane: its fragment is written and the lane takes the work-item's next ray
+ * A walk ends lane by lane: its fragment is written and the lane takes the work-item's next ray
  * (VF_PACKET_RAYS per work-item), so lanes stay busy until the work-item's rays run out.
  *
- * Orthographic frames only (vf_ray.projected: every ray shares the frame of project_vertices); no
- * face-buffer cache, float32, no surfaces or cell data: vfray.device.packet_width and the ray
- * scheduler build width 1 for everything else, and perspective frames run the scalar walk. */
+ * Orthographic frames only (vf_ray.projected: every ray shares the frame of project_vertices), float32,
+ * no face-buffer cache, surfaces or cell data: vfray.schedulers.ray.packet_width builds width 1 for
+ * everything else, and the packet kernel traces perspective frames' rays one by one. */
 #ifndef VF_PACKET_H
 #define VF_PACKET_H
 #pragma OPENCL FP_CONTRACT OFF
@@ -33,16 +34,19 @@
 #if VF_PACKET == 4
 typedef float4 realP;
 typedef int4 intP;
+typedef uint4 uintP;
 #define as_intP as_int4
 #define as_uintP as_uint4
 #elif VF_PACKET == 8
 typedef float8 realP;
 typedef int8 intP;
+typedef uint8 uintP;
 #define as_intP as_int8
 #define as_uintP as_uint8
 #elif VF_PACKET == 16
 typedef float16 realP;
 typedef int16 intP;
+typedef uint16 uintP;
 #define as_intP as_int16
 #define as_uintP as_uint16
 #else
@@ -52,13 +56,6 @@ typedef int16 intP;
 #error "VF_PACKET_RAYS: rays per work-item (vfray.schedulers.ray sets it with VF_PACKET)"
 #endif
 
-#if VF_PACKET == 16
-typedef uint16 uintP;
-#elif VF_PACKET == 8
-typedef uint8 uintP;
-#else
-typedef uint4 uintP;
-#endif
 #if defined(VF_GATHER_AVX512) && (VF_PACKET != 16 || !defined(__AVX512F__))
 #error "VF_GATHER_AVX512: 16 lanes on a compiler targeting AVX-512 (vfray.device.Device.packet_gather)"
 #endif
