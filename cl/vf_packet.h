@@ -37,18 +37,21 @@ typedef int4 intP;
 typedef uint4 uintP;
 #define as_intP as_int4
 #define as_uintP as_uint4
+#define as_realP as_float4
 #elif VF_PACKET == 8
 typedef float8 realP;
 typedef int8 intP;
 typedef uint8 uintP;
 #define as_intP as_int8
 #define as_uintP as_uint8
+#define as_realP as_float8
 #elif VF_PACKET == 16
 typedef float16 realP;
 typedef int16 intP;
 typedef uint16 uintP;
 #define as_intP as_int16
 #define as_uintP as_uint16
+#define as_realP as_float16
 #else
 #error "VF_PACKET: 4, 8 or 16 lanes"
 #endif
@@ -62,18 +65,6 @@ typedef uint16 uintP;
 
 /* The memory reads, one 32-bit word per lane at BASE[IDX]: AVX-512's gather instruction where the host
  * chose it (VF_GATHER_AVX512, vfray.device), else a load per lane.  Indices are in range (callers clamp). */
-VF_INLINE realP packet_gather_f(__global const float *base, intP idx)
-{
-#ifdef VF_GATHER_AVX512
-    return __builtin_ia32_gathersiv16sf((float16)(0.0f), (const __private void *)(size_t)base, idx, (short)-1, 4);
-#else
-    realP v;
-#pragma unroll
-    for (int l = 0; l < VF_PACKET; ++l) v[l] = base[idx[l]];
-    return v;
-#endif
-}
-
 VF_INLINE uintP packet_gather_u(__global const uint *base, intP idx)
 {
 #ifdef VF_GATHER_AVX512
@@ -84,6 +75,12 @@ VF_INLINE uintP packet_gather_u(__global const uint *base, intP idx)
     for (int l = 0; l < VF_PACKET; ++l) v[l] = base[idx[l]];
     return v;
 #endif
+}
+
+/* ... of floats: the same words, reinterpreted (bitwise) */
+VF_INLINE realP packet_gather_f(__global const float *base, intP idx)
+{
+    return as_realP(packet_gather_u((__global const uint *)base, idx));
 }
 
 /* tet T's words (vf_mesh.h) in every lane, all read at once: the step takes its neighbour from them with
