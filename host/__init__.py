@@ -6,6 +6,7 @@
 
 See the README's "From Python" for the whole API (vfray.api)."""
 
+from . import runtimes  # noqa: F401, I001  first: it wires Intel's CPU runtime before any platform query
 from . import datasets  # noqa: F401
 from .api import Image, Mesh, Renderer, load, render, render_to_file  # noqa: F401
 from .camera import Camera  # noqa: F401

@@ -66,10 +66,24 @@ def cmd_surface(args) -> int:
 
 
 def cmd_devices(args) -> int:
-    from .device import describe, list_devices
+    """Every device with its SPEC, the default marked `*`, each that cannot build marked with why."""
+    from . import runtimes
+    from .device import builds, describe, find_device, list_devices
 
+    if args.probe is not None:
+        ok, why = builds(find_device(args.probe))
+        if not ok:
+            print(f"vfray: {why}")
+        return 0 if ok else 3
+    default = find_device(None).int_ptr
     for spec, _plat, dev in list_devices():
-        print(f"{spec:6s} {describe(dev)}")
+        ok, why = builds(dev)
+        mark = "*" if dev.int_ptr == default else " "
+        print(f"{mark} {spec:6s} {describe(dev)}" + ("" if ok else f"\n           unusable: {why}"))
+    print("* the default device (PYOPENCL_CTX, else a GPU that builds, else PoCL, else Intel's CPU runtime)")
+    if runtimes.wired():
+        print(f"Intel's CPU runtime is wired in by vfray ({runtimes.ICD_FILENAMES}); its platform is listed "
+              "last, so the other SPECs keep their numbers")
     return 0
 
 

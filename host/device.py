@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import os
 
+from . import runtimes
 from .errors import DeviceError
 
 POCL_HINT = "install PoCL for a CPU device: pip install pocl-binary-distribution"
@@ -19,11 +20,14 @@ def _cl():
 
 
 def platforms():
+    """The OpenCL platforms in a stable order: as the ICD loader lists them, except that the Intel CPU platform
+    vfray wired in itself (vfray.runtimes) comes last, so `0:0` means what it meant without it."""
     cl = _cl()
     try:
-        return cl.get_platforms()
+        plats = cl.get_platforms()
     except cl.Error as exc:
         raise DeviceError(f"no OpenCL platform found ({exc}); {POCL_HINT}") from exc
+    return sorted(plats, key=runtimes.is_wired_platform)
 
 
 def list_devices() -> list[tuple[str, object, object]]:
@@ -45,6 +49,14 @@ def is_pocl(dev) -> bool:
     return "portable computing language" in plat or "pocl" in plat
 
 
+def is_cpu(dev) -> bool:
+    return bool(dev.type & _cl().device_type.CPU)
+
+
+def is_gpu(dev) -> bool:
+    return bool(dev.type & _cl().device_type.GPU)
+
+
 def has_fp64(dev) -> bool:
     """Whether DEV (a pyopencl device) runs float64 kernels (cl_khr_fp64, or double_fp_config set where
     OpenCL made it core): what `--precision double` needs (vfray.precision)."""
@@ -60,20 +72,58 @@ def describe(dev) -> str:
     return f"{dev.name.strip()} [{dev.platform.name.strip()}, {dev.version.strip()}, {dev.max_compute_units} CU{fp64}]"
 
 
-def find_device(spec: str | None = None):
-    """Resolve SPEC: `P:D` or `P` indices, or a case-insensitive substring of the platform or device name.
+def builds(dev) -> tuple[bool, str]:
+    """(whether DEV builds vfray's kernels, the reason in one line if not): vfray.runtimes' cached probe."""
+    return runtimes.probe(dev)
 
-    Without SPEC: $PYOPENCL_CTX if set, else PoCL if present, else the first device."""
+
+def default_cpu(devices=None):
+    """The CPU runtime chosen where no SPEC is given: PoCL if it builds, else the first other CPU device that
+    builds (Intel's CPU runtime); None where no CPU device builds."""
+    devices = list_devices() if devices is None else devices
+    cpus = [d for _s, _p, d in devices if is_cpu(d)]
+    for dev in sorted(cpus, key=lambda d: not is_pocl(d)):
+        if builds(dev)[0]:
+            return dev
+    return None
+
+
+def cpu_spec() -> str | None:
+    """`default_cpu`'s `P:D` SPEC (the test suite's device where PYOPENCL_CTX is unset), or None."""
+    devices = list_devices()
+    dev = default_cpu(devices)
+    return next((s for s, _p, d in devices if dev is not None and d.int_ptr == dev.int_ptr), None)
+
+
+def suite_spec() -> str | None:
+    """The test suite's device: $PYOPENCL_CTX if set, else `cpu_spec` (a CPU runtime that builds, PoCL
+    first); None where neither gives one."""
+    return os.environ.get("PYOPENCL_CTX") or cpu_spec()
+
+
+def pocl_builds() -> tuple[bool, str]:
+    """(whether a PoCL CPU device builds here, why not): what scripts/_bootstrap.sh asks before it installs
+    the `intel-cpu` extra."""
+    pocl = [d for _s, _p, d in list_devices() if is_pocl(d) and is_cpu(d)]
+    if not pocl:
+        return False, "no PoCL CPU device found"
+    return builds(pocl[0])
+
+
+def find_device(spec: str | None = None):
+    """Resolve SPEC: `P:D` or `P` indices, or a case-insensitive substring of a platform name (tried first:
+    `intel` is Intel's platform, never PoCL's `pthread-Intel(R) Xeon` device) or else of a device name.
+
+    Without SPEC: $PYOPENCL_CTX if set, else a GPU that builds, else PoCL if it builds, else another CPU
+    runtime that builds (Intel's), else the first device (whose build then says why it cannot)."""
     spec = spec if spec not in (None, "") else os.environ.get("PYOPENCL_CTX") or None
     devices = list_devices()
     if not devices:
         raise DeviceError(f"no OpenCL device found; {POCL_HINT}")
     listing = "; ".join(f"{s} {describe(d)}" for s, _, d in devices)
     if spec is None:
-        for _s, _plat, dev in devices:
-            if is_pocl(dev):
-                return dev
-        return devices[0][2]
+        gpu = next((d for _s, _p, d in devices if is_gpu(d) and builds(d)[0]), None)
+        return gpu or default_cpu(devices) or devices[0][2]
     parts = spec.split(":")
     if all(p.strip().isdigit() for p in parts if p.strip()) and parts[0].strip():
         p_i = int(parts[0])
@@ -84,7 +134,10 @@ def find_device(spec: str | None = None):
         raise DeviceError(f"unknown device '{spec}'", f"available: {listing}")
     needle = spec.lower()
     for s, plat, dev in devices:
-        if needle in dev.name.lower() or needle in plat.name.lower() or (needle == "pocl" and is_pocl(dev)):
+        if needle in plat.name.lower() or (needle == "pocl" and is_pocl(dev)):
+            return dev
+    for s, plat, dev in devices:
+        if needle in dev.name.lower():
             return dev
     raise DeviceError(f"unknown device '{spec}'", f"available: {listing}")
 
@@ -103,8 +156,7 @@ class Device:
 
     @property
     def is_cpu(self) -> bool:
-        cl = _cl()
-        return bool(self.device.type & cl.device_type.CPU)
+        return is_cpu(self.device)
 
     @property
     def is_pocl(self) -> bool:
@@ -130,13 +182,24 @@ class Device:
     def has_fp64(self) -> bool:
         return has_fp64(self.device)
 
+    def simd_width(self) -> int:
+        """Float lanes of the device's SIMD unit: the native float vector width it reports (Intel's CPU runtime
+        reports a preferred width of 1 and its native 16 with AVX-512; PoCL both), else, on an x86-64 CPU
+        that reports neither, its widest vector feature; 1 where nothing says more."""
+        d = self.device
+        width = max(int(d.native_vector_width_float), int(d.preferred_vector_width_float))
+        if width <= 1 and self.is_cpu:
+            flags = set(runtimes.cpu_signature().partition("flags=")[2].split("|")[0].split())
+            width = 16 if "avx512f" in flags else 8 if "avx" in flags else 4 if "sse2" in flags else 1
+        return width
+
     def packet_width(self) -> int:
-        """Rays one work-item walks side by side, one SIMD lane each (cl/vf_packet.h): a CPU's float vector
-        width (16 with AVX-512, 8 with AVX2; one work-item is otherwise one lane on PoCL); 1 on a GPU, which
-        already runs a work-item per lane."""
+        """Rays one work-item walks side by side, one SIMD lane each (cl/vf_packet.h): on a CPU its SIMD
+        width (16 with AVX-512, else 8: one work-item is otherwise one lane there); 1 on a GPU, which already
+        runs a work-item per lane."""
         if not self.is_cpu:
             return 1
-        return 16 if int(self.device.preferred_vector_width_float) >= 16 else 8
+        return 16 if self.simd_width() >= 16 else 8
 
     def packet_gather(self) -> bool:
         """Whether 16-lane packets read memory with AVX-512's gather instruction (VF_GATHER_AVX512): PoCL

@@ -191,7 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_orbit_parser(sub)
 
-    sub.add_parser("devices", help="list OpenCL devices and the SPEC to pass to --device")
+    d = sub.add_parser("devices", help="list OpenCL devices, the SPEC to pass to --device, and whether each builds")
+    d.add_argument("--probe", metavar="SPEC",
+                   help="only probe SPEC (a SPEC, or `pocl`): exit 0 if it builds vfray's kernels, else print why "
+                        "in one line and exit 3")
 
     i = sub.add_parser("info", help="what a mesh is and what vfray would make of it (no rendering)")
     i.add_argument("mesh", metavar="MESH", help="a mesh file (any format `vfray render` reads)")

@@ -7,9 +7,11 @@ import importlib.resources
 import pathlib
 import threading
 import time
+import warnings
 
 import numpy as np
 
+from . import runtimes
 from .errors import BuildError
 
 # Exactness depends on IEEE float semantics: no fast-math, no mad, no denormal flushing (see cl/vf_tet.h).
@@ -50,9 +52,14 @@ def build(context, source: str | pathlib.Path, defines: dict | None = None, incl
         text = path.read_text()
         t0 = time.perf_counter()
         try:
-            prog = cl.Program(context, text).build(options=list(options))
+            with warnings.catch_warnings():
+                # a build that succeeds says nothing to the user: Intel's runtime logs every build's stages
+                warnings.simplefilter("ignore", cl.CompilerWarning)
+                prog = cl.Program(context, text).build(options=list(options))
         except cl.RuntimeError as exc:
             log = str(exc)
+            if runtimes.unknown_cpu(log):   # one line: the cause and the remedy (--debug shows the log)
+                raise BuildError(runtimes.unknown_cpu_message(context.devices[0])) from exc
             raise BuildError(f"OpenCL build of {path.name} failed:\n{log}", " ".join(options)) from exc
         BUILD_SECONDS[key] = time.perf_counter() - t0
         prog._vfray_kernels = {}

@@ -1,6 +1,6 @@
-"""Shared fixtures: the datasets folder and the OpenCL device (PoCL unless PYOPENCL_CTX says otherwise)."""
+"""Shared fixtures: the datasets folder and the OpenCL device (PYOPENCL_CTX, else the CPU runtime that builds
+here, PoCL first)."""
 
-import os
 import pathlib
 
 import pytest
@@ -41,13 +41,18 @@ def data_dir() -> pathlib.Path:
 
 @pytest.fixture(scope="session")
 def device_spec() -> str:
-    """The device the suite runs on: $PYOPENCL_CTX if set, else PoCL. The one place a test names a device.
+    """The device the suite runs on: $PYOPENCL_CTX if set, else the CPU runtime that builds here, PoCL first
+    (vfray.device.suite_spec). The one place a test names a device.
 
-    A spec that finds no device fails every test that asks for it (never a skip)."""
-    from vfray.device import find_device
+    A spec that finds no device, or no CPU runtime that builds, fails every test that asks for it (never a
+    skip)."""
+    from vfray.device import builds, find_device, list_devices, suite_spec
     from vfray.errors import DeviceError
 
-    spec = os.environ.get("PYOPENCL_CTX") or "pocl"
+    spec = suite_spec()
+    if spec is None:
+        why = "; ".join(f"{s} {d.name.strip()}: {builds(d)[1]}" for s, _p, d in list_devices()) or "no device"
+        pytest.fail(f"no OpenCL CPU runtime builds here and PYOPENCL_CTX is unset ({why})", pytrace=False)
     try:
         find_device(spec)
     except DeviceError as exc:

@@ -227,8 +227,9 @@ def missing_fp_contract(cl_dir):
 # A device spec is one word ("pocl", "PoCL", "cpu-pocl"): a string literal that is one word holding "pocl", or
 # that passes one to --device, names a device; prose that mentions PoCL (a label, a docstring) does not.
 _SPEC = re.compile(r"^\S*pocl\S*$|--device[= ]+\S*pocl", re.I)
-# Only conftest.py names the suite's device; this file holds the rule's own examples.
-DEVICE_NAMING_ALLOWED = ("conftest.py", "test_architecture.py")
+# Only conftest.py names the suite's device; this file holds the rule's own examples; test_runtimes.py is the one
+# stated exception: it tests device selection itself and compares two CPU runtimes where both build.
+DEVICE_NAMING_ALLOWED = ("conftest.py", "test_architecture.py", "test_runtimes.py")
 DEVICE_OPENERS = {"open_device", "find_device", "create_some_context"}
 
 
