@@ -11,6 +11,7 @@ transfer-function breakpoints inside segments, step zero-width TF steps, the ste
 import types
 
 import numpy as np
+import pyopencl as cl
 import pytest
 
 import meshgen
@@ -143,12 +144,16 @@ def test_packet_width_is_a_choice_of_the_device_and_of_the_build(dev):
     assert trace_defines(create("ray", packet=1), plain) == {}
     gather = {"VF_GATHER_AVX512": True} if dev.packet_gather() else {}
     assert trace_defines(create("ray", packet=16), plain) == {"VF_PACKET": 16, "VF_PACKET_RAYS": 64, **gather}
-    # one predicate in vfray.device: a CPU packs rays into its float vectors, a GPU runs one per work-item
-    def fake(cpu, width):
-        return types.SimpleNamespace(is_cpu=cpu, device=types.SimpleNamespace(preferred_vector_width_float=width))
+    # one predicate in vfray.device: a CPU packs rays into its SIMD width, a GPU runs one ray per work-item;
+    # the width is the native one (Intel's CPU runtime prefers 1 and has 16 lanes with AVX-512)
+    def fake(kind, native, preferred):
+        d = types.SimpleNamespace(type=kind, native_vector_width_float=native, preferred_vector_width_float=preferred)
+        return Device(d, None, None)
 
-    assert Device.packet_width(fake(True, 16)) == 16 and Device.packet_width(fake(True, 8)) == 8
-    assert Device.packet_width(fake(True, 4)) == 8 and Device.packet_width(fake(False, 16)) == 1
+    cpu, gpu = cl.device_type.CPU, cl.device_type.GPU
+    assert fake(cpu, 16, 16).packet_width() == 16 and fake(cpu, 16, 1).packet_width() == 16
+    assert fake(cpu, 8, 8).packet_width() == 8 and fake(cpu, 8, 1).simd_width() == 8
+    assert fake(cpu, 4, 4).packet_width() == 8 and fake(gpu, 16, 16).packet_width() == 1
 
 
 @pytest.mark.parametrize("bad", [2, 3, 32, -1])
