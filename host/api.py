@@ -14,6 +14,7 @@ UsageError naming it."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import os
@@ -29,7 +30,9 @@ from . import precision as precisions
 from . import tf as tfmod
 from .camera import Camera
 from .errors import UsageError
+from .frame import WholeFrame
 from .mesh import TetMesh, prepare
+from .parallel import FrameArgs
 from .readers import CONSTANT, choose_scalar
 from .readers import Mesh as RawMesh
 from .readers import load as read_mesh
@@ -289,40 +292,76 @@ def median_stats(runs: list[dict]) -> dict:
 
 class Renderer:
     """MESH (a vfray.Mesh, or a prepared TetMesh) kept on DEVICE (a SPEC string such as `vfray devices`
-    prints, an open vfray.device.Device, or None: the default) in PRECISION, for many frames with no
-    re-upload. MAX_STEPS bounds a ray's cell steps (default: the number of tets)."""
+    prints, an open vfray.device.Device, a list of them, or None: the default) in PRECISION, for many frames
+    with no re-upload. MAX_STEPS bounds a ray's cell steps (default: the number of tets).
 
-    def __init__(self, mesh, device=None, *, precision=None, max_steps: int | None = None):
-        from . import distribute
+    Under `mpiexec` (COMM None: MPI's world when a launcher started this process; False: this process alone)
+    every call is collective and shares the frame over the ranks (README "Several devices and MPI ranks"):
+    rank 0 gets the Image (and writes the files), the other ranks None. DISTRIBUTE "image": every rank holds
+    the mesh; "data": rank 0 alone holds it (`Renderer(mesh, distribute="data")` there,
+    `Renderer(None, distribute="data")` elsewhere) and sends each rank its part."""
+
+    def __init__(self, mesh, device=None, *, precision=None, max_steps: int | None = None, comm=None,
+                 distribute: str = "image", mpi_timeout: float | None = None):
+        from . import parallel
         from .device import Device, open_devices
+        from .parallel.distribute import pipelines_for
 
-        mesh = _as_mesh(mesh)
+        if distribute not in parallel.DISTRIBUTE:
+            raise UsageError(f"distribute must be one of {', '.join(parallel.DISTRIBUTE)}", repr(distribute))
+        if comm is None:
+            from .parallel.mpi import world
+
+            comm = world()
+        comm = comm or None
+        data = distribute == "data" and comm is not None and comm.size > 1
         devices = ([device] if isinstance(device, Device) else list(device) if isinstance(device, (list, tuple))
                    else open_devices(device))
         self.device = devices[0]
-        if isinstance(mesh, TetMesh):
-            if precision is not None and precisions.get(precision) != mesh.precision:
-                raise UsageError(f"the mesh was prepared in {mesh.precision.name} precision, not {precision}")
-            self.mesh, self.tet_mesh = None, mesh
-        else:
-            prec = precisions.get(precision)
-            for d in devices:
-                prec.check(d)   # before preparing: a device without float64 fails at once
-            self.mesh, self.tet_mesh = mesh, mesh.prepared(prec)
+        self.mesh, self.tet_mesh = None, None
+        if mesh is None and not (data and comm.rank > 0):
+            raise UsageError("Renderer(None) is for the ranks > 0 of MPI data mode (distribute='data')")
+        if mesh is not None:
+            mesh = _as_mesh(mesh)
+            if isinstance(mesh, TetMesh):
+                if precision is not None and precisions.get(precision) != mesh.precision:
+                    raise UsageError(f"the mesh was prepared in {mesh.precision.name} precision, not {precision}")
+                self.tet_mesh = mesh
+            else:
+                prec = precisions.get(precision)
+                for d in devices:
+                    prec.check(d)   # before preparing: a device without float64 fails at once
+                self.mesh, self.tet_mesh = mesh, mesh.prepared(prec)
         if max_steps is not None and not int(max_steps) > 0:
             raise UsageError("max_steps must be positive", str(max_steps))
-        self.pipelines = distribute.pipelines_for(self.tet_mesh, devices, max_steps)
+        held = self.tet_mesh
+        if data:   # rank 0 keeps the whole mesh for the camera, TF and walls; each rank's devices get its part
+            from .parallel.mpi_data import scatter
+
+            held = scatter(comm, self.tet_mesh)
+            self.tet_mesh = self.tet_mesh if comm.rank == 0 else held
+        self.pipelines = pipelines_for(held, devices, max_steps)
         self.pipeline = self.pipelines[0]
+        self.runner = parallel.runner_for(self.pipelines, comm, distribute, mpi_timeout)
 
     @property
     def precision(self):
         return self.pipeline.precision
 
+    @contextlib.contextmanager
+    def alone(self):
+        """Within: this process's devices render whole frames alone (an MPI orbit's frames, one rank each)."""
+        runner, self.runner = self.runner, self.runner.local()
+        try:
+            yield self
+        finally:
+            self.runner = runner
+
     def default_camera(self, width: int = DEFAULT_SIZE, height: int = DEFAULT_SIZE) -> Camera:
         """The command line's default: the 'auto' view (the largest silhouette), framing the whole mesh."""
         return Camera.view(self.tet_mesh, "auto", width, height)
 
-    def _frame(self, camera, tf, scheduler, options):
+    def _frame(self, camera, tf, scheduler, options, aov) -> FrameArgs:
         sched, opts = split_options(scheduler, options)
         if opts["precision"] is not None and precisions.get(opts["precision"]) != self.precision:
             raise UsageError(f"this Renderer holds the mesh in {self.precision.name} precision; make another "
@@ -335,7 +374,8 @@ class Renderer:
         surface = self._surface(opts)
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
-        return camera, as_tf(tf, self.tet_mesh), sched, _max_bytes(opts["max_memory"])
+        return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), sched, _max_bytes(opts["max_memory"]),
+                         bool(aov), surface=surface)
 
     def _surface(self, opts):
         """The opaque surface of a frame (geometry.Surface or None): SURFACE (files, arrays, trimesh objects)
@@ -346,7 +386,6 @@ class Renderer:
         if getattr(self, "_surface_key", None) != key:
             self._surface_key, self._surface_value = key, surface_from(self.mesh, self.precision, opts)
         return self._surface_value
-
 
     def attributes(self, sched) -> dict:
         """The EXR header's attributes: the software and its version, the device, scheduler, mesh, scalar,
@@ -369,23 +408,22 @@ class Renderer:
                 "device_mesh_bytes": self.pipeline.device_mesh_bytes,
                 "device_mesh_bytes_per_tet": self.pipeline.device_mesh_bytes / max(len(mesh.tets), 1)}
 
-    def render(self, camera: Camera | None = None, tf=None, *, scheduler=None, aov=(), **options) -> Image:
+    def render(self, camera: Camera | None = None, tf=None, *, scheduler=None, aov=(), **options) -> Image | None:
         """One frame (the whole image in memory; `render_to_file` streams frames of any size); AOV names the
-        output variables to add (AOVS: depth, steps, fragments)."""
-        camera, tf, sched, max_bytes = self._frame(camera, tf, scheduler, options)
+        output variables to add (AOVS: depth, steps, fragments). None on an MPI rank other than 0."""
+        if not self.runner.root:
+            return self._follow(1)
         names = aov_names(aov)
-        build_s = self._build(sched, bool(names))
-        if len(self.pipelines) > 1:
-            from .distribute import render_image
-
-            image, stats, aovs = render_image(self.pipelines, camera, tf, sched, max_bytes=max_bytes, aov=bool(names))
-        else:
-            res = self.pipeline.render(camera, tf, sched, max_bytes=max_bytes, aov=bool(names))
-            image, stats, aovs = res.image, res.stats, res.aovs
+        args = self._frame(camera, tf, scheduler, options, names)
+        build_s = self._build(args.scheduler, bool(names))
+        whole = WholeFrame(args.camera, self.precision.dtype, bool(names))
+        args.sink_bytes = whole.nbytes
+        with self._collective():
+            stats = self.runner.frame(args, whole.keep)
         stats["timings_s"]["build"] = build_s
-        extra = {a: aovs[a] for a in names}
-        attrs = {**self.attributes(sched), **({"vfray_aov": ",".join(names)} if names else {})}
-        return Image(image, self.frame_stats(stats, camera, sched), attrs, **extra)
+        extra = {a: whole.aovs[a] for a in names}
+        attrs = {**self.attributes(args.scheduler), **({"vfray_aov": ",".join(names)} if names else {})}
+        return Image(whole.image, self.frame_stats(stats, args.camera, args.scheduler), attrs, **extra)
 
     def _build(self, sched, aov: bool) -> float:
         """Every device's programs for SCHED (with or without the AOVs' kernels); the seconds spent building."""
@@ -395,41 +433,40 @@ class Renderer:
             seconds += p.warm_build(sched)
         return seconds
 
+    def _follow(self, frames: int) -> None:
+        """An MPI rank other than 0: its share of the FRAMES frames rank 0 renders."""
+        with self._collective():
+            for _ in range(frames):
+                self.runner.run(None, _discard)
+        return None
+
+    @contextlib.contextmanager
+    def _collective(self):
+        """An exception inside ends an MPI job with one line from rank 0 (the runner's `failed`); outside MPI it
+        is raised as it is."""
+        try:
+            yield
+        except BaseException as exc:
+            self.runner.failed(exc)
+            raise
+
     def render_to_file(self, path, camera: Camera | None = None, tf=None, *, preview=None, repeat: int = 0,
-                       attributes: dict | None = None, scheduler=None, aov=(), **options) -> dict:
+                       attributes: dict | None = None, scheduler=None, aov=(), **options) -> dict | None:
         """Render to the OpenEXR file PATH (and an sRGB PNG PREVIEW), band by band as the frame is traced: the
         whole frame is never held, and nothing is left half-written. REPEAT renders the frame that many times
         first (a warm-up, then timed runs: the stats' timings are medians); AOV adds the EXR channels of
-        AOVS. Returns the stats."""
-        camera, tf, sched, max_bytes = self._frame(camera, tf, scheduler, options)
-        names = aov_names(aov)
+        AOVS. Returns the stats (None on an MPI rank other than 0, which writes nothing)."""
         if not int(repeat) >= 0:
             raise UsageError("repeat must be >= 0", str(repeat))
+        if not self.runner.root:
+            return self._follow(int(repeat) + 1)
+        names = aov_names(aov)
+        args = self._frame(camera, tf, scheduler, options, names)
+        camera, sched = args.camera, args.scheduler
         for p in (path, preview):
             if p:
                 output.check_writable(p)
         build_s = self._build(sched, bool(names))
-        coordinator = getattr(self, "coordinator", None)   # rank 0 of an MPI job (vfray.mpi)
-        many = len(self.pipelines) > 1 or coordinator is not None
-        if coordinator is not None:
-            def frame(sink, aov=False):   # the ranks share the blocks
-                return coordinator.frame(self, camera, tf, sched, sink, max_bytes=max_bytes, aov=aov)
-        elif many:
-            from .distribute import render_frame, schedulers_for
-
-            scheds = schedulers_for(sched, len(self.pipelines))
-
-            def frame(sink, aov=False):   # the devices share the blocks (vfray.distribute)
-                return render_frame(self.pipelines, camera, tf, scheds, sink, max_bytes=max_bytes, aov=aov)
-        runs = []
-        for _ in range(int(repeat)):   # a warm-up and the timed runs but the last, their images not kept
-            if many:
-                runs.append(frame(_discard))
-                continue
-            plan = self.pipeline.plan(camera, tf, sched, max_bytes)
-            runs.append(self.pipeline.render_bands(plan, _discard, keep_work=False).stats)
-        # the plan refuses a budget too small for any band before an output file exists
-        plan = None if many else self.pipeline.plan(camera, tf, sched, max_bytes, aov=bool(names))
         attrs = {**self.attributes(sched), **(attributes or {})}
         if names:
             attrs["vfray_aov"] = ",".join(names)
@@ -438,9 +475,13 @@ class Renderer:
         def write(row0, rows, aovs=None):
             streams.write(row0, rows, exr_extras(aovs, names) if names else None)
 
-        with output.ImageStreams(path, camera.width, camera.height, attrs, png=preview, extra=extra) as streams:
-            sink = _TimedSink(write)
-            last = frame(sink, bool(names)) if many else self.pipeline.render_bands(plan, sink, keep_work=False).stats
+        with self._collective():
+            # a warm-up and the timed runs but the last, their images not kept
+            runs = [self.runner.frame(dataclasses.replace(args, aov=False), _discard) for _ in range(int(repeat))]
+            planned = self.runner.plan(args)   # a budget too small for any band is refused before an output exists
+            with output.ImageStreams(path, camera.width, camera.height, attrs, png=preview, extra=extra) as streams:
+                sink = _TimedSink(write)
+                last = self.runner.run(planned, sink)
         last["timings_s"]["total"] -= sink.seconds   # the writers' time: reported on its own
         if runs:
             runs = runs[1:] + [last]

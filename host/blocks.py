@@ -93,7 +93,7 @@ class Budget:
     real_bytes: int = 4  # the kernels' reals: 8 with --precision double
     aov: bool = False    # the frame's AOVs: depth and steps per pixel on the device, steps per fragment
     surface: bool = False  # opaque surfaces: per pixel a depth key, a triangle id, the hit depth and colour
-    workers: int = 1     # devices of one process rendering bands at once (vfray.distribute): each gets a share
+    workers: int = 1     # devices of one process rendering bands at once (vfray.parallel.distribute): each gets a share
 
     @property
     def pixel_bytes(self) -> tuple[int, int]:

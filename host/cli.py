@@ -136,10 +136,10 @@ class Scene(typing.NamedTuple):
     timings: dict
 
 
-def load_scene(args, renderer: bool = True) -> Scene:
+def load_scene(args, comm=None) -> Scene:
     """The scene of `vfray render` and `vfray orbit`: the device opened (and checked for the precision) before
-    the mesh is read; the reader's notes and warnings printed as lines of the command (no Renderer without
-    RENDERER: data-parallel MPI puts a part of the mesh on the device)."""
+    the mesh is read; the reader's notes and warnings printed as lines of the command; the Renderer under COMM
+    (None: this process alone) sharing frames by --distribute."""
     from . import api
     from . import tf as tfmod
     from .device import open_devices
@@ -172,39 +172,9 @@ def load_scene(args, renderer: bool = True) -> Scene:
     elif any(x is not None for x in (args.cmap, args.range, args.opacity, args.unit_distance)):
         tf = tfmod.TransferFunction.preset(args.cmap or "viridis", tet, args.range, args.opacity or "ramp",
                                            args.unit_distance)
-    renderer = api.Renderer(mesh, devices, precision=prec, max_steps=args.max_steps) if renderer else None
+    renderer = api.Renderer(mesh, devices, precision=prec, max_steps=args.max_steps, comm=comm or False,
+                            distribute=getattr(args, "distribute", "image"), mpi_timeout=args.mpi_timeout)
     return Scene(devices[0], mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
-
-
-def _render_data(args, c, out, scheduler):
-    """`--distribute data` on rank C.rank: rank 0 reads and prepares the mesh, decides the camera, TF and
-    surfaces, sends every rank its part (vfray.mpi_data) and writes; the others render their part."""
-    from . import api, mpi_data, progress
-    from .device import open_devices
-
-    if c.rank > 0:
-        args.quiet = progress.QUIET = True
-        devices = open_devices(args.device)
-        part = mpi_data.scatter(c, None)
-        camera, tf, surface = c.bcast(None, root=0)
-        renderer = api.Renderer(part, devices, max_steps=args.max_steps)
-        mpi_data.serve(c, renderer, camera, tf, scheduler, timeout=args.mpi_timeout, max_memory=args.max_memory,
-                       surface=surface)
-        return None, None, part, camera, {}
-    device, mesh, tet, tf, _, timings = load_scene(args, renderer=False)
-    camera = camera_from_args(args, tet)
-    tf = api.as_tf(tf, tet)   # the default from the whole mesh, every rank the same
-    surface = api.surface_from(mesh, tet.precision, surface_options(args))
-    part = mpi_data.scatter(c, tet)
-    c.bcast((camera, tf, surface), root=0)
-    renderer = api.Renderer(part, open_devices(args.device), max_steps=args.max_steps)
-    renderer.coordinator = mpi_data.Coordinator(c, args.mpi_timeout)
-    stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
-                                    max_memory=args.max_memory, surface=surface, aov=args.aov,
-                                    attributes={"vfray_mesh": str(args.mesh), "vfray_ranks": str(c.size),
-                                                "vfray_distribute": "data"})
-    renderer.coordinator.end()
-    return stats, device, tet, camera, timings
 
 
 def cmd_render(args) -> int:
@@ -227,40 +197,35 @@ def cmd_render(args) -> int:
     api.aov_names(args.aov)   # a wrong name fails before anything is loaded
     scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
     _check_camera_args(args)
-    from . import mpi
+    from .parallel import mpi
 
-    c = mpi.comm() if mpi.launched() else None
-    if args.distribute == "data" and (c is None or c.size == 1):
+    c = mpi.world()   # under mpiexec: every call of the Renderer is collective; rank 0 writes
+    if args.distribute == "data" and c is None:
         raise UsageError("--distribute data splits the mesh over MPI ranks: run it under mpiexec -n N")
-    ranks = c is not None and c.size > 1
-    try:   # under mpiexec: one line from rank 0 for a failure on any rank, and the whole job ends (vfray.mpi)
-        if ranks and args.distribute == "data":
-            stats, device, tet, camera, timings = _render_data(args, c, out, scheduler)
-            if c.rank > 0:
-                return 0
-        else:   # image mode: every rank reads the scene; rank 0 hands out the blocks and writes
-            if ranks and c.rank > 0:
-                args.quiet = progress.QUIET = True
-                with contextlib.redirect_stderr(io.StringIO()):   # rank 0 says what there is to say
-                    _, _, tet, tf, renderer, _ = load_scene(args)
-                mpi.serve(c, renderer, camera_from_args(args, tet), tf, scheduler, aov=args.aov,
-                          max_memory=args.max_memory, **surface_options(args))
-                return 0
-            device, _, tet, tf, renderer, timings = load_scene(args)
+    root = c is None or c.rank == 0
+    attrs = {"vfray_mesh": str(args.mesh)}
+    if c is not None:
+        attrs["vfray_ranks"] = str(c.size)
+        if args.distribute == "data":
+            attrs["vfray_distribute"] = "data"
+    with mpi.failing(c):   # one line from rank 0 for a failure on any rank, and the whole job ends
+        if not root:
+            args.quiet = progress.QUIET = True
+        if args.distribute == "data" and not root:   # rank 0 alone reads the mesh and sends each rank its part
+            from .device import open_devices
+
+            renderer = api.Renderer(None, open_devices(args.device), max_steps=args.max_steps, comm=c,
+                                    distribute="data", mpi_timeout=args.mpi_timeout)
+            camera = tf = None
+        else:
+            with contextlib.redirect_stderr(io.StringIO()) if not root else contextlib.nullcontext():
+                device, _, tet, tf, renderer, timings = load_scene(args, c)   # rank 0 says what there is to say
             camera = camera_from_args(args, tet)
-            attrs = {"vfray_mesh": str(args.mesh)}
-            if ranks:
-                renderer.coordinator = mpi.Coordinator(c, args.mpi_timeout)
-                attrs["vfray_ranks"] = str(c.size)
-            stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat,
-                                            scheduler=scheduler, max_memory=args.max_memory, attributes=attrs,
-                                            aov=args.aov, **surface_options(args))
-            if ranks:
-                renderer.coordinator.end()
-    except BaseException as exc:
-        if ranks:
-            mpi.fail(c, exc)
-        raise
+        stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
+                                        max_memory=args.max_memory, attributes=attrs, aov=args.aov,
+                                        **surface_options(args))
+    if not root:
+        return 0
     stats["timings_s"].update(timings)
     stats["mesh_file"] = str(args.mesh)
 
@@ -302,36 +267,29 @@ def cmd_orbit(args) -> int:
     for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read
         if getattr(args, kind):
             check(kind, getattr(args, kind), args.fps, folder=args.output)
-    from . import mpi
+    from .parallel import mpi
 
-    c = mpi.comm() if mpi.launched() else None
-    ranks = c is not None and c.size > 1
-    try:   # under mpiexec every rank holds the scene; rank 0 hands out whole frames (vfray.mpi.orbit_frames)
-        if ranks and c.rank > 0:
+    c = mpi.world()
+    with mpi.failing(c):   # under mpiexec every rank holds the scene (vfray.parallel.mpi.orbit_runner)
+        if c is not None and c.rank > 0:
             args.quiet = progress.QUIET = True
-            with contextlib.redirect_stderr(io.StringIO()):   # rank 0 says what there is to say
-                _, _, tet, tf, renderer, _ = load_scene(args)
-        else:
-            _, _, tet, tf, renderer, _ = load_scene(args)
+        with contextlib.redirect_stderr(io.StringIO()) if c is not None and c.rank > 0 else contextlib.nullcontext():
+            _, _, tet, tf, renderer, _ = load_scene(args, c)   # rank 0 says what there is to say
         camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
         if args.zoom is not None:
             camera = camera.zoom(args.zoom)
-        if ranks and c.rank > 0:
+        if c is not None and c.rank > 0:
             from .orbit import Orbit
 
             mpi.orbit_serve(c, Orbit(renderer, args.output, args.frames, camera, tf, elevation=args.elevation,
                                      azimuth=args.azimuth, scheduler=scheduler, max_memory=args.max_memory,
                                      **surface_options(args)))
             return 0
-        runner = mpi.orbit_runner(c, args.mpi_timeout) if ranks else None
+        runner = mpi.orbit_runner(c, args.mpi_timeout) if c is not None else None
         result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
                        azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
                        scheduler=scheduler, max_memory=args.max_memory, runner=runner,
                        log=lambda line: _log(args, f"vfray: {line}"), **surface_options(args))
-    except BaseException as exc:
-        if ranks:
-            mpi.fail(c, exc)   # one line from rank 0, and the whole job ends
-        raise
     _log(args, f"vfray: {result.summary()}")
     return 0
 

@@ -69,7 +69,7 @@ def build(context, source: str | pathlib.Path, defines: dict | None = None, incl
 
 def kernel(program, name: str):
     """Fetch each cl.Kernel once per thread and keep it (pyopencl creates a new one per attribute access). Per
-    thread: a kernel's arguments are set, then it is enqueued, and two threads (vfray.distribute's devices on
+    thread: a kernel's arguments are set, then it is enqueued, and two threads (vfray.parallel.distribute's devices on
     one context) must not set each other's."""
     key = (name, threading.get_ident())
     k = program._vfray_kernels.get(key)
@@ -82,7 +82,7 @@ def kernel(program, name: str):
 
 
 def forget_thread() -> None:
-    """Drop this thread's kernels (vfray.distribute's device threads end with their frame): their arguments
+    """Drop this thread's kernels (vfray.parallel.distribute's device threads end with their frame): their arguments
     would keep that frame's buffers alive, and a new thread's kernels are fetched anew."""
     me = threading.get_ident()
     for prog in _PROGRAMS.values():

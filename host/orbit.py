@@ -210,7 +210,7 @@ def orbit(mesh, directory, frames: int, *, camera: Camera | None = None, tf=None
     by ELEVATION degrees, and frame k is turned AZIMUTH + 360 k / FRAMES degrees about its up. A directory
     holding the same orbit resumes it (RESTART: renders it anew); GIF and MP4 name movies of the frames at FPS
     (needs vfray[movie]). LOG takes one-line notes (None: none). RUNNER(orbit, frames, bar) renders the frames
-    still to do instead of this process alone (vfray.mpi.orbit_frames). OPTIONS as vfray.render's."""
+    still to do instead of this process alone (vfray.parallel.mpi.orbit_frames). OPTIONS as vfray.render's."""
     fps = float(fps)
     movies = [(kind, path) for kind, path in zip(MOVIES, (gif, mp4)) if path is not None]
     for kind, path in movies:   # a missing extra or an unwritable path fails before any frame

@@ -246,7 +246,7 @@ class Pipeline:
         order; the result's image is None, its statistics and work those of the whole frame.  Without
         KEEP_WORK the work record holds no per-unit arrays (they grow with the frame's ray segments).  BLOCKS
         (an iterable of image blocks (row0, rows), rows a multiple of 16 but the frame's last) renders only
-        those, each cut into bands, with no progress; FINISH replaces finish_band (vfray.mpi_data)."""
+        those, each cut into bands, with no progress; FINISH replaces finish_band (vfray.parallel.mpi_data)."""
         H = plan.camera.height
         # rows done, redrawn on a terminal; in a log, one line a band once the frame has a second
         quiet = progress.QUIET or blocks is not None

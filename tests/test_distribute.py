@@ -1,4 +1,4 @@
-"""One frame over several devices in one process (vfray.distribute): the test's device named twice or three
+"""One frame over several devices in one process (vfray.parallel.distribute): the test's device named twice or three
 times is as many queues on one context, sharing the frame's image blocks; the image is bitwise one device's."""
 
 import json
@@ -9,11 +9,11 @@ import pytest
 
 import meshgen
 import vfray
-from vfray import distribute
 from vfray.cli import main
 from vfray.device import open_devices
 from vfray.errors import DeviceError
 from vfray.output import read_exr
+from vfray.parallel import distribute
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""`mpiexec -n N vfray render`: image-parallel over MPI ranks (vfray.mpi), bitwise one process's image; and
+"""`mpiexec -n N vfray render`: image-parallel over MPI ranks (vfray.parallel.mpi), bitwise one process's image; and
 every kind of failure ends the job non-zero, with one line from rank 0 and no output."""
 
 import json
@@ -130,7 +130,7 @@ def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, devi
 
 def test_bisection_cuts_through_many_cells():
     """The parts are spatially compact and of equal size; their seams are faces shared across parts."""
-    from vfray import mpi_data
+    from vfray.parallel import mpi_data
 
     pts, tets = meshgen.block_with_hole(6, 3)
     tm = vfray.Mesh.from_arrays(pts, tets, pts[:, 0]).prepared()

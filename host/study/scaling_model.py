@@ -3,7 +3,7 @@ measured 2-rank frames, then extrapolated to 1-256 GPUs for a 100M- and a 1B-tet
 
 A frame of S cell steps over P pixels (R of them hit the mesh, F visible faces) on one device costs
     T1 = a·S + b·P                                     (a: s per cell step, b: s per pixel; least squares)
-Image mode, N ranks, B(N) image blocks (vfray.distribute.blocks_of: 4 per rank, at least 16 rows):
+Image mode, N ranks, B(N) image blocks (vfray.parallel.distribute.blocks_of: 4 per rank, at least 16 rows):
     T = t_f + (a·S + b·P)·g(N)/N + 16·P·(N-1)/N / BW + lat·B(N)
         t_f: each rank finds the frame's visible faces itself (measured, not divided);
         g(N) = ceil(B/N)/(B/N)·(1 + GAMMA·N/(2B)): whole blocks, and half a block of tail (GAMMA: a block's
@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from ..distribute import blocks_of
+from ..parallel.distribute import blocks_of
 
 GAMMA = 0.5          # a block's cost spread around the mean (assumed)
 LOCAL_BW = 5e9       # B/s between two ranks on one machine (shared memory; assumed)

@@ -1,9 +1,10 @@
 """`mpiexec -n N vfray render …`: one frame over every MPI rank, image-parallel (vfray[mpi]: mpi4py, MPICH).
 
-Every rank reads the mesh and opens its devices; rank 0 hands out the frame's image blocks (vfray.distribute's,
-the same rows) one at a time to whichever rank asks, renders blocks itself in a thread meanwhile, gathers the
-finished bands and alone writes the outputs, through temporary files renamed when whole. A pixel is rendered
-by one rank with the same kernels as in one process, so the image is bitwise one process's.
+Every rank reads the mesh and opens its devices (a vfray.Renderer each: every call of it collective); rank 0
+hands out the frame's image blocks (vfray.parallel.distribute's, the same rows) one at a time to whichever
+rank asks, renders blocks itself in a thread meanwhile, gathers the finished bands and alone writes the
+outputs, through temporary files renamed when whole. A pixel is rendered by one rank with the same kernels as
+in one process, so the image is bitwise one process's.
 
 Failures end the job non-zero and leave no output: an exception on any rank makes rank 0 print one line
 `vfray: rank K: …` and abort; a rank killed outright ends the job (the launcher's doing: it kills the others
@@ -15,6 +16,8 @@ makes that rank fail so as its first frame starts.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import os
 import sys
 import threading
@@ -22,9 +25,10 @@ import time
 
 import numpy as np
 
+from ..errors import VfrayError
+from ..kernels import forget_thread
 from .distribute import BlockQueue, blocks_of, merge_frame_stats
-from .errors import VfrayError
-from .kernels import forget_thread
+from .runner import FrameArgs, InOrder, Runner
 
 TIMEOUT = 60.0   # --mpi-timeout's default, seconds
 FAULT_ENV = "VFRAY_MPI_FAULT"
@@ -44,6 +48,26 @@ def comm():
     except ImportError:
         raise VfrayError("running under mpiexec needs mpi4py: pip install 'vfray[mpi]'") from None
     return MPI.COMM_WORLD
+
+
+def world():
+    """MPI's world communicator when a launcher started this process as one of several ranks, else None
+    (mpi4py is imported only in the first case)."""
+    if not launched():
+        return None
+    c = comm()
+    return c if c.size > 1 else None
+
+
+@contextlib.contextmanager
+def failing(c):
+    """Under C (None: one process), an exception inside ends the whole job with one line from rank 0 (fail)."""
+    try:
+        yield
+    except BaseException as exc:
+        if c is not None:
+            fail(c, exc)
+        raise
 
 
 class RankFailed(VfrayError):
@@ -104,12 +128,14 @@ def _fault(rank: int) -> None:
         time.sleep(3600)
 
 
-def _rank0_thread(work, local: dict) -> threading.Thread:
+def _rank0_thread(work, local: dict, fault: bool = True) -> threading.Thread:
     """Rank 0's own share of the work, WORK(), in a thread beside the one that serves the ranks (MPI calls stay
-    in the main thread); an exception lands in LOCAL["error"] for the main thread to raise."""
+    in the main thread); an exception lands in LOCAL["error"] for the main thread to raise. FAULT: the first
+    frame, where $VFRAY_MPI_FAULT strikes."""
     def run():
         try:
-            _fault(0)
+            if fault:
+                _fault(0)
             work()
         except BaseException as exc:   # noqa: BLE001 - reported through the main thread
             local["error"] = exc
@@ -121,27 +147,56 @@ def _rank0_thread(work, local: dict) -> threading.Thread:
     return thread
 
 
-class Coordinator:
-    """Rank 0's side: Renderer.render_to_file calls `frame` for every frame it renders (warm-ups included)."""
+def _message(args: FrameArgs) -> tuple:
+    """ARGS as sent to the other ranks: the scheduler by name and parameters (each rank makes its own)."""
+    sched = args.scheduler
+    return dataclasses.replace(args, scheduler=None), (sched.name, dict(sched.params))
 
-    def __init__(self, c, timeout: float = TIMEOUT):
+
+def _received(msg) -> FrameArgs:
+    from ..schedulers import create
+
+    args, (name, params) = msg
+    return dataclasses.replace(args, scheduler=create(name, **params))
+
+
+class MpiImage(Runner):
+    """Image mode: every rank holds the mesh; rank 0 hands out the frame's image blocks one at a time to
+    whichever rank asks, renders blocks itself in a thread meanwhile, and hands the bands to its sink in row
+    order. Every call is collective: the other ranks render what rank 0 sends (its camera, transfer function
+    and scheduler) and get None."""
+
+    name = "MPI image"
+
+    def __init__(self, pipelines, c, timeout: float = TIMEOUT):
+        super().__init__(pipelines)
         self.c, self.timeout = c, float(timeout)
+        self.root = c.rank == 0
         self.workers = list(range(1, c.size))
+        self._faulted = False
 
-    def frame(self, renderer, camera, tf, sched, sink, *, max_bytes=None, aov=False) -> dict:
+    def local(self) -> Runner:
+        from . import local_runner
+
+        return local_runner(self.pipelines)
+
+    def failed(self, exc: BaseException) -> None:
+        fail(self.c, exc)
+
+    def run(self, args: FrameArgs, sink) -> dict | None:
+        return self._coordinate(args, sink) if self.root else self._serve()
+
+    def _coordinate(self, args: FrameArgs, sink) -> dict:
         c = self.c
+        msg = _message(args)
         for w in self.workers:
-            c.send(("frame", camera), dest=w, tag=CONTROL)   # an orbit's frames each have theirs
-        pipe = renderer.pipeline
+            c.send(("frame", msg), dest=w, tag=CONTROL)
+        pipe = self.pipeline
+        camera, tf, sched = args.camera.whole(), args.tf, args.scheduler
         blocks = BlockQueue(blocks_of(camera.height, c.size))
-        ready: dict = {}
-        lock = threading.Lock()
+        order = InOrder(sink)
         local: dict = {}
         t0 = time.perf_counter()
-
-        def keep(row0, image, extra=None):
-            with lock:
-                ready[row0] = (image, extra)
 
         def render_local():
             start = time.perf_counter()
@@ -149,35 +204,33 @@ class Coordinator:
             if first is None:
                 local["stats"] = None
                 return
-            plan = pipe.plan(camera, tf, sched, max_bytes, aov=aov)
-            local["stats"] = pipe.render_bands(plan, keep, keep_work=False, blocks=blocks.stream(first)).stats
+            plan = pipe.plan(camera, tf, sched, args.max_bytes, aov=args.aov)
+            local["stats"] = pipe.render_bands(plan, order.put, keep_work=False, blocks=blocks.stream(first)).stats
             local["busy"] = time.perf_counter() - start
 
-        thread = _rank0_thread(render_local, local)
+        thread = _rank0_thread(render_local, local, fault=not self._faulted)
+        self._faulted = True
         stats: dict = {}
         holding = dict.fromkeys(self.workers, time.perf_counter())   # rank -> when last heard, until its stats
-        row = 0
         from mpi4py import MPI
 
         status = MPI.Status()
-        while row < camera.height or len(stats) < len(self.workers) or thread.is_alive():
+        while order.row < camera.height or len(stats) < len(self.workers) or thread.is_alive():
             busy = False
             while c.Iprobe(source=MPI.ANY_SOURCE, tag=MPI.ANY_TAG, status=status):
                 busy = True
                 src, tag = status.Get_source(), status.Get_tag()
-                msg = c.recv(source=src, tag=tag)
+                got = c.recv(source=src, tag=tag)
                 if tag == ERROR:
-                    raise RankFailed(f"rank {src}: {msg}")
+                    raise RankFailed(f"rank {src}: {got}")
                 elif tag == REQUEST:
-                    block = blocks.take()
-                    c.send(block, dest=src, tag=BLOCK)
+                    c.send(blocks.take(), dest=src, tag=BLOCK)
                     holding[src] = time.perf_counter()
                 elif tag == BAND:
-                    with lock:
-                        ready[msg[0]] = (msg[1], msg[2])
+                    order.put(*got)
                     holding[src] = time.perf_counter()
                 elif tag == STATS:
-                    stats[src] = msg
+                    stats[src] = got
                     holding.pop(src, None)
             if "error" in local:
                 raise local["error"]
@@ -186,18 +239,8 @@ class Coordinator:
                 if now - since > self.timeout:
                     raise RankFailed(f"rank {w}: silent for {now - since:.0f} s in a frame (--mpi-timeout "
                                      f"{self.timeout:g})")
-            while True:
-                with lock:
-                    item = ready.pop(row, None)
-                if item is None:
-                    break
+            if order.drain():
                 busy = True
-                image, extra = item
-                if extra is None:
-                    sink(row, image)
-                else:
-                    sink(row, image, extra)
-                row += len(image)
             if not busy:
                 time.sleep(0.001)   # MPICH's blocking receives would spin a core the renderer needs
         thread.join()
@@ -212,41 +255,20 @@ class Coordinator:
             devices.append(_device(w, name, st, busy))
         return merge_frame_stats(parts, devices, time.perf_counter() - t0)
 
-    def end(self) -> None:
-        for w in self.workers:
-            self.c.send("end", dest=w, tag=CONTROL)
-
-
-def _device(rank, name, st, busy) -> dict:
-    return {"name": name, "rank": rank, "rays": st["rays"] if st else 0, "cell_steps": st["cell_steps"] if st else 0,
-            "busy_s": busy, "bands": st["bands"] if st else 0}
-
-
-def serve(c, renderer, camera, tf, scheduler, *, aov=(), **options) -> None:
-    """A rank > 0: the frames rank 0 asks for, block by block, until it says the job has ended."""
-    from .api import aov_names
-
-    camera, tf, sched, max_bytes = renderer._frame(camera, tf, scheduler, options)
-    names = aov_names(aov)
-    renderer._build(sched, bool(names))
-    pipe = renderer.pipeline
-    faulted = False
-    while (msg := c.recv(source=0, tag=CONTROL)) != "end":
-        camera = msg[1]
+    def _serve(self) -> None:
+        """A rank > 0: rank 0's next frame, block by block as it hands them out."""
+        c = self.c
+        kind, msg = c.recv(source=0, tag=CONTROL)
+        args = _received(msg)
         start = time.perf_counter()
-        if not faulted:
-            faulted = True
+        if not self._faulted:
+            self._faulted = True
             _fault(c.rank)
+        pipe = self.pipeline
 
         def take():
             c.send(None, dest=0, tag=REQUEST)
             return c.recv(source=0, tag=BLOCK)
-
-        def stream(first):
-            block = first
-            while block is not None:
-                yield block
-                block = take()
 
         def send(row0, image, extra=None):
             c.send((row0, np.ascontiguousarray(image), extra), dest=0, tag=BAND)
@@ -254,9 +276,22 @@ def serve(c, renderer, camera, tf, scheduler, *, aov=(), **options) -> None:
         first = take()
         st = None
         if first is not None:
-            plan = pipe.plan(camera, tf, sched, max_bytes, aov=bool(names))
-            st = pipe.render_bands(plan, send, keep_work=False, blocks=stream(first)).stats
+            plan = pipe.plan(args.camera, args.tf, args.scheduler, args.max_bytes, aov=args.aov)
+            st = pipe.render_bands(plan, send, keep_work=False, blocks=_blocks(first, take)).stats
         c.send((st, pipe.device.name, time.perf_counter() - start), dest=0, tag=STATS)
+        return None
+
+
+def _blocks(first, take):
+    block = first
+    while block is not None:
+        yield block
+        block = take()
+
+
+def _device(rank, name, st, busy) -> dict:
+    return {"name": name, "rank": rank, "rays": st["rays"] if st else 0, "cell_steps": st["cell_steps"] if st else 0,
+            "busy_s": busy, "bands": st["bands"] if st else 0}
 
 
 def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[float]:
@@ -314,30 +349,28 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
 
 
 def orbit_runner(c, timeout: float = TIMEOUT):
-    """Rank 0's vfray.orbit runner: whole frames over the ranks (orbit_frames) when there are at least as many
-    frames to render as ranks; else each frame's image blocks over the ranks (Coordinator)."""
+    """Rank 0's vfray.orbit runner: whole frames over the ranks (orbit_frames, each rank's devices alone) when
+    there are at least as many frames to render as ranks; else each frame's image blocks over the ranks (the
+    Renderer's own MpiImage runner: every frame a collective call)."""
     def run(orbit, todo, bar):
         whole = len(todo) >= c.size
-        c.bcast("frames" if whole else "blocks", root=0)
-        if whole:
-            return orbit_frames(c, orbit, todo, bar, timeout)
-        orbit.renderer.coordinator = Coordinator(c, timeout)
-        try:
+        c.bcast(("frames", None) if whole else ("blocks", list(todo)), root=0)
+        if not whole:
             return orbit.render(todo, bar)
-        finally:
-            orbit.renderer.coordinator.end()
-            orbit.renderer.coordinator = None
+        with orbit.renderer.alone():
+            return orbit_frames(c, orbit, todo, bar, timeout)
     return run
 
 
 def orbit_serve(c, orbit) -> None:
     """A rank > 0 of `mpiexec … vfray orbit`: whole frames as rank 0 hands them out until it has none, or, with
-    fewer frames than ranks, the blocks of each frame."""
-    if c.bcast(None, root=0) == "blocks":
-        o = orbit
-        serve(c, o.renderer, o.base, o.tf, o.scheduler, **o.options)
+    fewer frames than ranks, its share of the blocks of each frame rank 0 renders."""
+    kind, todo = c.bcast(None, root=0)
+    if kind == "blocks":
+        orbit.render(todo)
         return
-    _fault(c.rank)
-    c.send(None, dest=0, tag=REQUEST)
-    while (k := c.recv(source=0, tag=BLOCK)) is not None:
-        c.send(orbit.render([k])[0], dest=0, tag=REQUEST)
+    with orbit.renderer.alone():
+        _fault(c.rank)
+        c.send(None, dest=0, tag=REQUEST)
+        while (k := c.recv(source=0, tag=BLOCK)) is not None:
+            c.send(orbit.render([k])[0], dest=0, tag=REQUEST)

@@ -19,11 +19,12 @@ import time
 
 import numpy as np
 
+from ..errors import UsageError
 from .distribute import blocks_of, merge_frame_stats
-from .errors import UsageError
-from .mpi import CONTROL, STATS, TIMEOUT, _fault, receive
+from .mpi import CONTROL, STATS, TIMEOUT, _fault, _message, _received, fail, receive
+from .runner import FrameArgs, Runner
 
-FRAGS, ROWS = 11, 12   # message tags (vfray.mpi uses 1..6)
+FRAGS, ROWS = 11, 12   # message tags (vfray.parallel.mpi uses 1..6)
 
 
 def bisect(centroids: np.ndarray, parts: int) -> np.ndarray:
@@ -50,7 +51,7 @@ def bisect(centroids: np.ndarray, parts: int) -> np.ndarray:
 def part_of(tm, sel: np.ndarray):
     """The TetMesh of the tets SEL of TM (a prepared TetMesh): the same device coordinates, shift and bounds,
     its own adjacency (a face whose neighbour is in another part is on this part's boundary)."""
-    from .mesh import TetMesh
+    from ..mesh import TetMesh
 
     tets_g = np.asarray(tm.tets, np.int64)[sel]
     used = np.unique(tets_g)
@@ -221,23 +222,50 @@ def render(c, pipe, camera, tf, sched, sink=None, *, max_bytes=None, timeout: fl
     return stats
 
 
-class Coordinator:
-    """Rank 0 in data mode: Renderer.render_to_file calls `frame` for every frame it renders."""
+class MpiData(Runner):
+    """Data mode: each rank holds its part of the mesh (scatter), traces every block through it and sends each
+    block's fragments to the block's owner; rank 0 writes. Every call is collective: the other ranks render
+    what rank 0 sends (its camera, transfer function, scheduler and surface: they hold no whole mesh) and get
+    None."""
 
-    def __init__(self, c, timeout: float = TIMEOUT):
+    name = "MPI data"
+
+    def __init__(self, pipelines, c, timeout: float = TIMEOUT):
+        super().__init__(pipelines)
         self.c, self.timeout = c, float(timeout)
+        self.root = c.rank == 0
+        self._faulted = False
 
-    def frame(self, renderer, camera, tf, sched, sink, *, max_bytes=None, aov=False) -> dict:
-        if aov:
-            raise UsageError("--aov is not available with --distribute data")
-        c = self.c
+    def local(self) -> Runner:
+        raise UsageError("an orbit renders whole frames per rank: it needs --distribute image")
+
+    def failed(self, exc: BaseException) -> None:
+        fail(self.c, exc)
+
+    def run(self, args: FrameArgs, sink) -> dict | None:
+        c, pipe = self.c, self.pipeline
+        if self.root:
+            if args.aov:
+                raise UsageError("--aov is not available with --distribute data")
+            msg = _message(args)
+            for w in range(1, c.size):
+                c.send(("frame", msg), dest=w, tag=CONTROL)
+        else:
+            _kind, msg = c.recv(source=0, tag=CONTROL)
+            args = _received(msg)
+            for p in self.pipelines:
+                p.set_surface(args.surface)   # rank 0's, made from the whole mesh
         t0 = time.perf_counter()
-        for w in range(1, c.size):
-            c.send("frame", dest=w, tag=CONTROL)
-        _fault(0)
-        own = render(c, renderer.pipeline, camera, tf, sched, sink, max_bytes=max_bytes, timeout=self.timeout)
-        pipe = renderer.pipeline
-        got = {0: (own, pipe.device.name, len(renderer.tet_mesh.tets), pipe.device_mesh_bytes)}
+        if not self._faulted:
+            self._faulted = True
+            _fault(c.rank)
+        st = render(c, pipe, args.camera, args.tf, args.scheduler, sink if self.root else None,
+                    max_bytes=args.max_bytes, timeout=self.timeout)
+        mine = (st, pipe.device.name, len(pipe.mesh.tets), pipe.device_mesh_bytes)
+        if not self.root:
+            c.send(mine, dest=0, tag=STATS)
+            return None
+        got = {0: mine}
         while len(got) < c.size:
             src, msg = receive(c, STATS, self.timeout, set(range(1, c.size)) - set(got))
             got[src] = msg
@@ -250,22 +278,3 @@ class Coordinator:
         out["visible_faces"] = sum(st["visible_faces"] for st in parts)   # each rank's part has its own
         out["rays_per_s"] = out["rays"] / out["timings_s"]["traverse"] if out["timings_s"]["traverse"] > 0 else 0.0
         return out
-
-    def end(self) -> None:
-        for w in range(1, self.c.size):
-            self.c.send("end", dest=w, tag=CONTROL)
-
-
-def serve(c, renderer, camera, tf, scheduler, *, timeout: float = TIMEOUT, **options) -> None:
-    """A rank > 0 in data mode: its part of every frame rank 0 asks for, until it says the job has ended."""
-    camera, tf, sched, max_bytes = renderer._frame(camera, tf, scheduler, options)
-    renderer._build(sched, False)
-    faulted = False
-    while c.recv(source=0, tag=CONTROL) == "frame":
-        if not faulted:
-            faulted = True
-            _fault(c.rank)
-        st = render(c, renderer.pipeline, camera, tf, sched, None, max_bytes=max_bytes, timeout=timeout)
-        c.send((st, renderer.pipeline.device.name, len(renderer.tet_mesh.tets), renderer.pipeline.device_mesh_bytes),
-               dest=0, tag=STATS)
-

@@ -16,8 +16,9 @@ import concurrent.futures
 import threading
 import time
 
-from .kernels import forget_thread
-from .stats import merge_scheduler_stats
+from ..kernels import forget_thread
+from ..stats import merge_scheduler_stats
+from .runner import FrameArgs, InOrder, Runner
 
 # Blocks per device in a frame: enough that the last blocks, taken by whichever device is free, even out
 # the devices' speeds and the blocks' unequal costs.
@@ -94,13 +95,7 @@ def render_frame(pipelines, camera, tf, schedulers, sink, *, max_bytes: int | No
     t0 = time.perf_counter()
     camera = camera.whole()
     blocks = BlockQueue(blocks_of(camera.height, len(pipelines)))
-    ready: dict = {}
-    cond = threading.Condition()
-
-    def keep(row0, image, extra=None):
-        with cond:
-            ready[row0] = (image, extra)
-            cond.notify_all()
+    order = InOrder(sink)
 
     def work(pipe, sched):
         start = time.perf_counter()
@@ -109,30 +104,22 @@ def render_frame(pipelines, camera, tf, schedulers, sink, *, max_bytes: int | No
             if first is None:
                 return None, 0.0
             plan = pipe.plan(camera, tf, sched, max_bytes, aov=aov, workers=len(pipelines), sink_bytes=sink_bytes)
-            res = pipe.render_bands(plan, keep, keep_work=False, blocks=blocks.stream(first))
+            res = pipe.render_bands(plan, order.put, keep_work=False, blocks=blocks.stream(first))
             return res.stats, time.perf_counter() - start
         finally:
             forget_thread()
 
     with concurrent.futures.ThreadPoolExecutor(len(pipelines), thread_name_prefix="vfray-device") as pool:
         futures = [pool.submit(work, p, s) for p, s in zip(pipelines, schedulers)]
-        row = 0
         try:
-            while row < camera.height:
-                with cond:
-                    while row not in ready:
-                        failed = next((f for f in futures if f.done() and f.exception() is not None), None)
-                        if failed is not None:
-                            raise failed.exception()
-                        if all(f.done() for f in futures) and row not in ready:
-                            raise RuntimeError(f"no device rendered row {row}")   # a bug, not a user error
-                        cond.wait(0.05)
-                    image, extra = ready.pop(row)
-                if extra is None:
-                    sink(row, image)
-                else:
-                    sink(row, image, extra)
-                row += len(image)
+            while order.row < camera.height:
+                if not order.drain():
+                    failed = next((f for f in futures if f.done() and f.exception() is not None), None)
+                    if failed is not None:
+                        raise failed.exception()
+                    if all(f.done() for f in futures) and not order.drain():
+                        raise RuntimeError(f"no device rendered row {order.row}")   # a bug, not a user error
+                    order.wait(0.05)
         except BaseException:
             blocks.stop()
             raise
@@ -146,10 +133,21 @@ def render_frame(pipelines, camera, tf, schedulers, sink, *, max_bytes: int | No
     return merge_frame_stats(parts, devices, time.perf_counter() - t0)
 
 
+class Devices(Runner):
+    """The frame's image blocks shared by the devices of this process, one thread each (render_frame)."""
+
+    name = "devices"
+
+    def run(self, args: FrameArgs, sink) -> dict:
+        scheds = schedulers_for(args.scheduler, len(self.pipelines))
+        return render_frame(self.pipelines, args.camera, args.tf, scheds, sink, max_bytes=args.max_bytes,
+                            aov=args.aov, sink_bytes=args.sink_bytes)
+
+
 def pipelines_for(mesh, devices, max_steps=None) -> list:
     """A pipeline of MESH (a prepared TetMesh) per device of DEVICES; a device on a context already holding
     the mesh (a SPEC named twice) is another queue on it (Pipeline.on_queue), not another upload."""
-    from .pipeline import Pipeline
+    from ..pipeline import Pipeline
 
     out = []
     for dev in devices:
@@ -161,17 +159,16 @@ def pipelines_for(mesh, devices, max_steps=None) -> list:
 def schedulers_for(scheduler, n: int) -> list:
     """SCHEDULER and N - 1 more like it: one per device thread (a scheduler keeps no frame state, but one
     each keeps it that way)."""
-    from .schedulers import create
+    from ..schedulers import create
 
     return [scheduler] + [create(scheduler.name, **scheduler.params) for _ in range(n - 1)]
 
 
 def render_image(pipelines, camera, tf, scheduler, *, max_bytes=None, aov: bool = False):
     """The whole frame in memory over PIPELINES: (image, stats, aovs or None), as Pipeline.render gives."""
-    from .frame import WholeFrame
+    from ..frame import WholeFrame
 
     camera = camera.whole()
     whole = WholeFrame(camera, pipelines[0].precision.dtype, aov)
-    stats = render_frame(pipelines, camera, tf, schedulers_for(scheduler, len(pipelines)), whole.keep,
-                         max_bytes=max_bytes, aov=aov, sink_bytes=whole.nbytes)
+    stats = Devices(pipelines).frame(FrameArgs(camera, tf, scheduler, max_bytes, aov, whole.nbytes), whole.keep)
     return whole.image, stats, whole.aovs

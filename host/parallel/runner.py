@@ -1,0 +1,108 @@
+"""The frame runner's contract, the one-device runner, and the in-order band sink the others share.
+
+A runner renders a frame with the pipelines it was made with and hands every band to a sink, SINK(row0, image)
+or SINK(row0, image, aovs), in row order, on the process that gets the image (its `root`: the one process, or
+MPI rank 0). A frame is two calls: `plan` (on one device this is the pipeline's plan, which refuses a memory
+budget too small for any band before an output file exists) and `run` (the bands: the frame's statistics on
+the root, None elsewhere). Renderer.render, Renderer.render_to_file and the orbit call them; the Renderer
+chooses its runner once (vfray.parallel.runner_for), so a new way of sharing a frame is one module.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+
+@dataclasses.dataclass
+class FrameArgs:
+    """What a frame is rendered from, as the caller resolved it (MPI runners send it to the other ranks)."""
+
+    camera: object
+    tf: object
+    scheduler: object
+    max_bytes: int | None = None
+    aov: bool = False
+    sink_bytes: int = 0       # bytes the sink holds (a whole frame in memory), counted in the band budget
+    surface: object = None    # the frame's geometry.Surface (MPI data mode sends it: other ranks hold no mesh)
+
+
+class Runner:
+    """Who renders which band, and where the bands go. `root`: whether this process gets the image."""
+
+    root = True
+    name = "one device"
+
+    def __init__(self, pipelines):
+        self.pipelines = list(pipelines)
+
+    @property
+    def pipeline(self):
+        return self.pipelines[0]
+
+    def plan(self, args: FrameArgs):
+        """What `run` needs: checked as far as can be before any band (and any output) exists."""
+        return args
+
+    def run(self, planned, sink) -> dict | None:
+        raise NotImplementedError
+
+    def frame(self, args: FrameArgs, sink) -> dict | None:
+        return self.run(self.plan(args), sink)
+
+    def local(self) -> Runner:
+        """This process's own devices as a runner of their own (an MPI orbit renders whole frames per rank)."""
+        return self
+
+    def failed(self, exc: BaseException) -> None:
+        """EXC ended a frame on this process (after the outputs' temporaries are gone): the MPI runners end the
+        job with one line from rank 0; here the caller raises it as it is."""
+
+
+class OneDevice(Runner):
+    """The frame's bands on one device, in row order, from the caller's thread."""
+
+    def plan(self, args: FrameArgs):
+        return self.pipeline.plan(args.camera, args.tf, args.scheduler, args.max_bytes, aov=args.aov,
+                                  sink_bytes=args.sink_bytes)
+
+    def run(self, planned, sink) -> dict:
+        return self.pipeline.render_bands(planned, sink, keep_work=False).stats
+
+
+class InOrder:
+    """Bands put from any thread, in any order (`put`), handed to SINK in row order from the thread that calls
+    `drain`; `row` is the next row the sink is owed."""
+
+    def __init__(self, sink):
+        self.sink = sink
+        self.row = 0
+        self._ready: dict = {}
+        self._cond = threading.Condition()
+
+    def put(self, row0, image, extra=None) -> None:
+        with self._cond:
+            self._ready[row0] = (image, extra)
+            self._cond.notify_all()
+
+    def wait(self, timeout: float) -> None:
+        """Until the next band is in or TIMEOUT seconds passed."""
+        with self._cond:
+            if self.row not in self._ready:
+                self._cond.wait(timeout)
+
+    def drain(self) -> bool:
+        """Hand every band that is next in row order to the sink; whether any was."""
+        emitted = False
+        while True:
+            with self._cond:
+                item = self._ready.pop(self.row, None)
+            if item is None:
+                return emitted
+            image, extra = item
+            if extra is None:
+                self.sink(self.row, image)
+            else:
+                self.sink(self.row, image, extra)
+            self.row += len(image)
+            emitted = True
