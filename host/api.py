@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import io
 import os
-import pathlib
 import statistics
 import time
 import warnings
@@ -31,6 +29,7 @@ from . import tf as tfmod
 from .camera import Camera
 from .errors import UsageError
 from .frame import WholeFrame
+from .image import AOVS, Image, aov_names, exr_extras
 from .mesh import TetMesh, prepare
 from .parallel import FrameArgs
 from .readers import CONSTANT, choose_scalar
@@ -44,28 +43,6 @@ DEFAULT_SIZE = 512          # the default camera's width and height (the command
 DEFAULT_SCHEDULER = "tile"
 # the options a render takes besides the scheduler's own parameters
 RENDER_OPTIONS = ("precision", "max_memory", "max_steps", "surface", "surface_color", "walls", "walls_where")
-# Arbitrary output variables a render adds when asked (`aov=`, `--aov`), and their EXR channels: depth (FLOAT:
-# distance along the ray to the first entry into the mesh, from the eye, or from the eye's plane in orthographic
-# views; +inf where no ray enters), steps (UINT: cell steps per pixel), fragments (UINT: entries into the mesh).
-AOVS = {"depth": "Z", "steps": "steps", "fragments": "fragments"}
-
-
-def aov_names(aov) -> tuple:
-    """AOV (names, or a comma-separated string) checked: a tuple in AOVS' order."""
-    names = [a.strip() for a in aov.split(",") if a.strip()] if isinstance(aov, str) else list(aov or ())
-    bad = [a for a in names if a not in AOVS]
-    if bad:
-        raise UsageError(f"unknown AOV {', '.join(map(str, bad))}", f"valid: {', '.join(AOVS)}")
-    return tuple(a for a in AOVS if a in names)
-
-
-def exr_extras(aovs: dict | None, names) -> dict:
-    """The EXR channels of the AOVs NAMES from a render's arrays (depth as float32 Z)."""
-    if not names:
-        return {}
-    return {AOVS[a]: (np.asarray(aovs[a], np.float32) if a == "depth" else aovs[a]) for a in names}
-
-
 class Mesh:
     """A tetrahedral mesh with one scalar field, as the user gave it: `points` (n, 3) float64, `tets` (m, 4)
     int64 (other cell types already split into tets by the reader), and `scalar` (n,) float64 at the points or
@@ -213,53 +190,6 @@ def _max_bytes(value) -> int | None:
     from .blocks import parse_size
 
     return parse_size(value) if isinstance(value, str) else int(value)
-
-
-@dataclasses.dataclass
-class Image:
-    """A rendered frame: `rgba` (H, W, 4) premultiplied RGBA, row 0 on top (float32; float64 with
-    precision="double"), `stats` (what `--stats` writes) and the EXR header attributes it is saved with."""
-
-    rgba: np.ndarray
-    stats: dict
-    attributes: dict = dataclasses.field(default_factory=dict)
-    depth: np.ndarray | None = None       # (H, W) with aov "depth": see AOVS
-    steps: np.ndarray | None = None       # (H, W) uint32 with aov "steps"
-    fragments: np.ndarray | None = None   # (H, W) uint32 with aov "fragments"
-
-    @property
-    def aov(self) -> tuple:
-        return tuple(a for a in AOVS if getattr(self, a) is not None)
-
-    @property
-    def width(self) -> int:
-        return int(self.rgba.shape[1])
-
-    @property
-    def height(self) -> int:
-        return int(self.rgba.shape[0])
-
-    def save(self, path) -> None:
-        """OpenEXR (.exr, float32 RGBA) or an sRGB PNG preview (.png), by the file's suffix; written whole or
-        not at all."""
-        suffix = pathlib.Path(path).suffix.lower()
-        if suffix == ".exr":   # with the AOVs that were rendered as channels of their own
-            output.write_exr(path, self.rgba, self.attributes, exr_extras(vars(self), self.aov))
-        elif suffix == ".png":
-            output.write_png(path, self.rgba)
-        else:
-            raise UsageError("an image is saved as .exr or .png", str(path))
-
-    def _repr_png_(self) -> bytes:
-        """The PNG preview, for Jupyter."""
-        buf = io.BytesIO()
-        w = output.PngWriter(buf, self.width, self.height)
-        w.write(np.asarray(self.rgba, np.float32))
-        w.close()
-        return buf.getvalue()
-
-    def __repr__(self) -> str:
-        return f"vfray.Image({self.width}x{self.height}, {self.stats.get('rays', 0)} rays)"
 
 
 def _discard(row0, rows) -> None:

@@ -288,6 +288,51 @@ def cross_test_imports(tests_dir):
     return out
 
 
+def coordinator_uses(root, folders=("host", "schedulers", "scripts")):
+    """['path:line: what'] of every `x.coordinator` or getattr(x, "coordinator") in the Python under FOLDERS: the
+    Renderer chooses its frame runner itself (vfray.parallel.runner_for); nothing hangs one on it."""
+    root = pathlib.Path(root)
+    out = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+            name = path.relative_to(root).as_posix()
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Attribute) and node.attr == "coordinator":
+                    out.append(f"{name}:{node.lineno}: .coordinator")
+                elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in
+                      ("getattr", "setattr", "hasattr") and len(node.args) > 1
+                      and isinstance(node.args[1], ast.Constant) and node.args[1].value == "coordinator"):
+                    out.append(f"{name}:{node.lineno}: {node.func.id}(..., 'coordinator')")
+    return out
+
+
+def renderer_private_methods(api_path):
+    """The names of vfray.Renderer's private methods (one underscore), read from its class in API_PATH."""
+    tree = ast.parse(pathlib.Path(api_path).read_text(encoding="utf-8"))
+    cls = next(n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "Renderer")
+    return {f.name for f in cls.body if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and f.name.startswith("_") and not f.name.startswith("__")}
+
+
+def private_renderer_calls(root, private, owner="host/api.py", folders=("host", "schedulers", "scripts", "tests")):
+    """['path:line: name'] of every call of a Renderer private method (PRIVATE) outside OWNER, the module that
+    holds the Renderer: the MPI runners and the command line use its public calls only."""
+    root = pathlib.Path(root)
+    out = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            name = path.relative_to(root).as_posix()
+            if name == owner:
+                continue
+            tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+            for node in ast.walk(tree):
+                if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in private
+                        and not (isinstance(node.func.value, ast.Name) and node.func.value.id == "self")):
+                    out.append(f"{name}:{node.lineno}: {node.func.attr}()")
+    return out
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # the rules on the real tree
 # ---------------------------------------------------------------------------------------------------------------
@@ -311,6 +356,18 @@ def test_schedulers_never_see_the_renderer():
     uses = renderer_uses(REPO / "schedulers")
     assert not uses, ("schedulers reach through the Frame to the renderer (a scheduler sees a Frame, never the "
                       "renderer behind it): " + "; ".join(uses))
+
+
+def test_nothing_hangs_a_coordinator_on_the_renderer():
+    uses = coordinator_uses(REPO)
+    assert not uses, "a frame runner hung on the Renderer (it chooses its own: vfray.parallel): " + "; ".join(uses)
+
+
+def test_no_private_renderer_calls_from_outside():
+    private = renderer_private_methods(REPO / "host" / "api.py")
+    assert {"_frame", "_build"} <= private, private   # the class was read
+    calls = private_renderer_calls(REPO, private)
+    assert not calls, "Renderer internals called from outside vfray.api (use its public calls): " + "; ".join(calls)
 
 
 def test_every_kernel_file_turns_fp_contract_off():
@@ -416,6 +473,28 @@ def test_renderer_use_checker(tmp_path):
                                      "schedulers/bad.py:2: r = frame.renderer",
                                      "schedulers/bad.py:3: q = frame . renderer.queue",
                                      "schedulers/sneaky.py:2: return getattr(frame, 'renderer')"]
+
+
+def test_coordinator_checker(tmp_path):
+    root = _write(tmp_path, {
+        "host/ok.py": "def f(r):\n    return r.runner.frame(a, s), r.coordinates\n",
+        "host/bad.py": "def f(r, c):\n    r.coordinator = c\n    return getattr(r, 'coordinator', None)\n",
+        "scripts/x.py": "setattr(r, 'coordinator', 1)\n",
+    })
+    assert coordinator_uses(root) == ["host/bad.py:2: .coordinator", "host/bad.py:3: getattr(..., 'coordinator')",
+                                      "scripts/x.py:1: setattr(..., 'coordinator')"]
+
+
+def test_private_renderer_call_checker(tmp_path):
+    root = _write(tmp_path, {
+        "host/api.py": ("class Renderer:\n    def _frame(self):\n        return self._build()\n\n"
+                        "    def _build(self):\n        pass\n\n    def render(self):\n        pass\n"),
+        "host/mpi.py": "def serve(renderer):\n    renderer._frame()\n    renderer.render()\n",
+        "tests/test_x.py": "def test_a(r):\n    r._build()\n    r._other()\n",
+    })
+    private = renderer_private_methods(root / "host" / "api.py")
+    assert private == {"_frame", "_build"}
+    assert private_renderer_calls(root, private) == ["host/mpi.py:2: _frame()", "tests/test_x.py:2: _build()"]
 
 
 def test_fp_contract_checker(tmp_path):

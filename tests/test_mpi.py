@@ -177,3 +177,45 @@ def _assert_orbit_frames(path, folder, n, width, height, dev):
     for k in range(n):
         one = vfray.render(mesh, frame_camera(base, k, n, 0.0), device=dev).rgba
         assert np.array_equal(read_exr(folder / f"frame_{k:04d}.exr"), one), k
+
+
+PYTHON_API = """
+import sys
+import numpy as np
+import vfray
+from vfray.parallel import mpi
+
+mesh_path, device, mode, out = sys.argv[1:5]
+c = mpi.world()
+data = mode == "data"
+mesh = vfray.load(mesh_path) if c.rank == 0 or not data else None
+r = vfray.Renderer(mesh, device, distribute=mode)
+cam = vfray.Camera.view(mesh, "iso", 40, 32) if mesh is not None else None
+img = r.render(cam)
+stats = r.render_to_file(out, cam, repeat=1)
+if c.rank == 0:
+    np.save(out + ".npy", img.rgba)
+    print("rank0", type(img).__name__, stats["rays"], len(stats["devices"]))
+else:
+    print(f"rank{c.rank}", img, stats)
+"""
+
+
+@pytest.mark.parametrize("mode", ["image", "data"])
+def test_python_api_under_mpiexec(mode, tunnels, tmp_path, device_spec, dev):
+    """vfray.Renderer under mpiexec: every call collective, rank 0 gets the Image and the stats (and alone
+    writes), the other ranks None; in data mode rank 0 alone holds the mesh (Renderer(None) elsewhere). The
+    images are the one process's (bitwise in image mode, within 1e-5 in data mode)."""
+    script = tmp_path / "api.py"
+    script.write_text(PYTHON_API)
+    out = tmp_path / "o.exr"
+    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, str(script), str(tunnels), device_spec, mode, str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    lines = sorted(r.stdout.split("\n"))
+    mesh = vfray.load(tunnels)
+    one = vfray.render(mesh, vfray.Camera.view(mesh, "iso", 40, 32), device=dev)
+    assert [x for x in lines if x] == [f"rank0 Image {one.stats['rays']} 2", "rank1 None None"], r.stdout
+    for got in (np.load(str(out) + ".npy"), read_exr(out)):
+        diff = np.abs(got - one.rgba).max()
+        assert diff == 0 if mode == "image" else diff < 1e-5, diff

@@ -11,20 +11,12 @@ runners, which only a launcher's environment chooses (mpi.launched)."""
 
 from __future__ import annotations
 
+from .distribute import local_runner
 from .runner import FrameArgs, InOrder, OneDevice, Runner
 
 __all__ = ["FrameArgs", "InOrder", "OneDevice", "Runner", "local_runner", "runner_for"]
 
 DISTRIBUTE = ("image", "data")   # --distribute: how MPI ranks share a frame
-
-
-def local_runner(pipelines) -> Runner:
-    """This process's devices: one, or several sharing the frame's blocks."""
-    if len(pipelines) > 1:
-        from .distribute import Devices
-
-        return Devices(pipelines)
-    return OneDevice(pipelines)
 
 
 def runner_for(pipelines, comm=None, distribute: str = "image", timeout: float | None = None) -> Runner:

@@ -18,7 +18,7 @@ import time
 
 from ..kernels import forget_thread
 from ..stats import merge_scheduler_stats
-from .runner import FrameArgs, InOrder, Runner
+from .runner import FrameArgs, InOrder, OneDevice, Runner
 
 # Blocks per device in a frame: enough that the last blocks, taken by whichever device is free, even out
 # the devices' speeds and the blocks' unequal costs.
@@ -142,6 +142,11 @@ class Devices(Runner):
         scheds = schedulers_for(args.scheduler, len(self.pipelines))
         return render_frame(self.pipelines, args.camera, args.tf, scheds, sink, max_bytes=args.max_bytes,
                             aov=args.aov, sink_bytes=args.sink_bytes)
+
+
+def local_runner(pipelines) -> Runner:
+    """This process's devices: one, or several sharing the frame's blocks."""
+    return Devices(pipelines) if len(pipelines) > 1 else OneDevice(pipelines)
 
 
 def pipelines_for(mesh, devices, max_steps=None) -> list:

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import VfrayError
 from ..kernels import forget_thread
-from .distribute import BlockQueue, blocks_of, merge_frame_stats
+from .distribute import BlockQueue, blocks_of, local_runner, merge_frame_stats
 from .runner import FrameArgs, InOrder, Runner
 
 TIMEOUT = 60.0   # --mpi-timeout's default, seconds
@@ -176,8 +176,6 @@ class MpiImage(Runner):
         self._faulted = False
 
     def local(self) -> Runner:
-        from . import local_runner
-
         return local_runner(self.pipelines)
 
     def failed(self, exc: BaseException) -> None:
