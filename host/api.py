@@ -8,9 +8,10 @@ one code path.
     r = vfray.Renderer(mesh)                      # the mesh stays on the device for many frames
     stats = r.render_to_file("big.exr", vfray.Camera(...), preview="big.png", max_memory="1.5G")
 
-Options (`**options`) are the command line's long options with `_` for `-`: the scheduler's parameters
-(`face_cache`, `cache_size`, `tiles`, …), `precision`, `max_memory`, `max_steps`; an unknown one is a
-UsageError naming it."""
+Options are one record, vfray.RenderOptions (vfray.options), given whole (`options=`) or as keyword arguments:
+the command line's long options with `_` for `-`: the scheduler's parameters (`face_cache`, `cache_size`,
+`tiles`, …), `precision`, `max_memory`, `max_steps`, `aov`, `surface`, `walls`…; an unknown one is a UsageError
+naming it."""
 
 from __future__ import annotations
 
@@ -29,8 +30,9 @@ from . import tf as tfmod
 from .camera import Camera
 from .errors import UsageError
 from .frame import WholeFrame
-from .image import AOVS, Image, aov_names, exr_extras
+from .image import AOVS, Image, exr_extras
 from .mesh import TetMesh, prepare
+from .options import RenderOptions
 from .parallel import FrameArgs
 from .readers import CONSTANT, choose_scalar
 from .readers import Mesh as RawMesh
@@ -40,9 +42,6 @@ from .readers.base import choose_cell_scalar
 from .version import __version__
 
 DEFAULT_SIZE = 512          # the default camera's width and height (the command line's --width/--height)
-DEFAULT_SCHEDULER = "tile"
-# the options a render takes besides the scheduler's own parameters
-RENDER_OPTIONS = ("precision", "max_memory", "max_steps", "surface", "surface_color", "walls", "walls_where")
 class Mesh:
     """A tetrahedral mesh with one scalar field, as the user gave it: `points` (n, 3) float64, `tets` (m, 4)
     int64 (other cell types already split into tets by the reader), and `scalar` (n,) float64 at the points or
@@ -164,32 +163,24 @@ def as_tf(tf, mesh: TetMesh) -> tfmod.TransferFunction:
     raise UsageError(f"tf must be a vfray.TransferFunction, its dict or a JSON file, not {type(tf).__name__}")
 
 
-def split_options(scheduler, options: dict):
-    """(the scheduler object, the render options) from SCHEDULER (a name, None: tile, or a scheduler) and
-    OPTIONS; an option neither takes is a UsageError naming it."""
-    from .schedulers import all_params, create
+def render_options(scheduler=None, options=None, **kw) -> RenderOptions:
+    """The frame's RenderOptions: OPTIONS (a RenderOptions) changed by keyword arguments KW, or made from KW;
+    SCHEDULER a name, or a scheduler object (its name and parameters; parameters then go with a name)."""
+    if scheduler is not None and not isinstance(scheduler, str):
+        from .schedulers import all_params
 
-    known = set(all_params())
-    unknown = sorted(k for k in options if k not in known and k not in RENDER_OPTIONS)
-    if unknown:
-        raise UsageError(f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}",
-                         f"valid: {', '.join(sorted(known | set(RENDER_OPTIONS)))}")
-    params = {k: v for k, v in options.items() if k in known and v is not None}
-    if scheduler is None or isinstance(scheduler, str):
-        sched = create(scheduler or DEFAULT_SCHEDULER, **params)
-    elif params:
-        raise UsageError(f"scheduler parameters ({', '.join(params)}) go with a scheduler name, not an object")
-    else:
-        sched = scheduler
-    return sched, {k: options.get(k) for k in RENDER_OPTIONS}
-
-
-def _max_bytes(value) -> int | None:
-    if value is None:
-        return None
-    from .blocks import parse_size
-
-    return parse_size(value) if isinstance(value, str) else int(value)
+        given = sorted(k for k, v in kw.items() if k in all_params() and v is not None)
+        if given:
+            raise UsageError(f"scheduler parameters ({', '.join(given)}) go with a scheduler name, not an object")
+        kw = {**dict(scheduler.params), **kw}
+        scheduler = scheduler.name
+    if options is None:
+        return RenderOptions.of(scheduler, **kw)
+    if not isinstance(options, RenderOptions):
+        raise UsageError(f"options must be a vfray.RenderOptions, not {type(options).__name__}")
+    changes = {k: v for k, v in kw.items() if v is not None and v != ()}
+    return options.with_(**({"scheduler": scheduler} if scheduler else {}), **changes) if changes or scheduler \
+        else options
 
 
 def _discard(row0, rows) -> None:
@@ -264,6 +255,7 @@ class Renderer:
                 self.mesh, self.tet_mesh = mesh, mesh.prepared(prec)
         if max_steps is not None and not int(max_steps) > 0:
             raise UsageError("max_steps must be positive", str(max_steps))
+        self.max_steps = None if max_steps is None else int(max_steps)
         held = self.tet_mesh
         if data:   # rank 0 keeps the whole mesh for the camera, TF and walls; each rank's devices get its part
             from .parallel.mpi_data import scatter
@@ -291,12 +283,11 @@ class Renderer:
         """The command line's default: the 'auto' view (the largest silhouette), framing the whole mesh."""
         return Camera.view(self.tet_mesh, "auto", width, height)
 
-    def _frame(self, camera, tf, scheduler, options, aov) -> FrameArgs:
-        sched, opts = split_options(scheduler, options)
-        if opts["precision"] is not None and precisions.get(opts["precision"]) != self.precision:
+    def _frame(self, camera, tf, opts: RenderOptions) -> FrameArgs:
+        if opts.precision is not None and precisions.get(opts.precision) != self.precision:
             raise UsageError(f"this Renderer holds the mesh in {self.precision.name} precision; make another "
-                             f"for {opts['precision']}")
-        if opts["max_steps"] is not None:
+                             f"for {opts.precision}")
+        if opts.max_steps is not None and opts.max_steps != self.max_steps:
             raise UsageError("max_steps is the Renderer's (vfray.Renderer(mesh, max_steps=N))")
         camera = self.default_camera() if camera is None else camera
         if not isinstance(camera, Camera):
@@ -304,15 +295,14 @@ class Renderer:
         surface = self._surface(opts)
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
-        return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), sched, _max_bytes(opts["max_memory"]),
-                         bool(aov), surface=surface)
+        return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), opts.make_scheduler(), opts.max_memory,
+                         bool(opts.aov), surface=surface, options=opts)
 
-    def _surface(self, opts):
+    def _surface(self, opts: RenderOptions):
         """The opaque surface of a frame (geometry.Surface or None): SURFACE (files, arrays, trimesh objects)
         and, with WALLS or WALLS_WHERE, the mesh's walls (vfray.surface), in SURFACE_COLOR; kept while the
         same options come back, so that a Renderer's frames upload it once."""
-
-        key = (repr(opts["surface"]), opts["surface_color"], bool(opts["walls"]), opts["walls_where"])
+        key = (repr(opts.surface), opts.surface_color, opts.walls, opts.walls_where)
         if getattr(self, "_surface_key", None) != key:
             self._surface_key, self._surface_value = key, surface_from(self.mesh, self.precision, opts)
         return self._surface_value
@@ -338,13 +328,16 @@ class Renderer:
                 "device_mesh_bytes": self.pipeline.device_mesh_bytes,
                 "device_mesh_bytes_per_tet": self.pipeline.device_mesh_bytes / max(len(mesh.tets), 1)}
 
-    def render(self, camera: Camera | None = None, tf=None, *, scheduler=None, aov=(), **options) -> Image | None:
+    def render(self, camera: Camera | None = None, tf=None, *, scheduler=None, aov=(), options=None,
+               **kw) -> Image | None:
         """One frame (the whole image in memory; `render_to_file` streams frames of any size); AOV names the
-        output variables to add (AOVS: depth, steps, fragments). None on an MPI rank other than 0."""
+        output variables to add (AOVS: depth, steps, fragments); OPTIONS a vfray.RenderOptions, changed by the
+        keyword arguments (or made from them). None on an MPI rank other than 0."""
         if not self.runner.root:
             return self._follow(1)
-        names = aov_names(aov)
-        args = self._frame(camera, tf, scheduler, options, names)
+        opts = render_options(scheduler, options, aov=aov, **kw)
+        names = opts.aov
+        args = self._frame(camera, tf, opts)
         build_s = self._build(args.scheduler, bool(names))
         whole = WholeFrame(args.camera, self.precision.dtype, bool(names))
         args.sink_bytes = whole.nbytes
@@ -381,17 +374,19 @@ class Renderer:
             raise
 
     def render_to_file(self, path, camera: Camera | None = None, tf=None, *, preview=None, repeat: int = 0,
-                       attributes: dict | None = None, scheduler=None, aov=(), **options) -> dict | None:
+                       attributes: dict | None = None, scheduler=None, aov=(), options=None, **kw) -> dict | None:
         """Render to the OpenEXR file PATH (and an sRGB PNG PREVIEW), band by band as the frame is traced: the
         whole frame is never held, and nothing is left half-written. REPEAT renders the frame that many times
         first (a warm-up, then timed runs: the stats' timings are medians); AOV adds the EXR channels of
-        AOVS. Returns the stats (None on an MPI rank other than 0, which writes nothing)."""
+        AOVS; OPTIONS as for `render`. Returns the stats (None on an MPI rank other than 0, which writes
+        nothing)."""
         if not int(repeat) >= 0:
             raise UsageError("repeat must be >= 0", str(repeat))
         if not self.runner.root:
             return self._follow(int(repeat) + 1)
-        names = aov_names(aov)
-        args = self._frame(camera, tf, scheduler, options, names)
+        opts = render_options(scheduler, options, aov=aov, **kw)
+        names = opts.aov
+        args = self._frame(camera, tf, opts)
         camera, sched = args.camera, args.scheduler
         for p in (path, preview):
             if p:
@@ -420,34 +415,35 @@ class Renderer:
         return self.frame_stats(stats, camera, sched)
 
 
-def render(mesh, camera: Camera | None = None, tf=None, *, device=None, scheduler=None, aov=(), **options) -> Image:
+def render(mesh, camera: Camera | None = None, tf=None, *, device=None, scheduler=None, aov=(), options=None,
+           **kw) -> Image:
     """One frame of MESH (vfray.load, vfray.Mesh.from_arrays) with CAMERA (default: the whole mesh,
     512 x 512) and TF (a TransferFunction, its dict or JSON file; default: the command line's), on DEVICE."""
-    opts = dict(options)
-    r = Renderer(mesh, device, precision=opts.pop("precision", None), max_steps=opts.pop("max_steps", None))
-    return r.render(camera, tf, scheduler=scheduler, aov=aov, **opts)
+    opts = render_options(scheduler, options, aov=aov, **kw)
+    r = Renderer(mesh, device, precision=opts.precision, max_steps=opts.max_steps)
+    return r.render(camera, tf, options=opts)
 
 
 def render_to_file(path, mesh, camera: Camera | None = None, tf=None, *, device=None, scheduler=None,
-                   preview=None, repeat: int = 0, aov=(), **options) -> dict:
+                   preview=None, repeat: int = 0, aov=(), options=None, **kw) -> dict:
     """`vfray render`: MESH to the OpenEXR file PATH (and the PNG PREVIEW) band by band; returns the stats."""
-    opts = dict(options)
-    r = Renderer(mesh, device, precision=opts.pop("precision", None), max_steps=opts.pop("max_steps", None))
-    return r.render_to_file(path, camera, tf, preview=preview, repeat=repeat, scheduler=scheduler, aov=aov, **opts)
+    opts = render_options(scheduler, options, aov=aov, **kw)
+    r = Renderer(mesh, device, precision=opts.precision, max_steps=opts.max_steps)
+    return r.render_to_file(path, camera, tf, preview=preview, repeat=repeat, options=opts)
 
 
-def surface_from(mesh, precision, opts: dict):
-    """The opaque surface (geometry.Surface or None) of the render options OPTS (surface, surface_color, walls,
-    walls_where); walls need MESH, the vfray.Mesh (its point arrays), prepared in PRECISION."""
+def surface_from(mesh, precision, opts: RenderOptions):
+    """The opaque surface (geometry.Surface or None) of OPTS' surface, surface_color, walls and walls_where;
+    walls need MESH, the vfray.Mesh (its point arrays), prepared in PRECISION."""
     from . import geometry
 
-    color = geometry.DEFAULT_COLOR if opts.get("surface_color") is None else tuple(opts["surface_color"])
-    parts = [geometry.as_surface(opts["surface"], color)] if opts.get("surface") is not None else []
-    if opts.get("walls") or opts.get("walls_where") is not None:
+    color = geometry.DEFAULT_COLOR if opts.surface_color is None else tuple(opts.surface_color)
+    parts = [geometry.as_surface(opts.surface, color)] if opts.surface is not None else []
+    if opts.walls or opts.walls_where is not None:
         from . import surface as walls
 
         if mesh is None:
             raise UsageError("walls need the vfray.Mesh (its point arrays), not a prepared TetMesh")
-        w = walls.surface_for(mesh, walls=True, where=opts.get("walls_where"), precision=precision)
+        w = walls.surface_for(mesh, walls=True, where=opts.walls_where, precision=precision)
         parts.append(geometry.Surface(w.vertices, w.triangles, color, (w.rule,)))
     return geometry.Surface.join(parts, color) if parts else None

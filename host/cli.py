@@ -21,9 +21,8 @@ from .grammar import (  # noqa: F401
     add_scene_arguments,
     add_scheduler_arguments,
     build_parser,
-    scheduler_from_args,
-    surface_options,
 )
+from .options import RenderOptions
 
 DEBUG_ENV = "VFRAY_DEBUG"
 def _log(args, msg: str) -> None:
@@ -180,7 +179,6 @@ def load_scene(args, comm=None) -> Scene:
 def cmd_render(args) -> int:
     """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
     from . import api, output, progress
-    from .schedulers import all_params
 
     if args.scheduler == "help":
         from vfray.schedulers import describe
@@ -194,8 +192,8 @@ def cmd_render(args) -> int:
         if path:
             output.check_writable(path)
     progress.QUIET = args.quiet
-    api.aov_names(args.aov)   # a wrong name fails before anything is loaded
-    scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
+    opts = RenderOptions.from_args(args)   # a wrong option fails before anything is loaded
+    scheduler = opts.make_scheduler()
     _check_camera_args(args)
     from .parallel import mpi
 
@@ -221,9 +219,8 @@ def cmd_render(args) -> int:
             with contextlib.redirect_stderr(io.StringIO()) if not root else contextlib.nullcontext():
                 device, _, tet, tf, renderer, timings = load_scene(args, c)   # rank 0 says what there is to say
             camera = camera_from_args(args, tet)
-        stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, scheduler=scheduler,
-                                        max_memory=args.max_memory, attributes=attrs, aov=args.aov,
-                                        **surface_options(args))
+        stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, attributes=attrs,
+                                        options=opts)
     if not root:
         return 0
     stats["timings_s"].update(timings)
@@ -247,11 +244,10 @@ def cmd_render(args) -> int:
 
 def cmd_orbit(args) -> int:
     """`vfray orbit`: the library's orbit (vfray.orbit) with the command line's arguments."""
-    from . import api, progress
+    from . import progress
     from .camera import Camera
     from .movie import check
     from .orbit import orbit
-    from .schedulers import all_params
 
     if args.scheduler == "help":   # as vfray render: the registry's schedulers and their flags
         from .schedulers import describe
@@ -263,7 +259,7 @@ def cmd_orbit(args) -> int:
     if missing:
         raise UsageError(f"the following arguments are required: {', '.join(missing)}", "vfray orbit")
     progress.QUIET = args.quiet
-    scheduler, _ = api.split_options(args.scheduler, {k: getattr(args, k, None) for k in all_params()})
+    opts = RenderOptions.from_args(args)
     for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read
         if getattr(args, kind):
             check(kind, getattr(args, kind), args.fps, folder=args.output)
@@ -282,14 +278,12 @@ def cmd_orbit(args) -> int:
             from .orbit import Orbit
 
             mpi.orbit_serve(c, Orbit(renderer, args.output, args.frames, camera, tf, elevation=args.elevation,
-                                     azimuth=args.azimuth, scheduler=scheduler, max_memory=args.max_memory,
-                                     **surface_options(args)))
+                                     azimuth=args.azimuth, options=opts))
             return 0
         runner = mpi.orbit_runner(c, args.mpi_timeout) if c is not None else None
         result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
                        azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
-                       scheduler=scheduler, max_memory=args.max_memory, runner=runner,
-                       log=lambda line: _log(args, f"vfray: {line}"), **surface_options(args))
+                       options=opts, runner=runner, log=lambda line: _log(args, f"vfray: {line}"))
     _log(args, f"vfray: {result.summary()}")
     return 0
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import precision
+from . import options, precision
 from .args import Parser, positive_float, positive_int
 from .version import __version__
 
@@ -45,30 +45,13 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    help="OpenCL device: P:D index or a name substring (see `vfray devices`); a comma-separated list "
                         "shares the frame's image blocks between devices (a SPEC named twice: another queue on it), "
                         "`all` every device")
-    g.add_argument("--max-steps", type=positive_int, metavar="N",
-                   help="step bound per ray segment (default: number of tets)")
-    g.add_argument("--precision", choices=precision.CHOICES, default="single",
-                   help="the kernels' arithmetic: single (float32, default) or double (float64, needs cl_khr_fp64): "
-                        "for meshes whose smallest cells float32 cannot hold (a warning at load says so)")
+    options.add_arguments(g, "device")   # --max-steps, --precision
 
 
 def add_surface_arguments(p: argparse.ArgumentParser) -> None:
     """Opaque surfaces drawn in the volume (vfray.geometry): render and orbit."""
     g = p.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
-    g.add_argument("--surface", action="append", metavar="FILE", help="a surface trimesh reads (STL, OBJ, PLY, OFF, "
-                   "glTF); may be given more than once")
-    g.add_argument("--surface-color", nargs=3, type=float, metavar=("R", "G", "B"), help="in [0, 1] (default: a "
-                   "light grey)")
-    g.add_argument("--walls", action="store_true", help="the mesh's no-slip walls: boundary faces whose vertices "
-                   "all have zero velocity (|velocity| <= 1e-6 of its maximum)")
-    g.add_argument("--walls-where", metavar="EXPR", help="the boundary faces whose three vertices satisfy EXPR, "
-                   "ARRAY<=VALUE (also >=, <, >, ==)")
-
-
-def surface_options(args) -> dict:
-    """The render options of add_surface_arguments' flags."""
-    return {"surface": args.surface, "surface_color": args.surface_color, "walls": args.walls,
-            "walls_where": args.walls_where}
+    options.add_arguments(g, "surface")   # --surface, --surface-color, --walls, --walls-where
 
 
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
@@ -76,8 +59,7 @@ def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
     from .schedulers import all_params, names
 
     g = p.add_argument_group("Scheduler")
-    g.add_argument("--scheduler", default="tile", metavar="NAME",
-                   help="work distributor (`--scheduler help` lists them)")
+    options.add_arguments(g, "scheduler")   # --scheduler (its default: vfray.schedulers.DEFAULT)
     for name, owners in all_params().items():
         p0 = owners[0][1]
         helps = dict.fromkeys(q.help for _, q in owners)
@@ -89,13 +71,6 @@ def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
             text = p0.help
         g.add_argument(p0.flag, dest=name, type=p0.type, choices=p0.choices or None, metavar=p0.metavar,
                        help=text.replace("%", "%%"))
-
-
-def scheduler_from_args(args):
-    from .schedulers import all_params, create
-
-    params = {k: getattr(args, k) for k in all_params() if getattr(args, k, None) is not None}
-    return create(args.scheduler, **params)
 
 
 def add_orbit_parser(sub) -> None:
@@ -132,7 +107,7 @@ def add_orbit_parser(sub) -> None:
     g.add_argument("--fps", type=positive_float, default=DEFAULT_FPS, metavar="F", help="the movie's frames per "
                    f"second (default {DEFAULT_FPS:g})")
     g.add_argument("--restart", action="store_true", help="render every frame anew, replacing the orbit in DIR")
-    g.add_argument("--max-memory", metavar="SIZE", help="memory a frame may hold (as for `vfray render`)")
+    options.add_arguments(g, "output")   # --max-memory
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
 
@@ -170,14 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     g = r.add_argument_group("Output")
     g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
     g.add_argument("--png", metavar="PREVIEW.png", help="sRGB preview over black")
-    g.add_argument("--aov", metavar="LIST", default="",
-                   help="output variables added to the EXR as channels of their own: depth (Z, FLOAT: distance to the "
-                        "first entry into the mesh), steps (UINT: cell steps per pixel), fragments (UINT: entries)")
+    options.add_arguments(g, "aov")   # --aov
     g.add_argument("--stats", metavar="STATS.json", help="timings and counts as JSON")
-    g.add_argument("--max-memory", metavar="SIZE",
-                   help="memory the render may hold, host and device together (e.g. 1.5G, 800M; default: what the "
-                        "process holds and 80%% of the host's free memory, and the device's where it is separate): "
-                        "frames that need more are rendered and written in row bands")
+    options.add_arguments(g, "output")   # --max-memory
     g.add_argument("--repeat", type=positive_int, default=0, metavar="N",
                    help="render N >= 1 times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from . import movie, output, progress
-from .api import Renderer, as_tf, split_options
+from .api import Renderer, as_tf, render_options
 from .camera import Camera
 from .errors import OutputError, UsageError
 from .version import __version__
@@ -68,7 +68,7 @@ class Orbit:
     bitwise one launch), so a resumed orbit may use others."""
 
     def __init__(self, renderer: Renderer, directory, frames: int, camera: Camera, tf, *, elevation: float = 0.0,
-                 azimuth: float = 0.0, scheduler=None, **options):
+                 azimuth: float = 0.0, scheduler=None, options=None, **kw):
         if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 1:
             raise UsageError("frames must be a positive integer", str(frames))
         if not isinstance(camera, Camera) or camera.is_band:
@@ -82,8 +82,7 @@ class Orbit:
         self.azimuth, self.elevation = float(azimuth), float(elevation)
         self.tf = as_tf(tf, renderer.tet_mesh)
         # an unknown option or scheduler parameter fails here, before the directory is touched
-        self.scheduler, opts = split_options(scheduler, options)
-        self.options = {k: v for k, v in opts.items() if v is not None}
+        self.options = render_options(scheduler, options, **kw)
         self.directory = pathlib.Path(directory)
         self.digits = max(FRAME_DIGITS, len(str(self.n - 1)))
 
@@ -98,10 +97,18 @@ class Orbit:
                 "mesh_sha256": mesh_digest(tm), "scalar": tm.scalar_name, "precision": self.renderer.precision.name,
                 "tf": self.tf.to_dict(), "camera": self.base.describe(), "elevation": self.elevation,
                 "azimuth": self.azimuth, "frames": self.n, "width": self.base.width, "height": self.base.height,
-                "surface": {k: v if isinstance(v, (bool, int, float, str, list, type(None))) else repr(v)
-                            for k, v in self.options.items() if k in ("surface", "surface_color", "walls",
-                                                                      "walls_where")},
+                "surface": self._surface_manifest(),
                 "frame_files": f"frame_{'#' * self.digits}.exr, .png"}
+
+    def _surface_manifest(self) -> dict:
+        """The surfaces' options as JSON values (a surface given as arrays or an object: its repr)."""
+        out = {}
+        for k in ("surface", "surface_color", "walls", "walls_where"):
+            v = getattr(self.options, k)
+            v = list(v) if isinstance(v, tuple) else v
+            if v is not None:
+                out[k] = v if isinstance(v, (bool, int, float, str, list)) else repr(v)
+        return out
 
     def camera(self, k: int) -> Camera:
         return frame_camera(self.base, k, self.n, self.azimuth)
@@ -160,8 +167,8 @@ class Orbit:
             for k in indices:
                 exr, png = self.paths(k)
                 t0 = time.perf_counter()
-                self.renderer.render_to_file(exr, self.camera(k), self.tf, preview=png, scheduler=self.scheduler,
-                                             attributes={**attrs, "vfray_frame": f"{k} of {self.n}"}, **self.options)
+                self.renderer.render_to_file(exr, self.camera(k), self.tf, preview=png, options=self.options,
+                                             attributes={**attrs, "vfray_frame": f"{k} of {self.n}"})
                 seconds.append(time.perf_counter() - t0)
                 if bar is not None:
                     bar.step()
@@ -204,7 +211,7 @@ class OrbitResult:
 
 def orbit(mesh, directory, frames: int, *, camera: Camera | None = None, tf=None, elevation: float = 0.0,
           azimuth: float = 0.0, device=None, gif=None, mp4=None, fps: float = movie.DEFAULT_FPS, restart: bool = False,
-          scheduler=None, log=None, runner=None, **options) -> OrbitResult:
+          scheduler=None, log=None, runner=None, options=None, **kw) -> OrbitResult:
     """FRAMES frames around MESH (a vfray.Mesh, or a vfray.Renderer holding one: then no DEVICE) into
     DIRECTORY: frame_0000.exr and .png, ...; CAMERA is the base (default: the 'auto' view at 512 x 512), raised
     by ELEVATION degrees, and frame k is turned AZIMUTH + 360 k / FRAMES degrees about its up. A directory
@@ -220,11 +227,11 @@ def orbit(mesh, directory, frames: int, *, camera: Camera | None = None, tf=None
             raise UsageError("a Renderer has its device: give device= to vfray.Renderer")
         renderer = mesh
     else:
-        renderer = Renderer(mesh, device, precision=options.pop("precision", None),
-                            max_steps=options.pop("max_steps", None))
+        opts = render_options(scheduler, options, **kw)
+        renderer = Renderer(mesh, device, precision=opts.precision, max_steps=opts.max_steps)
     camera = renderer.default_camera() if camera is None else camera
     o = Orbit(renderer, directory, frames, camera, tf, elevation=elevation, azimuth=azimuth, scheduler=scheduler,
-              **options)
+              options=options, **kw)
     todo = o.start(restart)
     pending = set(todo)
     skipped = [k for k in range(o.n) if k not in pending]

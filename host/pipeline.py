@@ -482,14 +482,18 @@ def pipeline_for(mesh, device: Device) -> Pipeline:
     return cache[key]
 
 
-def render_prepared(mesh, camera: Camera, tf, scheduler="ray", device=None, **params) -> RenderResult:
+def render_prepared(mesh, camera: Camera, tf, scheduler, device=None, **params) -> RenderResult:
     """One frame of MESH, a prepared TetMesh (tests, the study): TF a TransferFunction or its dict, SCHEDULER
-    a name (with PARAMS) or a scheduler object, DEVICE a SPEC or an open Device.  The public API is
-    `vfray.render` (vfray.api)."""
+    a name (with PARAMS; None: vfray.schedulers.DEFAULT) or a scheduler object, DEVICE a SPEC or an open
+    Device.  The public API is `vfray.render` (vfray.api)."""
     from . import tf as tfmod
     from .device import open_device
 
     dev = device if isinstance(device, Device) else open_device(device)
-    sched = create(scheduler, **params) if isinstance(scheduler, str) else scheduler
+    if scheduler is None or isinstance(scheduler, str):
+        from .schedulers import DEFAULT
+
+        scheduler = create(scheduler or DEFAULT, **params)
+    sched = scheduler
     tf = tfmod.from_dict(tf) if isinstance(tf, dict) else tf
     return pipeline_for(mesh, dev).render(camera, tf, sched)

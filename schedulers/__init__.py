@@ -4,6 +4,7 @@
 from . import face, pixlist, ray, tile  # noqa: F401,E402
 from .base import (  # noqa: F401
     CACHE_PARAMS,
+    DEFAULT,
     REGISTRY,
     Param,
     Scheduler,

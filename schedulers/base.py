@@ -177,6 +177,9 @@ class SchedulerBase:
 
 
 REGISTRY: dict[str, type] = {}
+# The scheduler a frame uses when none is named: written here only (vfray.options.RenderOptions, the command
+# line's --scheduler and vfray.pipeline.render_prepared take it from here).
+DEFAULT = "tile"
 
 
 def param_table(cls) -> str:

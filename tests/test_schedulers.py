@@ -9,9 +9,10 @@ import pytest
 import vfray.schedulers as S
 from vfray import stats
 from vfray.camera import Camera
-from vfray.cli import add_scheduler_arguments, build_parser, scheduler_from_args
+from vfray.cli import add_scheduler_arguments, build_parser
 from vfray.errors import UsageError
 from vfray.kernels import cl_dir
+from vfray.options import RenderOptions
 from vfray.schedulers import pixlist, tile
 from vfray.schedulers.base import Param, SchedulerBase, Work, register
 
@@ -56,12 +57,12 @@ def test_every_parameter_reaches_the_command_line():
     # tile's `sets` had no flag before the parameter tables drove the parser
     args = build_parser().parse_args(["render", "m.vtu", "--scheduler", "tile", "--sets", "7", "--tiles", "3",
                                       "--face-cache", "hash", "--cache-size", "64"])
-    s = scheduler_from_args(args)
+    s = RenderOptions.from_args(args).make_scheduler()
     assert (s.params["sets"], s.params["tiles"], s.params["face_cache"], s.params["cache_size"]) == (7, 3, "hash", 64)
     assert s.label() == "tile+hash[cache_size=64,tiles=3,sets=7]"
     args = build_parser().parse_args(["render", "m.vtu", "--scheduler", "ray", "--sets", "7"])
     with pytest.raises(UsageError, match=r"unknown option\(s\) sets for scheduler 'ray'"):
-        scheduler_from_args(args)
+        RenderOptions.from_args(args)
 
 
 def test_study_configurations_come_from_the_tables():

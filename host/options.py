@@ -1,0 +1,194 @@
+"""One record of render options: everything a frame is rendered with besides the scene (mesh, camera, transfer
+function). Built once, from keyword arguments (`RenderOptions.of`) or from the command line's flags
+(`RenderOptions.from_args`), with the same checks and errors; carried whole to the pipeline and over MPI; and
+turned back into the flags that reproduce it (`argv`).
+
+Each field's metadata is its whole definition: its flag and argparse keywords (`add_arguments` makes the
+flags from them), and the kernel define it switches on (`defines`). A new render feature is a field here (its
+flag, its define) and what the kernels do with the define."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import numbers
+
+from . import precision as precisions
+from .args import positive_int
+from .errors import UsageError
+from .image import aov_names
+from .schedulers import DEFAULT as DEFAULT_SCHEDULER
+
+
+def _field(default, flag=None, define=None, group="render", **argparse):
+    return dataclasses.field(default=default, metadata={"flag": flag, "define": define, "group": group,
+                                                        "argparse": argparse})
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderOptions:
+    """What a frame is rendered with: the scheduler (by name) and its parameters, the precision, the memory
+    budget and step bound, the AOVs, and the opaque surfaces and walls drawn in the volume."""
+
+    scheduler: str = _field(DEFAULT_SCHEDULER, "--scheduler", group="scheduler", metavar="NAME",
+                            help="work distributor (`--scheduler help` lists them)")
+    params: tuple = ()   # the scheduler's parameters as sorted (name, value) pairs; flags from its registry
+    precision: str | None = _field(None, "--precision", group="device", choices=precisions.CHOICES,
+                                   help="the kernels' arithmetic: single (float32, default) or double (float64, "
+                                        "needs cl_khr_fp64): for meshes whose smallest cells float32 cannot hold "
+                                        "(a warning at load says so)")
+    max_memory: int | None = _field(None, "--max-memory", group="output", metavar="SIZE",
+                                    help="memory the render may hold, host and device together (e.g. 1.5G, 800M; "
+                                         "default: what the process holds and 80%% of the host's free memory, and "
+                                         "the device's where it is separate): frames that need more are rendered "
+                                         "and written in row bands")
+    max_steps: int | None = _field(None, "--max-steps", group="device", type=positive_int, metavar="N",
+                                   help="step bound per ray segment (default: number of tets)")
+    aov: tuple = _field((), "--aov", define="VF_AOV", group="aov", metavar="LIST",
+                        help="output variables added to the EXR as channels of their own: depth (Z, FLOAT: "
+                             "distance to the first entry into the mesh), steps (UINT: cell steps per pixel), "
+                             "fragments (UINT: entries)")
+    # files (the flag), or from Python also a (vertices, triangles) pair, a trimesh object or a list of them
+    surface: object = _field(None, "--surface", define="VF_SURFACE", group="surface", action="append",
+                             metavar="FILE", help="a surface trimesh reads (STL, OBJ, PLY, OFF, glTF); may be given "
+                                                  "more than once")
+    surface_color: tuple | None = _field(None, "--surface-color", group="surface", nargs=3, type=float,
+                                         metavar=("R", "G", "B"), help="in [0, 1] (default: a light grey)")
+    walls: bool = _field(False, "--walls", define="VF_SURFACE", group="surface", action="store_true",
+                         help="the mesh's no-slip walls: boundary faces whose vertices all have zero velocity "
+                              "(|velocity| <= 1e-6 of its maximum)")
+    walls_where: str | None = _field(None, "--walls-where", define="VF_SURFACE", group="surface", metavar="EXPR",
+                                     help="the boundary faces whose three vertices satisfy EXPR, ARRAY<=VALUE (also "
+                                          ">=, <, >, ==)")
+
+    # -- making one --------------------------------------------------------------------------------------
+    @classmethod
+    def of(cls, scheduler=None, **options) -> RenderOptions:
+        """From keyword arguments (the command line's long options with `_` for `-`): SCHEDULER a name (None:
+        the default) and its parameters among OPTIONS; an option nothing takes is a UsageError naming it."""
+        from .schedulers import all_params
+
+        if scheduler is not None and not isinstance(scheduler, str):
+            raise UsageError(f"scheduler must be a name (`vfray render --scheduler help`), not "
+                             f"{type(scheduler).__name__}")
+        known, fields = set(all_params()), {f.name for f in dataclasses.fields(cls)} - {"scheduler", "params"}
+        unknown = sorted(k for k in options if k not in known and k not in fields)
+        if unknown:
+            raise UsageError(f"unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}",
+                             f"valid: {', '.join(sorted(known | fields))}")
+        params = {k: v for k, v in options.items() if k in known and v is not None}
+        given = {k: v for k, v in options.items() if k in fields and v is not None}
+        return cls(scheduler=scheduler or cls.scheduler, params=tuple(sorted(params.items())), **given).checked()
+
+    @classmethod
+    def from_args(cls, args) -> RenderOptions:
+        """From a parsed command line (the flags of `add_arguments` and the scheduler's)."""
+        from .schedulers import all_params
+
+        names = [f.name for f in dataclasses.fields(cls) if f.name != "params" and hasattr(args, f.name)]
+        values = {n: getattr(args, n) for n in names}
+        params = {k: getattr(args, k) for k in all_params() if getattr(args, k, None) is not None}
+        return cls.of(values.pop("scheduler", None), **params, **values)
+
+    def checked(self) -> RenderOptions:
+        """The same options with their values normalised (sizes in bytes, AOV names in order, tuples), or a
+        UsageError naming the bad one; the scheduler and its parameters are checked by making it."""
+        from .blocks import parse_size
+
+        fix = {"aov": aov_names(self.aov)}
+        if self.precision is not None:
+            fix["precision"] = precisions.get(self.precision).name
+        if self.max_memory is not None:
+            fix["max_memory"] = (parse_size(self.max_memory) if isinstance(self.max_memory, str)
+                                 else int(self.max_memory))
+        if self.max_steps is not None:
+            if not isinstance(self.max_steps, numbers.Integral) or not int(self.max_steps) > 0:
+                raise UsageError("max_steps must be a positive integer", repr(self.max_steps))
+            fix["max_steps"] = int(self.max_steps)
+        if self.surface_color is not None:
+            color = tuple(float(c) for c in self.surface_color)
+            if len(color) != 3:
+                raise UsageError("surface_color must be three numbers (R, G, B)", repr(self.surface_color))
+            fix["surface_color"] = color
+        fix["walls"] = bool(self.walls)
+        out = dataclasses.replace(self, **fix)
+        out.make_scheduler()
+        return out
+
+    # -- using one ---------------------------------------------------------------------------------------
+    def make_scheduler(self):
+        """The scheduler object (a new one each call: one per device thread)."""
+        from .schedulers import create
+
+        return create(self.scheduler, **dict(self.params))
+
+    def with_(self, **changes) -> RenderOptions:
+        """These options with CHANGES (field names, or scheduler parameters), checked again."""
+        from .schedulers import all_params
+
+        params = dict(self.params)
+        for k in [k for k in changes if k in all_params()]:
+            params[k] = changes.pop(k)
+        if "scheduler" in changes and changes["scheduler"] != self.scheduler:
+            params = {}
+        return dataclasses.replace(self, params=tuple(sorted((k, v) for k, v in params.items() if v is not None)),
+                                   **changes).checked()
+
+    @property
+    def has_surface(self) -> bool:
+        return self.surface is not None or self.walls or self.walls_where is not None
+
+    def defines(self) -> dict:
+        """The kernel defines the options switch on (each field's `define` where the field is set)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            define = f.metadata.get("define")
+            value = getattr(self, f.name)
+            if define and value is not None and value is not False and not (isinstance(value, tuple) and not value):
+                out[define] = True
+        return out
+
+    def argv(self) -> list[str]:
+        """The flags of `vfray render` that make these options (surfaces as their files: an array or trimesh
+        object has no flag, and is refused here)."""
+        from .schedulers import all_params
+
+        out = []
+        for f in dataclasses.fields(self):
+            value, meta = getattr(self, f.name), f.metadata
+            if f.name == "params" or value is None or value is False or (isinstance(value, tuple) and not value):
+                continue
+            flag, kw = meta["flag"], meta["argparse"]
+            if kw.get("action") == "store_true":
+                out.append(flag)
+            elif kw.get("action") == "append":
+                for item in value if isinstance(value, list) else [value]:
+                    if not isinstance(item, str) and not hasattr(item, "__fspath__"):
+                        raise UsageError(f"{f.name} holds a {type(item).__name__}, which has no command line; "
+                                         "give it as a file")
+                    out += [flag, str(item)]
+            elif f.name == "aov":
+                out += [flag, ",".join(value)]
+            elif kw.get("nargs"):
+                out += [flag, *(_number(v) for v in value)]
+            else:
+                out += [flag, _number(value) if isinstance(value, float) else str(value)]
+        params = all_params()
+        for name, value in self.params:
+            p = params[name][0][1]
+            out += [p.flag, _number(value) if isinstance(value, float) else str(value)]
+        return out
+
+
+def _number(x) -> str:
+    """X as the shortest text that parses back to the same float (bitwise: json's repr)."""
+    return json.dumps(float(x))
+
+
+def add_arguments(group, which: str) -> None:
+    """The flags of the fields of WHICH group ("render", "surface", "scheduler") on an argparse GROUP."""
+    for f in dataclasses.fields(RenderOptions):
+        meta = f.metadata
+        if meta.get("group") == which and meta.get("flag"):
+            default = f.default if meta["argparse"].get("action") != "append" else None
+            group.add_argument(meta["flag"], dest=f.name, default=default, **meta["argparse"])
