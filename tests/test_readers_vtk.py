@@ -315,6 +315,31 @@ def test_truncated_legacy_files_are_refused(tmp_path, name):
             load(path)
 
 
+def test_corrupt_legacy_headers_are_named(tmp_path):
+    """vfray's checks before VTK name the section, its byte offset and the count: a negative count (which sent
+    the truncation walk back through the file for ever), a count of 5,000 digits (more than int() takes) and
+    an extent of 400-digit numbers (more than a float holds)."""
+    raw = (CORPUS / "linear_legacy4.2_binary.vtk").read_bytes()
+    at = raw.index(b"POINTS ")
+    path = tmp_path / "neg.vtk"
+    path.write_bytes(raw[: at + 7] + b"-" + raw[at + 7 :])
+    with pytest.raises(InputError, match=rf"^POINTS at byte {at} declares a negative count \(-\d+\) \(.*neg\.vtk\)$"):
+        load(path)
+    path.write_bytes(raw[: at + 7] + b"9" * 5000 + raw[at + 7 :])
+    with pytest.raises(InputError, match=rf"its header's POINTS at byte {at} claims over 10\^30 items, which cannot "
+                                         r"fit in a [\d,]+-byte file"):
+        load(path)
+    cut = raw.index(b"CELL_TYPES")
+    path.write_bytes(raw[:cut + 25])
+    with pytest.raises(InputError, match=rf"the file is truncated: CELL_TYPES at byte {cut:,} needs \d+ values of "
+                                         rf"4 bytes from byte [\d,]+ \(to byte [\d,]+\), the file has {cut + 25:,} "):
+        load(path)
+    vtu = tmp_path / "ext.vtu"
+    vtu.write_bytes(b'<VTKFile type="UnstructuredGrid"><UnstructuredGrid WholeExtent="0 1' + b"0" * 400 + b' 0 1 0 1">')
+    with pytest.raises(InputError, match=r"its header's WholeExtent at byte 51 claims over 10\^30 items"):
+        load(vtu)
+
+
 def _corrupted(name, seed):
     raw = bytearray((CORPUS / name).read_bytes())
     rng = np.random.default_rng(seed)

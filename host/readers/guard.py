@@ -7,6 +7,7 @@ line, not the end of the process."""
 from __future__ import annotations
 
 import faulthandler
+import math
 import os
 import pickle
 import re
@@ -14,8 +15,6 @@ import select
 import signal
 import tempfile
 import time
-
-import numpy as np
 
 from ..errors import InputError
 
@@ -68,46 +67,57 @@ class Messages:
 # VTK allocates what a header claims before it reads (and aborts the process when that fails), so claims
 # that no file of this size can hold are refused first: 4 bytes per item, compressed at most 10,000:1.
 _RATIO = 10_000
-_XML_COUNTS = re.compile(rb'(?:NumberOfPoints|NumberOfCells|NumberOfTuples|NumberOfComponents)\s*=\s*"\s*(\d+)')
-_XML_EXTENTS = re.compile(rb'(?:Whole)?Extent\s*=\s*"([^"]*)"')
-_LEGACY_COUNTS = re.compile(rb"^(?:POINTS|CELLS|CELL_TYPES|POINT_DATA|CELL_DATA|OFFSETS|CONNECTIVITY|"
+_XML_COUNTS = re.compile(rb'(NumberOfPoints|NumberOfCells|NumberOfTuples|NumberOfComponents)\s*=\s*"\s*(\d+)')
+_XML_EXTENTS = re.compile(rb'((?:Whole)?Extent)\s*=\s*"([^"]*)"')
+_LEGACY_COUNTS = re.compile(rb"^(POINTS|CELLS|CELL_TYPES|POINT_DATA|CELL_DATA|OFFSETS|CONNECTIVITY|"
                             rb"POLYGONS|[XYZ]_COORDINATES|FACES|FACE_OFFSETS)[ \t]+(\d+)", re.M)
-_LEGACY_DIMS = re.compile(rb"^DIMENSIONS[ \t]+(\d+)[ \t]+(\d+)[ \t]+(\d+)", re.M)
+_LEGACY_DIMS = re.compile(rb"^(DIMENSIONS)[ \t]+(\d+)[ \t]+(\d+)[ \t]+(\d+)", re.M)
+# A count is taken as at most 10^30 items: no file holds more, and Python's int() refuses strings of over
+# 4,300 digits (and str() such ints), so a header of a million '9's is a claim like any other.
+_HUGE = 10 ** 30
+
+
+def _count(digits: bytes) -> int:
+    return int(digits) if len(digits) <= 30 else _HUGE
+
+
+def _header_claims(path: str, ext: str) -> list[tuple[int, str]]:
+    """(items, what claims them) for every count in the header: 'NumberOfPoints at byte 120', ..."""
+    if ext in _EXODUS:
+        try:
+            import netCDF4
+
+            with netCDF4.Dataset(path) as nc:
+                claims = [(len(d), f"dimension {k}") for k, d in nc.dimensions.items()]
+                return claims + [(math.prod(v.shape), f"variable {k}") for k, v in nc.variables.items()]
+        except Exception:  # not NetCDF at all: VTK's reader says what is wrong
+            return []
+    with open(path, "rb") as f:
+        head = f.read(4 * 1024 * 1024)
+    if ext == ".vtk":
+        claims = [(_count(m[2]), f"{m[1].decode()} at byte {m.start()}") for m in _LEGACY_COUNTS.finditer(head)]
+        return claims + [(math.prod(_count(d) for d in m.groups()[1:]), f"DIMENSIONS at byte {m.start()}")
+                         for m in _LEGACY_DIMS.finditer(head)]
+    head = head.split(b"<AppendedData", 1)[0]
+    claims = [(_count(m[2]), f"{m[1].decode()} at byte {m.start()}") for m in _XML_COUNTS.finditer(head)]
+    for m in _XML_EXTENTS.finditer(head):
+        e = m[2].split()
+        if len(e) == 6 and all(re.fullmatch(rb"[-+]?\d+", v) for v in e):
+            e = [-_count(v[1:]) if v[:1] == b"-" else _count(v.lstrip(b"+")) for v in e]
+            claims.append((math.prod(abs(e[2 * a + 1] - e[2 * a]) + 1 for a in range(3)),
+                           f"{m[1].decode()} at byte {m.start()}"))
+    return claims
 
 
 def check_claims(path: str, ext: str) -> None:
     """Refuse a header whose counts cannot fit in the file, before VTK allocates them."""
     size = os.path.getsize(path)
     limit = _RATIO * size + 1_000_000
-    claims = []
-    if ext in _EXODUS:
-        try:
-            import netCDF4
-
-            with netCDF4.Dataset(path) as nc:
-                claims = [len(d) for d in nc.dimensions.values()]
-                claims += [int(np.prod(v.shape, dtype=np.float64)) for v in nc.variables.values()]
-        except Exception:  # not NetCDF at all: VTK's reader says what is wrong
-            claims = []
-    else:
-        with open(path, "rb") as f:
-            head = f.read(4 * 1024 * 1024)
-        if ext == ".vtk":
-            claims = [int(x) for x in _LEGACY_COUNTS.findall(head)]
-            claims += [int(a) * int(b) * int(c) for a, b, c in _LEGACY_DIMS.findall(head)]
-        else:
-            head = head.split(b"<AppendedData", 1)[0]
-            claims = [int(x) for x in _XML_COUNTS.findall(head)]
-            for extent in _XML_EXTENTS.findall(head):
-                try:
-                    e = [int(v) for v in extent.split()]
-                except ValueError:
-                    continue
-                if len(e) == 6:
-                    claims.append(int(np.prod([abs(e[2 * a + 1] - e[2 * a]) + 1 for a in range(3)], dtype=np.float64)))
-    big = max(claims, default=0)
+    claims = _header_claims(path, ext)
+    big, what = max(claims, default=(0, ""))
     if 4 * big > limit:
-        raise InputError(f"its header claims {big:,} items, which cannot fit in a {size:,}-byte file "
+        items = f"{big:,}" if big < _HUGE else "over 10^30"
+        raise InputError(f"its header's {what} claims {items} items, which cannot fit in a {size:,}-byte file "
                          f"(corrupt header?)", path)
 
 

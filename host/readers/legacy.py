@@ -33,16 +33,18 @@ _CHUNK = 1 << 24  # ASCII numbers are counted 16 MB at a time: no copy of a larg
 
 
 class _Data:
-    """Skips a section's data: `n` values of `size` bytes (BINARY) or `n` numbers (ASCII)."""
+    """Skips a section's data: `n` values of `size` bytes (BINARY) or `n` numbers (ASCII); `what` names the
+    section and where its header line is, for the message when the data is not all there."""
 
     def __init__(self, raw, binary: bool, path: str):
         self.raw, self.binary, self.path = raw, binary, path
 
-    def skip(self, pos: int, n: int, size: int) -> int:
+    def skip(self, pos: int, n: int, size: int, what: str) -> int:
         if self.binary:
             end = pos + n * size
             if end > len(self.raw):
-                self._short(f"needs {end:,} bytes, has {len(self.raw):,}")
+                self._short(f"{what} needs {n:,} values of {size} bytes from byte {pos:,} (to byte {end:,}), "
+                            f"the file has {len(self.raw):,} bytes")
             return end
         if n == 0:
             return pos
@@ -56,13 +58,28 @@ class _Data:
             prev_ws = bool(ws[-1])
             pos += len(ws)
         if seen < n:
-            self._short(f"a section needs {n:,} numbers, {seen:,} are left")
+            self._short(f"{what} needs {n:,} numbers, {seen:,} are left")
         if not prev_ws:  # the last number runs into the end of the file: it may be cut
-            self._short("it ends in the middle of a number (no newline after the last value)")
+            self._short(f"{what}: the file ends in the middle of a number (no newline after the last value)")
         return pos
 
     def _short(self, what: str):
         raise InputError(f"the file is truncated: {what}; VTK would read the rest as missing or zero", self.path)
+
+
+def _digits(text: bytes) -> int:
+    """An unsigned number as written, one of over 30 digits as 10^30 (int() refuses over 4,300 digits): no
+    file holds that many values either way."""
+    return int(text) if len(text) <= 30 else 10 ** 30
+
+
+def _count(text: bytes, kw: bytes, at: int, path: str) -> int:
+    """A count from a section's header line; ValueError if it is not a number (VTK names that line), InputError
+    if it is negative (a negative count would send the walk back through the file, and VTK has no check)."""
+    value = int(text)
+    if value < 0:
+        raise InputError(f"{kw.decode()} at byte {at:,} declares a negative count ({value})", path)
+    return value
 
 
 def check_complete(path: str) -> None:
@@ -85,44 +102,51 @@ def _walk(raw, path: str) -> None:
         if field_left:  # inside FIELD: a "name ncomp ntuples type" line per array, then its data
             m = _FIELD_ARRAY.search(raw, pos)
             if not m:
-                data._short(f"{field_left} field arrays are missing")
+                data._short(f"FIELD's last {field_left} arrays are missing")
             field_left -= 1
-            pos = data.skip(m.end(), int(m.group(2)) * int(m.group(3)), _SIZES.get(m.group(4).lower(), 1))
+            n = _digits(m.group(2)) * _digits(m.group(3))
+            pos = data.skip(m.end(), n, _SIZES.get(m.group(4).lower(), 1),
+                            f"field array {m.group(1).decode('utf-8', 'replace')!r} at byte {m.start():,}")
             continue
         m = _SECTION.search(raw, pos)
         if not m:
             return
         kw, args = m.group(1), m.group(2).split()
         n, size, start = 0, 4, m.end()
+        where = f"{kw.decode()} at byte {m.start():,}"
+
+        def num(i, kw=kw, at=m.start()):
+            return _count(args[i], kw, at, path)
+
         try:
             if kw in (b"POINT_DATA", b"CELL_DATA"):
-                count = int(args[0])
+                count = num(0)
             elif kw == b"FIELD":
-                field_left = int(args[1])
+                field_left = num(1)
             elif kw == b"POINTS":
-                n, size = int(args[0]) * 3, _SIZES.get(args[1].lower(), 4)
+                n, size = num(0) * 3, _SIZES.get(args[1].lower(), 4)
             elif kw in (b"OFFSETS", b"CONNECTIVITY"):
                 n, size = cells[kw == b"CONNECTIVITY"], _SIZES.get(args[0].lower(), 8)
             elif kw in _CELL_LISTS:
-                cells = (int(args[0]), int(args[1]))  # 5.x: the counts of the OFFSETS and CONNECTIVITY below
+                cells = (num(0), num(1))  # 5.x: the counts of the OFFSETS and CONNECTIVITY below
                 n = 0 if version5 else cells[1]  # 4.x: that many ints right here
             elif kw == b"CELL_TYPES":
-                n = int(args[0])
+                n = num(0)
             elif kw == b"SCALARS":
-                n, size = count * (int(args[2]) if len(args) > 2 else 1), _SIZES.get(args[1].lower(), 4)
+                n, size = count * (num(2) if len(args) > 2 else 1), _SIZES.get(args[1].lower(), 4)
                 lut = _LOOKUP.match(raw, m.end())
                 start = lut.end() if lut else m.end()
             elif kw == b"COLOR_SCALARS":
-                n, size = count * int(args[1]), 1
+                n, size = count * num(1), 1
             elif kw == b"TEXTURE_COORDINATES":
-                n, size = count * int(args[1]), _SIZES.get(args[2].lower(), 4)
+                n, size = count * num(1), _SIZES.get(args[2].lower(), 4)
             elif kw in (b"VECTORS", b"NORMALS", b"TENSORS", b"TENSORS6"):
                 n = count * {b"TENSORS": 9, b"TENSORS6": 6}.get(kw, 3)
                 size = _SIZES.get(args[1].lower(), 4)
             elif kw == b"LOOKUP_TABLE":
-                n, size = int(args[1]) * 4, 1 if data.binary else 4
+                n, size = num(1) * 4, 1 if data.binary else 4
             elif kw.endswith(b"_COORDINATES"):
-                n, size = int(args[0]), _SIZES.get(args[1].lower(), 4)
+                n, size = num(0), _SIZES.get(args[1].lower(), 4)
         except (IndexError, ValueError):
             return  # a header line VTK will refuse, naming it
-        pos = data.skip(start, n, size)
+        pos = data.skip(start, n, size, where)
