@@ -12,7 +12,7 @@ from helpers import TOL, assert_image_close, hex_block
 from vfray import tf as tfmod
 from vfray.camera import Camera
 from vfray.cli import main
-from vfray.errors import BuildError, DeviceError, TransferFunctionError
+from vfray.errors import BuildError, DeviceError, InputError, TransferFunctionError
 from vfray.kernels import build
 from vfray.mesh import from_arrays, load_tet_mesh
 from vfray.pipeline import Pipeline
@@ -103,7 +103,7 @@ def test_hex_mesh_renders_without_cracks(tmp_path, dev):
 
 def test_debug_shows_traceback(tmp_path, capsys, device_spec):
     args = ["render", str(tmp_path / "missing.vtu"), "-o", str(tmp_path / "x.exr"), "--device", device_spec]
-    with pytest.raises(Exception):
+    with pytest.raises(InputError, match=r"^file not found \(.*missing\.vtu\)$"):  # raised, not printed
         main(["--debug", *args])
     code = main(args)
     err = capsys.readouterr().err

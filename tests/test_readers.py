@@ -2,6 +2,7 @@
 
 import base64
 import importlib.metadata
+import re
 import zlib
 
 import meshio
@@ -10,9 +11,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from vfray.errors import InputError, MeshError, VfrayError
+from vfray.errors import InputError, MeshError
 from vfray.mesh import FACE_VERTS, load_tet_mesh, prepare
-from vfray.readers import Mesh, load, vtk_reader, vts
+from vfray.readers import Mesh, load, meshio_reader, plot3d, vtk_reader, vts
+from vfray.readers.base import reason
 
 MODE = "omega3p.l0.m0000.1.3138186e+09.mod"
 
@@ -357,15 +359,39 @@ def test_netcdf_errors(tmp_path, data_dir):
         load(h5)
 
 
-@pytest.mark.parametrize("ext", [".bin", ".vts", ".ncdf", ".vtu", ".vtk", ".off", ".msh"])
+# What each reader says about random bytes: vfray's decoders what is wrong, VTK and meshio their own reason.
+RANDOM_BYTES = {
+    ".bin": r"PLOT3D grid dimensions (ni nj nk \(int32 at byte 0\) are \(-?\d+, -?\d+, -?\d+\), not positive|"
+            r"\(\d+, \d+, \d+\) \([\d,]+ points\) need [\d,]+ \(dims, X Y Z float32\) or [\d,]+ .* "
+            r"the file has [\d,]+)",
+    ".vts": r"not a VTK XML \.vts file \(VTK's vtkXMLStructuredGridReader refuses it\)",
+    ".ncdf": r"mesh is not a NetCDF-3 file \(bad magic b'.+'\)",
+    ".vtu": r"not a VTK XML \.vtu file \(VTK's vtkXMLUnstructuredGridReader refuses it\)",
+    ".vtk": r"VTK cannot read the file: Unrecognized file type",
+    ".off": r"cannot read as off \(off: UnicodeDecodeError: 'utf-8' codec can't decode",
+    ".msh": r"cannot read as ansys/gmsh \(ansys: UnicodeDecodeError: .*; gmsh: UnicodeDecodeError",
+}
+
+
+@pytest.mark.parametrize("ext", list(RANDOM_BYTES))
 @pytest.mark.parametrize("seed", range(3))
 def test_random_bytes(tmp_path, ext, seed):
     rng = np.random.default_rng(seed)
     path = tmp_path / f"junk{ext}"
     path.write_bytes(rng.integers(0, 256, int(rng.integers(0, 5000)), dtype=np.uint8).tobytes())
-    with pytest.raises(InputError) as err:
+    with pytest.raises(InputError, match=RANDOM_BYTES[ext]) as err:
         load(path)
-    assert path.name in str(err.value)
+    assert str(err.value).endswith(f"({path})") and "\n" not in str(err.value)
+
+
+TINY = {
+    ".bin": r"PLOT3D grid (file is too short \([0-8] bytes\) to hold its dimensions \(ni nj nk: 3 int32 at byte 0, "
+            r"12 bytes\)|dimensions ni nj nk \(int32 at byte 0\) are \(0, 0, 0\), not positive)",
+    ".vts": RANDOM_BYTES[".vts"],
+    ".ncdf": r"mesh is not a NetCDF-3 file \(bad magic b'.*'\)|corrupt NetCDF mesh: scipy's NetCDF reader refuses it "
+             r"\(IndexError: index 0 is out of bounds",
+    ".vtu": RANDOM_BYTES[".vtu"],
+}
 
 
 def test_empty_and_tiny_files(tmp_path):
@@ -373,7 +399,7 @@ def test_empty_and_tiny_files(tmp_path):
         for content in (b"", b"\x00", b"CDF\x01", b"<VTKFile", bytes(12)):
             path = tmp_path / f"tiny{ext}"
             path.write_bytes(content)
-            with pytest.raises(InputError):
+            with pytest.raises(InputError, match=TINY[ext]):
                 load(path)
 
 
@@ -395,8 +421,10 @@ def test_truncated_vts(tmp_path, data_dir):
     path = tmp_path / "cut.vts"
     for cut in (10, 500, 1000, 2000, len(raw) // 3, len(raw) - 200):
         path.write_bytes(raw[:cut])
-        with pytest.raises(InputError):
+        with pytest.raises(InputError, match=r"VTK cannot read the file: |not a VTK XML \.vts file"):
             load(path)
+        with pytest.raises(InputError, match=VTS_KINDS):  # vfray's own decoder, for installs without VTK
+            vts.read(str(path))
     # Without "</AppendedData></VTKFile>" every byte of data is still there: VTK reads it all, vfray's
     # decoder refuses; neither may return anything else.
     path.write_bytes(raw[:-17])
@@ -441,15 +469,43 @@ def corrupt(data, edits):
     return bytes(b if cut is None else b[:cut])
 
 
-def _loads_or_input_error(path, **kw):
+# The messages of vfray's own decoders: each names the field, byte offset or counts that are wrong. The fuzz
+# tests accept only these from them: anything else (an IndexError, say) is a bug in the decoder.
+PLOT3D_KINDS = (r"^PLOT3D (grid|solution \(q\)) (file is too short \(\d+ bytes\) to hold its dimensions \(ni nj nk: "
+                r"3 int32 at byte 0|dimensions ni nj nk \(int32 at byte 0\) are \(.*\), not positive|dimensions "
+                r"\(\d+, \d+, \d+\) \([\d,]+ points\) need [\d,]+ \(dims, .*\) bytes but the file has [\d,]+ )"
+                r"|^q file dims \(\d+, \d+, \d+\) differ from the grid's \(\d+, \d+, \d+\)")
+VTS_KINDS = (r"^(array '[^']*': (truncated block header: \d+ UInt(32|64) values need \d+ bytes, \d+ present|"
+             r"corrupt compression header \([\d,]+ blocks for [\d,]+ bytes, [\d,]+ bytes of data present\)|"
+             r"compressed blocks hold [\d,]+ bytes \(|compressed data truncated \(\d+ of \d+ bytes\)|"
+             r"block \d+ \(compressed bytes [\d,]+ to [\d,]+\) does not decompress \((zlib|lzma): |"
+             r"block \d+ decompresses to \d+ bytes, expected \d+|header says \d+ bytes, expected \d+ \(\d+ present\)|"
+             r"bad base64 data \(|\d+ ascii values, expected \d+|bad ascii value \(|unsupported type |"
+             r"NumberOfComponents=|offset [\d,]+ outside the appended data \([\d,]+ bytes\)|unknown format )|"
+             r"appended data is truncated \(no '_' marker or no </AppendedData>\)|malformed <AppendedData> tag|"
+             r"not a VTK XML file \(|not a VTK StructuredGrid file \(root <|\.vts files with \d+ pieces|"
+             r"bad Extent '.*': expected 6 integers|Extent '.*' (gives non-positive dims|\([\d,]+ points\) cannot fit)|"
+             r"unknown (byte_order|header_type|AppendedData encoding) |unsupported compressor |"
+             r"<\w+> (has no \w+|\w+='.*' is not an integer)|no <Points> array|Points have \d+ components, expected 3|"
+             r"arrays refer to appended data but there is no <AppendedData>)")
+
+
+def _loads_or_input_error(path, kinds, read=load, **kw):
+    """read(path), then prepare; READ (load, or a decoder's own read) may refuse the file only with one of
+    KINDS (a regex of the decoder's messages), prepare with a MeshError (NaN, non-manifold... from corrupted
+    numbers)."""
     try:
-        mesh = load(path, **kw)
-    except InputError:
-        return
+        mesh = read(str(path), **kw)
+    except InputError as exc:
+        what = exc.what
+        assert re.search(kinds, what), f"not one of the decoder's own messages: {what}"
+        assert "\n" not in str(exc) and exc.where in (str(path), str(kw.get("q")))
+        return "refused"
     try:
-        prepare(mesh)  # NaN, non-manifold... from corrupted numbers: MeshError is fine too
-    except VfrayError:
-        pass
+        prepare(mesh)
+    except MeshError:
+        return "refused by prepare"
+    return "loaded"
 
 
 _DIMS, _XYZ, _Q = small_grid()
@@ -464,7 +520,7 @@ def test_fuzz_plot3d(tmp_path, edits, qedits):
     grid, q = tmp_path / "f.bin", tmp_path / "f.q"
     grid.write_bytes(corrupt(_GRID_BYTES, edits))
     q.write_bytes(corrupt(_Q_BYTES, qedits))
-    _loads_or_input_error(grid, q=q)
+    _loads_or_input_error(grid, PLOT3D_KINDS, q=q)
 
 
 @FUZZ
@@ -472,13 +528,14 @@ def test_fuzz_plot3d(tmp_path, edits, qedits):
 def test_fuzz_vts(tmp_path, edits):
     path = tmp_path / "f.vts"
     path.write_bytes(corrupt(_VTS_BYTES, edits))
-    _loads_or_input_error(path)
+    _loads_or_input_error(path, VTS_KINDS, read=vts.read)  # load() reads .vts with VTK where it is installed
 
 
 def test_corrupt_netcdf_header(tmp_path, data_dir):
     raw = (data_dir / "slac_pillbox/Pillbox3TenDSlice.ncdf").read_bytes()
     rng = np.random.default_rng(7)
     path = tmp_path / "c.ncdf"
+    refused_by_scipy = 0
     for _ in range(30):
         b = bytearray(raw[:4096] if rng.random() < 0.3 else raw)
         for pos in rng.integers(4, 600, 4):  # the header: dims, variable shapes and offsets
@@ -486,8 +543,70 @@ def test_corrupt_netcdf_header(tmp_path, data_dir):
         path.write_bytes(bytes(b))
         try:
             load(path)
-        except InputError:
-            pass
+        except InputError as exc:
+            assert re.search(SLAC_KINDS, exc.what), f"not one of the SLAC reader's messages: {exc.what}"
+            if exc.__cause__ is not None:  # scipy's refusal: its own reason is in the line
+                assert reason(exc.__cause__) in exc.what
+                refused_by_scipy += 1
+    assert refused_by_scipy > 0
+
+
+SLAC_KINDS = (r"^(corrupt NetCDF mesh: scipy's NetCDF reader refuses it \(\w+(: .+)?\)|mesh is not a NetCDF-3 file|"
+              r"no coords\(ncoords, 3\) variable \(it has .*\)|coords has shape \(.*\) \(\w+\), expected|"
+              r"no tetrahedron_interior or tetrahedron_exterior table|tetrahedron_\w+ has shape \(.*\) \(\w+\), "
+              r"expected \(k, >=5\) integers)")
+
+
+def test_decoder_messages_name_what_is_wrong(tmp_path):
+    """vfray's own decoders say which field, offset or count is wrong."""
+    grid, _ = write_plot3d(tmp_path, _DIMS, _XYZ)
+    raw = grid.read_bytes()
+    grid.write_bytes(raw[:5])
+    with pytest.raises(InputError, match=r"too short \(5 bytes\) to hold its dimensions \(ni nj nk: 3 int32 at byte 0"):
+        load(grid)
+    grid.write_bytes(np.array([3, -4, 2], ">i4").tobytes() + raw[12:])
+    with pytest.raises(InputError, match=r"dimensions ni nj nk \(int32 at byte 0\) are \(3, -4, 2\), not positive"):
+        load(grid)
+    grid.write_bytes(raw[:-1])
+    with pytest.raises(InputError, match=r"dimensions \(3, 4, 2\) \(24 points\) need 300 \(dims, X Y Z float32\) or "
+                                         r"396 \(dims, X Y Z float32, IBLANK int32\) bytes but the file has 299 "):
+        load(grid)
+    dims, xyz, q = small_grid()
+    path = tmp_path / "f.vts"
+    text = vts_bytes(dims, {"Density": q[0], "Points": xyz}, "ascii")
+    path.write_bytes(text.replace(b"</DataArray>", b" 7</DataArray>", 1))
+    with pytest.raises(InputError, match=r"array 'Density': 25 ascii values, expected 24"):
+        vts.read(str(path))
+    text = vts_bytes(dims, {"Density": q[0], "Points": xyz}, "raw-zlib")
+    data = text.index(b"_", text.index(b">", text.index(b"<AppendedData"))) + 1
+    at = data + 4 * (3 + int(np.frombuffer(text, "<u4", 1, data)[0]))  # past Density's block header
+    path.write_bytes(text[:at] + b"\xff\xff" + text[at + 2:])
+    with pytest.raises(InputError, match=r"array 'Density': block 0 \(compressed bytes 0 to \d+\) does not "
+                                         r"decompress \(zlib: Error -3 while decompressing data"):
+        vts.read(str(path))
+    off = tmp_path / "bad.off"
+    off.write_text("5 2\n0 0 0 0.5\n1 0 0 1\n0 1 0 2\n0 0 1 3\n1 1 1 4\n0 1 2 3\n1 2 x 4\n")
+    with pytest.raises(InputError, match=r"tet \(v0 v1 v2 v3\) table: row 1 has a bad number 'x' \(value 29 of"):
+        load(off)
+
+
+def test_library_reasons_and_decoder_bugs(tmp_path, monkeypatch, data_dir):
+    """A library reader's exception is one line with the library's reason; an unforeseen exception from
+    vfray's own decoders is not dressed up as a corrupt file: it is a bug, and reaches the caller as it is."""
+    path = tmp_path / "m.vtu"
+    meshio.write_points_cells(path, np.eye(4, 3), [("tetra", [[0, 1, 2, 3]])])
+
+    def broken(*args, **kwargs):
+        raise KeyError("boom")
+
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    monkeypatch.setattr(meshio_reader, "convert", broken)
+    with pytest.raises(InputError, match=r"^meshio failed to read it \(KeyError: 'boom'\); the file may be corrupt "
+                                         r"\(VFRAY_DEBUG=1 shows the traceback\) \(.*m\.vtu\)$"):
+        load(path)
+    monkeypatch.setattr(plot3d, "structured_mesh", broken)
+    with pytest.raises(KeyError, match="boom"):
+        load(data_dir / "blunt_fin/bluntfinxyz.bin")
 
 
 def test_mesh_dataclass_from_loader(raw_meshes):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from ..errors import InputError, VfrayError
+from ..errors import InputError
 from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
 from .base import CONSTANT, Mesh, check_readable, choose_scalar, extension
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
@@ -22,17 +22,14 @@ FORMATS = {
 
 
 def load(path, *, q=None, mode=None, time_step=None) -> Mesh:
-    """Read a mesh file (see _load); an exception from inside a reader library becomes one InputError line."""
+    """Read a mesh file (see _load). vfray's own decoders (PLOT3D, .vts, SLAC, HAVS, the legacy .vtk check)
+    raise InputError naming the field, byte offset or count that is wrong; the library readers (meshio, VTK)
+    turn a library's exception into one InputError line with its reason (base.library_errors). Any other
+    exception is a bug in vfray and is not caught here."""
     try:
         return _load(path, q=q, mode=mode, time_step=time_step)
-    except VfrayError:
-        raise
     except MemoryError as exc:
         raise InputError("not enough memory to read it", os.fspath(path)) from exc
-    except Exception as exc:  # a reader's own bug or an input it did not foresee: say so, in one line
-        what = (str(exc).splitlines() or [""])[0][:200]
-        raise InputError(f"the reader failed ({type(exc).__name__}: {what}); the file may be corrupt "
-                         f"(VFRAY_DEBUG=1 shows the traceback)", os.fspath(path)) from exc
 
 
 def _load(path, *, q=None, mode=None, time_step=None) -> Mesh:

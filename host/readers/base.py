@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, MeshError
+from ..errors import InputError, MeshError, VfrayError
 from .cells import split_structured
 
 __all__ = ["Mesh", "CONSTANT", "extension", "check_readable", "read_bytes", "scalars_from", "structured_mesh",
-           "choose_scalar", "vector_spec", "vector_values"]
+           "choose_scalar", "vector_spec", "vector_values", "library_errors"]
 
 # --scalar constant: uniform density (1 everywhere), for a mesh whose shape and thickness is the picture.
 CONSTANT = "constant"
@@ -48,6 +49,29 @@ def check_readable(path: str) -> None:
         raise InputError("is a directory, not a mesh file", path)
     if not os.access(path, os.R_OK):
         raise InputError("file is not readable (permission denied)", path)
+
+
+@contextlib.contextmanager
+def library_errors(library: str, path: str):
+    """Inside, an exception from a library reader (meshio, VTK) that is not a VfrayError becomes one
+    InputError line carrying the library's own reason. vfray's own decoders raise InputError themselves and
+    run outside this, so anything else they raise is a bug that reaches the tests (tests/test_readers.py,
+    test_fuzz_plot3d)."""
+    try:
+        yield
+    except VfrayError:
+        raise
+    except MemoryError as exc:
+        raise InputError(f"not enough memory to read it with {library}", path) from exc
+    except Exception as exc:
+        raise InputError(f"{library} failed to read it ({reason(exc)}); the file may be corrupt "
+                         f"(VFRAY_DEBUG=1 shows the traceback)", path) from exc
+
+
+def reason(exc: BaseException) -> str:
+    """A library's exception as 'Type: first line' (at most 200 characters of it), for one-line messages."""
+    what = (str(exc).splitlines() or [""])[0][:200]
+    return f"{type(exc).__name__}: {what}" if what else type(exc).__name__
 
 
 def read_bytes(path: str) -> bytes:

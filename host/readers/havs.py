@@ -29,10 +29,26 @@ def read(path: str) -> Mesh:
     if len(tokens) < 2 + 4 * nv + 4 * nt:
         raise InputError(f"HAVS .off file is truncated: {nv} verts and {nt} tets need {2 + 4 * nv + 4 * nt} values, "
                          f"found {len(tokens)}", path)
-    try:
-        verts = np.array(tokens[2 : 2 + 4 * nv], dtype=np.float64).reshape(nv, 4)
-        tets = np.array(tokens[2 + 4 * nv : 2 + 4 * nv + 4 * nt], dtype=np.int64).reshape(nt, 4)
-    except ValueError as exc:
-        raise InputError(f"HAVS .off file has a bad number ({exc})", path) from exc
+    verts = _table(tokens, 2, nv, np.float64, "vertex (x y z s)", path)
+    tets = _table(tokens, 2 + 4 * nv, nt, np.int64, "tet (v0 v1 v2 v3)", path)
     info = {"format": "havs-off", "cells_in": {"tetra": nt}, "split": {}}
     return Mesh(np.ascontiguousarray(verts[:, :3]), tets, {"scalar": verts[:, 3].copy()}, path, info)
+
+
+def _table(tokens: list, start: int, rows: int, dtype, what: str, path: str) -> np.ndarray:
+    """ROWS x 4 numbers from token START on; a bad one is named by its row and value."""
+    words = tokens[start : start + 4 * rows]
+    try:
+        return np.array(words, dtype=dtype).reshape(rows, 4)
+    except (ValueError, OverflowError):
+        bad = next((i for i, w in enumerate(words) if not _parses(w, dtype)), 0)
+        raise InputError(f"HAVS .off {what} table: row {bad // 4} has a bad number {words[bad][:40]!r} "
+                         f"(value {start + bad + 1} of the file)", path) from None
+
+
+def _parses(word: str, dtype) -> bool:
+    try:
+        np.array([word], dtype=dtype)
+    except (ValueError, OverflowError):
+        return False
+    return True

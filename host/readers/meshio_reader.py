@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError, MeshError
-from .base import Mesh, cell_arrays_to_tets, scalars_from
+from .base import Mesh, cell_arrays_to_tets, library_errors, scalars_from
 from .volume import Cells, tetrahedralize
 
 # Other formats' higher-order cells that meshio names but VTK does not (Gmsh's tetra20, ...): corners only.
@@ -137,7 +137,13 @@ _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (p
 
 
 def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
-    """A file of one of meshio's formats (`ext` is in extensions()), its volume cells split into tets."""
+    """A file of one of meshio's formats (`ext` is in extensions()), its volume cells split into tets; what
+    meshio raises on a corrupt file is one InputError with meshio's reason."""
+    with library_errors("meshio", path):
+        return _read(path, ext, time_step)
+
+
+def _read(path: str, ext: str, time_step: int | None) -> Mesh:
     vtk_format = ext in (".vtk", ".vtu", ".e", ".exo", ".ex2")
     why = known_misread(path, ext)
     if why:

@@ -14,10 +14,11 @@ _PAD = 512
 
 
 def _header(raw: bytes, path: str, what: str, need, max_pad: int) -> tuple[str, tuple[int, int, int], str]:
-    """Byte order, dims and layout of a PLOT3D file,
-    chosen so that the dims fit the file size (plus < max_pad bytes)."""
+    """Byte order, dims and layout of a PLOT3D file, chosen so that the dims fit the file size (plus < max_pad
+    bytes). NEED(n) lists (layout, size in bytes, what it holds) for n points."""
     if len(raw) < 12:
-        raise InputError(f"PLOT3D {what} file is too short ({len(raw)} bytes) to hold its dimensions", path)
+        raise InputError(f"PLOT3D {what} file is too short ({len(raw)} bytes) to hold its dimensions "
+                         f"(ni nj nk: 3 int32 at byte 0, 12 bytes)", path)
     tried = []
     for order in (">", "<"):  # the README's files are big-endian; little-endian is accepted if it fits
         dims = tuple(int(d) for d in np.frombuffer(raw, f"{order}i4", 3))
@@ -26,30 +27,37 @@ def _header(raw: bytes, path: str, what: str, need, max_pad: int) -> tuple[str, 
             continue
         n = dims[0] * dims[1] * dims[2]  # Python ints: no overflow before the size check
         layouts = need(n)
-        for layout, size in layouts:
+        for layout, size, _ in layouts:
             if len(raw) == size:
                 return order, dims, layout
-        for layout, size in layouts:
+        for layout, size, _ in layouts:
             if size < len(raw) < size + max_pad:
                 return order, dims, layout
     dims = tried[0]
     if min(dims) <= 0:
-        raise InputError(f"PLOT3D {what} dimensions {dims} are not positive "
+        raise InputError(f"PLOT3D {what} dimensions ni nj nk (int32 at byte 0) are {dims}, not positive "
                          "(not a single-block big-endian PLOT3D file?)", path)
     n = dims[0] * dims[1] * dims[2]
-    sizes = " or ".join(f"{s:,}" for _, s in need(n))
+    sizes = " or ".join(f"{s:,} ({held})" for _, s, held in need(n))
     raise InputError(
-        f"PLOT3D {what} dimensions {dims} need {sizes} bytes but the file has {len(raw):,} "
+        f"PLOT3D {what} dimensions {dims} ({n:,} points) need {sizes} bytes but the file has {len(raw):,} "
         "(expected single block, float32, no record markers; truncated?)",
         path,
     )
 
 
+def _grid_layouts(n: int) -> list:
+    return [("plain", 12 + 12 * n, "dims, X Y Z float32"), ("iblank", 12 + 16 * n, "dims, X Y Z float32, IBLANK int32")]
+
+
+def _q_layouts(n: int) -> list:
+    return [("q", 28 + 20 * n, "dims, fsmach alpha re time, 5 float32 arrays")]
+
+
 def read(path: str, qpath: str | None) -> Mesh:
     """A grid file, plus density, velocity magnitude and stagnation energy from `qpath` when given."""
     raw = read_bytes(path)
-    layouts = lambda n: [("plain", 12 + 12 * n), ("iblank", 12 + 16 * n)]  # noqa: E731  (pitfall 4)
-    order, dims, layout = _header(raw, path, "grid", layouts, _PAD)
+    order, dims, layout = _header(raw, path, "grid", _grid_layouts, _PAD)  # IBLANK: README pitfall 4
     n = dims[0] * dims[1] * dims[2]
     xyz = np.frombuffer(raw, f"{order}f4", 3 * n, offset=12).reshape(3, n)
     with np.errstate(invalid="ignore"):   # a signalling NaN stays NaN: prepare() refuses it (nan_policy)
@@ -66,7 +74,7 @@ def read(path: str, qpath: str | None) -> Mesh:
         check_readable(qpath)
         qraw = read_bytes(qpath)
         # bluntfinq.bin has 484 trailing zero bytes (pitfall 5), so only a lower bound on the size.
-        qorder, qdims, _ = _header(qraw, qpath, "solution (q)", lambda m: [("q", 28 + 20 * m)], len(qraw))
+        qorder, qdims, _ = _header(qraw, qpath, "solution (q)", _q_layouts, len(qraw))
         if qdims != dims:
             raise InputError(f"q file dims {qdims} differ from the grid's {dims} ({path})", qpath)
         head = np.frombuffer(qraw, f"{qorder}f4", 4, offset=12).astype(float)

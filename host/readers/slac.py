@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from .base import Mesh, check_readable, read_bytes, scalars_from
+from .base import Mesh, check_readable, read_bytes, reason, scalars_from
 
 EXTENSIONS = (".ncdf", ".nc")
 
@@ -24,16 +24,19 @@ def _read_netcdf(path: str, what: str) -> dict:
         with scipy.io.netcdf_file(path, "r", mmap=False) as f:
             return {name: np.array(var.data, copy=True) for name, var in f.variables.items()}
     except Exception as exc:  # scipy raises many types (struct, ValueError, TypeError...) on corrupt headers
-        msg = str(exc).splitlines()[0][:200] if str(exc) else ""
-        raise InputError(f"corrupt NetCDF {what}: {type(exc).__name__}: {msg}", path) from exc
+        raise InputError(f"corrupt NetCDF {what}: scipy's NetCDF reader refuses it ({reason(exc)})", path) from exc
 
 
 def read(path: str, mode: str | None) -> Mesh:
     """The interior and exterior tet tables of a mesh file, plus the per-vertex fields of a mode file when given."""
     var = _read_netcdf(path, "mesh")
     coords = var.get("coords")
-    if coords is None or coords.ndim != 2 or coords.shape[1] != 3 or coords.dtype.kind not in "fi":
-        raise InputError("no coords(ncoords, 3) variable: not a SLAC mesh file", path)
+    if coords is None:
+        raise InputError(f"no coords(ncoords, 3) variable (it has {', '.join(var) or 'none'}): not a SLAC mesh "
+                         f"file", path)
+    if coords.ndim != 2 or coords.shape[1] != 3 or coords.dtype.kind not in "fi":
+        raise InputError(f"coords has shape {coords.shape} ({coords.dtype}), expected (ncoords, 3) numbers: not a "
+                         f"SLAC mesh file", path)
     tables = {k: v for k, v in var.items() if k in ("tetrahedron_interior", "tetrahedron_exterior")}
     if not tables:
         raise InputError("no tetrahedron_interior or tetrahedron_exterior table: not a SLAC mesh file", path)
@@ -67,6 +70,6 @@ def read(path: str, mode: str | None) -> Mesh:
         point_data, skipped = scalars_from(ordered, n, vectors=vectors)
         info["mode_source"] = mode
         for k in ("frequency", "qualityfactor"):
-            if k in mvar and mvar[k].ndim == 0:
+            if k in mvar and mvar[k].ndim == 0 and mvar[k].dtype.kind in "fiu":  # a char variable is no number
                 info[k] = float(mvar[k])
     return Mesh(coords.astype(np.float64), tets, point_data, path, info, vectors=vectors)

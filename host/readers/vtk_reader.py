@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from . import guard, legacy
-from .base import Mesh, cell_arrays_to_tets, scalars_from, structured_mesh
+from .base import Mesh, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
 from .volume import Cells, tetrahedralize
 
 LEGACY = (".vtk",)
@@ -61,10 +61,17 @@ def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
     the zlib decoder, a bad offset in a legacy file). So the reading runs in a forked child, where a crash
     is one InputError here; where fork is missing (Windows), in this process.
     """
-    if not hasattr(os, "fork"):
-        return _read(path, ext, time_step)
-    _import_vtk()  # here, once, not in every child (cached)
-    return guard.isolated(_read, path, ext, time_step)
+    # vfray's own checks run here, not in the child, so that a bug in them is not reported as VTK's failure;
+    # an Exodus file's claims are read through netCDF4, a library, in the child.
+    if ext not in EXODUS:
+        guard.check_claims(path, ext)
+    if ext in LEGACY:
+        legacy.check_complete(path)
+    with library_errors("VTK", path):
+        if not hasattr(os, "fork"):
+            return _read(path, ext, time_step)
+        _import_vtk()  # here, once, not in every child (cached)
+        return guard.isolated(_read, path, ext, time_step)
 
 
 @functools.cache
@@ -81,10 +88,8 @@ def _import_vtk() -> None:
 
 
 def _read(path: str, ext: str, time_step: int | None) -> Mesh:
-    guard.check_claims(path, ext)
-    if ext in LEGACY:
-        legacy.check_complete(path)
     if ext in EXODUS:
+        guard.check_claims(path, ext)
         data, notes, info = _read_exodus(path, time_step)
     else:
         if time_step is not None:

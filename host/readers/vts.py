@@ -56,7 +56,8 @@ class _Decoder:
 
     def _ints(self, data: bytes, count: int, name: str) -> list[int]:
         if len(data) < count * self.header.itemsize:
-            raise InputError(f"array {name!r}: truncated header", self.path)
+            raise InputError(f"array {name!r}: truncated block header: {count} {self.header.name} values need "
+                             f"{count * self.header.itemsize} bytes, {len(data)} present", self.path)
         return [int(x) for x in np.frombuffer(data, self.header, count)]
 
     def from_base64(self, text: bytes, nbytes: int, name: str) -> bytes:
@@ -89,7 +90,8 @@ class _Decoder:
     def _check_blocks(self, nblocks: int, nbytes: int, available: int, name: str) -> None:
         # Sizes first, so a corrupt header can neither allocate nor loop without bound.
         if nblocks < 0 or nblocks * self.header.itemsize > available or (nblocks == 0) != (nbytes == 0):
-            raise InputError(f"array {name!r}: corrupt compression header ({nblocks} blocks)", self.path)
+            raise InputError(f"array {name!r}: corrupt compression header ({nblocks:,} blocks for {nbytes:,} "
+                             f"bytes, {available:,} bytes of data present)", self.path)
 
     def _payload(self, header: list[int], body: bytes, nbytes: int, name: str) -> bytes:
         if not self.compressor:
@@ -100,7 +102,8 @@ class _Decoder:
         nblocks, block, last, csizes = header[0], header[1], header[2], header[3:]
         total = 0 if nblocks == 0 else (nblocks - 1) * block + (last if last else block)
         if total != nbytes or block <= 0:
-            raise InputError(f"array {name!r}: compressed blocks hold {total} bytes, expected {nbytes}", self.path)
+            raise InputError(f"array {name!r}: compressed blocks hold {total:,} bytes ({nblocks:,} of {block:,}, "
+                             f"the last {last:,}), expected {nbytes:,}", self.path)
         if sum(csizes) > len(body):
             raise InputError(f"array {name!r}: compressed data truncated ({len(body)} of {sum(csizes)} bytes)",
                              self.path)
@@ -114,7 +117,8 @@ class _Decoder:
                     d = lzma.LZMADecompressor()
                 chunk = d.decompress(body[pos : pos + csize], want + 1)  # bounded: no zip bombs
             except (zlib.error, lzma.LZMAError, ValueError, EOFError) as exc:
-                raise InputError(f"array {name!r}: block {b} does not decompress ({exc})", self.path) from exc
+                raise InputError(f"array {name!r}: block {b} (compressed bytes {pos:,} to {pos + csize:,}) does not "
+                                 f"decompress ({self.compressor}: {exc})", self.path) from exc
             if len(chunk) != want:
                 raise InputError(f"array {name!r}: block {b} decompresses to {len(chunk)} bytes, expected {want}",
                                  self.path)
@@ -172,7 +176,7 @@ def read(path: str) -> Mesh:
     except ValueError:
         ext = []
     if len(ext) != 6:
-        raise InputError(f"bad Extent {extent!r}", path)
+        raise InputError(f"bad Extent {extent[:80]!r}: expected 6 integers", path)
     dims = tuple(ext[2 * a + 1] - ext[2 * a] + 1 for a in range(3))
     if min(dims) <= 0:
         raise InputError(f"Extent {extent!r} gives non-positive dims {dims}", path)
@@ -212,7 +216,8 @@ def read(path: str) -> Mesh:
             elif fmt == "appended":
                 off = _int_attr(el, "offset", path)
                 if not 0 <= off < len(appended):
-                    raise InputError(f"array {name!r}: offset {off} outside the appended data", path)
+                    raise InputError(f"array {name!r}: offset {off:,} outside the appended data ({len(appended):,} "
+                                     f"bytes)", path)
                 if encoding == "base64":
                     nxt = next((o for o in offsets if o > off), len(appended))
                     data = decoder.from_base64(appended[off:nxt], count * dtype.itemsize, name)
