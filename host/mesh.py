@@ -229,8 +229,55 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         raise MeshError(f"empty mesh: no cells ({n:,} points)", src)
     if n == 0:
         raise MeshError(f"mesh has {m:,} cells but no points", src)
-    # Cell data (one value per tet, its cell's) renders piecewise constant, exactly; CELL_TO_POINT averages
-    # it to the points first (ParaView's Cell Data to Point Data), and it renders as point data.
+    name, values, cells = _scalar(mesh, scalar, tets, cell_to_point)
+    if n >= 2**31 or 4 * m >= 2**31:
+        raise MeshError(f"{n:,} points / {m:,} tets do not fit the device's int32 indices", src)
+    _check_indices(tets, n, src)
+    counts = {"tets_in": m, "dropped_nan": 0, "dropped_collapsed": 0, "welded": 0}
+    tets, cells, p32, v32 = _drop_nonfinite(points, values, tets, cells, name, prec, nan_policy, counts, src)
+    tets, cells = _drop_collapsed(points, p32, tets, cells, weld, counts, src)
+    used = np.zeros(n, bool)
+    used[tets.ravel()] = True
+    shift, pc32, flat, warnings = _orient(points, p32, tets, used, counts, prec)
+    nbr, nfaces = _adjacency_oriented(tets, n, flat, counts, src)
+    tets, p32, v32, pc32, positions = _drop_unused(tets, used, p32, v32, pc32, points, counts)
+
+    pts = np.empty((len(p32), 4), prec.dtype)
+    pts[:, :3] = p32
+    pts[:, 3] = v32
+    boundary = np.flatnonzero(nbr.ravel() < 0).astype(np.int32)
+    counts.update(points=len(pts), tets=len(tets), faces=int(nfaces), boundary_faces=len(boundary))
+    info = getattr(mesh, "info", {}) or {}
+    for k in ("format", "split", "cells_in", "linearised", "ignored", "iblank"):
+        if k in info:
+            counts[k] = info[k]
+    return TetMesh(
+        points=np.ascontiguousarray(pts),
+        tets=np.ascontiguousarray(tets, dtype=np.int32),
+        nbr=np.ascontiguousarray(nbr, dtype=np.int32),
+        boundary=boundary,
+        scalar_name=name,
+        scalar_range=((float(pts[:, 3].min()), float(pts[:, 3].max())) if cells is None
+                      else (float(cells.min()), float(cells.max()))),
+        bounds=np.array([points[used].min(axis=0), points[used].max(axis=0)], np.float64),
+        counts=counts,
+        source=src,
+        shift=shift,
+        centred=np.ascontiguousarray(pc32),
+        positions=np.ascontiguousarray(positions),
+        warnings=warnings,
+        precision=prec,
+        cell_scalar=None if cells is None else np.ascontiguousarray(cells, dtype=prec.dtype),
+        point_ids=np.flatnonzero(used),
+    )
+
+
+def _scalar(mesh: Mesh, scalar: str | None, tets: np.ndarray, cell_to_point: bool):
+    """0. (name, point values, cell values or None) of the array to render.
+
+    Cell data (one value per tet, its cell's) renders piecewise constant, exactly; CELL_TO_POINT averages
+    it to the points first (ParaView's Cell Data to Point Data), and it renders as point data."""
+    src, n, m = mesh.source, len(mesh.points), len(tets)
     cell_name, cells = choose_cell_scalar(mesh, scalar), None
     if cell_name is not None:
         cells = np.asarray(mesh.cell_data[cell_name], np.float64)
@@ -249,20 +296,24 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         name, values = choose_scalar(mesh, scalar, tets)
     if values.shape != (n,):
         raise MeshError(f"scalar '{name}' has shape {values.shape}, expected ({n},) for {n} points", src)
-    if n >= 2**31 or 4 * m >= 2**31:
-        raise MeshError(f"{n:,} points / {m:,} tets do not fit the device's int32 indices", src)
+    return name, values, cells
 
-    # 1. indices in range: the first bad cell, by index, is what the user needs to find.
+
+def _check_indices(tets: np.ndarray, n: int, src: str) -> None:
+    """1. indices in range: the first bad cell, by index, is what the user needs to find."""
     bad = ((tets < 0) | (tets >= n)).any(axis=1)
     if bad.any():
         cell = int(np.flatnonzero(bad)[0])
-        raise MeshError(
-            f"cell {cell} has vertex index out of range [0, {n}): {tets[cell].tolist()} ({int(bad.sum())} bad cells)",
-            src,
-        )
-    counts = {"tets_in": m, "dropped_nan": 0, "dropped_collapsed": 0, "welded": 0}
+        raise MeshError(f"cell {cell} has vertex index out of range [0, {n}): {tets[cell].tolist()} "
+                        f"({int(bad.sum())} bad cells)", src)
 
-    # 2. non-finite coordinates or scalar at points some cell uses.
+
+def _drop_nonfinite(points, values, tets, cells, name: str, prec: Precision, nan_policy: str, counts: dict,
+                    src: str):
+    """2. non-finite coordinates or scalar at points some cell uses (or a non-finite cell value): an error, or
+    with nan_policy 'drop' their cells dropped. (tets, cells, p32, v32): p32 and v32 are the points and
+    values in the precision's dtype (the names say float32, the default)."""
+    n = len(points)
     used = np.zeros(n, bool)
     used[tets.ravel()] = True
     with np.errstate(over="ignore", invalid="ignore"):  # overflow to inf is caught below: the device sees these
@@ -285,17 +336,18 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         if nan_policy == "error":
             first = int(np.flatnonzero(nonfinite)[0])
             where = "coordinates" if not np.isfinite(p32[first]).all() else f"scalar '{name}'"
-            raise MeshError(
-                f"{int(nonfinite.sum())} points have NaN/inf coordinates or scalar '{name}' (first: point {first}, "
-                f"{where}; nan_policy='drop' drops their cells)",
-                src,
-            )
+            raise MeshError(f"{int(nonfinite.sum())} points have NaN/inf coordinates or scalar '{name}' (first: "
+                            f"point {first}, {where}; nan_policy='drop' drops their cells)", src)
         keep = ~nonfinite[tets].any(axis=1)
         counts["dropped_nan"] += int(len(keep) - keep.sum())
         tets = tets[keep]
         cells = None if cells is None else cells[keep]
+    return tets, cells, p32, v32
 
-    # 3. optional welding of coincident points, then drop cells left with < 4 distinct ids.
+
+def _drop_collapsed(points, p32, tets, cells, weld: float | None, counts: dict, src: str):
+    """3. optional welding of coincident points, then drop cells left with < 4 distinct ids: (tets, cells)."""
+    n = len(points)
     if weld is not None:
         if not weld >= 0:
             raise ValueError(f"weld tolerance must be >= 0, not {weld!r}")
@@ -315,15 +367,17 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     if len(tets) == 0:
         raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)",
                         src)
+    return tets, cells
 
-    used = np.zeros(n, bool)
-    used[tets.ravel()] = True
 
-    # 4. orientation on the device's coordinates (README pitfall 6: the 5-tet split mixes signs):
-    # centred on the used points' bounding box in float64, then rounded to the precision (float32 unless
-    # double). Rounding first (as before issue 10) threw away the cells of a mesh far from the origin: at
-    # 1e4 sizes out, float32 keeps 1e-3 of a size. (pc32, not p32, is what the device holds; the names
-    # say float32, the default, but both are in prec.dtype.)
+def _orient(points, p32, tets, used, counts: dict, prec: Precision):
+    """4. orientation on the device's coordinates (README pitfall 6: the 5-tet split mixes signs), in place
+    on TETS: (shift, pc32, the zero-volume tets, precision warnings).
+
+    The positions are centred on the used points' bounding box in float64, then rounded to the precision
+    (float32 unless double): rounding first would throw away the cells of a mesh far from the origin (at
+    1e4 sizes out, float32 keeps 1e-3 of a size). pc32, not p32, is what the device holds."""
+    n = len(points)
     finite = np.isfinite(p32).all(axis=1)
     lo64, hi64 = points[used].min(axis=0), points[used].max(axis=0)
     shift = 0.5 * (lo64 + hi64)
@@ -345,57 +399,33 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
         zero |= (corners[:, a] == corners[:, b]).all(axis=1)
     counts["degenerate"] = int(zero.sum())
     warnings = _precision_warnings(points - shift, pc32, tets, used, counts, prec)
+    return shift, pc32, cand[zero], warnings
 
-    # 5. adjacency (before compaction, so error messages carry the file's own vertex ids).
+
+def _adjacency_oriented(tets, n: int, flat, counts: dict, src: str):
+    """5. adjacency (before compaction, so error messages carry the file's own vertex ids): (nbr, faces).
+
+    A zero-volume tet (FLAT) has no orientation of its own, but its boundary faces must face out of the
+    mesh: it is oriented (in place on TETS) so each face it shares with a proper tet winds opposite to
+    that tet's."""
     nbr, nfaces = adjacency(tets, n, src)
-    # A zero-volume tet has no orientation of its own, but its boundary faces must face out of
-    # the mesh: orient it so each face it shares with a proper tet winds opposite to that tet's.
-    flat = cand[zero]
     if flat.size:
         flip = _flat_tets_to_flip(tets, nbr, flat)
         if flip.size:
             tets[flip] = tets[flip][:, [0, 1, 3, 2]]
             nbr, nfaces = adjacency(tets, n, src)
         counts["degenerate_reoriented"] = int(flip.size)
+    return nbr, nfaces
 
-    # 6. drop unused points and renumber.
-    counts["unused_points"] = int(n - used.sum())
+
+def _drop_unused(tets, used, p32, v32, pc32, points, counts: dict):
+    """6. drop unused points and renumber: (tets, p32, v32, pc32, points)."""
+    counts["unused_points"] = int(len(used) - used.sum())
     if counts["unused_points"]:
         renum = np.cumsum(used) - 1
         tets = renum[tets]
         p32, v32, pc32, points = p32[used], v32[used], pc32[used], points[used]
-
-    pts = np.empty((len(p32), 4), prec.dtype)
-    pts[:, :3] = p32
-    pts[:, 3] = v32
-    flat = nbr.ravel()
-    boundary = np.flatnonzero(flat < 0).astype(np.int32)
-    counts.update(
-        points=len(pts), tets=len(tets), faces=int(nfaces), boundary_faces=len(boundary),
-    )  # fmt: skip
-    info = getattr(mesh, "info", {}) or {}
-    for k in ("format", "split", "cells_in", "linearised", "ignored", "iblank"):
-        if k in info:
-            counts[k] = info[k]
-    return TetMesh(
-        points=np.ascontiguousarray(pts),
-        tets=np.ascontiguousarray(tets, dtype=np.int32),
-        nbr=np.ascontiguousarray(nbr, dtype=np.int32),
-        boundary=boundary,
-        scalar_name=name,
-        scalar_range=((float(pts[:, 3].min()), float(pts[:, 3].max())) if cells is None
-                      else (float(cells.min()), float(cells.max()))),
-        bounds=np.array([lo64, hi64], np.float64),
-        counts=counts,
-        source=src,
-        shift=shift,
-        centred=np.ascontiguousarray(pc32),
-        positions=np.ascontiguousarray(points),
-        warnings=warnings,
-        precision=prec,
-        cell_scalar=None if cells is None else np.ascontiguousarray(cells, dtype=prec.dtype),
-        point_ids=np.flatnonzero(used),
-    )
+    return tets, p32, v32, pc32, points
 
 
 # Below this smallest edge (a fraction of the extent after centring), float32 positions no longer
