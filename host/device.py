@@ -49,6 +49,11 @@ def is_pocl(dev) -> bool:
     return "portable computing language" in plat or "pocl" in plat
 
 
+def is_intel_cpu(dev) -> bool:
+    """Whether DEV is Intel's OpenCL CPU runtime (its platform, `Intel(R) OpenCL`, and a CPU device)."""
+    return dev.platform.name.strip().lower() == runtimes.INTEL_PLATFORM and is_cpu(dev)
+
+
 def is_cpu(dev) -> bool:
     return bool(dev.type & _cl().device_type.CPU)
 

@@ -76,7 +76,7 @@ def is_wired_platform(plat) -> bool:
 PROBE_SOURCE = "__kernel void vfray_probe(__global float *a) { a[get_global_id(0)] = 1.0f; }"
 
 
-def _cpuinfo() -> dict:
+def cpuinfo() -> dict:
     """The first processor's fields of /proc/cpuinfo ({} where there is none)."""
     fields = {}
     try:
@@ -95,7 +95,7 @@ def cpu_signature() -> str:
     """The CPU's vendor, family, model, stepping and feature flags (/proc/cpuinfo), else platform's words: a
     device named "AMD EPYC" says nothing of its generation, so a probe cached on one CPU is not trusted on
     another."""
-    fields = _cpuinfo()
+    fields = cpuinfo()
     keep = ("vendor_id", "cpu family", "model", "stepping", "flags", "Features", "CPU implementer", "CPU part")
     text = "|".join(f"{k}={fields[k]}" for k in keep if k in fields)
     return text or f"{platform.machine()}|{platform.processor()}"
@@ -103,7 +103,7 @@ def cpu_signature() -> str:
 
 def cpu_words() -> str:
     """The CPU as a person reads it: model name, family and model (for the one-line error)."""
-    fields = _cpuinfo()
+    fields = cpuinfo()
     name = fields.get("model name") or platform.processor() or platform.machine()
     if "cpu family" in fields:
         return f"{name}, family {fields['cpu family']} model {fields.get('model', '?')}"

@@ -1,5 +1,6 @@
-"""Table 3's sequential baseline: the best configuration on one compute unit (device fission, else PoCL
-limited to one thread in a child process), each paired with a re-timing on the whole device."""
+"""Table 3's sequential baseline: the best configuration on one compute unit (device fission, else the CPU
+runtime limited to one thread in a child process: vfray.study.threads), each paired with a re-timing on the
+whole device."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from .. import datasets as registry
 from ..errors import DeviceError
 from ..output import _json_default
 from . import measuring
+from . import threads as thread_control
 from .measuring import Config, load_dataset
 from .pinned import pinned_tf
 from .results import Results
@@ -23,12 +25,11 @@ HONEST_CPU_UTIL = 1.3       # a 1-CU CPU run using more CPU-seconds per second t
 
 
 def _thread_ticks() -> dict | None:
-    """CPU clock ticks (user + system) of each thread of this process but the main one; None off Linux."""
+    """CPU clock ticks (user + system) of each thread of this process, the main one included (Intel's CPU
+    runtime runs work-groups on the thread that waits for them too); None off Linux."""
     out = {}
     try:
         for task in pathlib.Path("/proc/self/task").iterdir():
-            if int(task.name) == os.getpid():
-                continue
             fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
             out[task.name] = int(fields[11]) + int(fields[12])
     except (OSError, ValueError, IndexError):
@@ -40,7 +41,8 @@ def busy_threads(renderer, camera, tf, cfg: Config, min_ticks: int = 20, max_s: 
     """How many device threads really work while RENDERER renders (repeats until one has MIN_TICKS of CPU).
 
     A sub-device of one compute unit is sequential only if one thread does the kernels' work;
-    PoCL's pthread driver accepts the partition and still runs its whole thread pool.
+    PoCL's pthread driver accepts the partition and still runs its whole thread pool; on Intel's CPU runtime
+    a worker and the waiting main thread both do work for a 1-CU sub-device.
     None: not measurable (no /proc, or too little device work to tell)."""
     sched = cfg.create()
     renderer.warm_build(sched)
@@ -68,12 +70,12 @@ def best_label(results: Results, dataset: str, size: int, labels: list[str]) -> 
 
 
 def baseline_in_subprocess(job: dict, out: pathlib.Path) -> list[dict]:
-    """Run the 1-CU measurements in a child process with PoCL limited to one thread."""
+    """Run the 1-CU measurements in a child process with every known CPU runtime limited to one thread."""
     jobfile = out / f".baseline-{job['dataset']['key']}.json"
     recfile = out / f".baseline-{job['dataset']['key']}.jsonl"
     jobfile.write_text(json.dumps(job))
     recfile.unlink(missing_ok=True)
-    env = dict(os.environ, POCL_MAX_PTHREAD_COUNT="1")
+    env = dict(os.environ, **thread_control.thread_env(1))
     try:
         r = subprocess.run([sys.executable, "-m", "vfray", "compare", "--baseline-worker", str(jobfile),
                             "-o", str(recfile)],
@@ -84,7 +86,7 @@ def baseline_in_subprocess(job: dict, out: pathlib.Path) -> list[dict]:
         recfile.unlink(missing_ok=True)
     if r.returncode != 0 and not recs:
         tail = (r.stderr or "").strip().splitlines()[-1:] or ["no message"]
-        raise DeviceError(f"the one-thread baseline process failed: {tail[0]}", "POCL_MAX_PTHREAD_COUNT=1")
+        raise DeviceError(f"the one-thread baseline process failed: {tail[0]}", job["method"])
     return recs
 
 
@@ -98,6 +100,12 @@ def baseline_worker(jobfile: str, recfile: str) -> int:
     ds = registry.Dataset(**dict(dj, view=registry.view_from_dict(dj["view"])))
     mesh, _ = load_dataset(ds, {"mesh": ds.mesh, "q": ds.q, "mode": ds.mode})
     dev = open_device(job["device"])
+    if dev.compute_units > 1:
+        # Intel's runtime limited to one thread still reports every core: a 1-CU sub-device says what runs
+        try:
+            dev = open_device(job["device"], sub_units=1)
+        except DeviceError:
+            pass
     renderer = Pipeline(mesh, dev)
     tf = pinned_tf(mesh)
     size, sched, params = job["runs"][-1]
@@ -140,12 +148,14 @@ class Baselines:
         if method in (None, "fission"):
             method = self.mode = self._fission(ds, mesh, tf, runs)
         if method == "subprocess":
-            self.show(ds.key, runs[0][0], "1 CU (POCL_MAX_PTHREAD_COUNT=1, child process)")
+            method = thread_control.thread_method(self.device.device, 1)
+            self.show(ds.key, runs[0][0], f"1 CU ({method}, child process)")
             job = {"dataset": {**dataclasses.asdict(ds), **self.paths[ds.key]}, "device": self.args.device,
+                   "method": method,
                    "repeat": self.args.repeat, "runs": [(s, c.scheduler, c.options) for s, c in runs]}
             job["dataset"]["view"] = dataclasses.asdict(ds.view)
             for rec in baseline_in_subprocess(job, self.out):
-                rec = {"dataset": ds.key, "units": "1", "baseline_method": "POCL_MAX_PTHREAD_COUNT=1", **rec}
+                rec = {"dataset": ds.key, "units": "1", "baseline_method": method, **rec}
                 res.add(self._paired(ds, mesh, tf, rec))
                 self.progress.step()
         elif method == "unavailable":
@@ -209,9 +219,10 @@ class Baselines:
         return "fission"
 
     def _fallback(self) -> str:
-        method = "subprocess" if self.device.is_pocl else "unavailable"
-        self.results.meta["baseline_method"] = ("POCL_MAX_PTHREAD_COUNT=1 (PoCL in a child process)"
-                                                if method == "subprocess"
-                                                else "unavailable: no honest 1-CU run on this device")
+        known = thread_control.thread_var(self.device.device)
+        method = "subprocess" if known else "unavailable"
+        self.results.meta["baseline_method"] = (
+            f"{thread_control.thread_method(self.device.device, 1)} in a child process" if known
+            else "unavailable: no honest 1-CU run on this device")
         self.results.save()
         return method
