@@ -1,12 +1,12 @@
 """`scripts/scaling`: 1 and 2 MPI ranks, image and data mode, on the paper's datasets, with the study's view and TF.
 
 Each case is one `mpiexec -n N vfray render … --distribute MODE --repeat R --stats` run (R timed frames after a
-warm-up, medians), PoCL limited to one thread per rank (POCL_MAX_PTHREAD_COUNT=1) so that 2 ranks on 2 cores
-compare with 1 rank honestly. The camera is the dataset's own view (vfray.datasets, the harness's default, or
---view paper-z) given to the command line as --eye/--center/--up/--ortho; the TF is vfray.study.pinned's,
-written once per dataset as JSON. Writes OUT/scaling.json (every case's raw stats and the load around it),
-OUT/table.md, and with --model OUT/model.md (vfray.study.scaling_model). `--model` alone remakes the tables
-and the model from OUT/scaling.json, measuring nothing.
+warm-up, medians), the CPU runtime limited to one thread per rank with its own variable (vfray.study.threads) so
+that 2 ranks on 2 cores compare with 1 rank honestly. The camera is the dataset's own view (vfray.datasets, the
+harness's default, or --view paper-z) given to the command line as --eye/--center/--up/--ortho; the TF is
+vfray.study.pinned's, written once per dataset as JSON. Writes OUT/scaling.json (every case's raw stats and the
+load around it), OUT/table.md, and with --model OUT/model.md (vfray.study.scaling_model). `--model` alone
+remakes the tables and the model from OUT/scaling.json, measuring nothing.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from .. import datasets as registry
 from ..errors import UsageError
 from ..output import atomic_path, write_json
 from .pinned import pinned_tf
+from .threads import thread_env, thread_method
 
 DATASETS = ("blunt_fin", "lox_post", "combustor")
 KEEP = ("device", "scheduler", "width", "height", "rays", "segments", "cell_steps", "visible_faces",
@@ -65,7 +66,7 @@ def run_case(mpiexec: str, sc: dict, mode: str, ranks: int, repeat: int, threads
         cmd = [mpiexec, "-n", str(ranks), sys.executable, "-m", "vfray", "render", *sc["args"],
                "--distribute", mode, "--repeat", str(repeat), "--stats", str(stats), "--quiet",
                "-o", str(pathlib.Path(tmp) / "frame.exr")]
-        env = {**os.environ, "POCL_MAX_PTHREAD_COUNT": str(threads)}
+        env = {**os.environ, **thread_env(threads)}
         before, t0 = loadavg(), time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
         wall, after = time.perf_counter() - t0, loadavg()
@@ -110,8 +111,9 @@ def table(doc: dict) -> str:
     dev = sorted({r["device"] for r in rows})
     lines = [f"Measured {doc['date']} on {', '.join(dev)}, vfray `{doc['commit']}`, {doc['size']}², "
              f"view `{doc['view']}` (each dataset's own unless paper-z), the study's pinned TF, "
-             f"medians of --repeat {doc['repeat']} after a warm-up, POCL_MAX_PTHREAD_COUNT={doc['threads']} "
-             f"per rank. Speedup and efficiency: against the 1-rank frame (image mode: `--distribute data` "
+             f"medians of --repeat {doc['repeat']} after a warm-up, "
+             f"{doc.get('thread_method') or 'POCL_MAX_PTHREAD_COUNT=' + str(doc['threads'])} per rank. "
+             f"Speedup and efficiency: against the 1-rank frame (image mode: `--distribute data` "
              f"refuses one rank, and one rank is one process's render). Load: 1-minute load average "
              f"before → after the case "
              f"(series: {doc['load_series'][0][0]:.2f} → {doc['load_series'][1][0]:.2f}).", "",
@@ -124,6 +126,13 @@ def table(doc: dict) -> str:
                      f"{r['rays_per_s'] / 1e3:.0f} K | {r['steps_per_s'] / 1e6:.2f} M | {r['segments_per_ray']:.3f} | "
                      f"{r['step_imbalance']:.2f} | {r['load'][0]:.2f} → {r['load'][1]:.2f} |")
     return "\n".join(lines) + "\n"
+
+
+def rank_method(threads: int) -> str:
+    """How the ranks' device (`vfray render`'s default, opened here the same way) is limited to THREADS."""
+    from ..device import find_device
+
+    return thread_method(find_device(), threads)
 
 
 def write_text(path: pathlib.Path, text: str) -> None:
@@ -148,7 +157,7 @@ def parse_args(argv=None):
     p.add_argument("--ranks", default="1,2")
     p.add_argument("--modes", default="image,data")
     p.add_argument("--repeat", type=int, default=5)
-    p.add_argument("--threads", type=int, default=1, help="POCL_MAX_PTHREAD_COUNT per rank")
+    p.add_argument("--threads", type=int, default=1, help="CPU runtime threads per rank")
     p.add_argument("--view", default="default", choices=sorted(registry.VIEWS))
     p.add_argument("--mpiexec", default=os.environ.get("VFRAY_MPIEXEC") or shutil.which(
         "mpiexec", path=os.path.dirname(sys.executable)) or shutil.which("mpiexec"))
@@ -185,7 +194,8 @@ def main(argv=None) -> int:
                     cases.append(c)
         series.append(loadavg())
         doc = {"date": time.strftime("%Y-%m-%d"), "commit": _commit(), "size": a.size, "view": a.view,
-               "repeat": a.repeat, "threads": a.threads, "mpiexec": a.mpiexec, "load_series": series,
+               "repeat": a.repeat, "threads": a.threads,
+               "thread_method": rank_method(a.threads), "mpiexec": a.mpiexec, "load_series": series,
                "scenes": [{k: v for k, v in s.items() if k != "args"} | {"args": s["args"]} for s in scenes],
                "cases": cases}
         write_json(raw, doc)
