@@ -21,11 +21,12 @@ from .errors import (  # noqa: F401
     UsageError,
     VfrayError,
 )
+from .options import RenderOptions  # noqa: F401
 from .orbit import orbit  # noqa: F401
 from .tf import TransferFunction  # noqa: F401
 from .version import __version__  # noqa: F401
 
-__all__ = ["Camera", "Image", "Mesh", "Renderer", "TransferFunction", "datasets", "load", "orbit", "render",
-           "render_to_file",
+__all__ = ["Camera", "Image", "Mesh", "RenderOptions", "Renderer", "TransferFunction", "datasets", "load", "orbit",
+           "render", "render_to_file",
            "BuildError", "CameraError", "DeviceError", "InputError", "MeshError", "OutputError",
            "TransferFunctionError", "UsageError", "VfrayError", "__version__"]

@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import argparse
+import re
 
 from .errors import UsageError
 
+# A negative number in any notation Python writes (-2e-05, -1.5E+300): argparse's own pattern takes only
+# -12 and -1.5, so `--eye 1 -2e-05 3` would read -2e-05 as a flag.
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
 
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
+
     def error(self, message):  # one line, exit status 2
         raise UsageError(message, self.prog)
 

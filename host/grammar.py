@@ -30,8 +30,9 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--nan-policy", choices=("error", "drop"), default="error",
                    help="NaN/inf in points or scalars: refuse (default) or drop the cells touching them")
     g = p.add_argument_group("Transfer function")
-    g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]}, or a '
-                   "ParaView colormap preset (FILE.json#NAME picks one; --range and --unit-distance apply)")
+    g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]} in a '
+                   "file or inline (an argument starting with '{'), or a ParaView colormap preset (FILE.json#NAME "
+                   "picks one; --range and --unit-distance apply)")
     g.add_argument("--cmap", metavar="NAME", help="a matplotlib colormap over the range (at most 32 knots), "
                    "instead of --tf (default with --range/--opacity/--unit-distance: viridis)")
     g.add_argument("--range", nargs=2, type=float, metavar=("LO", "HI"), help="the colormap's and opacity's range "

@@ -170,17 +170,17 @@ class RenderOptions:
             elif f.name == "aov":
                 out += [flag, ",".join(value)]
             elif kw.get("nargs"):
-                out += [flag, *(_number(v) for v in value)]
+                out += [flag, *(float_text(v) for v in value)]
             else:
-                out += [flag, _number(value) if isinstance(value, float) else str(value)]
+                out += [flag, float_text(value) if isinstance(value, float) else str(value)]
         params = all_params()
         for name, value in self.params:
             p = params[name][0][1]
-            out += [p.flag, _number(value) if isinstance(value, float) else str(value)]
+            out += [p.flag, float_text(value) if isinstance(value, float) else str(value)]
         return out
 
 
-def _number(x) -> str:
+def float_text(x) -> str:
     """X as the shortest text that parses back to the same float (bitwise: json's repr)."""
     return json.dumps(float(x))
 

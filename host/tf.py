@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -151,10 +152,19 @@ def from_dict(data, where: str = "transfer function") -> TransferFunction:
 
 def load(path, mesh=None, *, range=None, unit_distance=None) -> TransferFunction:
     """A JSON file: vfray's {"color", "extinction"} as it is, or a ParaView preset (`FILE#NAME` picks one)
-    over MESH with RANGE and UNIT_DISTANCE (TransferFunction.from_paraview)."""
+    over MESH with RANGE and UNIT_DISTANCE (TransferFunction.from_paraview); or the JSON itself, inline (a
+    string that starts with `{`: what vfray.scene writes)."""
     from . import paraview
 
-    data, where, name = paraview.read(path)
+    if isinstance(path, str) and path.lstrip().startswith("{"):
+        where, name = "--tf (inline JSON)", None
+        try:
+            data = json.loads(path)
+        except json.JSONDecodeError as exc:
+            raise TransferFunctionError(f"transfer function is not valid JSON: {exc.msg} at column {exc.colno}",
+                                        where) from None
+    else:
+        data, where, name = paraview.read(path)
     if paraview.is_preset(data):
         return TransferFunction(*paraview.load(data, mesh, range=range, unit_distance=unit_distance, name=name,
                                                where=where))
