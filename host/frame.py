@@ -167,6 +167,20 @@ class Frame:
     def upload(self, label: str, buf, host, **kw):
         return self.launcher.upload(label, buf, host, **kw)
 
+    def wait(self, label: str) -> None:
+        """Until every launch of LABEL has run (with progress when that takes long)."""
+        from .progress import wait_events
+
+        wait_events(label, self.launcher.events.get(label, []))
+
+    def launches(self, label: str) -> int:
+        """How many launches of LABEL this band made."""
+        return int(self.launcher.counts[label])
+
+    def busy_seconds(self, label: str) -> float:
+        """The device time of LABEL's launches so far (their profiling events; waits for them)."""
+        return sum((e.profile.end - e.profile.start) * 1e-9 for e in self.launcher.events.get(label, []))
+
     def buffer(self, nbytes: int, host=None):
         return self.pool.buffer(nbytes, host)
 

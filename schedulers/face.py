@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from vfray import kernels
-from vfray.progress import wait_events
 
 from .base import Param, SchedulerBase, Work, register
 
@@ -46,6 +45,6 @@ class FaceScheduler(SchedulerBase):
             frame.launch("traverse", kern, -(-m // group) * group, group, frame.cam_buf, *frame.mesh.args(),
                          *frame.tf.args(), frame.visible_buf, frame.bbox_buf, np.int32(start), np.int32(m),
                          *frame.frags.args(), work_pix, work_steps, frame.stats_buf, *self.cache_args(frame, group))
-        wait_events("traverse", frame.launcher.events["traverse"])
+        frame.wait("traverse")
         return Work("work-item (one visible face)", self.read_work(frame, work_steps, nv),
-                    self.read_work(frame, work_pix, nv), frame.launcher.counts["traverse"])
+                    self.read_work(frame, work_pix, nv), frame.launches("traverse"))

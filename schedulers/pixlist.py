@@ -153,7 +153,7 @@ class PixListScheduler(SchedulerBase):
             ev.wait()
         bar.close()
         wall = time.perf_counter() - t_wall
-        busy = sum((e.profile.end - e.profile.start) * 1e-9 for e in frame.launcher.events.get("traverse", []))
+        busy = frame.busy_seconds("traverse")
         work = np.concatenate(work_host) if work_host else np.zeros(0, np.int32)
         exposed = max(0.0, wall - busy)
         hidden = min(host_s, max(0.0, host_s - exposed))

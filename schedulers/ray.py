@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from vfray import kernels
-from vfray.progress import wait_events
 
 from .base import Param, SchedulerBase, Work, register
 
@@ -84,7 +83,7 @@ class RayScheduler(SchedulerBase):
                      frame.frags.pix_count, frame.face_count_buf, off_buf, pairs_buf)
         for start in range(0, n, batch):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)
-        wait_events("traverse", frame.launcher.events["traverse"])
+        frame.wait("traverse")
         work = self.read_work(frame, work_buf, n)
-        return Work("work-item (one ray)", work, np.ones(n, np.int32), frame.launcher.counts["traverse"],
+        return Work("work-item (one ray)", work, np.ones(n, np.int32), frame.launches("traverse"),
                     {"packet": packet_width(self, frame.traits)})

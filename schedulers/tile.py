@@ -7,7 +7,6 @@ import numpy as np
 from vfray import kernels
 from vfray.camera import project_pixels
 from vfray.mesh import FACE_VERTS
-from vfray.progress import wait_events
 
 from .base import Param, SchedulerBase, Work, register
 
@@ -107,8 +106,8 @@ class TileScheduler(SchedulerBase):
             frame.launch("traverse", kern, m * group, group, frame.cam_buf, *frame.mesh.args(), *frame.tf.args(),
                          frame.visible_buf, frame.bbox_buf, faces_buf, start_buf, np.int32(s0), *frame.frags.args(),
                          work_pix, work_steps, frame.stats_buf, *self.cache_args(frame))
-        wait_events("traverse", frame.launcher.events["traverse"])
+        frame.wait("traverse")
         # work is written per (set, work-item): sum per group
         pix = self.read_work(frame, work_pix, ns * group).reshape(-1, group).sum(axis=1)
         steps = self.read_work(frame, work_steps, ns * group).reshape(-1, group).sum(axis=1)
-        return Work(unit, steps, pix, frame.launcher.counts["traverse"], {"tiles": R, "sets": ns})
+        return Work(unit, steps, pix, frame.launches("traverse"), {"tiles": R, "sets": ns})

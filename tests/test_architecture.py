@@ -182,8 +182,12 @@ def describe_cycle(cycle, mods, where, root):
 RENDERER_USE = re.compile(r"\bframe\s*\.\s*renderer\b|getattr\(\s*frame\s*,\s*['\"]renderer['\"]")
 
 
-def renderer_uses(folder):
-    """['path:line: text'] of every use of `frame.renderer` in any text file under FOLDER."""
+# A scheduler's launch bookkeeping goes through the Frame (frame.wait, frame.launches, frame.busy_seconds).
+LAUNCHER_USE = re.compile(r"\bframe\s*\.\s*launcher\b")
+
+
+def renderer_uses(folder, pattern=RENDERER_USE):
+    """['path:line: text'] of every use of `frame.renderer` (or PATTERN) in any text file under FOLDER."""
     folder = pathlib.Path(folder)
     out = []
     for path in sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
@@ -192,7 +196,7 @@ def renderer_uses(folder):
         except UnicodeDecodeError:
             continue
         for n, line in enumerate(text.splitlines(), 1):
-            if RENDERER_USE.search(line):
+            if pattern.search(line):
                 out.append(f"{path.relative_to(folder.parent).as_posix()}:{n}: {line.strip()}")
     return out
 
@@ -370,6 +374,12 @@ def test_no_private_renderer_calls_from_outside():
     assert not calls, "Renderer internals called from outside vfray.api (use its public calls): " + "; ".join(calls)
 
 
+def test_schedulers_keep_launch_books_through_the_frame():
+    uses = renderer_uses(REPO / "schedulers", LAUNCHER_USE)
+    assert not uses, ("schedulers read the launcher's events or counts (use frame.wait, frame.launches, "
+                      "frame.busy_seconds): " + "; ".join(uses))
+
+
 def test_every_kernel_file_turns_fp_contract_off():
     assert list((REPO / "cl").glob("*.h")) and list((REPO / "cl").glob("*.cl"))
     bad = missing_fp_contract(REPO / "cl")
@@ -473,6 +483,14 @@ def test_renderer_use_checker(tmp_path):
                                      "schedulers/bad.py:2: r = frame.renderer",
                                      "schedulers/bad.py:3: q = frame . renderer.queue",
                                      "schedulers/sneaky.py:2: return getattr(frame, 'renderer')"]
+
+
+def test_launcher_use_checker(tmp_path):
+    folder = _write(tmp_path, {
+        "schedulers/ok.py": "def trace(self, frame):\n    frame.wait('traverse')\n    return frame.launches('x')\n",
+        "schedulers/bad.py": "def trace(self, frame):\n    return frame.launcher.counts['traverse']\n",
+    }) / "schedulers"
+    assert renderer_uses(folder, LAUNCHER_USE) == ["schedulers/bad.py:2: return frame.launcher.counts['traverse']"]
 
 
 def test_coordinator_checker(tmp_path):
