@@ -35,7 +35,7 @@ from .mesh import TetMesh, prepare
 from .options import RenderOptions
 from .parallel import FrameArgs
 from .readers import CONSTANT, choose_scalar
-from .readers import Mesh as RawMesh
+from .readers import MeshData as RawMesh
 from .readers import load as read_mesh
 from .readers.base import cell_to_point as cell_to_point_values
 from .readers.base import choose_cell_scalar
@@ -299,8 +299,8 @@ class Renderer:
                          bool(opts.aov), surface=surface, options=opts)
 
     def _surface(self, opts: RenderOptions):
-        """The opaque surface of a frame (geometry.Surface or None): SURFACE (files, arrays, trimesh objects)
-        and, with WALLS or WALLS_WHERE, the mesh's walls (vfray.surface), in SURFACE_COLOR; kept while the
+        """The opaque surface of a frame (surfaces.Surface or None): SURFACE (files, arrays, trimesh objects)
+        and, with WALLS or WALLS_WHERE, the mesh's walls (vfray.walls), in SURFACE_COLOR; kept while the
         same options come back, so that a Renderer's frames upload it once."""
         key = (repr(opts.surface), opts.surface_color, opts.walls, opts.walls_where)
         if getattr(self, "_surface_key", None) != key:
@@ -433,17 +433,17 @@ def render_to_file(path, mesh, camera: Camera | None = None, tf=None, *, device=
 
 
 def surface_from(mesh, precision, opts: RenderOptions):
-    """The opaque surface (geometry.Surface or None) of OPTS' surface, surface_color, walls and walls_where;
+    """The opaque surface (surfaces.Surface or None) of OPTS' surface, surface_color, walls and walls_where;
     walls need MESH, the vfray.Mesh (its point arrays), prepared in PRECISION."""
-    from . import geometry
+    from . import surfaces
 
-    color = geometry.DEFAULT_COLOR if opts.surface_color is None else tuple(opts.surface_color)
-    parts = [geometry.as_surface(opts.surface, color)] if opts.surface is not None else []
+    color = surfaces.DEFAULT_COLOR if opts.surface_color is None else tuple(opts.surface_color)
+    parts = [surfaces.as_surface(opts.surface, color)] if opts.surface is not None else []
     if opts.walls or opts.walls_where is not None:
-        from . import surface as walls
+        from . import walls
 
         if mesh is None:
             raise UsageError("walls need the vfray.Mesh (its point arrays), not a prepared TetMesh")
         w = walls.surface_for(mesh, walls=True, where=opts.walls_where, precision=precision)
-        parts.append(geometry.Surface(w.vertices, w.triangles, color, (w.rule,)))
-    return geometry.Surface.join(parts, color) if parts else None
+        parts.append(surfaces.Surface(w.vertices, w.triangles, color, (w.rule,)))
+    return surfaces.Surface.join(parts, color) if parts else None

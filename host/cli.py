@@ -42,23 +42,23 @@ def cmd_info(args) -> int:
 
 
 def cmd_surface(args) -> int:
-    """`vfray surface`: surface.surface_for's triangles written by surface.export, and one line saying what."""
-    from . import api, output, surface
+    """`vfray surface`: walls.surface_for's triangles written by walls.export, and one line saying what."""
+    from . import api, output, walls
     from .errors import MeshError
     from .readers import CONSTANT, load
 
-    surface.file_type(args.output)   # an unknown suffix, a bad expression or folder fails before the mesh is read
+    walls.file_type(args.output)   # an unknown suffix, a bad expression or folder fails before the mesh is read
     if args.walls_where is not None:
-        surface.parse_where(args.walls_where)
+        walls.parse_where(args.walls_where)
     output.check_writable(args.output)
     raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
     mesh = api.Mesh(raw, args.scalar or CONSTANT, weld=args.weld, nan_policy=args.nan_policy)
-    s = surface.surface_for(mesh, args.walls, args.walls_where, precision=args.precision)
+    s = walls.surface_for(mesh, args.walls, args.walls_where, precision=args.precision)
     if not len(s.triangles):
         raise MeshError(f"no boundary face is on the walls ({s.rule.removeprefix('walls: ')}): nothing written",
                         args.mesh)
-    surface.export(args.output, s.vertices, s.triangles)
-    c = surface.closure(s.vertices, s.triangles)
+    walls.export(args.output, s.vertices, s.triangles)
+    c = walls.closure(s.vertices, s.triangles)
     shape = "closed" if c["closed"] else f"open ({c['open_edges']:,} open edges)"
     print(f"{args.output}: {c['faces']:,} faces, {c['vertices']:,} vertices, {shape}; {s.rule}")
     return 0
@@ -197,27 +197,27 @@ def cmd_render(args) -> int:
     _check_camera_args(args)
     from .parallel import mpi
 
-    c = mpi.world()   # under mpiexec: every call of the Renderer is collective; rank 0 writes
-    if args.distribute == "data" and c is None:
+    comm = mpi.world()   # under mpiexec: every call of the Renderer is collective; rank 0 writes
+    if args.distribute == "data" and comm is None:
         raise UsageError("--distribute data splits the mesh over MPI ranks: run it under mpiexec -n N")
-    root = c is None or c.rank == 0
+    root = comm is None or comm.rank == 0
     attrs = {"vfray_mesh": str(args.mesh)}
-    if c is not None:
-        attrs["vfray_ranks"] = str(c.size)
+    if comm is not None:
+        attrs["vfray_ranks"] = str(comm.size)
         if args.distribute == "data":
             attrs["vfray_distribute"] = "data"
-    with mpi.failing(c):   # one line from rank 0 for a failure on any rank, and the whole job ends
+    with mpi.failing(comm):   # one line from rank 0 for a failure on any rank, and the whole job ends
         if not root:
             args.quiet = progress.QUIET = True
         if args.distribute == "data" and not root:   # rank 0 alone reads the mesh and sends each rank its part
             from .device import open_devices
 
-            renderer = api.Renderer(None, open_devices(args.device), max_steps=args.max_steps, comm=c,
+            renderer = api.Renderer(None, open_devices(args.device), max_steps=args.max_steps, comm=comm,
                                     distribute="data", mpi_timeout=args.mpi_timeout)
             camera = tf = None
         else:
             with contextlib.redirect_stderr(io.StringIO()) if not root else contextlib.nullcontext():
-                device, _, tet, tf, renderer, timings = load_scene(args, c)   # rank 0 says what there is to say
+                device, _, tet, tf, renderer, timings = load_scene(args, comm)   # rank 0 says what there is to say
             camera = camera_from_args(args, tet)
         stats = renderer.render_to_file(out, camera, tf, preview=args.png, repeat=args.repeat, attributes=attrs,
                                         options=opts)
@@ -265,22 +265,23 @@ def cmd_orbit(args) -> int:
             check(kind, getattr(args, kind), args.fps, folder=args.output)
     from .parallel import mpi
 
-    c = mpi.world()
-    with mpi.failing(c):   # under mpiexec every rank holds the scene (vfray.parallel.mpi.orbit_runner)
-        if c is not None and c.rank > 0:
+    comm = mpi.world()
+    with mpi.failing(comm):   # under mpiexec every rank holds the scene (vfray.parallel.mpi.orbit_runner)
+        worker = comm is not None and comm.rank > 0
+        if worker:
             args.quiet = progress.QUIET = True
-        with contextlib.redirect_stderr(io.StringIO()) if c is not None and c.rank > 0 else contextlib.nullcontext():
-            _, _, tet, tf, renderer, _ = load_scene(args, c)   # rank 0 says what there is to say
+        with contextlib.redirect_stderr(io.StringIO()) if worker else contextlib.nullcontext():
+            _, _, tet, tf, renderer, _ = load_scene(args, comm)   # rank 0 says what there is to say
         camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
         if args.zoom is not None:
             camera = camera.zoom(args.zoom)
-        if c is not None and c.rank > 0:
+        if comm is not None and comm.rank > 0:
             from .orbit import Orbit
 
-            mpi.orbit_serve(c, Orbit(renderer, args.output, args.frames, camera, tf, elevation=args.elevation,
+            mpi.orbit_serve(comm, Orbit(renderer, args.output, args.frames, camera, tf, elevation=args.elevation,
                                      azimuth=args.azimuth, options=opts))
             return 0
-        runner = mpi.orbit_runner(c, args.mpi_timeout) if c is not None else None
+        runner = mpi.orbit_runner(comm, args.mpi_timeout) if comm is not None else None
         result = orbit(renderer, args.output, args.frames, camera=camera, tf=tf, elevation=args.elevation,
                        azimuth=args.azimuth, gif=args.gif, mp4=args.mp4, fps=args.fps, restart=args.restart,
                        options=opts, runner=runner, log=lambda line: _log(args, f"vfray: {line}"))

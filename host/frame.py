@@ -82,12 +82,12 @@ class DeviceMesh:
 class TFTable:
     """The merged breakpoint table of the transfer function (the kernels' VF_TF_ARGS)."""
 
-    s: object   # K float breakpoints
-    v: object   # K float4 (r, g, b, tau)
-    k: int
+    breaks: object   # K float breakpoints
+    values: object   # K float4 (r, g, b, tau)
+    count: int       # K
 
     def args(self) -> tuple:
-        return (self.s, self.v, np.int32(self.k))
+        return (self.breaks, self.values, np.int32(self.count))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,16 +97,16 @@ class Fragments:
     pix_count: object
     pix_off: object
     pix_fill: object
-    c: object   # float4 colour, alpha
-    z: object   # entry depth
-    k: object   # visible (external) face, an index into the bface table (depth ties)
-    n: int      # fragments in the frame
+    color: object   # float4 colour, alpha
+    depth: object   # entry depth
+    face: object    # visible (external) face, an index into the bface table (depth ties)
+    count: int      # fragments in the frame
     steps: object = None   # each fragment's cell steps (VF_AOV: the `steps` AOV), else None
     surf_t: object = None  # each pixel's first surface hit, the rays' far end (VF_SURFACE), else None
 
     def args(self, surface: bool = True) -> tuple:
         """VF_FRAG_ARGS (SURFACE False: without the surface's depths, as the compositing takes them)."""
-        base = (self.pix_count, self.pix_off, self.pix_fill, self.c, self.z, self.k)
+        base = (self.pix_count, self.pix_off, self.pix_fill, self.color, self.depth, self.face)
         base += () if self.steps is None else (self.steps,)
         return base + ((self.surf_t,) if surface and self.surf_t is not None else ())
 

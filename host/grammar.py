@@ -50,7 +50,7 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_surface_arguments(p: argparse.ArgumentParser) -> None:
-    """Opaque surfaces drawn in the volume (vfray.geometry): render and orbit."""
+    """Opaque surfaces drawn in the volume (vfray.surfaces): render and orbit."""
     g = p.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
     options.add_arguments(g, "surface")   # --surface, --surface-color, --walls, --walls-where
 

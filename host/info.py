@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import layout, surface
+from . import layout, walls
 from . import precision as precisions
 
 
@@ -37,7 +37,7 @@ def describe(path, *, q=None, mode=None, scalar=None, time_step=None, weld=None,
         "cell_vectors": {k: int(v.shape[1]) for k, v in raw.cell_vectors.items()},
         "device_mesh_bytes": layout.device_mesh_bytes(c["points"], c["tets"], c["boundary_faces"], prec.real_bytes,
                                                       cell_data=tm.cell_scalar is not None),
-        "boundary": surface.check(tm),
+        "boundary": walls.check(tm),
         "notes": notes(raw), "warnings": [*raw.info.get("warnings", []), *tm.warnings],
     }
 
@@ -62,7 +62,7 @@ def _n(d: dict) -> str:
 
 
 def _boundary(b: dict) -> str:
-    """The boundary line: closed and wound as surface.closure() found, its volume against the tets'."""
+    """The boundary line: closed and wound as walls.closure() found, its volume against the tets'."""
     closed = "closed" if b["closed"] else (f"not closed ({b['open_edges']:,} open edges, {b['nonmanifold_edges']:,} "
                                            "on more than two faces)")
     wound = ("consistently wound" if b["consistent"] else

@@ -1,5 +1,5 @@
-"""Validate a raw Mesh and build the device layout: (x,y,z,s) points in the kernels' precision, oriented int32 tets,
-face adjacency."""
+"""Validate a reader's MeshData and build the device layout: (x,y,z,s) points in the kernels' precision,
+oriented int32 tets, face adjacency."""
 
 from __future__ import annotations
 
@@ -8,14 +8,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .deprecated import module_getattr
 from .errors import MeshError
 from .precision import SINGLE, Precision
 from .precision import get as get_precision
-from .readers import Mesh, choose_scalar, load
+from .readers import MeshData, choose_scalar, load
 from .readers.base import cell_to_point as average_to_points
 from .readers.base import choose_cell_scalar
 
-__all__ = ["FACE_VERTS", "Mesh", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
+__all__ = ["FACE_VERTS", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
 
 # Face i is opposite vertex i; listed counter-clockwise seen from outside for a positive tet.
 FACE_VERTS = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
@@ -198,7 +199,7 @@ def _flat_tets_to_flip(tets: np.ndarray, nbr: np.ndarray, flat: np.ndarray) -> n
     return flat[votes < 0]
 
 
-def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None, nan_policy: str = "error",
+def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = None, nan_policy: str = "error",
             precision: str | Precision | None = None, cell_to_point: bool = False) -> TetMesh:
     """Validate `mesh`, orient its tets and build adjacency. Errors name the file and the first offending cell or point.
 
@@ -272,7 +273,7 @@ def prepare(mesh: Mesh, scalar: str | None = None, *, weld: float | None = None,
     )
 
 
-def _scalar(mesh: Mesh, scalar: str | None, tets: np.ndarray, cell_to_point: bool):
+def _scalar(mesh: MeshData, scalar: str | None, tets: np.ndarray, cell_to_point: bool):
     """0. (name, point values, cell values or None) of the array to render.
 
     Cell data (one value per tet, its cell's) renders piecewise constant, exactly; CELL_TO_POINT averages
@@ -485,7 +486,7 @@ def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) ->
     points = np.asarray(points, np.float64)
     scalar = np.asarray(scalar, np.float64)
     source = prepare_kwargs.pop("source", "<arrays>")
-    mesh = Mesh(points, np.asarray(tets), {name: scalar}, source, {"format": "arrays"})
+    mesh = MeshData(points, np.asarray(tets), {name: scalar}, source, {"format": "arrays"})
     return prepare(mesh, name, **prepare_kwargs)
 
 
@@ -494,3 +495,6 @@ def load_tet_mesh(path, *, q=None, mode=None, scalar=None, weld=None, nan_policy
     """load() then prepare(): the one call the command line and the benchmarks use."""
     return prepare(load(os.fspath(path), q=q, mode=mode), scalar, weld=weld, nan_policy=nan_policy,
                    precision=precision)
+
+
+__getattr__ = module_getattr("vfray.mesh", {"Mesh": ("vfray.readers.MeshData", MeshData)})

@@ -135,7 +135,7 @@ class Pipeline:
         self.defines = {**packed.defines(), **self.precision.defines(), **cell, **(defines or {})}
         self.pool = BufferPool(device)
         self.aov = False   # set by plan(): whether the frame's programs keep what its AOVs need
-        self.surface = None   # a geometry.DeviceSurface while frames draw opaque surfaces (set_surface)
+        self.surface = None   # a surfaces.DeviceSurface while frames draw opaque surfaces (set_surface)
 
     def on_queue(self, device: Device) -> Pipeline:
         """This pipeline on DEVICE, another queue of its context (a SPEC named twice): the mesh uploaded once."""
@@ -144,8 +144,8 @@ class Pipeline:
         return other
 
     def set_surface(self, surface) -> None:
-        """Draw SURFACE (a geometry.Surface, or None) in the frames that follow; uploaded once per surface."""
-        from .geometry import DeviceSurface
+        """Draw SURFACE (a surfaces.Surface, or None) in the frames that follow; uploaded once per surface."""
+        from .surfaces import DeviceSurface
 
         self.surface = DeviceSurface.of(surface, self, self.surface)
 
@@ -203,7 +203,8 @@ class Pipeline:
         cam_host = self.camera_struct(camera)
         cam_buf = self.pool.buffer(cam_host.nbytes, cam_host)
         bs, bv = tf.breakpoints(self.precision.dtype)
-        tf_table = TFTable(s=self.pool.buffer(bs.nbytes, bs), v=self.pool.buffer(bv.nbytes, bv), k=len(bs))
+        tf_table = TFTable(breaks=self.pool.buffer(bs.nbytes, bs), values=self.pool.buffer(bv.nbytes, bv),
+                           count=len(bs))
         stats_buf = self.pool.buffer(4 * stats.NSTATS, np.zeros(stats.NSTATS, np.int32))
         mesh = self.projection(launcher, camera, cam_buf)
         visible, vis_buf = self.visible_faces(launcher, cam_buf)
@@ -441,16 +442,16 @@ class Pipeline:
         launcher.fill("scan", pix_fill_buf, np.int32(0), 4 * npix)
         nf = max(n_frags, 1)
         frags = Fragments(pix_count=pix_count_buf, pix_off=pix_off_buf, pix_fill=pix_fill_buf,
-                          c=pool.pooled("frag_c", self.precision.vec4_bytes * nf),
-                          z=pool.pooled("frag_z", self.precision.real_bytes * nf),
-                          k=pool.pooled("frag_k", 4 * nf), n=n_frags,
+                          color=pool.pooled("frag_c", self.precision.vec4_bytes * nf),
+                          depth=pool.pooled("frag_z", self.precision.real_bytes * nf),
+                          face=pool.pooled("frag_k", 4 * nf), count=n_frags,
                           steps=pool.pooled("frag_n", 4 * nf) if self.aov else None)
         self.queue.finish()
         return _Scan(bbox, bbox_buf, face_count, face_count_buf, int(totals[1]), int(totals[2]), n_frags, frags)
 
     def traversal(self, frame: Frame, scheduler) -> tuple[Work, dict]:
         """The scheduler casts every ray of every visible set (seed Algorithm 1) and writes its fragments."""
-        work = scheduler.trace(frame) if frame.frags.n else Work.empty()
+        work = scheduler.trace(frame) if frame.frags.count else Work.empty()
         sched_stats = scheduler.statistics(work, frame)
         self.queue.finish()
         return work, sched_stats

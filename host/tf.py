@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from .deprecated import renamed
 from .errors import TransferFunctionError, UsageError
 
 # Cool-to-warm (Moreland 2009) colour map, sampled at 5 points.
@@ -174,8 +175,8 @@ def load(path, mesh=None, *, range=None, unit_distance=None) -> TransferFunction
     return from_dict(data, where)
 
 
-def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
-    """The default until December 2026 (the study keeps its own copy: vfray.study.pinned), for tests that
+def cool_warm_percentiles(scalar_range, length_scale: float, values=None) -> TransferFunction:
+    """The command line's default until December 2026 (the study keeps its own copy: vfray.study.pinned), for tests that
     want a TF with a body and bright tails: cool-to-warm colour over the 1st-99th percentile of VALUES (the
     mesh's scalars; the range when not given), and an extinction that rises with the percentile
     rank, so the rare high values glow through a faint body; optical depth about 6 across the
@@ -193,6 +194,9 @@ def default(scalar_range, length_scale: float, values=None) -> TransferFunction:
     tau_max = 6.0 / max(length_scale, 1e-30)
     ext = np.column_stack([q, tau_max * np.array([0.0, 0.01, 0.03, 0.08, 0.2, 0.6, 1.0])])
     return TransferFunction(color, ext)
+
+
+default = renamed("vfray.tf.default", "vfray.tf.cool_warm_percentiles", cool_warm_percentiles)
 
 
 def default_for(mesh) -> TransferFunction:

@@ -119,7 +119,7 @@ class PixListScheduler(SchedulerBase):
         pending, pending_n, k = [], 0, 0
         gen = host_visible_sets(frame.cam_struct, face_vertices(frame), frame.bbox, frame.face_count)
         host_s += time.perf_counter() - t_wall
-        bar = Progress("traverse (pixLists)", -(-frame.frags.n // t), enabled=False if progress.QUIET else None)
+        bar = Progress("traverse (pixLists)", -(-frame.frags.count // t), enabled=False if progress.QUIET else None)
         done = False
         while not done or pending_n:
             h0 = time.perf_counter()

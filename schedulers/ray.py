@@ -69,7 +69,7 @@ class RayScheduler(SchedulerBase):
 
     def trace(self, frame) -> Work:
         nv = len(frame.visible)
-        n = frame.frags.n
+        n = frame.frags.count
         group = self.params["group"] or frame.device.preferred_group_size()
         batch = max(group, (self.params["batch"] or (1 << 20)) // group * group)
         face_off = np.zeros(nv, np.int32)

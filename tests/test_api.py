@@ -160,3 +160,21 @@ def test_vector_component_renders_as_that_array(dev):
     a = vfray.render(vfray.load(m, scalar="velocity:1"), _camera(), device=dev)
     b = vfray.render(vfray.Mesh.from_arrays(pts, tets, vel[:, 1]), _camera(), device=dev)
     assert a.rgba.any() and np.array_equal(a.rgba, b.rgba)
+
+
+@pytest.mark.parametrize("code, old, new", [
+    ("import vfray.surface", "vfray.surface", "vfray.walls"),
+    ("import vfray.geometry", "vfray.geometry", "vfray.surfaces"),
+    ("from vfray.mesh import Mesh", "vfray.mesh.Mesh", "vfray.readers.MeshData"),
+    ("from vfray.readers import Mesh", "vfray.readers.Mesh", "vfray.readers.MeshData"),
+    ("import vfray.tf; vfray.tf.default((0, 1), 1.0)", "vfray.tf.default", "vfray.tf.cool_warm_percentiles"),
+])
+def test_moved_names_warn_and_still_work(code, old, new):
+    """Public names that moved keep working for one release, with a DeprecationWarning naming the new place."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", code], capture_output=True, text=True)
+    assert r.returncode != 0 and f"{old} is now {new}" in r.stderr, r.stderr
+    r = subprocess.run([sys.executable, "-W", "ignore::DeprecationWarning", "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -26,7 +26,7 @@ def dataset(request, data_dir):
     mesh = load_tet_mesh(str(data_dir / path), scalar=scalar, **kw)
     lo, hi = mesh.bounds
     # extinction scaled to the thinnest extent, so the views below are neither empty nor opaque
-    tf = tfmod.default(mesh.scalar_range, 2.0 * float(np.min(hi - lo)), mesh.points[:, 3])
+    tf = tfmod.cool_warm_percentiles(mesh.scalar_range, 2.0 * float(np.min(hi - lo)), mesh.points[:, 3])
     return request.param, mesh, tf
 
 

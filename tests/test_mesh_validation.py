@@ -5,7 +5,8 @@ import pytest
 from scipy.spatial import ConvexHull, Delaunay
 
 from vfray.errors import MeshError
-from vfray.mesh import FACE_VERTS, Mesh, TetMesh, adjacency, from_arrays, prepare, signed_volumes6
+from vfray.mesh import FACE_VERTS, TetMesh, adjacency, from_arrays, prepare, signed_volumes6
+from vfray.readers import MeshData
 
 # Two positive tets glued on face (1,2,3), and a fifth point for tests that need one more.
 PTS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], float)
@@ -14,7 +15,7 @@ VALS = np.arange(5, dtype=float)
 
 
 def mesh(points=PTS, tets=TETS, values=VALS, source="test.vtu", **data):
-    return Mesh(np.asarray(points, float), np.asarray(tets), {"s": np.asarray(values, float), **data}, source, {})
+    return MeshData(np.asarray(points, float), np.asarray(tets), {"s": np.asarray(values, float), **data}, source, {})
 
 
 def dets(tm: TetMesh):
@@ -188,7 +189,7 @@ def test_scalar_choice():
     with pytest.raises(MeshError, match=r"unknown scalar 'pressure'; available: s, Density, speed \(test\.vtu\)"):
         prepare(m, "pressure")
     with pytest.raises(MeshError, match="no point data"):
-        prepare(Mesh(PTS, TETS, {}, "grid.bin", {}))
+        prepare(MeshData(PTS, TETS, {}, "grid.bin", {}))
 
 
 def test_shapes_are_checked():

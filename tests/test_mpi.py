@@ -3,6 +3,7 @@ every kind of failure ends the job non-zero, with one line from rank 0 and no ou
 
 import json
 import os
+import pathlib
 import re
 import shutil
 import subprocess
@@ -195,9 +196,11 @@ img = r.render(cam)
 stats = r.render_to_file(out, cam, repeat=1)
 if c.rank == 0:
     np.save(out + ".npy", img.rgba)
-    print("rank0", type(img).__name__, stats["rays"], len(stats["devices"]))
+    said = f"rank0 {type(img).__name__} {stats['rays']} {len(stats['devices'])}"
 else:
-    print(f"rank{c.rank}", img, stats)
+    said = f"rank{c.rank} {img} {stats}"
+with open(f"{out}.rank{c.rank}.txt", "w") as f:   # one file a rank: their standard outputs interleave
+    f.write(said)
 """
 
 
@@ -212,10 +215,10 @@ def test_python_api_under_mpiexec(mode, tunnels, tmp_path, device_spec, dev):
     r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, str(script), str(tunnels), device_spec, mode, str(out)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    lines = sorted(r.stdout.split("\n"))
+    said = [pathlib.Path(f"{out}.rank{k}.txt").read_text() for k in range(2)]
     mesh = vfray.load(tunnels)
     one = vfray.render(mesh, vfray.Camera.view(mesh, "iso", 40, 32), device=dev)
-    assert [x for x in lines if x] == [f"rank0 Image {one.stats['rays']} 2", "rank1 None None"], r.stdout
+    assert said == [f"rank0 Image {one.stats['rays']} 2", "rank1 None None"], said
     for got in (np.load(str(out) + ".npy"), read_exr(out)):
         diff = np.abs(got - one.rgba).max()
         assert diff == 0 if mode == "image" else diff < 1e-5, diff

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from vfray.errors import InputError, MeshError
 from vfray.mesh import FACE_VERTS, load_tet_mesh, prepare
-from vfray.readers import Mesh, load, meshio_reader, plot3d, vtk_reader, vts
+from vfray.readers import MeshData, load, meshio_reader, plot3d, vtk_reader, vts
 from vfray.readers.base import reason
 
 MODE = "omega3p.l0.m0000.1.3138186e+09.mod"
@@ -611,7 +611,7 @@ def test_library_reasons_and_decoder_bugs(tmp_path, monkeypatch, data_dir):
 
 def test_mesh_dataclass_from_loader(raw_meshes):
     m = raw_meshes["combustor"]
-    assert isinstance(m, Mesh) and m.points.dtype == np.float64 and m.tets.dtype == np.int64
+    assert isinstance(m, MeshData) and m.points.dtype == np.float64 and m.tets.dtype == np.int64
     assert m.info["format"] == "plot3d" and m.source.endswith("combxyz.bin")
 
 

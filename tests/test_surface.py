@@ -1,4 +1,4 @@
-"""The boundary and wall surfaces (vfray.surface): winding, closure and volume on grids whose answer is known, the
+"""The boundary and wall surfaces (vfray.walls): winding, closure and volume on grids whose answer is known, the
 no-slip walls of the PLOT3D datasets, `vfray surface` end to end and the boundary line of `vfray info`."""
 
 import json
@@ -9,11 +9,11 @@ import pytest
 import trimesh
 
 import meshgen
-from vfray import api, datasets, surface
+from vfray import api, datasets, walls
 from vfray.cli import main
 from vfray.errors import MeshError, OutputError, UsageError
 from vfray.mesh import from_arrays
-from vfray.readers import Mesh as RawMesh
+from vfray.readers import MeshData as RawMesh
 
 # The no-slip wall faces of the PLOT3D datasets, measured (the issue: about 4.8K, 11.1K and 4.9K): the fin with
 # its plate, the post with its base, the combustor's walls. Their speed is exactly 0 there, so 0 and 1e-3 of the
@@ -38,12 +38,12 @@ def test_unit_cube_boundary_is_closed_outward_and_encloses_one(n):
     box's surface, wound outward, closed, consistently, enclosing 1 (the tets' sum) to 1e-12."""
     pts, tets = meshgen.grid_mesh(n, n, n)
     tm = _tm(pts, tets)
-    v, t = surface.boundary(tm)
+    v, t = walls.boundary(tm)
     assert t.shape == (12 * n * n, 3) and t.dtype == np.int64 and v.dtype == np.float64
     assert len(v) == (n + 1) ** 3 - (n - 1) ** 3 and np.array_equal(np.unique(t), np.arange(len(v)))
     assert _normals_point_away(v, t, np.full(3, 0.5)).all()
     assert np.isin(v, (0.0, 1.0)).any(axis=1).all()   # only points of the box's faces
-    c = surface.check(tm)
+    c = walls.check(tm)
     assert c["closed"] and c["consistent"] and c["open_edges"] == c["nonmanifold_edges"] == c["misoriented_edges"] == 0
     assert abs(c["volume"] - 1) < 1e-12 and abs(c["tets_volume"] - 1) < 1e-12 and c["rel_diff"] < 1e-12
     assert c["edges"] == 3 * c["faces"] // 2   # a closed triangle surface: each edge on two of them
@@ -52,9 +52,9 @@ def test_unit_cube_boundary_is_closed_outward_and_encloses_one(n):
 def test_boundary_is_in_world_coordinates_far_from_the_origin():
     """Vertices are the float64 positions as read, not the device's centred (float32) ones."""
     pts, tets = meshgen.grid_mesh(2, 2, 2, lo=(1e4, -3.0, 7.0), hi=(1e4 + 0.5, -2.0, 7.25))
-    v, t = surface.boundary(_tm(pts, tets))
+    v, t = walls.boundary(_tm(pts, tets))
     assert np.array_equal(np.unique(v[:, 0]), np.array([1e4, 1e4 + 0.25, 1e4 + 0.5]))
-    c = surface.check(_tm(pts, tets))
+    c = walls.check(_tm(pts, tets))
     assert c["closed"] and c["consistent"] and abs(c["volume"] - 0.125) < 1e-12
 
 
@@ -67,7 +67,7 @@ def test_holes_and_cavities_keep_the_boundary_closed(keep, volume):
     """Non-convex meshes: the boundary, the hole's or cavity's walls included, is closed and wound consistently,
     and the divergence theorem gives the tets' volume (a cavity's faces wind into it: out of the mesh)."""
     pts, tets = meshgen.grid_cells_mesh(keep)
-    c = surface.check(_tm(pts, tets))
+    c = walls.check(_tm(pts, tets))
     assert c["closed"] and c["consistent"]
     assert abs(c["volume"] - volume) < 1e-12 and abs(c["tets_volume"] - volume) < 1e-12
 
@@ -76,22 +76,22 @@ def test_cubes_meeting_at_an_edge_are_not_closed():
     """Two cubes that share only an edge: that edge is on four boundary faces (no 2-manifold), still wound each
     way as often, and the volume is still the tets'."""
     pts, tets = meshgen.grid_cells_mesh(np.array([[[True], [False]], [[False], [True]]]))
-    c = surface.check(_tm(pts, tets))
+    c = walls.check(_tm(pts, tets))
     assert not c["closed"] and c["nonmanifold_edges"] == 1 and c["open_edges"] == 0 and c["consistent"]
     assert abs(c["volume"] - 0.5) < 1e-12 and abs(c["tets_volume"] - 0.5) < 1e-12
 
 
 def test_closure_finds_open_and_flipped_triangle_sets():
     pts, tets = meshgen.single_tet()
-    v, t = surface.boundary(_tm(pts, tets))
-    whole = surface.closure(v, t)
+    v, t = walls.boundary(_tm(pts, tets))
+    whole = walls.closure(v, t)
     assert whole["closed"] and whole["consistent"] and whole["faces"] == 4 and whole["edges"] == 6
     assert abs(whole["volume"] - abs(np.linalg.det(pts[1:] - pts[0])) / 6) < 1e-15
-    opened = surface.closure(v, t[1:])
+    opened = walls.closure(v, t[1:])
     assert not opened["closed"] and opened["open_edges"] == 3 and opened["consistent"]
-    flipped = surface.closure(v, np.vstack([t[:1, ::-1], t[1:]]))
+    flipped = walls.closure(v, np.vstack([t[:1, ::-1], t[1:]]))
     assert flipped["closed"] and not flipped["consistent"] and flipped["misoriented_edges"] == 3
-    assert not surface.closure(v, t[:0])["closed"]
+    assert not walls.closure(v, t[:0])["closed"]
 
 
 def test_walls_where_reaches_the_right_points_past_dropped_ones():
@@ -102,14 +102,14 @@ def test_walls_where_reaches_the_right_points_past_dropped_ones():
     raw = RawMesh(pts, tets + 1, {"f": pts[:, 0], "g": pts[:, 1]}, "<cube>", {})
     mesh = api.Mesh(raw, "g")
     assert mesh.prepared().point_ids[0] == 1
-    v, t = surface.walls(mesh, "f<=0")
+    v, t = walls.walls(mesh, "f<=0")
     assert len(t) == 18 and (v[:, 0] == 0).all() and len(v) == 16
     p = v[t]
     assert (np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])[:, 0] < 0).all()
     # 'f<1': the x = 0 face and, on each of the four side faces, the 12 triangles without a corner at x = 1
     for expr, faces in (("F >= 1", 18), ("f<1", 66), ("f>0", 66), ("f==0.5", 0), ("g<=-1", 0)):
-        assert len(surface.walls(mesh, expr)[1]) == faces, expr
-    s = surface.surface_for(mesh, where="f<=0")
+        assert len(walls.walls(mesh, expr)[1]) == faces, expr
+    s = walls.surface_for(mesh, where="f<=0")
     assert np.array_equal(s.vertices, mesh.prepared().positions[s.point_ids]) and s.rule == "walls: f <= 0"
     assert np.array_equal(np.sort(s.half_faces), s.half_faces) and np.isin(s.half_faces, mesh.prepared().boundary).all()
 
@@ -119,37 +119,37 @@ def test_walls_of_a_velocity_vector():
     pts, tets = meshgen.grid_mesh(2, 2, 2)
     vel = np.stack([pts[:, 2], 0 * pts[:, 2], 2 * pts[:, 2]], axis=1)
     mesh = api.Mesh(RawMesh(pts, tets, {}, "<cube>", {}, vectors={"Velocity": vel}), "constant")
-    v, t = surface.walls(mesh)
+    v, t = walls.walls(mesh)
     assert len(t) == 8 and (v[:, 2] == 0).all()
-    assert surface.surface_for(mesh, walls=True).rule.startswith("walls: |Velocity| <= 1e-06 * 2.23607")
-    assert len(surface.walls(mesh, "velocity:z>=2")[1]) == 8
-    assert len(surface.surface_for(mesh).triangles) == 48
+    assert walls.surface_for(mesh, walls=True).rule.startswith("walls: |Velocity| <= 1e-06 * 2.23607")
+    assert len(walls.walls(mesh, "velocity:z>=2")[1]) == 8
+    assert len(walls.surface_for(mesh).triangles) == 48
 
 
 @pytest.mark.parametrize("expr", ["density", "<=1", "density<=abc", "density<=nan", "a<=1<=2", "a=1", "a!=1",
                                   "a=<1", ""])
 def test_bad_where_is_a_usage_error(expr):
     with pytest.raises(UsageError, match="is not ARRAY<=VALUE") as e:
-        surface.parse_where(expr)
+        walls.parse_where(expr)
     assert "\n" not in str(e.value)
 
 
 def test_parse_where():
-    assert surface.parse_where(" Density >= -1e3 ") == ("Density", ">=", -1000.0)
-    assert surface.parse_where("velocity:0<0.5") == ("velocity:0", "<", 0.5)
-    assert surface.parse_where("flag==1") == ("flag", "==", 1.0)
+    assert walls.parse_where(" Density >= -1e3 ") == ("Density", ">=", -1000.0)
+    assert walls.parse_where("velocity:0<0.5") == ("velocity:0", "<", 0.5)
+    assert walls.parse_where("flag==1") == ("flag", "==", 1.0)
 
 
 def test_walls_without_velocity_say_to_use_where():
     pts, tets = meshgen.grid_mesh(1, 1, 1)
     mesh = api.Mesh.from_arrays(pts, tets, pts[:, 0], name="temperature")
     with pytest.raises(MeshError, match="only temperature: choose the wall points with --walls-where") as e:
-        surface.walls(mesh)
+        walls.walls(mesh)
     assert "\n" not in str(e.value)
     with pytest.raises(MeshError, match=r"unknown point array 'speed'; available: temperature"):
-        surface.walls(mesh, "speed<=0")
+        walls.walls(mesh, "speed<=0")
     with pytest.raises(UsageError, match="vfray.Mesh"):
-        surface.surface_for(mesh.prepared(), walls=True)
+        walls.surface_for(mesh.prepared(), walls=True)
 
 
 @pytest.fixture(scope="module")
@@ -165,12 +165,12 @@ def test_plot3d_walls(plot3d, name):
     and 8 boundary edges wound one way on both sides."""
     mesh = plot3d[name]
     tm = mesh.prepared(warn=False)
-    s = surface.surface_for(mesh, walls=True)
+    s = walls.surface_for(mesh, walls=True)
     assert len(s.triangles) == WALL_FACES[name]
     speed = mesh.raw.point_data["velocity_magnitude"]
     assert (speed[tm.point_ids[s.point_ids]] <= 1e-6 * speed[tm.point_ids].max()).all()
     assert (speed[tm.point_ids[s.point_ids]] == 0).all()
-    c = surface.check(tm)
+    c = walls.check(tm)
     assert c["closed"] and c["faces"] == len(tm.boundary)
     if name == "combustor":
         assert not c["consistent"] and c["misoriented_edges"] == 8
@@ -181,8 +181,8 @@ def test_plot3d_walls(plot3d, name):
 def test_surface_export_refuses_an_unknown_suffix(tmp_path):
     pts, tets = meshgen.grid_mesh(1, 1, 1)
     with pytest.raises(OutputError, match=r"\.ply, \.stl, \.obj, \.off, \.glb"):
-        surface.export(tmp_path / "x.gltf", *surface.boundary(_tm(pts, tets)))
-    surface.export(tmp_path / "x.GLB", *surface.boundary(_tm(pts, tets)))
+        walls.export(tmp_path / "x.gltf", *walls.boundary(_tm(pts, tets)))
+    walls.export(tmp_path / "x.GLB", *walls.boundary(_tm(pts, tets)))
     assert trimesh.load(tmp_path / "x.GLB", force="mesh", process=False).faces.shape == (12, 3)
 
 

@@ -42,7 +42,7 @@ def launched() -> bool:
     return any(int(os.environ.get(k, "1") or 1) > 1 for k in _SIZE_ENV)
 
 
-def comm():
+def world_comm():
     try:
         from mpi4py import MPI
     except ImportError:
@@ -55,18 +55,18 @@ def world():
     (mpi4py is imported only in the first case)."""
     if not launched():
         return None
-    c = comm()
-    return c if c.size > 1 else None
+    comm = world_comm()
+    return comm if comm.size > 1 else None
 
 
 @contextlib.contextmanager
-def failing(c):
-    """Under C (None: one process), an exception inside ends the whole job with one line from rank 0 (fail)."""
+def failing(comm):
+    """Under COMM (None: one process), an exception inside ends the whole job with one line from rank 0 (fail)."""
     try:
         yield
     except BaseException as exc:
-        if c is not None:
-            fail(c, exc)
+        if comm is not None:
+            fail(comm, exc)
         raise
 
 
@@ -75,21 +75,21 @@ class RankFailed(VfrayError):
     the way out before the job is aborted)."""
 
 
-def fail(c, exc: BaseException) -> None:
+def fail(comm, exc: BaseException) -> None:
     """End the job for EXC on this rank: rank 0 prints `vfray: rank K: …` (its own, or what a rank sent) and
     aborts every rank; another rank sends its line to rank 0 and waits to be aborted."""
-    if isinstance(exc, RankFailed) and c.rank == 0:
-        _abort(c, f"vfray: {exc.args[0]}")
+    if isinstance(exc, RankFailed) and comm.rank == 0:
+        _abort(comm, f"vfray: {exc.args[0]}")
     line = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VfrayError) else str(exc)
     line = line.splitlines()[0] if line else type(exc).__name__
-    if c.rank == 0:
-        _abort(c, f"vfray: rank 0: {line}", getattr(exc, "exit_code", 1))
-    c.send(line, dest=0, tag=ERROR)
+    if comm.rank == 0:
+        _abort(comm, f"vfray: rank 0: {line}", getattr(exc, "exit_code", 1))
+    comm.send(line, dest=0, tag=ERROR)
     time.sleep(TIMEOUT)   # rank 0 aborts the job on receiving it; should it be gone, end anyway
     os._exit(1)
 
 
-def receive(c, tag: int, timeout: float, expect=()):
+def receive(comm, tag: int, timeout: float, expect=()):
     """(source, message) of the next message of TAG, polled so that a rank's failure or silence ends the job:
     a rank's ERROR raises RankFailed with its line; nothing for TIMEOUT seconds raises RankFailed naming the
     ranks EXPECT still owes."""
@@ -97,21 +97,21 @@ def receive(c, tag: int, timeout: float, expect=()):
 
     status, t0 = MPI.Status(), time.perf_counter()
     while True:
-        if c.Iprobe(source=MPI.ANY_SOURCE, tag=ERROR, status=status):
+        if comm.Iprobe(source=MPI.ANY_SOURCE, tag=ERROR, status=status):
             src = status.Get_source()
-            raise RankFailed(f"rank {src}: {c.recv(source=src, tag=ERROR)}")
-        if c.Iprobe(source=MPI.ANY_SOURCE, tag=tag, status=status):
+            raise RankFailed(f"rank {src}: {comm.recv(source=src, tag=ERROR)}")
+        if comm.Iprobe(source=MPI.ANY_SOURCE, tag=tag, status=status):
             src = status.Get_source()
-            return src, c.recv(source=src, tag=tag)
+            return src, comm.recv(source=src, tag=tag)
         if time.perf_counter() - t0 > timeout:
             who = ", ".join(str(r) for r in sorted(expect)) or "?"
             raise RankFailed(f"rank {who}: silent for {timeout:.0f} s in a frame (--mpi-timeout {timeout:g})")
         time.sleep(0.001)   # MPICH's blocking receives would spin a core the renderer needs
 
 
-def _abort(c, line: str, code: int = 1) -> None:
+def _abort(comm, line: str, code: int = 1) -> None:
     print(line, file=sys.stderr, flush=True)
-    c.Abort(code if code else 1)
+    comm.Abort(code if code else 1)
     os._exit(code if code else 1)   # MPI_Abort may return before the launcher ends the job
 
 
@@ -168,30 +168,30 @@ class MpiImage(Runner):
 
     name = "MPI image"
 
-    def __init__(self, pipelines, c, timeout: float = TIMEOUT):
+    def __init__(self, pipelines, comm, timeout: float = TIMEOUT):
         super().__init__(pipelines)
-        self.c, self.timeout = c, float(timeout)
-        self.root = c.rank == 0
-        self.workers = list(range(1, c.size))
+        self.comm, self.timeout = comm, float(timeout)
+        self.root = comm.rank == 0
+        self.workers = list(range(1, comm.size))
         self._faulted = False
 
     def local(self) -> Runner:
         return local_runner(self.pipelines)
 
     def failed(self, exc: BaseException) -> None:
-        fail(self.c, exc)
+        fail(self.comm, exc)
 
     def run(self, args: FrameArgs, sink) -> dict | None:
         return self._coordinate(args, sink) if self.root else self._serve()
 
     def _coordinate(self, args: FrameArgs, sink) -> dict:
-        c = self.c
+        comm = self.comm
         msg = _message(args)
         for w in self.workers:
-            c.send(("frame", msg), dest=w, tag=CONTROL)
+            comm.send(("frame", msg), dest=w, tag=CONTROL)
         pipe = self.pipeline
         camera, tf, sched = args.camera.whole(), args.tf, args.scheduler
-        blocks = BlockQueue(blocks_of(camera.height, c.size))
+        blocks = BlockQueue(blocks_of(camera.height, comm.size))
         order = InOrder(sink)
         local: dict = {}
         t0 = time.perf_counter()
@@ -215,14 +215,14 @@ class MpiImage(Runner):
         status = MPI.Status()
         while order.row < camera.height or len(stats) < len(self.workers) or thread.is_alive():
             busy = False
-            while c.Iprobe(source=MPI.ANY_SOURCE, tag=MPI.ANY_TAG, status=status):
+            while comm.Iprobe(source=MPI.ANY_SOURCE, tag=MPI.ANY_TAG, status=status):
                 busy = True
                 src, tag = status.Get_source(), status.Get_tag()
-                got = c.recv(source=src, tag=tag)
+                got = comm.recv(source=src, tag=tag)
                 if tag == ERROR:
                     raise RankFailed(f"rank {src}: {got}")
                 elif tag == REQUEST:
-                    c.send(blocks.take(), dest=src, tag=BLOCK)
+                    comm.send(blocks.take(), dest=src, tag=BLOCK)
                     holding[src] = time.perf_counter()
                 elif tag == BAND:
                     order.put(*got)
@@ -255,28 +255,28 @@ class MpiImage(Runner):
 
     def _serve(self) -> None:
         """A rank > 0: rank 0's next frame, block by block as it hands them out."""
-        c = self.c
-        kind, msg = c.recv(source=0, tag=CONTROL)
+        comm = self.comm
+        kind, msg = comm.recv(source=0, tag=CONTROL)
         args = _received(msg)
         start = time.perf_counter()
         if not self._faulted:
             self._faulted = True
-            _fault(c.rank)
+            _fault(comm.rank)
         pipe = self.pipeline
 
         def take():
-            c.send(None, dest=0, tag=REQUEST)
-            return c.recv(source=0, tag=BLOCK)
+            comm.send(None, dest=0, tag=REQUEST)
+            return comm.recv(source=0, tag=BLOCK)
 
         def send(row0, image, extra=None):
-            c.send((row0, np.ascontiguousarray(image), extra), dest=0, tag=BAND)
+            comm.send((row0, np.ascontiguousarray(image), extra), dest=0, tag=BAND)
 
         first = take()
         st = None
         if first is not None:
             plan = pipe.plan(args.camera, args.tf, args.scheduler, args.max_bytes, aov=args.aov)
             st = pipe.render_bands(plan, send, keep_work=False, blocks=_blocks(first, take)).stats
-        c.send((st, pipe.device.name, time.perf_counter() - start), dest=0, tag=STATS)
+        comm.send((st, pipe.device.name, time.perf_counter() - start), dest=0, tag=STATS)
         return None
 
 
@@ -292,7 +292,7 @@ def _device(rank, name, st, busy) -> dict:
             "busy_s": busy, "bands": st["bands"] if st else 0}
 
 
-def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[float]:
+def orbit_frames(comm, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[float]:
     """Rank 0 of `mpiexec … vfray orbit`: the frames TODO (what a resumed orbit still needs) handed out whole,
     one at a time, to whichever rank asks, rank 0 rendering frames in a thread meanwhile; BAR counts them.
     Every rank writes the frames it renders (each whole, renamed when done). The seconds of each frame."""
@@ -309,14 +309,14 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
 
     thread = _rank0_thread(render_local, local)
     status, ended = MPI.Status(), set()
-    heard = dict.fromkeys(range(1, c.size), time.perf_counter())
+    heard = dict.fromkeys(range(1, comm.size), time.perf_counter())
     shown = 0
-    while len(ended) < c.size - 1 or thread.is_alive():
+    while len(ended) < comm.size - 1 or thread.is_alive():
         busy = False
-        while c.Iprobe(source=MPI.ANY_SOURCE, tag=MPI.ANY_TAG, status=status):
+        while comm.Iprobe(source=MPI.ANY_SOURCE, tag=MPI.ANY_TAG, status=status):
             busy = True
             src, tag = status.Get_source(), status.Get_tag()
-            msg = c.recv(source=src, tag=tag)
+            msg = comm.recv(source=src, tag=tag)
             heard[src] = time.perf_counter()
             if tag == ERROR:
                 raise RankFailed(f"rank {src}: {msg}")
@@ -325,7 +325,7 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
                     seconds.append(msg)
                     local["remote"] = local.get("remote", 0) + 1
                 k = frames.take()
-                c.send(k, dest=src, tag=BLOCK)
+                comm.send(k, dest=src, tag=BLOCK)
                 if k is None:
                     ended.add(src)
                     heard.pop(src, None)
@@ -346,29 +346,29 @@ def orbit_frames(c, orbit, todo, bar=None, timeout: float = TIMEOUT) -> list[flo
     return seconds
 
 
-def orbit_runner(c, timeout: float = TIMEOUT):
+def orbit_runner(comm, timeout: float = TIMEOUT):
     """Rank 0's vfray.orbit runner: whole frames over the ranks (orbit_frames, each rank's devices alone) when
     there are at least as many frames to render as ranks; else each frame's image blocks over the ranks (the
     Renderer's own MpiImage runner: every frame a collective call)."""
     def run(orbit, todo, bar):
-        whole = len(todo) >= c.size
-        c.bcast(("frames", None) if whole else ("blocks", list(todo)), root=0)
+        whole = len(todo) >= comm.size
+        comm.bcast(("frames", None) if whole else ("blocks", list(todo)), root=0)
         if not whole:
             return orbit.render(todo, bar)
         with orbit.renderer.alone():
-            return orbit_frames(c, orbit, todo, bar, timeout)
+            return orbit_frames(comm, orbit, todo, bar, timeout)
     return run
 
 
-def orbit_serve(c, orbit) -> None:
+def orbit_serve(comm, orbit) -> None:
     """A rank > 0 of `mpiexec … vfray orbit`: whole frames as rank 0 hands them out until it has none, or, with
     fewer frames than ranks, its share of the blocks of each frame rank 0 renders."""
-    kind, todo = c.bcast(None, root=0)
+    kind, todo = comm.bcast(None, root=0)
     if kind == "blocks":
         orbit.render(todo)
         return
     with orbit.renderer.alone():
-        _fault(c.rank)
-        c.send(None, dest=0, tag=REQUEST)
-        while (k := c.recv(source=0, tag=BLOCK)) is not None:
-            c.send(orbit.render([k])[0], dest=0, tag=REQUEST)
+        _fault(comm.rank)
+        comm.send(None, dest=0, tag=REQUEST)
+        while (k := comm.recv(source=0, tag=BLOCK)) is not None:
+            comm.send(orbit.render([k])[0], dest=0, tag=REQUEST)

@@ -74,16 +74,16 @@ def part_of(tm, sel: np.ndarray):
                    point_ids=None if tm.point_ids is None else tm.point_ids[used])
 
 
-def scatter(c, tm):
-    """Rank 0: TM cut into c.size parts, each sent to its rank; returns part 0. Other ranks: their part."""
-    if c.rank == 0:
+def scatter(comm, tm):
+    """Rank 0: TM cut into comm.size parts, each sent to its rank; returns part 0. Other ranks: their part."""
+    if comm.rank == 0:
         p = np.asarray(tm.positions, np.float64)[np.asarray(tm.tets, np.int64)].mean(axis=1)
-        owner = bisect(p, c.size)
-        parts = [part_of(tm, np.flatnonzero(owner == r)) for r in range(c.size)]
-        for r in range(1, c.size):
-            c.send(parts[r], dest=r, tag=FRAGS)
+        owner = bisect(p, comm.size)
+        parts = [part_of(tm, np.flatnonzero(owner == r)) for r in range(comm.size)]
+        for r in range(1, comm.size):
+            comm.send(parts[r], dest=r, tag=FRAGS)
         return parts[0]
-    return c.recv(source=0, tag=FRAGS)
+    return comm.recv(source=0, tag=FRAGS)
 
 
 def read_fragments(pipe, plan, band) -> tuple:
@@ -95,15 +95,15 @@ def read_fragments(pipe, plan, band) -> tuple:
     count, off, fill = (np.empty(npix, np.int32) for _ in range(3))
     for host, buf in ((count, f.pix_count), (off, f.pix_off), (fill, f.pix_fill)):
         launcher.read("readback", host, buf)
-    n = f.n
+    n = f.count
     prec = pipe.precision
     c = np.empty((n, 4), prec.dtype)
     z = np.empty(n, prec.dtype)
     k = np.empty(n, np.int32)
     if n:
-        launcher.read("readback", c, f.c)
-        launcher.read("readback", z, f.z)
-        launcher.read("readback", k, f.k)
+        launcher.read("readback", c, f.color)
+        launcher.read("readback", z, f.depth)
+        launcher.read("readback", k, f.face)
     surf = None
     if band.surf_c is not None:
         surf = np.empty((npix, 4), prec.dtype)
@@ -152,11 +152,11 @@ class _BlockSink:
     """A rank's bands gathered block by block; a block whose rows are all in goes to its owner (kept here
     when that is this rank, with this rank's surface colours)."""
 
-    def __init__(self, c, blocks, width: int):
-        self.c, self.blocks, self.width, self.step = c, blocks, width, blocks[0][1]
+    def __init__(self, comm, blocks, width: int):
+        self.comm, self.blocks, self.width, self.step = comm, blocks, width, blocks[0][1]
         self.pieces = {b: [] for b in range(len(blocks))}
         self.left = {b: rows for b, (_r, rows) in enumerate(blocks)}
-        self.mine = {b: [] for b in range(len(blocks)) if b % c.size == c.rank}
+        self.mine = {b: [] for b in range(len(blocks)) if b % comm.size == comm.rank}
         self.surf: dict = {}
         self.sends: list = []
 
@@ -170,13 +170,13 @@ class _BlockSink:
         parts = self.pieces.pop(b)
         frags = tuple(np.concatenate([q[i] for q in parts]) for i in range(4))
         if b in self.mine:
-            self.mine[b].append((self.c.rank, frags))
+            self.mine[b].append((self.comm.rank, frags))
             self.surf[b] = None if parts[0][4] is None else np.concatenate([q[4] for q in parts])
         else:
-            self.sends.append(self.c.isend((b, self.c.rank, frags), dest=b % self.c.size, tag=FRAGS))
+            self.sends.append(self.comm.isend((b, self.comm.rank, frags), dest=b % self.comm.size, tag=FRAGS))
 
 
-def render(c, pipe, camera, tf, sched, sink=None, *, max_bytes=None, timeout: float = TIMEOUT) -> dict:
+def render(comm, pipe, camera, tf, sched, sink=None, *, max_bytes=None, timeout: float = TIMEOUT) -> dict:
     """This rank's part of CAMERA's frame: every block traced through the part (one plan, one pass over the
     blocks), each block's fragments sent to its owner; the blocks this rank owns composited and sent to rank
     0, which hands them to SINK(row0, rows) in row order. Returns this rank's stats with `rays_composited`,
@@ -184,18 +184,18 @@ def render(c, pipe, camera, tf, sched, sink=None, *, max_bytes=None, timeout: fl
     t0 = time.perf_counter()
     camera = camera.whole()
     W = camera.width
-    blocks = blocks_of(camera.height, c.size)
+    blocks = blocks_of(camera.height, comm.size)
     plan = pipe.plan(camera, tf, sched, max_bytes)
-    out = _BlockSink(c, blocks, W)
+    out = _BlockSink(comm, blocks, W)
 
     def finish(p, band):
         frags, surf = read_fragments(pipe, p, band)
         return (frags, surf, band.rows), None
 
     res = pipe.render_bands(plan, out, keep_work=False, blocks=blocks, finish=finish)
-    owed = {b: set(range(c.size)) - {c.rank} for b in out.mine}
-    for _ in range(len(out.mine) * (c.size - 1)):
-        _src, (b, src, frags) = receive(c, FRAGS, timeout, set().union(*owed.values()))
+    owed = {b: set(range(comm.size)) - {comm.rank} for b in out.mine}
+    for _ in range(len(out.mine) * (comm.size - 1)):
+        _src, (b, src, frags) = receive(comm, FRAGS, timeout, set().union(*owed.values()))
         out.mine[b].append((src, frags))
         owed[b].discard(src)
     rays, images, sends = 0, {}, out.sends
@@ -204,13 +204,13 @@ def render(c, pipe, camera, tf, sched, sink=None, *, max_bytes=None, timeout: fl
         rgba, hit = composite(got, rows * W, out.surf.get(b))
         rays += hit
         img = rgba.reshape(rows, W, 4).astype(pipe.precision.dtype)
-        if c.rank == 0:
+        if comm.rank == 0:
             images[b] = img
         else:
-            sends.append(c.isend((b, img), dest=0, tag=ROWS))
-    if c.rank == 0:
+            sends.append(comm.isend((b, img), dest=0, tag=ROWS))
+    if comm.rank == 0:
         for _ in range(len(blocks) - len(images)):
-            src, (b, img) = receive(c, ROWS, timeout, {b % c.size for b in range(len(blocks))} - {0})
+            src, (b, img) = receive(comm, ROWS, timeout, {b % comm.size for b in range(len(blocks))} - {0})
             images[b] = img
         for b, (row0, _rows) in enumerate(blocks):
             if sink is not None:
@@ -230,46 +230,46 @@ class MpiData(Runner):
 
     name = "MPI data"
 
-    def __init__(self, pipelines, c, timeout: float = TIMEOUT):
+    def __init__(self, pipelines, comm, timeout: float = TIMEOUT):
         super().__init__(pipelines)
-        self.c, self.timeout = c, float(timeout)
-        self.root = c.rank == 0
+        self.comm, self.timeout = comm, float(timeout)
+        self.root = comm.rank == 0
         self._faulted = False
 
     def local(self) -> Runner:
         raise UsageError("an orbit renders whole frames per rank: it needs --distribute image")
 
     def failed(self, exc: BaseException) -> None:
-        fail(self.c, exc)
+        fail(self.comm, exc)
 
     def run(self, args: FrameArgs, sink) -> dict | None:
-        c, pipe = self.c, self.pipeline
+        comm, pipe = self.comm, self.pipeline
         if self.root:
             if args.aov:
                 raise UsageError("--aov is not available with --distribute data")
             msg = _message(args)
-            for w in range(1, c.size):
-                c.send(("frame", msg), dest=w, tag=CONTROL)
+            for w in range(1, comm.size):
+                comm.send(("frame", msg), dest=w, tag=CONTROL)
         else:
-            _kind, msg = c.recv(source=0, tag=CONTROL)
+            _kind, msg = comm.recv(source=0, tag=CONTROL)
             args = _received(msg)
             for p in self.pipelines:
                 p.set_surface(args.surface)   # rank 0's, made from the whole mesh
         t0 = time.perf_counter()
         if not self._faulted:
             self._faulted = True
-            _fault(c.rank)
-        st = render(c, pipe, args.camera, args.tf, args.scheduler, sink if self.root else None,
+            _fault(comm.rank)
+        st = render(comm, pipe, args.camera, args.tf, args.scheduler, sink if self.root else None,
                     max_bytes=args.max_bytes, timeout=self.timeout)
         mine = (st, pipe.device.name, len(pipe.mesh.tets), pipe.device_mesh_bytes)
         if not self.root:
-            c.send(mine, dest=0, tag=STATS)
+            comm.send(mine, dest=0, tag=STATS)
             return None
         got = {0: mine}
-        while len(got) < c.size:
-            src, msg = receive(c, STATS, self.timeout, set(range(1, c.size)) - set(got))
+        while len(got) < comm.size:
+            src, msg = receive(comm, STATS, self.timeout, set(range(1, comm.size)) - set(got))
             got[src] = msg
-        parts = [got[r][0] for r in range(c.size)]
+        parts = [got[r][0] for r in range(comm.size)]
         devices = [{"name": name, "rank": r, "rays": st["rays_composited"], "cell_steps": st["cell_steps"],
                     "busy_s": st["busy_s"], "bands": st["bands"], "tets": tets, "device_mesh_bytes": nbytes}
                    for r, (st, name, tets, nbytes) in sorted(got.items())]

@@ -24,7 +24,7 @@ class FrameArgs:
     max_bytes: int | None = None
     aov: bool = False
     sink_bytes: int = 0       # bytes the sink holds (a whole frame in memory), counted in the band budget
-    surface: object = None    # the frame's geometry.Surface (MPI data mode sends it: other ranks hold no mesh)
+    surface: object = None    # the frame's surfaces.Surface (MPI data mode sends it: other ranks hold no mesh)
     options: object = None    # the vfray.options.RenderOptions these were resolved from
 
 

@@ -1,15 +1,16 @@
-"""Mesh readers returning a raw tetrahedral `Mesh`: `load` picks the reader by extension, one module per format."""
+"""Mesh readers returning a raw tetrahedral `MeshData`: `load` picks the reader by extension, one module per format."""
 
 from __future__ import annotations
 
 import os
 
+from ..deprecated import module_getattr
 from ..errors import InputError
 from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
-from .base import CONSTANT, Mesh, check_readable, choose_scalar, extension
+from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
-__all__ = ["Mesh", "load", "notes", "choose_scalar", "CONSTANT", "split_structured", "split_hexahedra",
+__all__ = ["MeshData", "load", "notes", "choose_scalar", "CONSTANT", "split_structured", "split_hexahedra",
            "split_wedges", "split_pyramids", "split_voxels", "split_polyhedra", "FORMATS"]
 
 # Formats read here rather than by meshio; meshio cannot read .vts, the SLAC tables or the HAVS tet .off.
@@ -21,7 +22,7 @@ FORMATS = {
 }
 
 
-def load(path, *, q=None, mode=None, time_step=None) -> Mesh:
+def load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     """Read a mesh file (see _load). vfray's own decoders (PLOT3D, .vts, SLAC, HAVS, the legacy .vtk check)
     raise InputError naming the field, byte offset or count that is wrong; the library readers (meshio, VTK)
     turn a library's exception into one InputError line with its reason (base.library_errors). Any other
@@ -32,7 +33,7 @@ def load(path, *, q=None, mode=None, time_step=None) -> Mesh:
         raise InputError("not enough memory to read it", os.fspath(path)) from exc
 
 
-def _load(path, *, q=None, mode=None, time_step=None) -> Mesh:
+def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
     step of an Exodus II file (default: the last).
 
@@ -67,7 +68,7 @@ def _load(path, *, q=None, mode=None, time_step=None) -> Mesh:
     return meshio_reader.read(source, ext, time_step)
 
 
-def notes(mesh: Mesh) -> list[str]:
+def notes(mesh: MeshData) -> list[str]:
     """What the reader did to the file's cells that a user should know: one line each."""
     info, out = mesh.info, []
     if info.get("linearised"):
@@ -102,3 +103,6 @@ def _supported() -> str:
     theirs = ", ".join(sorted(meshio_reader.extensions()))
     vtk = f"VTK: {', '.join(vtk_reader.EXTENSIONS)}; " if vtk_reader.available() else ""
     return f"ours: {ours}; {vtk}meshio: {theirs}"
+
+
+__getattr__ = module_getattr("vfray.readers", {"Mesh": ("vfray.readers.MeshData", MeshData)})

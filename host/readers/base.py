@@ -1,4 +1,4 @@
-"""What every reader shares: the raw `Mesh`, file checks, point arrays to scalars, and the structured-grid mesh."""
+"""What every reader shares: the raw `MeshData`, file checks, point arrays to scalars, and the structured-grid mesh."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError, MeshError, VfrayError
 from .cells import split_structured
 
-__all__ = ["Mesh", "CONSTANT", "extension", "check_readable", "read_bytes", "scalars_from", "structured_mesh",
+__all__ = ["MeshData", "CONSTANT", "extension", "check_readable", "read_bytes", "scalars_from", "structured_mesh",
            "choose_scalar", "vector_spec", "vector_values", "library_errors"]
 
 # --scalar constant: uniform density (1 everywhere), for a mesh whose shape and thickness is the picture.
@@ -19,7 +19,7 @@ CONSTANT = "constant"
 
 
 @dataclass
-class Mesh:
+class MeshData:
     """A raw tetrahedral mesh as read: no orientation, validation or adjacency yet (see mesh.prepare)."""
 
     points: np.ndarray  # (n,3) float64
@@ -159,8 +159,8 @@ def vector_values(arr: np.ndarray, component) -> np.ndarray:
 
 
 def structured_mesh(points, dims, point_data, source, info, vectors: dict | None = None,
-                    cell_arrays: dict | None = None) -> Mesh:
-    """A grid's points (node = i + ni*(j + nj*k)) as a Mesh of 5 tets per cell: PLOT3D and .vts both end here.
+                    cell_arrays: dict | None = None) -> MeshData:
+    """A grid's points (node = i + ni*(j + nj*k)) as a MeshData of 5 tets per cell: PLOT3D and .vts both end here.
     CELL_ARRAYS (name -> one value per cell, i fastest) reach the 5 tets of each cell."""
     tets = split_structured(dims)
     ncells = len(tets) // 5
@@ -169,7 +169,7 @@ def structured_mesh(points, dims, point_data, source, info, vectors: dict | None
     tet_cell = np.repeat(np.arange(ncells), 5)   # split_structured: cell c's 5 tets together, in cell order
     cell_vectors: dict = {}
     cell_data = cell_arrays_to_tets(cell_arrays or {}, ncells, tet_cell, info, vectors=cell_vectors)
-    return Mesh(points, tets, point_data, source, info, cell_data, tet_cell, vectors or {}, cell_vectors)
+    return MeshData(points, tets, point_data, source, info, cell_data, tet_cell, vectors or {}, cell_vectors)
 
 
 def _constant_over(values: np.ndarray, used: np.ndarray):
@@ -182,7 +182,7 @@ def _constant_over(values: np.ndarray, used: np.ndarray):
     return v[0] if v.size and (v == v[0]).all() else None
 
 
-def choose_cell_scalar(mesh: Mesh, scalar: str | None) -> str | None:
+def choose_cell_scalar(mesh: MeshData, scalar: str | None) -> str | None:
     """The cell array to render, or None for point data: SCALAR when it names a cell array and no point
     array (case folded), or, with SCALAR None and no point data, density or the first cell array that varies."""
     cells = list(mesh.cell_data)
@@ -212,7 +212,7 @@ def choose_cell_scalar(mesh: Mesh, scalar: str | None) -> str | None:
     return name
 
 
-def cell_to_point(mesh: Mesh, name: str) -> np.ndarray:
+def cell_to_point(mesh: MeshData, name: str) -> np.ndarray:
     """The cell array NAME averaged to the points (ParaView's Cell Data to Point Data): at each point the mean
     of the values of the file cells that use it (each cell once, however many tets it was split into)."""
     values = np.asarray(mesh.cell_data[name], np.float64)
@@ -228,7 +228,7 @@ def cell_to_point(mesh: Mesh, name: str) -> np.ndarray:
         return np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
 
-def choose_scalar(mesh: Mesh, scalar: str | None, tets=None) -> tuple[str, np.ndarray]:
+def choose_scalar(mesh: MeshData, scalar: str | None, tets=None) -> tuple[str, np.ndarray]:
     """(name, values) of the point array to render: `scalar` (case folded), else density, else the first
     array that varies over the cells' points; 'constant' (when no array has that name) is 1 everywhere.
 
@@ -271,7 +271,7 @@ def choose_scalar(mesh: Mesh, scalar: str | None, tets=None) -> tuple[str, np.nd
     return name, np.asarray(mesh.point_data[name], np.float64)
 
 
-def _say_constant(mesh: Mesh, name: str, const, varying: list, used: np.ndarray) -> None:
+def _say_constant(mesh: MeshData, name: str, const, varying: list, used: np.ndarray) -> None:
     """A chosen array constant over the cells renders as a uniform block: said once in mesh.info["warnings"]."""
     if const is not None and used.any():
         others = [k for k in varying if k != name]

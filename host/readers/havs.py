@@ -7,7 +7,7 @@ import re
 import numpy as np
 
 from ..errors import InputError
-from .base import Mesh, read_bytes
+from .base import MeshData, read_bytes
 
 EXTENSIONS = (".off",)
 
@@ -19,7 +19,7 @@ def is_havs(path: str) -> bool:
     return not first.upper().startswith(b"OFF") and re.match(rb"\d+\s+\d+\s*[\r\n]", first) is not None
 
 
-def read(path: str) -> Mesh:
+def read(path: str) -> MeshData:
     """The tets and the one per-vertex scalar (named 'scalar') of a HAVS .off file."""
     tokens = read_bytes(path).decode("ascii", "replace").split()
     try:
@@ -32,7 +32,7 @@ def read(path: str) -> Mesh:
     verts = _table(tokens, 2, nv, np.float64, "vertex (x y z s)", path)
     tets = _table(tokens, 2 + 4 * nv, nt, np.int64, "tet (v0 v1 v2 v3)", path)
     info = {"format": "havs-off", "cells_in": {"tetra": nt}, "split": {}}
-    return Mesh(np.ascontiguousarray(verts[:, :3]), tets, {"scalar": verts[:, 3].copy()}, path, info)
+    return MeshData(np.ascontiguousarray(verts[:, :3]), tets, {"scalar": verts[:, 3].copy()}, path, info)
 
 
 def _table(tokens: list, start: int, rows: int, dtype, what: str, path: str) -> np.ndarray:

@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError, MeshError
-from .base import Mesh, cell_arrays_to_tets, library_errors, scalars_from
+from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from
 from .volume import Cells, tetrahedralize
 
 # Other formats' higher-order cells that meshio names but VTK does not (Gmsh's tetra20, ...): corners only.
@@ -136,14 +136,14 @@ def _declared_cells(path: str, ext: str) -> int | None:
 _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
 
 
-def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
+def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
     """A file of one of meshio's formats (`ext` is in extensions()), its volume cells split into tets; what
     meshio raises on a corrupt file is one InputError with meshio's reason."""
     with library_errors("meshio", path):
         return _read(path, ext, time_step)
 
 
-def _read(path: str, ext: str, time_step: int | None) -> Mesh:
+def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     vtk_format = ext in (".vtk", ".vtu", ".e", ".exo", ".ex2")
     why = known_misread(path, ext)
     if why:
@@ -184,8 +184,8 @@ def _read(path: str, ext: str, time_step: int | None) -> Mesh:
     return convert(m, path, ext, time_step, notes)
 
 
-def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None = None, notes=()) -> Mesh:
-    """A meshio.Mesh (read() above, or one a user built) as a raw Mesh: its volume cells split into tets,
+def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None = None, notes=()) -> MeshData:
+    """A meshio.Mesh (read() above, or one a user built) as a raw MeshData: its volume cells split into tets,
     its numeric point arrays kept. PATH names it in messages; EXT (the file's) selects the format quirks."""
     notes = list(notes)
     points = np.asarray(m.points, dtype=np.float64)
@@ -259,4 +259,4 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     if notes:
         info["reader_notes"] = notes  # what meshio printed (e.g. cells it could not read)
     info.update(cell_info)
-    return Mesh(points, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)
+    return MeshData(points, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from .base import Mesh, check_readable, read_bytes, structured_mesh
+from .base import MeshData, check_readable, read_bytes, structured_mesh
 
 EXTENSIONS = (".bin", ".xyz", ".x", ".p3d")
 # NAS PLOT3D files are padded to 512-byte blocks (README: blunt.x is bluntfinxyz.bin plus padding).
@@ -54,7 +54,7 @@ def _q_layouts(n: int) -> list:
     return [("q", 28 + 20 * n, "dims, fsmach alpha re time, 5 float32 arrays")]
 
 
-def read(path: str, qpath: str | None) -> Mesh:
+def read(path: str, qpath: str | None) -> MeshData:
     """A grid file, plus density, velocity magnitude and stagnation energy from `qpath` when given."""
     raw = read_bytes(path)
     order, dims, layout = _header(raw, path, "grid", _grid_layouts, _PAD)  # IBLANK: README pitfall 4

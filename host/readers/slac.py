@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from .base import Mesh, check_readable, read_bytes, reason, scalars_from
+from .base import MeshData, check_readable, read_bytes, reason, scalars_from
 
 EXTENSIONS = (".ncdf", ".nc")
 
@@ -27,7 +27,7 @@ def _read_netcdf(path: str, what: str) -> dict:
         raise InputError(f"corrupt NetCDF {what}: scipy's NetCDF reader refuses it ({reason(exc)})", path) from exc
 
 
-def read(path: str, mode: str | None) -> Mesh:
+def read(path: str, mode: str | None) -> MeshData:
     """The interior and exterior tet tables of a mesh file, plus the per-vertex fields of a mode file when given."""
     var = _read_netcdf(path, "mesh")
     coords = var.get("coords")
@@ -72,4 +72,4 @@ def read(path: str, mode: str | None) -> Mesh:
         for k in ("frequency", "qualityfactor"):
             if k in mvar and mvar[k].ndim == 0 and mvar[k].dtype.kind in "fiu":  # a char variable is no number
                 info[k] = float(mvar[k])
-    return Mesh(coords.astype(np.float64), tets, point_data, path, info, vectors=vectors)
+    return MeshData(coords.astype(np.float64), tets, point_data, path, info, vectors=vectors)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from . import guard, legacy
-from .base import Mesh, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
+from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
 from .volume import Cells, tetrahedralize
 
 LEGACY = (".vtk",)
@@ -54,7 +54,7 @@ def _run(reader, path: str) -> list:
     return warnings
 
 
-def read(path: str, ext: str, time_step: int | None = None) -> Mesh:
+def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
     """A file of one of EXTENSIONS through VTK's reader for it, its cells split into tets.
 
     VTK's readers are not hardened against corrupt files: some abort or crash the process (a length_error in
@@ -87,7 +87,7 @@ def _import_vtk() -> None:
     np.unique(np.zeros((2, 2)), axis=0, return_index=True, return_inverse=True)
 
 
-def _read(path: str, ext: str, time_step: int | None) -> Mesh:
+def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if ext in EXODUS:
         guard.check_claims(path, ext)
         data, notes, info = _read_exodus(path, time_step)
@@ -193,7 +193,7 @@ def _point_arrays(data, n: int) -> tuple[dict, list]:
     return arrays, skipped
 
 
-def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
+def _to_mesh(data, path: str, notes: list, info: dict) -> MeshData:
     from vtkmodules.util.numpy_support import vtk_to_numpy
     from vtkmodules.vtkCommonDataModel import vtkImageData, vtkRectilinearGrid, vtkStructuredGrid, vtkUnstructuredGrid
 
@@ -252,7 +252,7 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> Mesh:
         info.pop("cell_data")
         cell_data = cell_arrays_to_tets(_cell_arrays(blocks), offset, tet_cell, info, skip=_BOOKKEEPING,
                                         vectors=cell_vectors)
-    return Mesh(points, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)
+    return MeshData(points, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)
 
 
 def _cell_arrays(blocks) -> dict:

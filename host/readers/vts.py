@@ -13,7 +13,7 @@ import zlib
 import numpy as np
 
 from ..errors import InputError
-from .base import Mesh, read_bytes, scalars_from, structured_mesh
+from .base import MeshData, read_bytes, scalars_from, structured_mesh
 
 EXTENSIONS = (".vts",)
 
@@ -156,7 +156,7 @@ def _int_attr(el, name: str, path: str, default=None) -> int:
         raise InputError(f"<{el.tag}> {name}={value!r} is not an integer", path) from exc
 
 
-def read(path: str) -> Mesh:
+def read(path: str) -> MeshData:
     """A single-piece StructuredGrid: points and point arrays, split 5 tets per cell like PLOT3D."""
     raw = read_bytes(path)
     text, encoding, appended = _split_appended(raw, path)
