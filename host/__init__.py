@@ -4,7 +4,13 @@
     mesh = vfray.load("wing.vtu", scalar="pressure")
     vfray.render(mesh).save("wing.exr")
 
-See the README's "From Python" for the whole API (vfray.api)."""
+See the README's "From Python" for the whole API (vfray.api).
+
+This folder, host/, is the `vfray` package, and schedulers/ is `vfray.schedulers` (setup.cfg's package_dir):
+the checkout's top level shows the architecture (the kernels in cl/, the host in host/, the paper's work
+distributors in schedulers/, each behind one contract), while users import one name. host/ holds the
+pipeline and its parts; its subpackages are the ways of sharing a frame (parallel/), the command line (cli/),
+the readers (readers/) and the study (study/)."""
 
 from . import runtimes  # noqa: F401, I001  first: it wires Intel's CPU runtime before any platform query
 from . import datasets  # noqa: F401

@@ -3,8 +3,9 @@ function). Built once, from keyword arguments (`RenderOptions.of`) or from the c
 (`RenderOptions.from_args`), with the same checks and errors; carried whole to the pipeline and over MPI; and
 turned back into the flags that reproduce it (`argv`).
 
-Each field's metadata is its whole definition: its flag and argparse keywords (`add_arguments` makes the
-flags from them), and the kernel define it switches on (`defines`). A new render feature is a field here (its
+Each field's metadata is its whole definition: its flag and argparse keywords (vfray.cli.grammar makes the
+flags from them; a type named as a string is one of vfray.cli.args'), and the kernel define it switches on
+(`defines`). A new render feature is a field here (its
 flag, its define) and what the kernels do with the define."""
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import json
 import numbers
 
 from . import precision as precisions
-from .args import positive_int
 from .errors import UsageError
 from .image import aov_names
 from .schedulers import DEFAULT as DEFAULT_SCHEDULER
@@ -42,7 +42,7 @@ class RenderOptions:
                                          "default: what the process holds and 80%% of the host's free memory, and "
                                          "the device's where it is separate): frames that need more are rendered "
                                          "and written in row bands")
-    max_steps: int | None = _field(None, "--max-steps", group="device", type=positive_int, metavar="N",
+    max_steps: int | None = _field(None, "--max-steps", group="device", type="positive_int", metavar="N",
                                    help="step bound per ray segment (default: number of tets)")
     aov: tuple = _field((), "--aov", define="VF_AOV", group="aov", metavar="LIST",
                         help="output variables added to the EXR as channels of their own: depth (Z, FLOAT: "
@@ -183,12 +183,3 @@ class RenderOptions:
 def float_text(x) -> str:
     """X as the shortest text that parses back to the same float (bitwise: json's repr)."""
     return json.dumps(float(x))
-
-
-def add_arguments(group, which: str) -> None:
-    """The flags of the fields of WHICH group ("render", "surface", "scheduler") on an argparse GROUP."""
-    for f in dataclasses.fields(RenderOptions):
-        meta = f.metadata
-        if meta.get("group") == which and meta.get("flag"):
-            default = f.default if meta["argparse"].get("action") != "append" else None
-            group.add_argument(meta["flag"], dest=f.name, default=default, **meta["argparse"])

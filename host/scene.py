@@ -1,7 +1,7 @@
 """A scene as one value, and back to the command line: the mesh's source (its file and reading options), the
 camera, the transfer function and the render options turn into the `vfray render` line that reproduces the
 frame bitwise (the transfer function inline as JSON, every float as the shortest text that parses back to
-it). The command line's grammar is vfray.grammar's alone: this module writes only flags it defines."""
+it). The command line's grammar is vfray.cli.grammar's alone: this module writes only flags it defines."""
 
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ import sys
 import time
 
 from .. import datasets as registry
-from ..args import Parser
+from ..cli.args import Parser
 from ..errors import InputError, UsageError
 from ..progress import Progress
 from . import measuring, plots, tables

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from .errors import UsageError
+from ..errors import UsageError
 
 # A negative number in any notation Python writes (-2e-05, -1.5E+300): argparse's own pattern takes only
 # -12 and -1.5, so `--eye 1 -2e-05 3` would read -2e-05 as a flag.

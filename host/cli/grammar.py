@@ -3,12 +3,28 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
-from . import options, precision
+from .. import options, precision
+from ..version import __version__
+from . import args
 from .args import Parser, positive_float, positive_int
-from .version import __version__
 
 VIEW_NAMES = ("auto", "+z", "-z", "+y", "-y", "+x", "-x", "iso")   # vfray.views.VIEWS and its default
+
+
+def add_option_arguments(group, which: str) -> None:
+    """The flags of the RenderOptions fields of WHICH group ("device", "surface", "scheduler", "output", "aov")
+    on an argparse GROUP, from each field's metadata (vfray.options)."""
+    for f in dataclasses.fields(options.RenderOptions):
+        meta = f.metadata
+        if meta.get("group") != which or not meta.get("flag"):
+            continue
+        kw = dict(meta["argparse"])
+        if isinstance(kw.get("type"), str):
+            kw["type"] = getattr(args, kw["type"])
+        default = None if kw.get("action") == "append" else f.default
+        group.add_argument(meta["flag"], dest=f.name, default=default, **kw)
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
@@ -46,21 +62,21 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    help="OpenCL device: P:D index or a name substring (see `vfray devices`); a comma-separated list "
                         "shares the frame's image blocks between devices (a SPEC named twice: another queue on it), "
                         "`all` every device")
-    options.add_arguments(g, "device")   # --max-steps, --precision
+    add_option_arguments(g, "device")   # --max-steps, --precision
 
 
 def add_surface_arguments(p: argparse.ArgumentParser) -> None:
     """Opaque surfaces drawn in the volume (vfray.surfaces): render and orbit."""
     g = p.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
-    options.add_arguments(g, "surface")   # --surface, --surface-color, --walls, --walls-where
+    add_option_arguments(g, "surface")   # --surface, --surface-color, --walls, --walls-where
 
 
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
     """`--scheduler` and one flag per scheduler parameter, generated from the registry's parameter tables."""
-    from .schedulers import all_params, names
+    from ..schedulers import all_params, names
 
     g = p.add_argument_group("Scheduler")
-    options.add_arguments(g, "scheduler")   # --scheduler (its default: vfray.schedulers.DEFAULT)
+    add_option_arguments(g, "scheduler")   # --scheduler (its default: vfray.schedulers.DEFAULT)
     for name, owners in all_params().items():
         p0 = owners[0][1]
         helps = dict.fromkeys(q.help for _, q in owners)
@@ -76,7 +92,7 @@ def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_orbit_parser(sub) -> None:
     """`vfray orbit`: render's scene, view and scheduler flags, and the turntable's own."""
-    from .movie import DEFAULT_FPS
+    from ..movie import DEFAULT_FPS
 
     o = sub.add_parser("orbit", help="a turntable around a mesh: N frames (EXR + PNG), optionally a GIF or MP4")
     o.add_argument("mesh", metavar="MESH", nargs="?", help="tetrahedral mesh (any format `vfray render` reads)")
@@ -108,7 +124,7 @@ def add_orbit_parser(sub) -> None:
     g.add_argument("--fps", type=positive_float, default=DEFAULT_FPS, metavar="F", help="the movie's frames per "
                    f"second (default {DEFAULT_FPS:g})")
     g.add_argument("--restart", action="store_true", help="render every frame anew, replacing the orbit in DIR")
-    options.add_arguments(g, "output")   # --max-memory
+    add_option_arguments(g, "output")   # --max-memory
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
 
@@ -146,9 +162,9 @@ def build_parser() -> argparse.ArgumentParser:
     g = r.add_argument_group("Output")
     g.add_argument("-o", "--output", metavar="OUT.exr", help="OpenEXR output (default: MESH name .exr)")
     g.add_argument("--png", metavar="PREVIEW.png", help="sRGB preview over black")
-    options.add_arguments(g, "aov")   # --aov
+    add_option_arguments(g, "aov")   # --aov
     g.add_argument("--stats", metavar="STATS.json", help="timings and counts as JSON")
-    options.add_arguments(g, "output")   # --max-memory
+    add_option_arguments(g, "output")   # --max-memory
     g.add_argument("--repeat", type=positive_int, default=0, metavar="N",
                    help="render N >= 1 times after a warm-up; report medians")
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")

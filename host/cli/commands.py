@@ -1,4 +1,4 @@
-"""The command line: `vfray render`, `vfray orbit`, `vfray devices`, `vfray info`, `vfray compare`."""
+"""The commands of the command line, each over the library (vfray.api): render, orbit, devices, info, surface."""
 
 from __future__ import annotations
 
@@ -11,18 +11,10 @@ import time
 import typing
 import warnings
 
-from . import precision
-from .errors import UsageError, VfrayError
-
-# the grammar's names, here too: the command line's own (tests and the study use them from here)
-from .grammar import (  # noqa: F401
-    VIEW_NAMES,
-    _joined_views,
-    add_scene_arguments,
-    add_scheduler_arguments,
-    build_parser,
-)
-from .options import RenderOptions
+from .. import precision
+from ..errors import UsageError, VfrayError
+from ..options import RenderOptions
+from .grammar import _joined_views, build_parser
 
 DEBUG_ENV = "VFRAY_DEBUG"
 def _log(args, msg: str) -> None:
@@ -33,7 +25,7 @@ def _log(args, msg: str) -> None:
 def cmd_info(args) -> int:
     import json
 
-    from . import info
+    from .. import info
 
     d = info.describe(args.mesh, q=args.q, mode=args.mode, scalar=args.scalar, time_step=args.time_step,
                       weld=args.weld, nan_policy=args.nan_policy, precision=args.precision)
@@ -43,9 +35,9 @@ def cmd_info(args) -> int:
 
 def cmd_surface(args) -> int:
     """`vfray surface`: walls.surface_for's triangles written by walls.export, and one line saying what."""
-    from . import api, output, walls
-    from .errors import MeshError
-    from .readers import CONSTANT, load
+    from .. import api, output, walls
+    from ..errors import MeshError
+    from ..readers import CONSTANT, load
 
     walls.file_type(args.output)   # an unknown suffix, a bad expression or folder fails before the mesh is read
     if args.walls_where is not None:
@@ -66,8 +58,8 @@ def cmd_surface(args) -> int:
 
 def cmd_devices(args) -> int:
     """Every device with its SPEC, the default marked `*`, each that cannot build marked with why."""
-    from . import runtimes
-    from .device import builds, describe, find_device, list_devices
+    from .. import runtimes
+    from ..device import builds, describe, find_device, list_devices
 
     if args.probe is not None:
         ok, why = builds(find_device(args.probe))
@@ -90,7 +82,7 @@ def camera_from_args(args, tet):
     """The camera of the command line: --eye (with --center/--up: the mesh's frame for what is missing) or
     --view (default auto) framing the whole mesh, --center/--up/--ortho overriding the view's; then the
     verbs --azimuth, --elevation, --zoom in that order."""
-    from .camera import Camera, default_camera
+    from ..camera import Camera, default_camera
 
     if args.eye is not None:
         cam = default_camera(tet.bounds, args.width, args.height, eye=args.eye, center=args.center, up=args.up,
@@ -112,7 +104,7 @@ def camera_from_args(args, tet):
 
 def _check_camera_args(args) -> None:
     """Refuse a bad view before any loading: the same checks Camera makes, on what was given."""
-    from .camera import Camera
+    from ..camera import Camera
 
     if args.eye is not None and args.view is not None:
         raise UsageError("--view and --eye both place the eye: give one")
@@ -139,10 +131,10 @@ def load_scene(args, comm=None) -> Scene:
     """The scene of `vfray render` and `vfray orbit`: the device opened (and checked for the precision) before
     the mesh is read; the reader's notes and warnings printed as lines of the command; the Renderer under COMM
     (None: this process alone) sharing frames by --distribute."""
-    from . import api
-    from . import tf as tfmod
-    from .device import open_devices
-    from .readers import load, notes
+    from .. import api
+    from .. import tf as tfmod
+    from ..device import open_devices
+    from ..readers import load, notes
 
     devices = open_devices(args.device)
     prec = precision.get(args.precision)
@@ -178,7 +170,7 @@ def load_scene(args, comm=None) -> Scene:
 
 def cmd_render(args) -> int:
     """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
-    from . import api, output, progress
+    from .. import api, output, progress
 
     if args.scheduler == "help":
         from vfray.schedulers import describe
@@ -195,7 +187,7 @@ def cmd_render(args) -> int:
     opts = RenderOptions.from_args(args)   # a wrong option fails before anything is loaded
     scheduler = opts.make_scheduler()
     _check_camera_args(args)
-    from .parallel import mpi
+    from ..parallel import mpi
 
     comm = mpi.world()   # under mpiexec: every call of the Renderer is collective; rank 0 writes
     if args.distribute == "data" and comm is None:
@@ -210,7 +202,7 @@ def cmd_render(args) -> int:
         if not root:
             args.quiet = progress.QUIET = True
         if args.distribute == "data" and not root:   # rank 0 alone reads the mesh and sends each rank its part
-            from .device import open_devices
+            from ..device import open_devices
 
             renderer = api.Renderer(None, open_devices(args.device), max_steps=args.max_steps, comm=comm,
                                     distribute="data", mpi_timeout=args.mpi_timeout)
@@ -244,13 +236,13 @@ def cmd_render(args) -> int:
 
 def cmd_orbit(args) -> int:
     """`vfray orbit`: the library's orbit (vfray.orbit) with the command line's arguments."""
-    from . import progress
-    from .camera import Camera
-    from .movie import check
-    from .orbit import orbit
+    from .. import progress
+    from ..camera import Camera
+    from ..movie import check
+    from ..orbit import orbit
 
     if args.scheduler == "help":   # as vfray render: the registry's schedulers and their flags
-        from .schedulers import describe
+        from ..schedulers import describe
 
         print(describe())
         return 0
@@ -263,7 +255,7 @@ def cmd_orbit(args) -> int:
     for kind in ("gif", "mp4"):   # a missing extra fails before the mesh is read
         if getattr(args, kind):
             check(kind, getattr(args, kind), args.fps, folder=args.output)
-    from .parallel import mpi
+    from ..parallel import mpi
 
     comm = mpi.world()
     with mpi.failing(comm):   # under mpiexec every rank holds the scene (vfray.parallel.mpi.orbit_runner)
@@ -276,7 +268,7 @@ def cmd_orbit(args) -> int:
         if args.zoom is not None:
             camera = camera.zoom(args.zoom)
         if comm is not None and comm.rank > 0:
-            from .orbit import Orbit
+            from ..orbit import Orbit
 
             mpi.orbit_serve(comm, Orbit(renderer, args.output, args.frames, camera, tf, elevation=args.elevation,
                                      azimuth=args.azimuth, options=opts))
@@ -293,7 +285,7 @@ def main(argv=None) -> int:
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
     try:
         if argv[:1] == ["compare"]:
-            from .study import main as compare_main
+            from ..study import main as compare_main
 
             return compare_main(argv[1:])
         args = build_parser().parse_args(_joined_views(argv))
