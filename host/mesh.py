@@ -39,7 +39,7 @@ class TetMesh:
     source: str = "<arrays>"
     # The device's positions: centred on the bounding box in float64 and only then rounded to
     # the kernels' precision (float32 unless `--precision double`), so the small cells of a mesh far
-    # from the origin keep their shape (issue 10). Orientation and zero volume are decided on these
+    # from the origin keep their shape (tests/test_extremes.py). Orientation and zero volume are decided on these
     # values, which the device holds.
     shift: np.ndarray | None = None     # (3,) float64: device position = world position - shift
     centred: np.ndarray | None = None   # (n,3) in the precision's dtype
@@ -212,9 +212,9 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
       their faces would pair with each other inside one cell.
     - inverted tets are reoriented by swapping local vertices 2 and 3.
     - zero-volume tets (float64 det of the rounded coordinates exactly 0, or two corners at the same
-      rounded position; Blunt Fin has 77, README pitfall 2) are kept and counted. No tolerance: Blunt
+      rounded position; Blunt Fin has 77, host/data/README.md, pitfall 2) are kept and counted. No tolerance: Blunt
       Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
-    - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, pitfall 3).
+    - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, host/data/README.md pitfall 3).
     - points no tet uses are removed, so bounds and the scalar range are those of the rendered mesh.
     """
     src = mesh.source
@@ -372,7 +372,7 @@ def _drop_collapsed(points, p32, tets, cells, weld: float | None, counts: dict, 
 
 
 def _orient(points, p32, tets, used, counts: dict, prec: Precision):
-    """4. orientation on the device's coordinates (README pitfall 6: the 5-tet split mixes signs), in place
+    """4. orientation on the device's coordinates (host/data/README.md pitfall 6: the split mixes signs), in place
     on TETS: (shift, pc32, the zero-volume tets, precision warnings).
 
     The positions are centred on the used points' bounding box in float64, then rounded to the precision
@@ -390,7 +390,7 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     tets[inverted] = tets[inverted][:, [0, 1, 3, 2]]
     counts["inverted_fixed"] = int(inverted.sum())
     # Zero volume means det exactly 0 or two coincident corners: with b == c the rounded triple
-    # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, pitfall 2). That
+    # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, host/data/README.md pitfall 2). That
     # rounding error is below 1e-12 * diagonal^3, so only cells under that bound need the check.
     diag = float(np.linalg.norm(p64[used].max(axis=0) - p64[used].min(axis=0)))
     cand = np.flatnonzero(np.abs(det) <= 1e-12 * diag**3)
@@ -430,7 +430,7 @@ def _drop_unused(tets, used, p32, v32, pc32, points, counts: dict):
 
 
 # Below this smallest edge (a fraction of the extent after centring), float32 positions no longer
-# hold the cells: an edge is then fewer than 2^7 float32 steps long (the bound issue 10 states).
+# hold the cells: an edge is then fewer than 2^7 float32 steps long (the bound tests/test_extremes.py checks).
 MIN_EDGE_RATIO = 2.0**-16
 
 

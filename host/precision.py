@@ -2,7 +2,7 @@
 
 One kernel source serves both; the precision is a build define (VF_DOUBLE), and the host arrays the
 kernels read and write (positions, scalars, the camera, the transfer function, fragments, the image)
-take its dtype.  Float64 is for meshes whose smallest cells float32 positions cannot hold (issue 10:
+take its dtype.  Float64 is for meshes whose smallest cells float32 positions cannot hold (e.g.
 a 10 m domain with 1 µm wall cells; vfray.mesh warns at load); it needs cl_khr_fp64 on the device."""
 
 from __future__ import annotations

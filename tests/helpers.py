@@ -10,7 +10,7 @@ import reference
 import vfray.schedulers as S
 from vfray.output import write_exr
 
-TOL = 2e-4  # max abs error per channel against the reference (issue: foundation)
+TOL = 2e-4  # max abs error per channel against the reference
 
 
 def configs():

@@ -1,4 +1,4 @@
-"""The tree's structural rules (issue: architecture) as tests: module size, no import circles, the Frame seam,
+"""The tree's structural rules as tests: module size, no import circles, the Frame seam,
 FP_CONTRACT in every kernel file, no test naming a device and no test module importing another.
 
 Each rule is a checker function over a folder; the tests run it on the real tree and on small synthetic trees
@@ -11,7 +11,7 @@ import pathlib
 import re
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-MAX_LINES = 500  # STYLE.md: a module does one job and stays under ~500 lines
+MAX_LINES = 500  # a module does one job and stays under ~500 lines
 # The package layout of setup.cfg, used where a tree has no setup.cfg.
 PACKAGE_DIR = {"vfray": "host", "vfray.schedulers": "schedulers", "vfray.cl": "cl"}
 

@@ -1,4 +1,4 @@
-"""Image blocks (issue 10, frames of any size): banded frames are bitwise one launch's, the EXR and PNG
+"""Image blocks (frames of any size): banded frames are bitwise one launch's, the EXR and PNG
 streamed band by band read back as written, budgets too small fail before any output, and a 16K frame
 stays within its memory bound (--runslow)."""
 

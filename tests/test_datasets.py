@@ -48,7 +48,7 @@ def _views(mesh, w, h):
 
 def test_dataset_against_reference(dev, dataset, tmp_path):
     """A coarse image of the real mesh against the brute-force float64 reference of the device's float32
-    positions (TetMesh.centred, the camera moved by the same shift: issue 10's reference)."""
+    positions (TetMesh.centred, the camera moved by the same shift: the extremes' reference, tests/test_extremes.py)."""
     name, mesh, tf = dataset
     pts = mesh.centred.astype(np.float64)
     s = mesh.points[:, 3].astype(np.float64)

@@ -1,4 +1,4 @@
-"""Bad input and limits end in a clear error or a correct image (issue: inputs and robustness)."""
+"""Bad input and limits end in a clear error or a correct image."""
 
 import json
 

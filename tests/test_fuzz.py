@@ -307,7 +307,7 @@ similarity = st.fixed_dictionaries({
     "log_offset": st.one_of(st.none(), st.floats(0.0, 3.0), st.just(3.0)), "reflect": st.booleans()})
 anisotropic = st.fixed_dictionaries({
     "kind": st.sampled_from(["aniso", "aniso_rot"]), "seed": seeds, "log_scale": st.just(0.0),
-    # axes within 10^3 of each other: cells up to 1:1000, the family issue 10 states its bound for (the
+    # axes within 10^3 of each other: cells up to 1:1000, the family tests/test_extremes.py states its bound for (the
     # properties drew up to 1:10^6, where float32 weights of 1:10^4 needles seen obliquely exceed the slack)
     "log_aniso": st.tuples(*[st.floats(-1.5, 1.5)] * 3),
     "log_offset": st.one_of(st.none(), st.floats(0.0, 2.0)), "reflect": st.booleans()})

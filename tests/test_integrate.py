@@ -20,7 +20,7 @@ from scipy.special import dawsn, erfcx
 KERNELS = pathlib.Path(__file__).resolve().parent / "kernels" / "integrate_twin.cl"
 INTEGRATE_H = pathlib.Path(__file__).resolve().parent.parent / "cl" / "vf_integrate.h"
 
-# float32 tolerances of the brief; measured worst on PoCL (printed by test_ea_weights_grid with -s):
+# float32 tolerances (README: What "exact" means); measured worst on PoCL (printed by test_ea_weights_grid with -s):
 # 1.5e-7 abs, 3.8e-7 rel.
 WEIGHT_ABS = 5e-7
 WEIGHT_REL = 1e-5          # where the reference weight exceeds WEIGHT_REL_FLOOR
@@ -30,7 +30,7 @@ SUM_ALPHA = 1e-6           # |w_f + w_b - ea_alpha| / ea_alpha: measured 2.8e-7
 SPECIAL_REL = 2e-7
 GUARD_REL = 2e-6           # regression guard on the grid: 5x the worst relative error measured on PoCL (3.8e-7)
 
-# float64 (VF_DOUBLE) tolerances of the brief; measured worst on PoCL (the tests print them with -s).  Weights on
+# float64 (VF_DOUBLE) tolerances (the same section); measured worst on PoCL (the tests print them with -s).  Weights on
 # the double grid against the float64 twin: 6.7e-16 abs, 2.1e-15 rel (w_b at (3.98, 8.9e-4), gauss12; the twin's
 # own error there, 2.0e-15 against mpmath: the device is 2.2e-16 off; the float64 series below s = 1/32: 1.3e-15);
 # against mpmath.quad directly
@@ -328,7 +328,7 @@ def weight_errors(out, xy, tol=TOL["float"], ref=None):
 
 
 def check_weights(out, xy, what="", tol=TOL["float"], ref=None):
-    """Assert the brief's accuracy and range requirements (TOL: the build's); returns the error arrays."""
+    """Assert the accuracy and range requirements (TOL: the build's); returns the error arrays."""
     assert np.all(np.isfinite(out)), f"{what}: non-finite output at {np.asarray(xy)[~np.isfinite(out).all(1)][:5]}"
     wf, wb = out[:, 0], out[:, 1]
     assert np.all((wf >= 0) & (wf <= 1) & (wb >= 0) & (wb <= 1)), f"{what}: weight outside [0, 1]"

@@ -105,7 +105,7 @@ def test_the_default_tf_is_viridis_with_a_ramp_through_the_mean_chord():
 
 
 def test_default_renders_of_the_datasets_are_neither_opaque_nor_empty(dev):
-    """The issue's rule for a first picture, on the four datasets in their default view (96 x 96): at least a
+    """The rule for a first picture, on the four datasets in their default view (96 x 96): at least a
     third of the covered pixels have an alpha between 0.05 and 0.95."""
     for name in ("blunt_fin", "lox_post", "combustor", "slac_pillbox"):
         mesh = vfray.datasets.load(name)

@@ -56,7 +56,7 @@ def test_dataset_counts_match_the_paper(tet_meshes, name):
     c = tm.counts
     assert (c["points"], c["tets"], c["faces"], c["boundary_faces"]) == (npts, ntets, nfaces, nboundary)
     assert tm.points.shape == (npts, 4) and tm.tets.shape == (ntets, 4) and len(tm.boundary) == nboundary
-    assert c["degenerate"] == ndegenerate  # Blunt Fin's collapsed edge gives 77 (README pitfall 2): kept
+    assert c["degenerate"] == ndegenerate  # Blunt Fin's collapsed edge gives 77 (host/data/README.md pitfall 2): kept
     assert tm.scalar_name == scalar
     assert tm.scalar_range[0] == pytest.approx(lo, abs=1e-3 if lo > 1e-3 else 1e-11)
     assert tm.scalar_range[1] == pytest.approx(hi, rel=1e-4, abs=1e-3)
@@ -101,8 +101,8 @@ def test_plot3d_values(raw_meshes):
     assert bf.point_data["velocity_magnitude"].max() == pytest.approx(3.123, abs=1e-3)
     assert bf.point_data["stagnation_energy"].max() == pytest.approx(25.161, abs=1e-3)
     assert "iblank" not in bf.info
-    assert lox.info["iblank"] == {1: 105_412, -1: 4_332}  # pitfall 4: detected from size, all points kept
-    assert (lox.point_data["density"] == 1.0).all()  # pitfall 1
+    assert lox.info["iblank"] == {1: 105_412, -1: 4_332}  # host/data/README.md pitfall 4
+    assert (lox.point_data["density"] == 1.0).all()  # host/data/README.md pitfall 1
     assert (comb.point_data["stagnation_energy"] == 0).all()
     assert comb.point_data["density"].min() == pytest.approx(0.1978, abs=1e-4)
 
@@ -129,7 +129,7 @@ def test_vts_equals_plot3d(raw_meshes, data_dir):
 
 
 def test_lox_seam_weld(raw_meshes):
-    # Pitfall 3: j=0 and j=75 coincide (1,444 points); the odd cell count means the checkerboard
+    # host/data/README.md pitfall 3: j=0 and j=75 coincide (1,444 points); the odd cell count means the checkerboard
     # diagonals disagree across the welded seam, so its triangles stay unpaired boundary faces.
     tm = prepare(raw_meshes["lox_post"], "velocity_magnitude", weld=1e-6)
     assert tm.counts["welded"] == 1_444 and tm.counts["points"] == 108_300

@@ -15,7 +15,7 @@ from vfray.errors import MeshError, OutputError, UsageError
 from vfray.mesh import from_arrays
 from vfray.readers import MeshData as RawMesh
 
-# The no-slip wall faces of the PLOT3D datasets, measured (the issue: about 4.8K, 11.1K and 4.9K): the fin with
+# The no-slip wall faces of the PLOT3D datasets, measured (about 4.8K, 11.1K and 4.9K expected): the fin with
 # its plate, the post with its base, the combustor's walls. Their speed is exactly 0 there, so 0 and 1e-3 of the
 # largest speed find the same faces on Blunt Fin, 0 to 1e-6 on all three.
 WALL_FACES = {"blunt_fin": 4837, "lox_post": 11101, "combustor": 4988}

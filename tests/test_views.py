@@ -61,7 +61,7 @@ def test_ties_go_to_the_first_in_order():
 
 
 def test_the_slac_pillbox_is_not_seen_edge_on(data_dir):
-    """The issue's first picture: the pillbox's thin wedge from +z shows nothing; the default turns to it."""
+    """The first picture: the pillbox's thin wedge from +z shows nothing; the default turns to it."""
     mesh = vfray.datasets.load("slac_pillbox")
     a = _areas(mesh)
     assert views.auto_view(mesh.prepared()) == "+x" and a["+z"] < 0.05 * a["+x"]

@@ -57,14 +57,14 @@ def _q_layouts(n: int) -> list:
 def read(path: str, qpath: str | None) -> MeshData:
     """A grid file, plus density, velocity magnitude and stagnation energy from `qpath` when given."""
     raw = read_bytes(path)
-    order, dims, layout = _header(raw, path, "grid", _grid_layouts, _PAD)  # IBLANK: README pitfall 4
+    order, dims, layout = _header(raw, path, "grid", _grid_layouts, _PAD)  # IBLANK: host/data/README.md pitfall 4
     n = dims[0] * dims[1] * dims[2]
     xyz = np.frombuffer(raw, f"{order}f4", 3 * n, offset=12).reshape(3, n)
     with np.errstate(invalid="ignore"):   # a signalling NaN stays NaN: prepare() refuses it (nan_policy)
         points = np.ascontiguousarray(xyz.T, dtype=np.float64)
     info = {"format": "plot3d", "byte_order": "big" if order == ">" else "little"}
     if layout == "iblank":
-        # README pitfall 4: IBLANK -1 marks overlap points, not holes; keep every point, just report.
+        # host/data/README.md pitfall 4: IBLANK -1 marks overlap points, not holes; keep every point, just report.
         values, counts = np.unique(np.frombuffer(raw, f"{order}i4", n, offset=12 + 12 * n), return_counts=True)
         info["iblank"] = {int(v): int(c) for v, c in zip(values, counts)}
     if len(raw) != (12 + 12 * n if layout == "plain" else 12 + 16 * n):
@@ -73,7 +73,7 @@ def read(path: str, qpath: str | None) -> MeshData:
     if qpath is not None:
         check_readable(qpath)
         qraw = read_bytes(qpath)
-        # bluntfinq.bin has 484 trailing zero bytes (pitfall 5), so only a lower bound on the size.
+        # bluntfinq.bin has 484 trailing zero bytes (host/data/README.md pitfall 5), so only a lower bound on the size.
         qorder, qdims, _ = _header(qraw, qpath, "solution (q)", _q_layouts, len(qraw))
         if qdims != dims:
             raise InputError(f"q file dims {qdims} differ from the grid's {dims} ({path})", qpath)
@@ -83,7 +83,7 @@ def read(path: str, qpath: str | None) -> MeshData:
         rho, mom, energy = q[0], q[1:4], q[4]
         with np.errstate(divide="ignore", invalid="ignore"):  # zero density: inf/NaN, caught by prepare()
             speed = np.sqrt(np.einsum("ij,ij->j", mom, mom)) / rho
-        # VTK functions 100 (density) and 153 (velocity magnitude); pitfall 1 says which to render.
+        # VTK functions 100 (density) and 153 (velocity magnitude); which to render: host/data/README.md pitfall 1.
         point_data = {"density": rho, "velocity_magnitude": speed, "stagnation_energy": energy}
         info["q_source"] = qpath
     return structured_mesh(points, dims, point_data, path, info)
