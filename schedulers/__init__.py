@@ -6,6 +6,8 @@ from .base import (  # noqa: F401
     CACHE_PARAMS,
     DEFAULT,
     REGISTRY,
+    Footprint,
+    FrameShape,
     Param,
     Scheduler,
     SchedulerBase,

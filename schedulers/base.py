@@ -61,6 +61,29 @@ class Work:
         return cls(unit, np.zeros(0, np.int32), np.zeros(0, np.int32), 0)
 
 
+@dataclasses.dataclass(frozen=True)
+class FrameShape:
+    """What a band's memory depends on, as the band budget knows it before the band's scan."""
+
+    width: int
+    rows: int
+    frame_height: int
+    visible_faces: int
+    is_cpu: bool = True
+    compute_units: int = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Footprint:
+    """The bytes a scheduler's own buffers add to a band (device and host together), beyond the pipeline's
+    pixels, fragments and visible faces: per fragment (ray segment), per visible face, and fixed (buffers of a
+    set size, host scratch). The band budget (vfray.blocks) asks every band's scheduler for it."""
+
+    per_fragment: int = 0
+    per_face: int = 0
+    fixed: int = 0
+
+
 class Scheduler(Protocol):
     """What the renderer, the command line and the study call on a scheduler."""
 
@@ -81,8 +104,11 @@ class Scheduler(Protocol):
     def label(self) -> str:
         """Short configuration name: the scheduler, `+hash` with the cache, other non-default parameters."""
 
+    def footprint(self, shape: FrameShape) -> Footprint:
+        """The memory this scheduler's own buffers add to a band of SHAPE (the band budget asks it)."""
 
-PROTOCOL_METHODS = ("programs", "trace", "statistics", "label")
+
+PROTOCOL_METHODS = ("programs", "trace", "statistics", "label", "footprint")
 
 
 class SchedulerBase:
@@ -137,6 +163,10 @@ class SchedulerBase:
         out = f"{self.name}+{self.params['face_cache']}" if self.cached else self.name
         rest = [f"{k}={v}" for k, v in self.params.items() if k != "face_cache" and v != spec[k].default]
         return out + (f"[{','.join(rest)}]" if rest else "")
+
+    def footprint(self, shape: FrameShape) -> Footprint:
+        """Nothing beyond the pipeline's buffers (each scheduler states its own)."""
+        return Footprint()
 
     def statistics(self, work: Work, frame) -> dict:
         return {"cell_steps": int(np.asarray(work.cell_steps).sum(dtype=np.int64)), "launches": work.launches,

@@ -6,7 +6,7 @@ import numpy as np
 
 from vfray import kernels
 
-from .base import Param, SchedulerBase, Work, register
+from .base import Footprint, Param, SchedulerBase, Work, register
 
 
 @register
@@ -27,6 +27,10 @@ class FaceScheduler(SchedulerBase):
 
     def programs(self, traits):
         return [("vf_trace_face.cl", self.cache_defines())]
+
+    def footprint(self, shape):
+        """Per visible face: its pixels and cell steps (4 bytes each), on the device and read back."""
+        return Footprint(per_face=16)
 
     def trace(self, frame) -> Work:
         nv = len(frame.visible)

@@ -11,7 +11,7 @@ from vfray import progress
 from vfray.mesh import FACE_VERTS
 from vfray.progress import Progress
 
-from .base import Param, SchedulerBase, Work, register
+from .base import Footprint, Param, SchedulerBase, Work, register
 from .ray import PACKET_PARAM, launch_ray_list, packet_width, trace_defines
 
 CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
@@ -104,6 +104,13 @@ class PixListScheduler(SchedulerBase):
 
     def programs(self, traits):
         return [("vf_trace.cl", trace_defines(self, traits))]
+
+    def footprint(self, shape):
+        """Per fragment: its cell steps read back (4 bytes); per visible face: its vertices in float64 (72);
+        fixed: the double-buffered device lists of t rays (12 bytes a ray each) and the host scan of
+        CHUNK_PIXELS box pixels at a time (about 200 bytes each in float64 temporaries)."""
+        t = self.params["batch"] or ((1 << 16) if shape.is_cpu else 2048 * shape.compute_units)
+        return Footprint(per_fragment=4, per_face=72, fixed=2 * 12 * t + 200 * CHUNK_PIXELS)
 
     def trace(self, frame) -> Work:
         dev = frame.device

@@ -6,7 +6,7 @@ import numpy as np
 
 from vfray import kernels
 
-from .base import Param, SchedulerBase, Work, register
+from .base import Footprint, Param, SchedulerBase, Work, register
 
 PACKET_RAYS = 4   # rays per lane of a packet work-item: a lane whose ray ends takes the next (cl/vf_trace.cl)
 PACKET_PARAM = Param("packet", int, 0, "rays walked side by side per work-item, one SIMD lane each (0: the device's "
@@ -66,6 +66,11 @@ class RayScheduler(SchedulerBase):
 
     def programs(self, traits):
         return [("vf_trace.cl", trace_defines(self, traits))]
+
+    def footprint(self, shape):
+        """Per fragment: its (face, pixel) pair (8 bytes) and its cell steps (4) on the device, the steps read
+        back (4); per visible face: its first pair's offset, on both sides (8)."""
+        return Footprint(per_fragment=16, per_face=8)
 
     def trace(self, frame) -> Work:
         nv = len(frame.visible)

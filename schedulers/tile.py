@@ -8,7 +8,7 @@ from vfray import kernels
 from vfray.camera import project_pixels
 from vfray.mesh import FACE_VERTS
 
-from .base import Param, SchedulerBase, Work, register
+from .base import Footprint, Param, SchedulerBase, Work, register
 
 
 def _morton(i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -81,6 +81,14 @@ class TileScheduler(SchedulerBase):
     def programs(self, traits):
         return [("vf_trace_tile.cl", self.cache_defines())]
 
+    def footprint(self, shape):
+        """Per visible face: its tile entry (16 bytes, host) and its place in a set list (4, both sides); fixed:
+        the sets' starts and every work-item's pixels and cell steps (4 bytes each, both sides)."""
+        R = self.params["tiles"] or max(1, shape.width // 32)
+        n_sets = self.params["sets"] or max(1, R * R * shape.rows // max(shape.frame_height, 1))
+        group = self.params["group"] or (32 if shape.is_cpu else 64)
+        return Footprint(per_face=16 + 8, fixed=8 * (n_sets + 1) + 16 * n_sets * group)
+
     def trace(self, frame) -> Work:
         R = self.params["tiles"] or max(1, frame.width // 32)
         # R x R sets over the frame: a band (vfray.blocks) gets its share, so sets keep their size
@@ -95,8 +103,11 @@ class TileScheduler(SchedulerBase):
         ns = len(set_start) - 1
         if ns <= 0:
             return Work.empty(unit)
-        faces_buf = frame.buffer(set_faces.nbytes, set_faces)
-        start_buf = frame.buffer(set_start.nbytes, set_start)
+        # pooled, so that the renderer's device bytes count the set lists as they count every frame buffer
+        faces_buf = frame.pooled("tile_faces", set_faces.nbytes)
+        start_buf = frame.pooled("tile_starts", set_start.nbytes)
+        frame.upload("upload", faces_buf, set_faces)
+        frame.upload("upload", start_buf, set_start)
         kern = kernels.kernel(frame.program("vf_trace_tile.cl", self.cache_defines()), "trace_sets")
         work_pix = frame.pooled("work_pix", 4 * ns * group)
         work_steps = frame.pooled("work_steps", 4 * ns * group)

@@ -66,15 +66,12 @@ def _spread(values) -> dict:
     return {"median": statistics.median(values), "min": min(values), "max": max(values), "all": list(values)}
 
 
-def peak_device_bytes(renderer, sched_stats: dict, scheduler: str) -> int:
-    """Mesh buffers + every pooled frame buffer the renderer holds (+ the tile set lists).
+def peak_device_bytes(renderer) -> int:
+    """Mesh buffers + every pooled frame buffer the renderer holds (the schedulers' lists are pooled too).
 
     The pool only grows, so after a configuration it holds the largest frame's buffers;
     per-frame buffers under 1 KiB (camera, TF, counters) are not counted."""
-    extra = 0
-    if scheduler == "tile":
-        extra = 4 * (int(sched_stats.get("visible_faces", 0)) + int(sched_stats.get("sets", 0)) + 1)
-    return renderer.device_bytes() + extra
+    return renderer.device_bytes()
 
 
 def _host_busy_s() -> float | None:
@@ -142,7 +139,7 @@ def measure(renderer, camera, tf, cfg: Config, repeat: int, want_image: bool = F
         "tile_sets": ss.get("sets"), "tiles": ss.get("tiles"),
         "device_mesh_bytes": int(renderer.device_mesh_bytes),
         "bytes_per_tet": renderer.device_mesh_bytes / max(n_tets, 1),
-        "peak_device_bytes": peak_device_bytes(renderer, {**ss, "visible_faces": last["visible_faces"]}, cfg.scheduler),
+        "peak_device_bytes": peak_device_bytes(renderer),
         "lost_rays": last["lost_rays"], "lost_detail": last["lost_detail"],
         "cpu_util": cpu / wall if wall > 0 else 0.0,
         "others_cpu": others, "contended": bool(others is not None and others > CONTENDED_CPU),
