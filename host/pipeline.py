@@ -82,6 +82,14 @@ class _Band:
     launches: collections.Counter = dataclasses.field(default_factory=collections.Counter)
     surf_c: object = None   # with a surface: its colour per pixel, composited behind the fragments
 
+    def figures(self, keep_work: bool = True) -> _Band:
+        """A done band as the frame keeps it, no buffers (they pin those a later band outgrows); no unkept work."""
+        scan = dataclasses.replace(self.scan, bbox=self.scan.bbox[:0].copy(), bbox_buf=None,
+                                   face_count=self.scan.face_count[:0].copy(), face_count_buf=None, frags=None)
+        work = self.work if keep_work else dataclasses.replace(
+            self.work, cell_steps=self.work.cell_steps[:0].copy(), pixels=self.work.pixels[:0].copy())
+        return dataclasses.replace(self, scan=scan, work=work, launcher=None, surf_c=None)
+
 
 class Pipeline:
     """A prepared mesh resident on one device, and the per-frame pipeline that renders it with any scheduler
@@ -272,11 +280,8 @@ class Pipeline:
                     sink(row0, image)
                 else:
                     sink(row0, image, extra)
-                del image, extra
-                if not keep_work:
-                    band.work = dataclasses.replace(band.work, cell_steps=band.work.cell_steps[:0],
-                                                    pixels=band.work.pixels[:0])
-                bands.append(band)
+                bands.append(band.figures(keep_work))
+                del image, extra, band   # before the next band's buffers are allocated
                 row0 += rows
                 bar.update(row0, f"{len(bands)} band(s)")
                 if row0 < H or len(bands) > 1:

@@ -101,6 +101,36 @@ def test_a_band_too_dense_is_split_and_redone(scene):
     assert np.array_equal(image, one.image)
 
 
+def test_done_bands_hold_no_buffers(scene, monkeypatch):
+    """What the frame keeps of each band rendered holds no device buffer and, without keep_work, no view of the
+    band's per-unit arrays: else a pooled buffer a later band outgrows stays allocated (on a CPU device,
+    resident) until the frame ends."""
+    import pyopencl as cl
+
+    from vfray import stats
+
+    renderer, tf = scene
+    kept = []
+    frame_statistics = stats.frame_statistics
+    monkeypatch.setattr(stats, "frame_statistics", lambda plan, bands, *a: kept.extend(bands)
+                        or frame_statistics(plan, bands, *a))
+    cam = Camera(width=W, height=H, **CAMERAS[0])
+    plan = renderer.plan(cam, tf, create("ray"))
+    b = plan.planner.budget
+    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + BAND_BYTES, peak_pixels=0, peak_frags=0)
+    renderer.render_bands(plan, lambda *a: None, keep_work=False)
+    assert len(kept) >= 3
+
+    def held(obj):
+        if isinstance(obj, cl.MemoryObject):
+            yield obj
+        elif dataclasses.is_dataclass(obj):
+            for f in dataclasses.fields(obj):
+                yield from held(getattr(obj, f.name))
+    assert not [m for band in kept for m in held(band)]
+    assert all(a.base is None for band in kept for a in (band.work.cell_steps, band.work.pixels))
+
+
 def test_a_frame_whose_16_rows_cannot_fit_fails_before_any_band(scene):
     """Pixel buffers that fit but fragments that do not, even in 16 rows: the plan says so, the bytes
     needed and available, before any band is traversed."""
