@@ -30,8 +30,13 @@ FACE_BYTES = 160
 # Host scratch of any band: pixlist's host scan of 2^19 box pixels at a time (~200 bytes each in
 # float64 temporaries), the writers' 16-line chunks and deflate state.
 SCRATCH_BYTES = 128 << 20
-# Of the host's free memory, the share the default budget takes.
+# Of the host's free memory, the share the default budget takes at most.
 FREE_SHARE = 0.8
+# What the default budget gives a band, per device, beyond what the process holds: larger bands stop paying
+# well below it (on Intel's CPU runtime the bands' CPU time is flat from 100 MiB to 3.5 GiB bands,
+# docs/results.md "The memory budget on every runtime"). A frame whose 16-row bands need more gets more,
+# up to the free share (Budget.make_room).
+DEFAULT_BAND_BYTES = 512 << 20
 
 _UNITS = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
 
@@ -68,12 +73,20 @@ def resident_bytes() -> int:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def default_budget(device) -> int:
-    """What the process may hold: what it holds now and a share of the host's free memory, and the
+def free_share(device) -> int:
+    """The most the process may hold: what it holds now and a share of the host's free memory, and the
     device's global memory where that is not host memory (CPU devices allocate from the host)."""
     free = host_free_bytes()
     host = resident_bytes() + int(FREE_SHARE * free) if free is not None else device.global_mem_bytes
     return host if device.is_cpu else host + device.global_mem_bytes
+
+
+def default_budget(device, before: int, workers: int = 1) -> tuple[int, int]:
+    """(total, ceiling) of a frame without `--max-memory`: BEFORE (what is held before the first band) and
+    a band of DEFAULT_BAND_BYTES for each of WORKERS devices, never more than the free share, which is also
+    the ceiling a frame too dense for that may grow to."""
+    ceiling = free_share(device)
+    return min(ceiling, int(before) + max(int(workers), 1) * DEFAULT_BAND_BYTES), ceiling
 
 
 @dataclasses.dataclass
@@ -94,6 +107,7 @@ class Budget:
     aov: bool = False    # the frame's AOVs: depth and steps per pixel on the device, steps per fragment
     surface: bool = False  # opaque surfaces: per pixel a depth key, a triangle id, the hit depth and colour
     workers: int = 1     # devices of one process rendering bands at once (vfray.distribute): each gets a share
+    ceiling: int = 0     # a default budget: the most make_room may raise the total to (else no more than it)
 
     @property
     def pixel_bytes(self) -> tuple[int, int]:
@@ -132,6 +146,15 @@ class Budget:
                 & (self.device_bytes(width, rows, frags) <= self.device_limit)
                 & (biggest <= self.alloc_limit) & (f < 2**31))   # fragment offsets are int32
 
+    def make_room(self, width: int, rows: int, frags: int) -> bool:
+        """Whether a band of ROWS rows and FRAGS fragments fits, once a default budget has grown (up to its
+        ceiling) to what that band needs: the default prefers small bands but refuses no frame the free
+        memory holds."""
+        need = self.held + self.fixed + self.workers * int(self.band_bytes(width, rows, frags))
+        if self.total < need <= self.ceiling:
+            self.total = need
+        return bool(self.fits(width, rows, frags))
+
     def grown(self, pixels: int, frags: int) -> None:
         """A band of PIXELS pixels and FRAGS fragments has been allocated."""
         self.peak_pixels, self.peak_frags = max(self.peak_pixels, pixels), max(self.peak_frags, frags)
@@ -139,7 +162,7 @@ class Budget:
     def no_fit(self, width: int, rows: int, frags: int) -> BudgetError:
         need = int(self.band_bytes(width, rows, frags)) + self.held + self.fixed
         return BudgetError(f"a band of {rows} rows needs {need} bytes ({width}x{rows} pixels, {frags} ray segments, "
-                           f"{self.held + self.fixed} held), {self.total} available",
+                           f"{self.held + self.fixed} held), {max(self.total, self.ceiling)} available",
                            "raise --max-memory or use a smaller image")
 
 
@@ -149,14 +172,17 @@ def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink
     """The budget of one frame on DEVICE: MESH_BYTES of mesh on it, NV visible faces, SINK_BYTES held by
     whoever takes the bands, and the renderer's frame buffers as earlier frames left them (POOL_BYTES
     in all, room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them)."""
-    total = int(max_bytes) if max_bytes is not None else default_budget(device)
     # a CPU device's buffers are resident host memory: the pool's are counted as the bands', not twice
-    held = resident_bytes() - int(pool_bytes) if device.is_cpu else resident_bytes() + int(mesh_bytes)
-    return Budget(total=total, held=max(held, 0), fixed=nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes)
-                  + int(surface_bytes),
+    held = max(resident_bytes() - int(pool_bytes) if device.is_cpu else resident_bytes() + int(mesh_bytes), 0)
+    fixed = nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes) + int(surface_bytes)
+    if max_bytes is None:
+        total, ceiling = default_budget(device, held + fixed, workers)
+    else:
+        total = ceiling = int(max_bytes)
+    return Budget(total=total, held=held, fixed=fixed,
                   device_limit=device.global_mem_bytes - int(mesh_bytes), alloc_limit=device.max_alloc_bytes,
                   peak_pixels=int(pool_pixels), peak_frags=int(pool_frags), real_bytes=int(real_bytes),
-                  aov=bool(aov), surface=surface_bytes > 0, workers=max(int(workers), 1))
+                  aov=bool(aov), surface=surface_bytes > 0, workers=max(int(workers), 1), ceiling=ceiling)
 
 
 def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:
@@ -181,7 +207,7 @@ class BandPlanner:
         self.ratio = 1.0     # fragments / bound assumed: 1 until a band's scan shows less
         self.seen = 0.0      # the largest ratio a scan showed (with a margin)
         min_rows = min(ZIP_LINES, self.height)
-        if not budget.fits(self.width, min_rows, 0):
+        if not budget.make_room(self.width, min_rows, 0):
             raise budget.no_fit(self.width, min_rows, 0)
 
     def bound(self, row0: int, rows: int) -> int:

@@ -245,7 +245,7 @@ class Pipeline:
         doubtful = ~budget.fits(W, rows, [plan.planner.bound(int(r0), int(n)) for r0, n in zip(starts, rows)])
         for r0, n in zip(starts[doubtful], rows[doubtful]):
             frags = self.band(plan, int(r0), int(n), scan_only=True).scan.n_frags
-            if not budget.fits(W, int(n), frags):
+            if not budget.make_room(W, int(n), frags):
                 raise budget.no_fit(W, int(n), frags)
 
     def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True, blocks=None, finish=None

@@ -39,12 +39,18 @@ def scene(dev):
     return Pipeline(from_arrays(pts, tets, s), dev), tf
 
 
+def limit(plan, band_bytes):
+    """PLAN's budget as a --max-memory leaving BAND_BYTES to a band would make it for a fresh renderer (its
+    frame buffers not yet grown by the one-launch frame)."""
+    b = plan.planner.budget
+    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + band_bytes, ceiling=0, peak_pixels=0,
+                                              peak_frags=0)
+
+
 def banded(renderer, cam, tf, sched, band_bytes, *, patch=None):
     """The frame rendered in bands under a budget leaving BAND_BYTES to a band; (image, stats)."""
     plan = renderer.plan(cam, tf, sched)
-    b = plan.planner.budget
-    # as for a fresh renderer: its frame buffers not yet grown by the one-launch frame
-    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + band_bytes, peak_pixels=0, peak_frags=0)
+    limit(plan, band_bytes)
     if patch:
         patch(plan.planner)
     image = np.full((cam.height, cam.width, 4), np.nan, np.float32)
@@ -116,8 +122,7 @@ def test_done_bands_hold_no_buffers(scene, monkeypatch):
                         or frame_statistics(plan, bands, *a))
     cam = Camera(width=W, height=H, **CAMERAS[0])
     plan = renderer.plan(cam, tf, create("ray"))
-    b = plan.planner.budget
-    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + BAND_BYTES, peak_pixels=0, peak_frags=0)
+    limit(plan, BAND_BYTES)
     renderer.render_bands(plan, lambda *a: None, keep_work=False)
     assert len(kept) >= 3
 
@@ -137,9 +142,7 @@ def test_a_frame_whose_16_rows_cannot_fit_fails_before_any_band(scene):
     renderer, tf = scene
     cam = Camera(width=W, height=H, **CAMERAS[1])
     plan = renderer.plan(cam, tf, create("ray"))
-    b = plan.planner.budget
-    room = W * 16 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + 10 * blocks.FRAGMENT_BYTES
-    plan.planner.budget = dataclasses.replace(b, total=b.held + b.fixed + room, peak_pixels=0, peak_frags=0)
+    limit(plan, W * 16 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + 10 * blocks.FRAGMENT_BYTES)
     with pytest.raises(BudgetError, match=rf"a band of 16 rows needs \d+ bytes \({W}x16 pixels, \d+ ray segments"):
         renderer.check_bands(plan)
 
@@ -172,6 +175,42 @@ def test_aov_buffers_are_in_the_band_budget():
     assert aov.fragment_bytes == plain.fragment_bytes + 4
     rows = [blocks.BandPlanner(b, 100, 1000, np.zeros(1000, np.int64)).next_rows(0) for b in (plain, aov)]
     assert rows[1] < rows[0] and rows[1] * 100 * sum(aov.pixel_bytes) <= 10**6
+
+
+def test_default_budget_is_a_band_per_device_within_the_free_share(monkeypatch):
+    monkeypatch.setattr(blocks, "free_share", lambda device: 10**10)
+    band = blocks.DEFAULT_BAND_BYTES
+    assert blocks.default_budget(None, 10**8) == (10**8 + band, 10**10)
+    assert blocks.default_budget(None, 10**8, workers=3) == (10**8 + 3 * band, 10**10)
+    assert blocks.default_budget(None, 10**10 - band // 2) == (10**10, 10**10)   # never past the free share
+
+
+def test_a_default_budget_makes_room_for_a_dense_band_up_to_its_ceiling():
+    budget = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9, ceiling=10**7)
+    frags = 10**6 // blocks.FRAGMENT_BYTES             # 16 rows and these fragments need more than 10^6 bytes
+    need = int(budget.band_bytes(100, 16, frags))
+    assert not budget.fits(100, 16, frags) and 10**6 < need <= 10**7
+    assert budget.make_room(100, 16, frags) and budget.total == need
+    assert not budget.make_room(100, 16, 10 * frags) and budget.total == need    # past the ceiling: no room
+    fixed = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9)   # --max-memory
+    assert not fixed.make_room(100, 16, frags) and fixed.total == 10**6
+    with pytest.raises(BudgetError, match="10000000 available"):   # what could have been had, not the band share
+        blocks.BandPlanner(budget, 100, 1000, np.full(1000, 10**9 // 16, np.int64)).split(0, 16, 10 * frags)
+
+
+def test_a_frame_denser_than_the_default_band_share_renders(scene, monkeypatch):
+    """Without --max-memory the frame is cut to a band's share per device; a 16-row band that needs more gets
+    it from the free memory, and the image is still one launch's."""
+    renderer, tf = scene
+    cam = Camera(width=W, height=H, **CAMERAS[1])
+    one = renderer.render(cam, tf, create("ray"))
+    monkeypatch.setattr(blocks, "DEFAULT_BAND_BYTES", 1000)   # below a 16-row band's pixel buffers
+    plan = renderer.plan(cam, tf, create("ray"))
+    b = plan.planner.budget
+    assert b.total > b.held + b.fixed + 1000 and b.total < b.ceiling
+    image = np.full((H, W, 4), np.nan, np.float32)
+    res = renderer.render_bands(plan, lambda row0, rows: image.__setitem__(slice(row0, row0 + len(rows)), rows))
+    assert res.stats["bands"] >= 3 and np.array_equal(image, one.image)
 
 
 def test_fragment_bound_counts_box_widths_per_row():
@@ -305,13 +344,14 @@ def test_cli_bands_write_the_one_launch_files(small_vtu, tmp_path, device_spec):
 
 
 @pytest.mark.slow
-def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec):
-    """A 16384 x 16384 frame under --max-memory 1.3G: the child's peak resident set stays within that bound,
-    below 1.5 GB (10^9 bytes: the stricter reading)."""
-    limit = int(1.3 * 2**30)
+@pytest.mark.parametrize("max_memory,bound", [("1.5G", 1.5 * 2**30), (None, 2e9)])
+def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec, max_memory, bound):
+    """A 16384 x 16384 frame: under --max-memory 1.5G the child's peak resident set stays within that budget
+    (1.5 GiB), and without it (the default: a band's share per device, vfray.blocks.default_budget) below
+    2e9 bytes, on the runtime at hand."""
     cmd = [sys.executable, "-m", "vfray", "render", str(small_vtu), "--width", "16384", "--height", "16384",
            "-o", str(tmp_path / "big.exr"), "--png", str(tmp_path / "big.png"), "--stats", str(tmp_path / "s.json"),
-           "--max-memory", "1.3G", "--device", device_spec, "--quiet"]
+           "--device", device_spec, "--quiet", *(["--max-memory", max_memory] if max_memory else [])]
     # a fresh parent, so that RUSAGE_CHILDREN sees this child only
     probe = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
              "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024); sys.exit(r.returncode)")
@@ -319,8 +359,8 @@ def test_16k_frame_within_its_memory_bound(small_vtu, tmp_path, device_spec):
     assert r.returncode == 0, r.stderr
     maxrss = int(r.stdout.split()[-1])
     st = json.loads((tmp_path / "s.json").read_text())
-    print(f"16K frame: {st['bands']} bands, peak RSS {maxrss / 2**20:.0f} MiB, "
-          f"total {st['timings_s']['total']:.1f} s, write {st['timings_s']['write']:.1f} s")
-    assert maxrss <= limit < 1.5e9, f"peak resident set {maxrss} bytes"
+    print(f"16K frame, --max-memory {max_memory}: {st['bands']} bands, budget {st['max_memory']} bytes, peak RSS "
+          f"{maxrss} bytes, total {st['timings_s']['total']:.1f} s, write {st['timings_s']['write']:.1f} s")
+    assert maxrss <= min(bound, st["max_memory"]), f"peak resident set {maxrss} bytes, budget {st['max_memory']}"
     assert st["bands"] > 1 and st["lost_rays"] == 0 and st["rays"] > 0
     assert (tmp_path / "big.png").read_bytes()[16:24] == (16384).to_bytes(4, "big") * 2   # IHDR width, height
