@@ -183,7 +183,7 @@ def render_options(scheduler=None, options=None, **kw) -> RenderOptions:
         else options
 
 
-def _discard(row0, rows) -> None:
+def _discard(row0, rows, extra=None) -> None:
     """The band sink of runs whose image is not kept (repeat)."""
 
 
@@ -193,9 +193,9 @@ class _TimedSink:
     def __init__(self, write):
         self.write, self.seconds = write, 0.0
 
-    def __call__(self, row0, rows, *extra) -> None:
+    def __call__(self, row0, rows, extra=None) -> None:
         t0 = time.perf_counter()
-        self.write(row0, rows, *extra)
+        self.write(row0, rows, extra)
         self.seconds += time.perf_counter() - t0
 
 

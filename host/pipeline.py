@@ -16,7 +16,7 @@ from .camera import Camera
 from .device import Device
 from .errors import DeviceError
 from .frame import BufferPool, BuildTraits, DeviceMesh, Fragments, Frame, TFTable, WholeFrame
-from .schedulers import Work, create
+from .schedulers import DEFAULT, Work, create
 from .tf import TransferFunction
 
 # Pixels per chunk of the device prefix sum (offsets_* in cl/vf_render.cl): 4096² is 65,536 chunks.
@@ -81,6 +81,14 @@ class _Band:
     device_s: dict = dataclasses.field(default_factory=dict)
     launches: collections.Counter = dataclasses.field(default_factory=collections.Counter)
     surf_c: object = None   # with a surface: its colour per pixel, composited behind the fragments
+
+    def figures(self, keep_work: bool = True) -> _Band:
+        """A done band as the frame keeps it, no buffers (they pin those a later band outgrows); no unkept work."""
+        scan = dataclasses.replace(self.scan, bbox=self.scan.bbox[:0].copy(), bbox_buf=None,
+                                   face_count=self.scan.face_count[:0].copy(), face_count_buf=None, frags=None)
+        work = self.work if keep_work else dataclasses.replace(
+            self.work, cell_steps=self.work.cell_steps[:0].copy(), pixels=self.work.pixels[:0].copy())
+        return dataclasses.replace(self, scan=scan, work=work, launcher=None, surf_c=None)
 
 
 class Pipeline:
@@ -238,7 +246,7 @@ class Pipeline:
         doubtful = ~budget.fits(W, rows, [plan.planner.bound(int(r0), int(n)) for r0, n in zip(starts, rows)])
         for r0, n in zip(starts[doubtful], rows[doubtful]):
             frags = self.band(plan, int(r0), int(n), scan_only=True).scan.n_frags
-            if not budget.fits(W, int(n), frags):
+            if not budget.make_room(W, int(n), frags):
                 raise budget.no_fit(W, int(n), frags)
 
     def render_bands(self, plan: FramePlan, sink, *, keep_work: bool = True, blocks=None, finish=None
@@ -269,15 +277,9 @@ class Pipeline:
                     redone_s += band.timings["scan"]
                 band.timings["scan"] += redone_s
                 image, extra = (finish or self.finish_band)(plan, band)
-                if extra is None:
-                    sink(row0, image)
-                else:
-                    sink(row0, image, extra)
-                del image, extra
-                if not keep_work:
-                    band.work = dataclasses.replace(band.work, cell_steps=band.work.cell_steps[:0],
-                                                    pixels=band.work.pixels[:0])
-                bands.append(band)
+                sink(row0, image, extra)
+                bands.append(band.figures(keep_work))
+                del image, extra, band   # before the next band's buffers are allocated
                 row0 += rows
                 bar.update(row0, f"{len(bands)} band(s)")
                 if row0 < H or len(bands) > 1:
@@ -492,9 +494,6 @@ def render_prepared(mesh, camera: Camera, tf, scheduler, device=None, **params) 
 
     dev = device if isinstance(device, Device) else open_device(device)
     if scheduler is None or isinstance(scheduler, str):
-        from .schedulers import DEFAULT
-
         scheduler = create(scheduler or DEFAULT, **params)
-    sched = scheduler
     tf = tfmod.from_dict(tf) if isinstance(tf, dict) else tf
-    return pipeline_for(mesh, dev).render(camera, tf, sched)
+    return pipeline_for(mesh, dev).render(camera, tf, scheduler)

@@ -89,7 +89,7 @@ class BlockQueue:
 def render_frame(pipelines, camera, tf, schedulers, sink, *, max_bytes: int | None = None, aov: bool = False,
                  names=None, sink_bytes: int = 0) -> dict:
     """CAMERA's frame over PIPELINES (one per device, each with its scheduler of SCHEDULERS), each band handed
-    to SINK(row0, image[, extra]) in row order from this thread; returns the frame's stats with `devices`
+    to SINK(row0, image, extra) in row order from this thread; returns the frame's stats with `devices`
     (each device's name, rays, cell_steps, busy_s). An exception on any device stops the others' next blocks
     and is raised here."""
     t0 = time.perf_counter()

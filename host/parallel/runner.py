@@ -1,11 +1,12 @@
 """The frame runner's contract, the one-device runner, and the in-order band sink the others share.
 
-A runner renders a frame with the pipelines it was made with and hands every band to a sink, SINK(row0, image)
-or SINK(row0, image, aovs), in row order, on the process that gets the image (its `root`: the one process, or
-MPI rank 0). A frame is two calls: `plan` (on one device this is the pipeline's plan, which refuses a memory
-budget too small for any band before an output file exists) and `run` (the bands: the frame's statistics on
-the root, None elsewhere). Renderer.render, Renderer.render_to_file and the orbit call them; the Renderer
-chooses its runner once (vfray.parallel.runner_for), so a new way of sharing a frame is one module.
+A runner renders a frame with the pipelines it was made with and hands every band to a sink, SINK(row0,
+image, aovs) (aovs None without AOVs), in row order, on the process that gets the image (its `root`: the one
+process, or MPI rank 0). A frame is two calls: `plan` (on one device this is the pipeline's plan, which
+refuses a memory budget too small for any band before an output file exists) and `run` (the bands: the
+frame's statistics on the root, None elsewhere). Renderer.render, Renderer.render_to_file and the orbit call
+them; the Renderer chooses its runner once (vfray.parallel.runner_for), so a new way of sharing a frame is
+one module.
 """
 
 from __future__ import annotations
@@ -101,9 +102,6 @@ class InOrder:
             if item is None:
                 return emitted
             image, extra = item
-            if extra is None:
-                self.sink(self.row, image)
-            else:
-                self.sink(self.row, image, extra)
+            self.sink(self.row, image, extra)
             self.row += len(image)
             emitted = True
