@@ -18,18 +18,17 @@ import numpy as np
 from .errors import BudgetError, UsageError
 from .exr import ZIP_LINES
 
-# Device bytes per pixel (counts, offsets, fill: 12; the image: 16) and per fragment (colour, depth,
-# face: 24; the ray lists some schedulers keep: 12); host bytes per pixel (the band's image read back)
-# and per fragment (the per-ray work a ray list reads back).  In float32; Budget.real_bytes scales the
-# reals (image, colour, depth) for float64 (vfray.precision).
-PIXEL_BYTES, FRAGMENT_BYTES = 12 + 16, 24 + 12
-HOST_PIXEL_BYTES, HOST_FRAGMENT_BYTES = 16, 4
-# Per visible face, device and host: its index, box, visible-set size, work counts, its vertices in
-# float64 (pixlist), tile entries.
-FACE_BYTES = 160
-# Host scratch of any band: pixlist's host scan of 2^19 box pixels at a time (~200 bytes each in
-# float64 temporaries), the writers' 16-line chunks and deflate state.
-SCRATCH_BYTES = 128 << 20
+# The pipeline's own buffers (a scheduler adds its own: Scheduler.footprint). Device bytes per pixel
+# (counts, offsets, fill: 12; the image: 16) and per fragment (colour, depth, face: 24); host bytes per pixel
+# (the band's image read back). In float32; Budget.real_bytes scales the reals (image, colour, depth) for
+# float64 (vfray.precision).
+PIXEL_BYTES, FRAGMENT_BYTES = 12 + 16, 24
+HOST_PIXEL_BYTES = 16
+# Per visible face, device and host: its index, box and visible-set size, and their copies for a band.
+FACE_BYTES = 64
+# Host scratch of any band: the writers' 16-line chunks and deflate state (25-45 MiB measured at 16384
+# wide, docs/results.md "The memory budget on every runtime").
+SCRATCH_BYTES = 64 << 20
 # Of the host's free memory, the share the default budget takes at most.
 FREE_SHARE = 0.8
 # What the default budget gives a band, per device, beyond what the process holds: larger bands stop paying
@@ -107,6 +106,7 @@ class Budget:
     aov: bool = False    # the frame's AOVs: depth and steps per pixel on the device, steps per fragment
     surface: bool = False  # opaque surfaces: per pixel a depth key, a triangle id, the hit depth and colour
     workers: int = 1     # devices of one process rendering bands at once (vfray.parallel.distribute): each gets a share
+    sched_fragment: int = 0   # the scheduler's bytes per fragment (Footprint.per_fragment), device and host
     ceiling: int = 0     # a default budget: the most make_room may raise the total to (else no more than it)
 
     @property
@@ -120,8 +120,9 @@ class Budget:
 
     @property
     def fragment_bytes(self) -> int:
-        """Device bytes per fragment: colour (4 reals) and depth (1) grow with the reals; the steps AOV adds 4."""
-        return FRAGMENT_BYTES + 5 * (self.real_bytes - 4) + (4 if self.aov else 0)
+        """Bytes per fragment: colour (4 reals) and depth (1) grow with the reals; the steps AOV adds 4; and the
+        scheduler's own (counted as device bytes: its host share is small)."""
+        return FRAGMENT_BYTES + 5 * (self.real_bytes - 4) + (4 if self.aov else 0) + self.sched_fragment
 
     @property
     def available(self) -> int:
@@ -135,7 +136,7 @@ class Budget:
     def band_bytes(self, width: int, rows, frags) -> np.ndarray:
         """Bytes of bands of ROWS rows holding FRAGS fragments (arrays or scalars): device and host."""
         npix = np.asarray(rows, np.int64) * width
-        host = npix * self.pixel_bytes[1] + np.asarray(frags, np.int64) * HOST_FRAGMENT_BYTES
+        host = npix * self.pixel_bytes[1]
         return self.device_bytes(width, rows, frags) + host
 
     def fits(self, width: int, rows, frags) -> np.ndarray:
@@ -168,13 +169,18 @@ class Budget:
 
 def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink_bytes: int = 0,
                 pool_bytes: int = 0, pool_pixels: int = 0, pool_frags: int = 0, real_bytes: int = 4,
-                aov: bool = False, surface_bytes: int = 0, workers: int = 1) -> Budget:
+                aov: bool = False, surface_bytes: int = 0, workers: int = 1, footprint=None) -> Budget:
     """The budget of one frame on DEVICE: MESH_BYTES of mesh on it, NV visible faces, SINK_BYTES held by
-    whoever takes the bands, and the renderer's frame buffers as earlier frames left them (POOL_BYTES
-    in all, room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them)."""
+    whoever takes the bands, the renderer's frame buffers as earlier frames left them (POOL_BYTES in all,
+    room for POOL_PIXELS pixels and POOL_FRAGS fragments: the bands reuse them), and the scheduler's own
+    buffers (FOOTPRINT, a vfray.schedulers.Footprint: per fragment, per visible face, fixed)."""
+    from .schedulers import Footprint
+
+    footprint = footprint or Footprint()
     # a CPU device's buffers are resident host memory: the pool's are counted as the bands', not twice
     held = max(resident_bytes() - int(pool_bytes) if device.is_cpu else resident_bytes() + int(mesh_bytes), 0)
-    fixed = nv * FACE_BYTES + SCRATCH_BYTES + int(sink_bytes) + int(surface_bytes)
+    fixed = (nv * (FACE_BYTES + footprint.per_face) + SCRATCH_BYTES + footprint.fixed + int(sink_bytes)
+             + int(surface_bytes))
     if max_bytes is None:
         total, ceiling = default_budget(device, held + fixed, workers)
     else:
@@ -182,7 +188,8 @@ def make_budget(device, mesh_bytes: int, nv: int, max_bytes: int | None, *, sink
     return Budget(total=total, held=held, fixed=fixed,
                   device_limit=device.global_mem_bytes - int(mesh_bytes), alloc_limit=device.max_alloc_bytes,
                   peak_pixels=int(pool_pixels), peak_frags=int(pool_frags), real_bytes=int(real_bytes),
-                  aov=bool(aov), surface=surface_bytes > 0, workers=max(int(workers), 1), ceiling=ceiling)
+                  aov=bool(aov), surface=surface_bytes > 0, workers=max(int(workers), 1),
+                  sched_fragment=footprint.per_fragment, ceiling=ceiling)
 
 
 def fragment_bound(bbox: np.ndarray, height: int) -> np.ndarray:

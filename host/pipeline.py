@@ -16,7 +16,7 @@ from .camera import Camera
 from .device import Device
 from .errors import DeviceError
 from .frame import BufferPool, BuildTraits, DeviceMesh, Fragments, Frame, TFTable, WholeFrame
-from .schedulers import DEFAULT, Work, create
+from .schedulers import DEFAULT, FrameShape, Work, create
 from .tf import TransferFunction
 
 # Pixels per chunk of the device prefix sum (offsets_* in cl/vf_render.cl): 4096² is 65,536 chunks.
@@ -225,7 +225,8 @@ class Pipeline:
                                     pool_bytes=self.pool.nbytes(), pool_pixels=pool.get("pix_count", 0) // 4,
                                     pool_frags=pool.get("frag_c", 0) // self.precision.vec4_bytes,
                                     real_bytes=self.precision.real_bytes, aov=bool(aov),
-                                    surface_bytes=0 if self.surface is None else self.surface.nbytes, workers=workers)
+                                    surface_bytes=0 if self.surface is None else self.surface.nbytes, workers=workers,
+                                    footprint=scheduler.footprint(FrameShape.of(camera, nv, self.device)))
         planner = blocks.BandPlanner(budget, camera.width, camera.height,
                                      blocks.fragment_bound(bbox, camera.height))
         plan = FramePlan(camera=camera, scheduler=scheduler, launcher=launcher, cam_buf=cam_buf, tf=tf_table,

@@ -72,6 +72,12 @@ class FrameShape:
     is_cpu: bool = True
     compute_units: int = 1
 
+    @classmethod
+    def of(cls, camera, visible_faces: int, device) -> FrameShape:
+        """The shape of CAMERA's frame (or band) with VISIBLE_FACES on DEVICE (a vfray.device.Device)."""
+        return cls(camera.width, camera.height, camera.frame_height, int(visible_faces), device.is_cpu,
+                   device.compute_units)
+
 
 @dataclasses.dataclass(frozen=True)
 class Footprint:

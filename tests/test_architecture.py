@@ -337,6 +337,25 @@ def private_renderer_calls(root, private, owner="host/api.py", folders=("host", 
     return out
 
 
+BUDGET_MODULES = ("host/blocks.py", "host/pipeline.py", "host/study/measuring.py")
+
+
+def scheduler_names_in(root, names, modules=BUDGET_MODULES):
+    """['path:line: text'] of every string in MODULES that is a scheduler's name (NAMES), or a comparison with
+    one: the band budget asks each scheduler for its footprint instead of knowing them by name."""
+    root = pathlib.Path(root)
+    out = []
+    for rel in modules:
+        path = root / rel
+        if not path.is_file():
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value.strip() in names:
+                out.append(f"{rel}:{node.lineno}: {node.value!r}")
+    return out
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # the rules on the real tree
 # ---------------------------------------------------------------------------------------------------------------
@@ -378,6 +397,13 @@ def test_schedulers_keep_launch_books_through_the_frame():
     uses = renderer_uses(REPO / "schedulers", LAUNCHER_USE)
     assert not uses, ("schedulers read the launcher's events or counts (use frame.wait, frame.launches, "
                       "frame.busy_seconds): " + "; ".join(uses))
+
+
+def test_no_scheduler_names_in_the_budget():
+    import vfray.schedulers as S
+
+    found = scheduler_names_in(REPO, set(S.names()))
+    assert not found, "the budget names schedulers (ask Scheduler.footprint instead): " + "; ".join(found)
 
 
 def test_every_kernel_file_turns_fp_contract_off():
@@ -491,6 +517,14 @@ def test_launcher_use_checker(tmp_path):
         "schedulers/bad.py": "def trace(self, frame):\n    return frame.launcher.counts['traverse']\n",
     }) / "schedulers"
     assert renderer_uses(folder, LAUNCHER_USE) == ["schedulers/bad.py:2: return frame.launcher.counts['traverse']"]
+
+
+def test_scheduler_names_checker(tmp_path):
+    root = _write(tmp_path, {
+        "host/blocks.py": "def f(s):\n    if s == 'tile':\n        return 4  # the tile scheduler\n",
+        "host/pipeline.py": "x = {'ray': 1}\ny = 'a ray segment'\n",
+    })
+    assert scheduler_names_in(root, {"tile", "ray"}) == ["host/blocks.py:2: 'tile'", "host/pipeline.py:1: 'ray'"]
 
 
 def test_coordinator_checker(tmp_path):

@@ -67,9 +67,10 @@ def banded(renderer, cam, tf, sched, band_bytes, *, patch=None):
     return image, res.stats
 
 
-# a band of ~30 rows of this frame and its fragments (~2 a pixel)
+# a band of ~30 rows of this frame and its fragments (~2 a pixel), at the pipeline's own bytes per fragment (a
+# scheduler's footprint adds to them: its bands are only smaller)
 BAND_BYTES = W * 30 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + W * 30 * 2 * (
-    blocks.FRAGMENT_BYTES + blocks.HOST_FRAGMENT_BYTES)
+    blocks.FRAGMENT_BYTES)
 
 
 @pytest.mark.parametrize("sched,cache", configs())
@@ -209,7 +210,8 @@ def test_a_frame_denser_than_the_default_band_share_renders(scene, monkeypatch):
     b = plan.planner.budget
     assert b.total > b.held + b.fixed + 1000 and b.total < b.ceiling
     image = np.full((H, W, 4), np.nan, np.float32)
-    res = renderer.render_bands(plan, lambda row0, rows: image.__setitem__(slice(row0, row0 + len(rows)), rows))
+    res = renderer.render_bands(plan, lambda row0, rows, extra=None: image.__setitem__(slice(row0, row0 + len(rows)),
+                                                                                       rows))
     assert res.stats["bands"] >= 3 and np.array_equal(image, one.image)
 
 
@@ -335,7 +337,7 @@ def test_cli_bands_write_the_one_launch_files(small_vtu, tmp_path, device_spec):
     one = render("one")
     assert one["bands"] == 1
     frame = one["width"] * one["height"] * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + one["segments"] * (
-        blocks.FRAGMENT_BYTES + blocks.HOST_FRAGMENT_BYTES)
+        blocks.FRAGMENT_BYTES)
     st = render("bands", "--max-memory", str(one["memory_held"] + frame // 3))
     assert 3 <= st["bands"] <= 6, st["band_rows"]
     assert np.array_equal(output.read_exr(tmp_path / "one.exr"), output.read_exr(tmp_path / "bands.exr"))
