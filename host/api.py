@@ -34,6 +34,7 @@ from .image import AOVS, Image, exr_extras
 from .mesh import TetMesh, prepare
 from .options import RenderOptions
 from .parallel import FrameArgs
+from .parallel.runner import Behind
 from .readers import CONSTANT, choose_scalar
 from .readers import MeshData as RawMesh
 from .readers import load as read_mesh
@@ -406,8 +407,10 @@ class Renderer:
             planned = self.runner.plan(args)   # a budget too small for any band is refused before an output exists
             with output.ImageStreams(path, camera.width, camera.height, attrs, png=preview, extra=extra) as streams:
                 sink = _TimedSink(write)
-                last = self.runner.run(planned, sink)
-        last["timings_s"]["total"] -= sink.seconds   # the writers' time: reported on its own
+                with Behind(sink) as behind:   # each band written while the next one renders
+                    last = self.runner.run(planned, behind)
+                    waited = behind.waited
+        last["timings_s"]["total"] -= waited   # the writing the frame waited for: the writers' time is `write`
         if runs:
             runs = runs[1:] + [last]
         stats = median_stats(runs) if runs else last

@@ -24,6 +24,8 @@ from .exr import ZIP_LINES
 # float64 (vfray.precision).
 PIXEL_BYTES, FRAGMENT_BYTES = 12 + 16, 24
 HOST_PIXEL_BYTES = 16
+# Bands a sink may still hold while the next one renders (vfray.parallel.runner.Behind writes one behind).
+SINK_BANDS = 1
 # Per visible face, device and host: its index, box and visible-set size, and their copies for a band.
 FACE_BYTES = 64
 # Host scratch of any band: the writers' 16-line chunks and deflate state (25-45 MiB measured at 16384
@@ -112,11 +114,13 @@ class Budget:
     @property
     def pixel_bytes(self) -> tuple[int, int]:
         """(device, host) bytes per pixel: the image is 4 reals; the AOVs add a depth (a real) and steps on
-        the device, and on the host those read back, the fragment count and the depth's world-unit copy."""
+        the device, and on the host those read back, the fragment count and the depth's world-unit copy;
+        the host's twice over while a sink still writes the band before (SINK_BANDS)."""
         extra = 4 * (self.real_bytes - 4)
         aov_device, aov_host = (self.real_bytes + 4, 2 * self.real_bytes + 8 + 4) if self.aov else (0, 0)
         surf = 4 + 4 + 5 * self.real_bytes if self.surface else 0
-        return PIXEL_BYTES + extra + aov_device + surf, HOST_PIXEL_BYTES + extra + aov_host
+        host = (HOST_PIXEL_BYTES + extra + aov_host) * (1 + SINK_BANDS)
+        return PIXEL_BYTES + extra + aov_device + surf, host
 
     @property
     def fragment_bytes(self) -> int:

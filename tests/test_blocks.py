@@ -69,7 +69,8 @@ def banded(renderer, cam, tf, sched, band_bytes, *, patch=None):
 
 # a band of ~30 rows of this frame and its fragments (~2 a pixel), at the pipeline's own bytes per fragment (a
 # scheduler's footprint adds to them: its bands are only smaller)
-BAND_BYTES = W * 30 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + W * 30 * 2 * (
+PIXEL = blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES * (1 + blocks.SINK_BANDS)   # a band's, device and host
+BAND_BYTES = W * 30 * PIXEL + W * 30 * 2 * (
     blocks.FRAGMENT_BYTES)
 
 
@@ -143,14 +144,15 @@ def test_a_frame_whose_16_rows_cannot_fit_fails_before_any_band(scene):
     renderer, tf = scene
     cam = Camera(width=W, height=H, **CAMERAS[1])
     plan = renderer.plan(cam, tf, create("ray"))
-    limit(plan, W * 16 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + 10 * blocks.FRAGMENT_BYTES)
+    limit(plan, W * 16 * PIXEL + 10 * blocks.FRAGMENT_BYTES)
     with pytest.raises(BudgetError, match=rf"a band of 16 rows needs \d+ bytes \({W}x16 pixels, \d+ ray segments"):
         renderer.check_bands(plan)
 
 
 def test_planner_rows_and_split():
     budget = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9)
-    per_row = 100 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES)
+    per_row = 100 * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES * (1 + blocks.SINK_BANDS))
+    assert sum(budget.pixel_bytes) * 100 == per_row
     p = blocks.BandPlanner(budget, 100, 1000, np.zeros(1000, np.int64))
     rows = p.next_rows(0)
     assert rows % 16 == 0 and rows * per_row <= 10**6 < (rows + 16) * per_row
@@ -160,9 +162,10 @@ def test_planner_rows_and_split():
         p.split(0, 16, 10**6)
     with pytest.raises(BudgetError, match=r"needs \d+ bytes .* 1000 available"):
         blocks.BandPlanner(dataclasses.replace(budget, total=1000), 100, 1000, np.zeros(1000, np.int64))
-    # device buffers grown for 320 rows stay: 320 x 100 x 28 bytes, the 104,000 left hold 65 rows' host bytes
+    # device buffers grown for 320 rows stay: 320 x 100 x 28 bytes; the 104,000 left hold 32 rows' host bytes
+    # (16 a pixel, twice: the band before may still be with the writer)
     budget.grown(100 * 320, 0)
-    assert p.next_rows(0) == 64
+    assert p.next_rows(0) == 32
 
 
 def test_aov_buffers_are_in_the_band_budget():
@@ -170,9 +173,10 @@ def test_aov_buffers_are_in_the_band_budget():
     depth's world-unit copy on the host; per fragment its steps. The same budget gives bands fewer rows."""
     plain = blocks.Budget(total=10**6, held=0, fixed=0, device_limit=10**9, alloc_limit=10**9)
     aov, double = dataclasses.replace(plain, aov=True), dataclasses.replace(plain, aov=True, real_bytes=8)
-    assert np.subtract(aov.pixel_bytes, plain.pixel_bytes).tolist() == [4 + 4, 2 * 4 + 8 + 4]
+    twice = 1 + blocks.SINK_BANDS   # the host's bytes: the band before may still be with the writer
+    assert np.subtract(aov.pixel_bytes, plain.pixel_bytes).tolist() == [4 + 4, (2 * 4 + 8 + 4) * twice]
     assert np.subtract(double.pixel_bytes, dataclasses.replace(plain, real_bytes=8).pixel_bytes).tolist() == \
-        [8 + 4, 2 * 8 + 8 + 4]
+        [8 + 4, (2 * 8 + 8 + 4) * twice]
     assert aov.fragment_bytes == plain.fragment_bytes + 4
     rows = [blocks.BandPlanner(b, 100, 1000, np.zeros(1000, np.int64)).next_rows(0) for b in (plain, aov)]
     assert rows[1] < rows[0] and rows[1] * 100 * sum(aov.pixel_bytes) <= 10**6
@@ -336,7 +340,7 @@ def test_cli_bands_write_the_one_launch_files(small_vtu, tmp_path, device_spec):
 
     one = render("one")
     assert one["bands"] == 1
-    frame = one["width"] * one["height"] * (blocks.PIXEL_BYTES + blocks.HOST_PIXEL_BYTES) + one["segments"] * (
+    frame = one["width"] * one["height"] * PIXEL + one["segments"] * (
         blocks.FRAGMENT_BYTES)
     st = render("bands", "--max-memory", str(one["memory_held"] + frame // 3))
     assert 3 <= st["bands"] <= 6, st["band_rows"]

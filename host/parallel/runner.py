@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 
 
 @dataclasses.dataclass
@@ -105,3 +106,49 @@ class InOrder:
             self.sink(self.row, image, extra)
             self.row += len(image)
             emitted = True
+
+
+class Behind:
+    """A sink that hands each band to SINK in a thread of its own, one band behind: the next band renders while
+    this one is written (the band budget counts the band it holds: vfray.blocks.SINK_BANDS). A band waits
+    for the one before it to be written, so the bands reach SINK in the order they came; `waited` is the
+    seconds the caller spent waiting for the writer. Used as a context manager: leaving it waits for the last
+    band, and the writer's exception is raised in the caller's thread."""
+
+    def __init__(self, sink):
+        self.sink = sink
+        self.waited = 0.0
+        self._thread = None
+        self._error = None
+
+    def __call__(self, row0, image, extra=None) -> None:
+        self._join()
+        self._thread = threading.Thread(target=self._write, args=(row0, image, extra), name="vfray-writer",
+                                        daemon=True)
+        self._thread.start()
+
+    def _write(self, row0, image, extra) -> None:
+        try:
+            self.sink(row0, image, extra)
+        except BaseException as exc:   # noqa: BLE001 - raised in the caller's thread (_join)
+            self._error = exc
+
+    def _join(self) -> None:
+        if self._thread is not None:
+            t0 = time.perf_counter()
+            self._thread.join()
+            self.waited += time.perf_counter() - t0
+            self._thread = None
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is None:
+            self._join()
+        elif self._thread is not None:   # failing already: the writer finishes before the outputs are removed
+            self._thread.join()
+        return False
