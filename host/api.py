@@ -95,6 +95,10 @@ class Mesh:
         return cls(raw, name if data or cell_data else CONSTANT, weld=weld, nan_policy=nan_policy,
                    cell_to_point=cell_to_point)
 
+    def with_scalar(self, scalar: str) -> Mesh:
+        """The same mesh, read the same way, rendering array SCALAR (a name as `--scalar` takes)."""
+        return Mesh(self.raw, scalar, weld=self._weld, nan_policy=self._nan_policy, cell_to_point=self._cell_to_point)
+
     @property
     def points(self) -> np.ndarray:
         return self.raw.points
@@ -279,6 +283,19 @@ class Renderer:
             yield self
         finally:
             self.runner = runner
+
+    def set_scalar(self, scalar: str) -> TetMesh:
+        """Render the mesh's array SCALAR from now on (a point array in place of a point array, cell data in
+        place of cell data): its values are written over the device's, the topology is not uploaded again.
+        Returns the mesh prepared with it."""
+        if self.mesh is None:
+            raise UsageError("set_scalar needs the vfray.Mesh the Renderer holds, not a prepared TetMesh")
+        mesh = self.mesh.with_scalar(scalar)
+        tet = mesh.prepared(self.precision)
+        for p in self.pipelines:
+            p.set_scalar(tet)
+        self.mesh, self.tet_mesh = mesh, tet
+        return tet
 
     def default_camera(self, width: int = DEFAULT_SIZE, height: int = DEFAULT_SIZE) -> Camera:
         """The command line's default: the 'auto' view (the largest silhouette), framing the whole mesh."""

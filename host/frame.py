@@ -52,6 +52,14 @@ class BufferPool:
         return sum(int(b.size) for b in self._named.values())
 
 
+def device_points(mesh) -> np.ndarray:
+    """The float4 array (x, y, z, scalar) of MESH (a TetMesh) the device holds, in its precision: the positions
+    centred on the bounding box (TetMesh.centred) and the point scalar."""
+    points = np.empty((len(mesh.points), 4), mesh.precision.dtype)
+    points[:, :3], points[:, 3] = mesh.centred, mesh.points[:, 3]
+    return points
+
+
 @dataclasses.dataclass(frozen=True)
 class DeviceMesh:
     """The mesh on the device (the kernels' VF_MESH_ARGS, vfray.layout) and the host arrays it was uploaded from."""
@@ -68,6 +76,26 @@ class DeviceMesh:
     def args(self) -> tuple:
         base = (self.points, self.tets, self.bface, np.int32(self.max_steps))
         return base if self.cell_s is None else base + (self.cell_s,)
+
+    def with_scalar(self, queue, mesh) -> DeviceMesh:
+        """This mesh with MESH's scalar: MESH is the same prepared mesh (points, tets) with another array of the
+        same kind (point or cell data). The points' float4 buffer (x, y, z, scalar) is written anew on QUEUE and
+        the cell values where they are; the tets, their neighbours and the boundary stay on the device."""
+        import pyopencl as cl
+
+        old = self.host
+        if mesh.tets.shape != old.tets.shape or not np.array_equal(mesh.tets, old.tets) or \
+                not np.array_equal(mesh.centred, old.centred):
+            raise DeviceError("another array changed the mesh itself (cells dropped for NaN?): load it anew",
+                              str(mesh.scalar_name))
+        if (mesh.cell_scalar is None) != (self.cell_s is None):
+            raise DeviceError("point and cell data use different kernels: another Renderer renders the other kind",
+                              str(mesh.scalar_name))
+        cl.enqueue_copy(queue, self.points, device_points(mesh))
+        if self.cell_s is not None:
+            cl.enqueue_copy(queue, self.cell_s, np.ascontiguousarray(mesh.cell_scalar, mesh.precision.dtype))
+        queue.finish()
+        return dataclasses.replace(self, host=mesh)
 
     def centred_points(self) -> np.ndarray:
         """(n, 3) float64 copies of the device's centred positions (float32 unless the precision is double)."""

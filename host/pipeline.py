@@ -13,9 +13,9 @@ import numpy as np
 
 from . import blocks, kernels, layout, progress, stats
 from .camera import Camera
-from .device import Device
+from .device import Device, open_device
 from .errors import DeviceError
-from .frame import BufferPool, BuildTraits, DeviceMesh, Fragments, Frame, TFTable, WholeFrame
+from .frame import BufferPool, BuildTraits, DeviceMesh, Fragments, Frame, TFTable, WholeFrame, device_points
 from .schedulers import DEFAULT, FrameShape, Work, create
 from .tf import TransferFunction
 
@@ -113,9 +113,7 @@ class Pipeline:
         # face planes computed from them) keep their precision far from the origin.
         # (vfray.mesh centred them in float64 before rounding: TetMesh.centred)
         shift = np.asarray(mesh.shift, np.float64)
-        points = np.empty((len(mesh.points), 4), self.precision.dtype)
-        points[:, :3] = mesh.centred
-        points[:, 3] = mesh.points[:, 3]
+        points = device_points(mesh)
         packed = layout.pack_tets(mesh.tets, mesh.nbr, len(points), words_per_tet=tet_words)
         bface = layout.boundary_table(mesh.tets, mesh.boundary)
         self.layout = packed
@@ -156,6 +154,10 @@ class Pipeline:
         from .surfaces import DeviceSurface
 
         self.surface = DeviceSurface.of(surface, self, self.surface)
+
+    def set_scalar(self, mesh) -> None:
+        """MESH (this mesh with another array of the same kind) from now on: DeviceMesh.with_scalar."""
+        self.mesh, self.device_mesh = mesh, self.device_mesh.with_scalar(self.queue, mesh)
 
     def camera_struct(self, camera: Camera) -> np.ndarray:
         return camera.device_struct(self.mesh.bounds, self.device_mesh.shift, self.precision)
@@ -490,11 +492,8 @@ def render_prepared(mesh, camera: Camera, tf, scheduler, device=None, **params) 
     """One frame of MESH, a prepared TetMesh (tests, the study): TF a TransferFunction or its dict, SCHEDULER
     a name (with PARAMS; None: vfray.schedulers.DEFAULT) or a scheduler object, DEVICE a SPEC or an open
     Device.  The public API is `vfray.render` (vfray.api)."""
-    from . import tf as tfmod
-    from .device import open_device
-
     dev = device if isinstance(device, Device) else open_device(device)
     if scheduler is None or isinstance(scheduler, str):
         scheduler = create(scheduler or DEFAULT, **params)
-    tf = tfmod.from_dict(tf) if isinstance(tf, dict) else tf
+    tf = TransferFunction.from_dict(tf) if isinstance(tf, dict) else tf
     return pipeline_for(mesh, dev).render(camera, tf, scheduler)
