@@ -1,0 +1,315 @@
+"""The viewer's trame page: the image (trame-rca: drag to orbit, shift-drag to pan, wheel to zoom), a drawer
+with the array, colormap, colour-opacity editor over the array's histogram, unit distance, projection, views,
+walls, precision and scheduler, a stats line, "save" and "copy command". The server runs on a thread of its
+own with its own event loop; frames come from a FrameSource thread and are pushed through that loop. Every
+tab shares the one state (trame's)."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import secrets
+import threading
+
+import numpy as np
+
+from .frames import FrameSource
+from .state import CMAPS, ViewError, ViewState
+
+WHEEL_STEP = 1.1   # zoom per wheel notch
+HIST_BINS = 64
+
+
+class _Area:
+    """What trame-rca drives (its RemoteControlledAreaProtocol): mouse events turned into camera verbs."""
+
+    def __init__(self, viewer):
+        self.viewer, self.drag, self.last = viewer, None, None
+
+    @property
+    def img_cols_rows(self):
+        f = self.viewer.frames.last
+        return (f.rgb, f.rgb.shape[1], f.rgb.shape[0]) if f is not None else (np.zeros((1, 1, 3), np.uint8), 1, 1)
+
+    def process_resize_event(self, width, height) -> None:
+        """The frame keeps its --width/--height (the command line reproduces it); the page scales the image."""
+
+    def process_interaction_event(self, event: dict) -> None:
+        kind = event.get("type", "")
+        x, y = float(event.get("x", 0) or 0), float(event.get("y", 0) or 0)
+        if kind == "LeftButtonPress":
+            self.drag, self.last = ("pan" if event.get("shiftKey") else "orbit"), (x, y)
+        elif kind == "LeftButtonRelease":
+            self.drag = None
+            self.viewer.frames.request(False)
+        elif kind == "MouseMove" and self.drag and self.last is not None:
+            dx, dy = x - self.last[0], y - self.last[1]
+            self.last = (x, y)
+            self.viewer.apply(lambda s: s.pan(dx, dy) if self.drag == "pan" else s.orbit(dx, dy), interactive=True)
+        elif kind in ("MouseWheel", "StartMouseWheel"):
+            spin = float(event.get("spinY", 0) or 0)
+            self.viewer.apply(lambda s: s.zoom(WHEEL_STEP ** -np.clip(spin, -10, 10)), interactive=True)
+
+
+class _Scheduler:
+    """trame-rca's render scheduler protocol over the FrameSource: frames are pushed when the thread has them."""
+
+    def __init__(self, area, viewer):
+        self._rca, self.viewer, self._push, self.target_fps = area, viewer, None, 30.0
+
+    @property
+    def rca(self):
+        return self._rca
+
+    def set_push_callback(self, callback) -> None:
+        self._push = callback
+
+    def schedule_render(self) -> None:
+        self.viewer.frames.request(False)
+
+    async def close(self) -> None:
+        self.viewer.frames.stop()
+
+    def reset(self) -> None:
+        self.viewer.frames.request(False)
+
+
+class Viewer:
+    """The page over RENDERER (holding SOURCE's mesh) showing STATE; `start()` serves it on HOST:PORT (0: a
+    free port) with a new secret; `url` is where to open it, `stop()` ends the server and the frame thread."""
+
+    def __init__(self, renderer, state: ViewState, *, host: str = "127.0.0.1", port: int = 0, name: str = "vfray"):
+        from trame.app import get_server
+
+        self.renderer, self.view, self.host, self.port = renderer, state, host, int(port)
+        self.secret = secrets.token_urlsafe(24)
+        os.environ["TRAME_ARGS"] = f"--authKey {self.secret}"   # trame parses these, never vfray's argv
+        self.server = get_server(f"{name}-{id(self)}", client_type="vue3")
+        self.lock = threading.RLock()
+        self.loop = None
+        self.ready = threading.Event()
+        self.url = None
+        self._thread = None
+        self.frames = FrameSource(renderer, self.snapshot, self._on_frame, self._on_error)
+        self.area = _Area(self)
+        self._build()
+
+    # -- state ---------------------------------------------------------------------------------------
+    def snapshot(self):
+        with self.lock:
+            v = self.view
+            return v.version, v.camera, v.transfer_function(), v.options
+
+    def apply(self, change, interactive: bool = False) -> bool:
+        """CHANGE(view state) under the lock; a ViewError is shown on the page and nothing changes."""
+        try:
+            with self.lock:
+                change(self.view)
+        except ViewError as exc:
+            self._message(str(exc))
+            return False
+        self.frames.request(interactive)
+        return True
+
+    def _call(self, fn, *args):
+        if self.loop is not None and self.loop.is_running():
+            self.loop.call_soon_threadsafe(fn, *args)
+
+    def _message(self, text: str) -> None:
+        def show():
+            with self.server.state:
+                self.server.state.message = text
+        self._call(show)
+
+    def _on_error(self, text: str) -> None:
+        self._message(f"render failed (the last good frame stays): {text}")
+
+    def _on_frame(self, frame) -> None:
+        from trame_rca.encoders import RcaImageEncoder
+
+        content, meta, _ = RcaImageEncoder("jpeg").encode(frame.rgb, frame.rgb.shape[1], frame.rgb.shape[0],
+                                                          90 if frame.full else 60)
+        st = frame.stats
+        steps = st.get("steps_per_s", 0.0)
+        line = (f"{frame.rgb.shape[1]}x{frame.rgb.shape[0]} {'full' if frame.full else f'1/{frame.scale}'} "
+                f"{frame.seconds * 1e3:.0f} ms, {st.get('rays', 0):,} rays, {steps / 1e6:.1f} M cell steps/s, "
+                f"{1 / max(frame.seconds, 1e-6):.1f} fps")
+
+        def push():
+            if self.handler is not None:
+                self.handler.push(content, meta)
+            with self.server.state:
+                self.server.state.update(stats=line, frames=self.frames.frames, full=frame.full)
+                if frame.full:
+                    self.server.state.message = ""
+                    with self.lock:
+                        self.server.state.command = self.view.command_text()
+        self._call(push)
+
+    # -- the page ------------------------------------------------------------------------------------
+    def _build(self) -> None:
+        from trame.ui.vuetify3 import SinglePageWithDrawerLayout
+        from trame.widgets import html, rca
+        from trame.widgets import vuetify3 as v3
+        from trame_color_opacity_editor.widgets import ColorOpacityEditor
+
+        s, ctrl, view = self.server.state, self.server.controller, self.view
+        hist, edges = np.histogram(self.renderer.tet_mesh.values, bins=HIST_BINS, range=view.range)
+        s.update(message="", stats="waiting for the first frame", frames=0, full=False, command="",
+                 array=view.source.scalar or self.renderer.tet_mesh.scalar_name, arrays=list(view.arrays),
+                 cmap=view.cmap, cmaps=list(CMAPS), unit_distance=view.unit_distance, perspective=False,
+                 walls=False, precision=self.renderer.precision.name, scheduler=view.options.scheduler,
+                 schedulers=_scheduler_names(), views=["auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso"],
+                 **self._tf_state(hist, edges))
+        s.change("color_nodes")(lambda color_nodes, **_: self.apply(lambda v: v.set_color_nodes(color_nodes)))
+        s.change("opacity_nodes")(lambda opacity_nodes, **_: self.apply(lambda v: v.set_opacity_nodes(opacity_nodes)))
+        s.change("unit_distance")(lambda unit_distance, **_: self.apply(lambda v: v.set_unit_distance(unit_distance)))
+        s.change("cmap")(lambda cmap, **_: self._cmap(cmap))
+        s.change("array")(lambda array, **_: self._array(array))
+        s.change("perspective")(lambda perspective, **_: self.apply(lambda v: v.projection(bool(perspective))))
+        s.change("walls")(lambda walls, **_: self.apply(lambda v: v.set_options(walls=bool(walls))))
+        s.change("scheduler")(lambda scheduler, **_: self.apply(lambda v: v.set_options(scheduler=scheduler)))
+        ctrl.view_named = lambda name: self.apply(lambda v: v.view(name, self.renderer.tet_mesh))
+        ctrl.view_reset = lambda: self.apply(lambda v: v.reset())
+        self.server.trigger("save_png")(lambda: self._save("png"))
+        self.server.trigger("save_exr")(lambda: self._save("exr"))
+        self.server.trigger("save_tf")(lambda: self._save("tf"))
+        self.handler = None
+        ctrl.on_server_ready.add(self._ready)
+
+        with SinglePageWithDrawerLayout(self.server, full_height=True) as layout:
+            layout.title.set_text("vfray view")
+            with layout.toolbar:
+                v3.VSpacer()
+                html.Span("{{ stats }}", classes="text-caption mx-2", id="vfray-stats")
+                v3.VBtn("reset", click=ctrl.view_reset, id="vfray-reset")
+                v3.VBtn("png", click="utils.download('view.png', trigger('save_png'), 'image/png')")
+                v3.VBtn("exr", click="utils.download('view.exr', trigger('save_exr'), 'image/x-exr')")
+                v3.VBtn("tf", click="utils.download('tf.json', trigger('save_tf'), 'application/json')")
+                v3.VBtn("copy command", id="vfray-copy",
+                        click="window.navigator.clipboard && window.navigator.clipboard.writeText(command)")
+            with layout.drawer as drawer:
+                drawer.width = 380
+                with v3.VContainer(classes="pa-2"):
+                    v3.VSelect(label="array", v_model=("array",), items=("arrays",), density="compact",
+                               id="vfray-array")
+                    v3.VSelect(label="colormap", v_model=("cmap",), items=("cmaps",), density="compact",
+                               id="vfray-cmap")
+                    ColorOpacityEditor(colorNodes=("color_nodes",), opacityNodes=("opacity_nodes",),
+                                       v_model_colorNodes=("color_nodes",), v_model_opacityNodes=("opacity_nodes",),
+                                       histograms=("histograms",), scalar_range=("scalar_range",),
+                                       histograms_range=("histograms_range",), show_histograms=True,
+                                       style="width: 100%; height: 160px;", id="vfray-editor")
+                    v3.VTextField(label="opacity unit distance", v_model_number=("unit_distance",), type="number",
+                                  density="compact")
+                    with v3.VBtnToggle(density="compact", classes="flex-wrap"):
+                        for name in ("auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso"):
+                            v3.VBtn(name, click=(ctrl.view_named, f"['{name}']"), size="small")
+                    v3.VSwitch(label="perspective", v_model=("perspective",), density="compact")
+                    v3.VSwitch(label="walls", v_model=("walls",), density="compact")
+                    v3.VSelect(label="scheduler", v_model=("scheduler",), items=("schedulers",), density="compact")
+                    html.Div("precision: {{ precision }} (vfray view --precision)", classes="text-caption")
+                    v3.VTextarea(label="vfray render ...", v_model=("command",), readonly=True, rows=4,
+                                 density="compact", id="vfray-command")
+            with layout.content:
+                html.Div("{{ message }}", v_show="message", classes="text-error pa-1", id="vfray-message")
+                with html.Div(style="position: relative; width: 100%; height: 100%;"):
+                    self.rca = rca.RemoteControlledArea(name="view", display="image", send_mouse_move=True,
+                                                        id="vfray-image")
+
+    def _tf_state(self, hist=None, edges=None) -> dict:
+        v = self.view
+        out = {"color_nodes": [[float(r[0]), [float(c) for c in r[1:]]] for r in v.color],
+               "opacity_nodes": [[float(s), float(o)] for s, o in v.opacity], "scalar_range": list(v.range)}
+        if hist is not None:
+            mid = 0.5 * (edges[1:] + edges[:-1])
+            # log counts: a few huge bins would flatten the rest
+            y = np.log1p(hist.astype(np.float64))
+            out.update(histograms=[[float(a), float(b)] for a, b in zip(mid, y)],
+                       histograms_range=[0.0, float(max(y.max(), 1.0))])
+        return out
+
+    def _cmap(self, name) -> None:
+        if self.apply(lambda v: v.set_cmap(name)):
+            with self.server.state:
+                self.server.state.color_nodes = self._tf_state()["color_nodes"]
+
+    def _array(self, name) -> None:
+        with self.lock:
+            if name == (self.view.source.scalar or self.renderer.tet_mesh.scalar_name):
+                return
+        try:
+            with self.lock:
+                tet = self.renderer.set_scalar(name) if name in self.view.arrays else None
+                if tet is None:
+                    raise ViewError(f"unknown array {name!r}")
+                self.view.set_array(name, tet)
+        except Exception as exc:   # refused (ViewError) or the device refused the swap: shown, state kept
+            self._message(str(exc).splitlines()[0])
+            return
+        hist, edges = np.histogram(tet.values, bins=HIST_BINS, range=self.view.range)
+        with self.server.state:
+            self.server.state.update(**self._tf_state(hist, edges))
+        self.frames.request(False)
+
+    def _save(self, kind: str):
+        """The download's bytes: a full-resolution render of the current view (PNG or EXR) or the TF's JSON."""
+        import tempfile
+
+        from ..scene import tf_json
+
+        if kind == "tf":
+            with self.lock:
+                return self.server.protocol.addAttachment(tf_json(self.view.transfer_function()).encode())
+        _, camera, tf, options = self.snapshot()
+        img = self.renderer.render(camera, tf, options=options)
+        with tempfile.TemporaryDirectory() as d:   # Image.save writes whole files; read back, then removed
+            path = os.path.join(d, f"view.{kind}")
+            img.save(path)
+            with open(path, "rb") as f:
+                data = f.read()
+        return self.server.protocol.addAttachment(data)
+
+    # -- serving -------------------------------------------------------------------------------------
+    def _ready(self, **_) -> None:
+        from trame_rca.view_adapter import RcaViewAdapter
+
+        self.handler = RcaViewAdapter(self.area, "view", scheduler=_Scheduler(self.area, self))
+        self.server.controller.rc_area_register(self.handler)
+        self.url = f"http://{self.host}:{self.server.port}/?secret={self.secret}"
+        self.ready.set()
+        self.frames.request(False)
+
+    def start(self, timeout: float = 60.0) -> str:
+        """Serve on a thread of its own; returns the URL (with the secret) once the server listens."""
+        def run():
+            self.loop = asyncio.new_event_loop()
+            asyncio.set_event_loop(self.loop)
+            self.server.start(port=self.port, host=self.host, thread=True, open_browser=False,
+                              show_connection_info=False, disable_logging=True, timeout=0)
+            self.loop.run_until_complete(self.loop.shutdown_default_executor())   # no thread left behind
+            self.loop.close()
+        self._thread = threading.Thread(target=run, name="vfray-view-server", daemon=True)
+        self._thread.start()
+        if not self.ready.wait(timeout):
+            raise ViewError(f"the viewer's server did not start in {timeout:g} s")
+        return self.url
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """End the frame thread and the server; returns when both have ended."""
+        self.frames.stop(timeout)
+        if self.loop is not None and self.loop.is_running():
+            asyncio.run_coroutine_threadsafe(self.server.stop(), self.loop)
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+
+def _scheduler_names() -> list:
+    from ..schedulers import names
+
+    return list(names())
+

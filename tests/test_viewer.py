@@ -1,0 +1,245 @@
+"""`vfray view`'s layers without a browser: the view state (camera verbs, every page value checked, the TF it
+renders, the command line that reproduces its frame bitwise), the frame source's render thread (latest wins,
+coarse then full, errors reported, a clean stop), the scalar swapped in place, the command line's flags."""
+
+import math
+import threading
+import time
+import types
+
+import meshio
+import numpy as np
+import pytest
+
+import meshgen
+import vfray
+from vfray.cli import build_parser, main
+from vfray.output import read_exr
+from vfray.scene import MeshSource
+from vfray.viewer import state as vstate
+from vfray.viewer.frames import FrameSource
+from vfray.viewer.state import ViewError, ViewState
+
+
+@pytest.fixture(scope="module")
+def hole(tmp_path_factory):
+    """A block with a hole, two point arrays and a cell array, as a file (the command line reads it back)."""
+    pts, tets = meshgen.block_with_hole(6, 3)
+    path = tmp_path_factory.mktemp("view") / "hole.vtu"
+    meshio.write(str(path), meshio.Mesh(pts, [("tetra", tets)],
+                                        point_data={"f": np.sin(3 * pts[:, 0]) + pts[:, 1], "g": pts[:, 2] ** 2},
+                                        cell_data={"c": [np.arange(len(tets), dtype=np.float64)]}))
+    return path
+
+
+@pytest.fixture
+def state(hole):
+    source = MeshSource(str(hole), scalar="f")
+    mesh = source.load()
+    return ViewState.for_mesh(source, mesh.prepared(), width=40, height=32, arrays=vstate.array_names(mesh.raw))
+
+
+def test_camera_verbs_move_the_view_and_reset_returns(state):
+    home = state.camera
+    state.orbit(10, -4).pan(3, 2).zoom(2.0)
+    assert not np.allclose(state.camera.eye, home.eye) and state.camera.ortho == pytest.approx(home.ortho / 2)
+    assert state.magnification() == pytest.approx(2.0)
+    state.reset()
+    assert np.array_equal(state.camera.eye, home.eye) and state.camera.ortho == home.ortho
+
+
+def test_zoom_and_size_are_clamped_and_bad_values_refused(state):
+    state.zoom(1e9)
+    assert state.magnification() == pytest.approx(vstate.MAX_ZOOM)
+    state.size(1, 1e6)
+    assert (state.camera.width, state.camera.height) == (vstate.MIN_SIZE, vstate.MAX_SIZE)
+    version = state.version
+    for bad in (float("nan"), float("inf"), "x", -2.0, 0.0):
+        with pytest.raises(ViewError, match="zoom"):
+            state.zoom(bad)
+    with pytest.raises(ViewError, match="drag must be finite"):
+        state.orbit(float("nan"), 0)
+    with pytest.raises(ViewError, match="unknown view 'top'"):
+        state.view("top", None)
+    assert state.version == version   # refused: nothing changed
+
+
+def test_projection_keeps_the_framing(state):
+    half = state.camera.ortho
+    state.projection(True, 30.0)
+    cam = state.camera
+    assert cam.fov == 30.0 and cam.ortho is None
+    dist = float(np.linalg.norm(cam.center - cam.eye))
+    assert math.tan(math.radians(15.0)) * dist == pytest.approx(half)
+    state.projection(False)
+    assert state.camera.ortho == pytest.approx(half) and state.camera.fov is None
+
+
+def test_tf_nodes_are_clamped_sorted_and_mapped_to_extinction(state):
+    lo, hi = state.range
+    state.set_color_nodes([[hi + 5, [2.0, 0.5, -1.0]], [lo - 5, 0.1, 0.2, 0.3]])
+    assert state.color.tolist() == [[lo, 0.1, 0.2, 0.3], [hi, 1.0, 0.5, 0.0]]
+    state.set_opacity_nodes([[hi, 3.0], [lo, -1.0]])
+    assert state.opacity.tolist() == [[lo, 0.0], [hi, vstate.MAX_OPACITY]]
+    state.set_unit_distance(0.5)
+    tf = state.transfer_function()
+    assert tf.extinction[:, 1] == pytest.approx([0.0, -math.log(1 - vstate.MAX_OPACITY) / 0.5])
+
+
+@pytest.mark.parametrize("nodes, message", [
+    ([], "non-empty"), ("x", "non-empty"), ([[0.0, float("nan")]], "opacity node 0 must be finite"),
+    ([[0.0, 1.0, 2.0]], r"must be \[s, o\]"), ([[0.0, 0.1]] * 300, "at most 256"), ([5], "must be a list")])
+def test_bad_opacity_nodes_are_refused_with_a_message(state, nodes, message):
+    before = state.opacity.copy()
+    with pytest.raises(ViewError, match=message):
+        state.set_opacity_nodes(nodes)
+    assert np.array_equal(state.opacity, before)
+
+
+def test_bad_colour_nodes_cmap_and_array_are_refused(state):
+    with pytest.raises(ViewError, match="colour node 0 must be finite"):
+        state.set_color_nodes([[0.0, [float("inf"), 0, 0]]])
+    with pytest.raises(ViewError, match=r"must be \[s, \[r, g, b\]\]"):
+        state.set_color_nodes([[0.0, [1, 2]]])
+    with pytest.raises(ViewError, match="unknown colormap 'nope'"):
+        state.set_cmap("nope")
+    with pytest.raises(ViewError, match="unknown array 'h'"):
+        state.set_array("h", None)
+    with pytest.raises(ViewError, match="unit distance must be positive"):
+        state.set_unit_distance(0)
+    with pytest.raises(ViewError, match="unknown scheduler|scheduler"):
+        state.set_options(scheduler="nope")
+
+
+def test_cmaps_offered_all_resolve(state):
+    for name in vstate.CMAPS:
+        state.set_cmap(name)
+        assert state.color[0, 0] == state.range[0] and state.color[-1, 0] == state.range[1]
+
+
+def test_array_names_list_point_then_cell_arrays(state):
+    assert state.arrays == ("f", "g", "c")
+
+
+def test_command_line_renders_the_view_bitwise(state, hole, tmp_path, device_spec):
+    """The state's `vfray render` line (camera after verbs, edited TF inline, scheduler ray) renders the frame
+    the viewer's Renderer renders, bit for bit."""
+    state.orbit(7, 3).zoom(1.3).set_cmap("ParaView: Cool to Warm").set_opacity_nodes([[state.range[0], 0.1],
+                                                                                      [state.range[1], 0.6]])
+    r = vfray.Renderer(state.source.load(), device_spec)
+    img = r.render(state.camera, state.transfer_function(), options=state.options)
+    out = tmp_path / "cli.exr"
+    argv = state.command(str(out), device_spec)
+    assert "--scheduler" in argv and argv[argv.index("--scheduler") + 1] == "ray"
+    assert main([*argv, "--quiet"]) == 0
+    assert np.array_equal(read_exr(out), np.asarray(img.rgba, np.float32))
+
+
+def test_scalar_swapped_in_place_renders_as_a_fresh_renderer(state, hole, device_spec):
+    mesh = state.source.load()
+    r = vfray.Renderer(mesh, device_spec)
+    points, tets = r.pipeline.device_mesh.points, r.pipeline.device_mesh.tets
+    tet = r.set_scalar("g")
+    assert r.pipeline.device_mesh.points is points and r.pipeline.device_mesh.tets is tets   # same buffers
+    state.set_array("g", tet)
+    a = r.render(state.camera, state.transfer_function(), options=state.options)
+    b = vfray.Renderer(mesh.with_scalar("g"), device_spec).render(state.camera, state.transfer_function(),
+                                                                   options=state.options)
+    assert np.array_equal(a.rgba, b.rgba) and a.stats["scalar"] == "g"
+    with pytest.raises(vfray.DeviceError, match="point and cell data use different kernels"):
+        r.set_scalar("c")
+
+
+class _FakeRenderer:
+    """Renders a flat grey frame after SECONDS(width) seconds; raises while FAIL is set."""
+
+    def __init__(self, seconds=lambda w: 0.0, fail=False):
+        self.seconds, self.fail, self.sizes = seconds, fail, []
+
+    def render(self, camera, tf, options=None):
+        self.sizes.append((camera.width, camera.height))
+        time.sleep(self.seconds(camera.width))
+        if self.fail:
+            raise MemoryError("out of device memory")
+        rgba = np.full((camera.height, camera.width, 4), 0.5, np.float32)
+        return types.SimpleNamespace(rgba=rgba, stats={"rays": camera.width * camera.height})
+
+
+def _source(renderer, state, **kw):
+    got, errors = [], []
+    src = FrameSource(renderer, lambda: (state.version, state.camera, None, None), got.append, errors.append, **kw)
+    return src, got, errors
+
+
+def test_frames_coarse_while_interacting_then_one_full_frame(state):
+    r = _FakeRenderer(lambda w: 0.002 * w)   # a 40-pixel-wide frame: 80 ms
+    src, got, errors = _source(r, state, target_s=0.02, quiet_s=0.05)
+    try:
+        for _ in range(20):   # a drag: requests faster than frames come
+            state.orbit(1, 0)
+            src.request(interactive=True)
+            time.sleep(0.005)
+        assert src.idle(10)
+    finally:
+        src.stop()
+    assert not errors and got[-1].full and got[-1].version == state.version
+    assert got[-1].rgb.shape == (32, 40, 3) and got[-1].rgba is not None
+    coarse = [f for f in got if not f.full]
+    assert coarse and all(f.rgb.shape == (32, 40, 3) for f in coarse)   # shown at the frame's size
+    assert min(r.sizes) < (40, 32)                                       # traced coarser
+    assert max(f.scale for f in coarse) > 1 and len(got) < 20            # coarser, and requests merged
+
+
+def test_a_full_frame_overtaken_by_a_drag_is_not_shown(state):
+    r = _FakeRenderer(lambda w: 0.3 if w == 40 else 0.0)
+    src, got, errors = _source(r, state, quiet_s=0.0)
+    try:
+        src.request(False)
+        time.sleep(0.1)            # the full frame is rendering
+        src.request(True)          # the user moves again
+        assert src.idle(10)
+    finally:
+        src.stop()
+    assert [f.full for f in got] == [False, True]   # the overtaken full frame dropped, the next one shown
+
+
+def test_a_render_error_is_reported_and_the_thread_serves_on(state):
+    r = _FakeRenderer(fail=True)
+    src, got, errors = _source(r, state, quiet_s=0.0)
+    try:
+        src.request(False)
+        assert src.idle(10)
+        assert errors == ["MemoryError: out of device memory"] and not got and src.alive
+        r.fail = False
+        src.request(False)
+        assert src.idle(10) and len(got) == 1
+    finally:
+        src.stop()
+    assert not src.alive
+
+
+def test_stop_ends_the_thread_while_requests_wait(state):
+    r = _FakeRenderer(lambda w: 0.05)
+    src, _, _ = _source(r, state, quiet_s=10.0)
+    src.request(True)
+    src.stop()
+    assert not src.alive and not [t for t in threading.enumerate() if t.name == "vfray-view-frames"]
+
+
+def test_view_flags_parse_with_the_render_flags():
+    args = build_parser().parse_args(["view", "m.vtu", "--width", "300", "--cmap", "plasma", "--walls",
+                                      "--precision", "double", "--no-browser", "--port", "0"])
+    assert (args.command, args.width, args.scheduler, args.host, args.no_browser) == \
+        ("view", 300, "ray", "127.0.0.1", True)
+    assert build_parser().parse_args(["view", "m.vtu", "--scheduler", "tile", "--tiles", "4"]).tiles == 4
+
+
+def test_view_without_the_extra_is_one_line_naming_it(monkeypatch, capsys, hole):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name.startswith("trame") else
+                        real(name, *a))
+    assert main(["view", str(hole), "--no-browser"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "vfray[view]" in err and err.startswith("vfray: ")
