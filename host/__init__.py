@@ -31,8 +31,9 @@ from .options import RenderOptions  # noqa: F401
 from .orbit import orbit  # noqa: F401
 from .tf import TransferFunction  # noqa: F401
 from .version import __version__  # noqa: F401
+from .viewer import view  # noqa: F401  (trame is imported only when a page starts)
 
 __all__ = ["Camera", "Image", "Mesh", "RenderOptions", "Renderer", "TransferFunction", "datasets", "load", "orbit",
-           "render", "render_to_file",
+           "render", "render_to_file", "view",
            "BuildError", "CameraError", "DeviceError", "InputError", "MeshError", "OutputError",
            "TransferFunctionError", "UsageError", "VfrayError", "__version__"]

@@ -280,6 +280,35 @@ def cmd_orbit(args) -> int:
     _log(args, f"vfray: {result.summary()}")
     return 0
 
+def cmd_view(args) -> int:
+    """`vfray view`: the page (vfray.viewer) on the command line's scene; Ctrl-C stops it."""
+    from .. import viewer
+
+    viewer.check_installed()   # before the mesh is read: one line naming the extra
+    opts = RenderOptions.from_args(args)
+    if args.host not in viewer.LOCAL_HOSTS:
+        print(f"vfray: warning: serving on {args.host}: other machines can reach the page (its URL's secret "
+              "guards it)", file=sys.stderr)
+    from ..camera import Camera
+    from ..scene import MeshSource
+
+    _, _, tet, tf, renderer, _ = load_scene(args)
+    camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
+    source = MeshSource(args.mesh, args.scalar, args.q, args.mode, args.time_step, args.weld, args.nan_policy,
+                        args.cell_to_point)
+    handle = viewer.serve(renderer, source, camera, tf, opts, host=args.host, port=args.port,
+                          open_browser=not args.no_browser, warn=False)
+    print(f"vfray: viewing {args.mesh} at {handle.url} (Ctrl-C stops)", flush=True)
+    try:
+        while handle.viewer.alive:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        handle.stop()
+    return 0
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "") not in ("", "0")
@@ -297,6 +326,8 @@ def main(argv=None) -> int:
             return cmd_surface(args)
         if args.command == "orbit":
             return cmd_orbit(args)
+        if args.command == "view":
+            return cmd_view(args)
         return cmd_render(args)
     except VfrayError as exc:
         if debug:

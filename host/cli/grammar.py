@@ -128,6 +128,26 @@ def add_orbit_parser(sub) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress or summary on stderr")
 
 
+def add_view_parser(sub) -> None:
+    """`vfray view`: render's scene, transfer-function, device and scheduler flags, and the server's own."""
+    v = sub.add_parser("view", help="explore a mesh in the browser, rendered exactly by vfray (vfray[view])")
+    v.add_argument("mesh", metavar="MESH", help="tetrahedral mesh (any format `vfray render` reads)")
+    add_scene_arguments(v)
+    g = v.add_argument_group("Camera")
+    g.add_argument("--width", type=positive_int, default=512, metavar="W", help="the frame's width (default 512)")
+    g.add_argument("--height", type=positive_int, default=512, metavar="H", help="the frame's height (default 512)")
+    g.add_argument("--view", metavar="NAME", choices=VIEW_NAMES, help="the first view (default: auto)")
+    g.add_argument("--fov", type=float, metavar="DEGREES", help="perspective (default: orthographic)")
+    add_surface_arguments(v)
+    add_scheduler_arguments(v)
+    v.set_defaults(scheduler="ray", mpi_timeout=None)   # ray: the fastest on a CPU, for interactive frames
+    g = v.add_argument_group("Server")
+    g.add_argument("--port", type=int, default=0, metavar="N", help="the port (default: a free one)")
+    g.add_argument("--host", default="127.0.0.1", metavar="ADDR", help="the address to serve on (default "
+                   "127.0.0.1: this machine only; another prints a warning)")
+    g.add_argument("--no-browser", action="store_true", help="print the URL, do not open a browser")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="vfray", description="Exact, watertight VF-Ray volume rendering of tetrahedral meshes (OpenCL).")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -177,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a rank silent this long in a frame ends the job (default 60)")
 
     add_orbit_parser(sub)
+    add_view_parser(sub)
 
     d = sub.add_parser("devices", help="list OpenCL devices, the SPEC to pass to --device, and whether each builds")
     d.add_argument("--probe", metavar="SPEC",
