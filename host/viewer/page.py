@@ -35,8 +35,12 @@ class _Area:
         """The frame keeps its --width/--height (the command line reproduces it); the page scales the image."""
 
     def process_interaction_event(self, event: dict) -> None:
+        """vtk.js's events as trame-rca sends them: x, y in the area's pixels from its bottom left; a drag's
+        pixels are scaled to the frame's (the page shows the frame scaled to the area)."""
         kind = event.get("type", "")
-        x, y = float(event.get("x", 0) or 0), float(event.get("y", 0) or 0)
+        cam, w, h = self.viewer.view.camera, float(event.get("w", 0) or 0), float(event.get("h", 0) or 0)
+        scale = max(cam.width / w, cam.height / h) if w > 0 and h > 0 else 1.0   # object-fit: contain
+        x, y = float(event.get("x", 0) or 0) * scale, float(event.get("y", 0) or 0) * scale
         if kind == "LeftButtonPress":
             self.drag, self.last = ("pan" if event.get("shiftKey") else "orbit"), (x, y)
         elif kind == "LeftButtonRelease":
@@ -46,7 +50,7 @@ class _Area:
             dx, dy = x - self.last[0], y - self.last[1]
             self.last = (x, y)
             self.viewer.apply(lambda s: s.pan(dx, dy) if self.drag == "pan" else s.orbit(dx, dy), interactive=True)
-        elif kind in ("MouseWheel", "StartMouseWheel"):
+        elif kind == "MouseWheel":   # StartMouseWheel comes with the first notch's MouseWheel: not counted twice
             spin = float(event.get("spinY", 0) or 0)
             self.viewer.apply(lambda s: s.zoom(WHEEL_STEP ** -np.clip(spin, -10, 10)), interactive=True)
 
@@ -214,8 +218,9 @@ class Viewer:
             with layout.content:
                 html.Div("{{ message }}", v_show="message", classes="text-error pa-1", id="vfray-message")
                 with html.Div(style="position: relative; width: 100%; height: 100%;"):
-                    self.rca = rca.RemoteControlledArea(name="view", display="image", send_mouse_move=True,
-                                                        id="vfray-image")
+                    self.rca = rca.RemoteControlledArea(
+                        name="view", display="image", send_mouse_move=True, id="vfray-image",
+                        image_style=("{ objectFit: 'contain', width: '100%', height: '100%' }",))
 
     def _tf_state(self, hist=None, edges=None) -> dict:
         v = self.view
