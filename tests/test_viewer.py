@@ -243,3 +243,47 @@ def test_view_without_the_extra_is_one_line_naming_it(monkeypatch, capsys, hole)
     assert main(["view", str(hole), "--no-browser"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "vfray[view]" in err and err.startswith("vfray: ")
+
+
+def _viewer_threads():
+    return [t.name for t in threading.enumerate() if t.name.startswith("vfray-view")]
+
+
+def test_the_server_starts_serves_and_stops_leaving_no_thread(hole, monkeypatch):
+    """Without a browser: the page is served on a free port with the secret in the URL (one that starts
+    with '-' too: trame parses it), and stop() ends the server and the frame thread."""
+    pytest.importorskip("trame", reason="the viewer's packages are not installed (pip install 'vfray[view]')")
+    import secrets
+    import urllib.request
+
+    monkeypatch.setattr(secrets, "token_urlsafe", lambda n: "-leading-dash-" + "x" * n)
+    handle = vfray.view(str(hole), scalar="f", width=48, height=40)
+    try:
+        assert handle.url.startswith("http://127.0.0.1:") and "secret=-leading-dash-" in handle.url
+        with urllib.request.urlopen(handle.url, timeout=30) as reply:
+            assert reply.status == 200
+        assert handle.viewer.frames.idle(60) and handle.viewer.frames.last is not None   # the first frame
+    finally:
+        handle.stop()
+    assert not handle.viewer.alive and not _viewer_threads()
+
+
+def test_a_port_in_use_is_one_error_and_no_thread_left(hole):
+    pytest.importorskip("trame", reason="the viewer's packages are not installed (pip install 'vfray[view]')")
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        with pytest.raises(vfray.UsageError, match=f"did not start on 127.0.0.1:{port}"):
+            vfray.view(str(hole), scalar="f", width=48, height=40, port=port)
+    time.sleep(0.2)
+    assert not _viewer_threads()
+
+
+def test_a_host_off_loopback_warns(hole, monkeypatch):
+    from vfray import viewer
+
+    with pytest.warns(UserWarning, match="other machines can reach the page"), pytest.raises(AttributeError):
+        viewer.serve(types.SimpleNamespace(), None, None, None, None, host="0.0.0.0")   # stops after the warning

@@ -46,15 +46,18 @@ class ViewHandle:
 def view(mesh, *, scalar: str | None = None, device=None, width: int = 512, height: int = 512,
          host: str = "127.0.0.1", port: int = 0, options=None, camera=None, tf=None,
          open_browser: bool = False) -> ViewHandle:
-    """Serve MESH (a path, or a vfray.Mesh read from a file) in the browser page, in the background: on
-    HOST:PORT (0: a free port). OPTIONS a vfray.RenderOptions (default: scheduler ray); CAMERA the first view
-    (default: 'auto', WIDTH x HEIGHT); TF a TransferFunction whose tables replace the default nodes."""
+    """Serve MESH (a path, a vfray.scene.MeshSource, or a vfray.Mesh read from a file) in the browser page, in
+    the background: on HOST:PORT (0: a free port). OPTIONS a vfray.RenderOptions (default: scheduler ray);
+    CAMERA the first view (default: 'auto', WIDTH x HEIGHT); TF a TransferFunction whose tables replace the
+    default nodes."""
     check_installed()
     from .. import api
     from ..options import RenderOptions
     from ..scene import MeshSource
 
-    if isinstance(mesh, api.Mesh):
+    if isinstance(mesh, MeshSource):
+        source, m = mesh, mesh.load()
+    elif isinstance(mesh, api.Mesh):
         source, m = MeshSource(str(mesh.source), scalar=mesh.scalar_name), mesh
     else:
         source = MeshSource(str(mesh), scalar=scalar)

@@ -87,7 +87,8 @@ class Viewer:
 
         self.renderer, self.view, self.host, self.port = renderer, state, host, int(port)
         self.secret = secrets.token_urlsafe(24)
-        os.environ["TRAME_ARGS"] = f"--authKey {self.secret}"   # trame parses these, never vfray's argv
+        # trame parses these, never vfray's argv; `=`: a secret may start with "-"
+        os.environ["TRAME_ARGS"] = f"--authKey={self.secret}"
         self.server = get_server(f"{name}-{id(self)}", client_type="vue3")
         self.lock = threading.RLock()
         self.loop = None
@@ -287,17 +288,26 @@ class Viewer:
 
     def start(self, timeout: float = 60.0) -> str:
         """Serve on a thread of its own; returns the URL (with the secret) once the server listens."""
+        failed = []
+
         def run():
             self.loop = asyncio.new_event_loop()
             asyncio.set_event_loop(self.loop)
-            self.server.start(port=self.port, host=self.host, thread=True, open_browser=False,
-                              show_connection_info=False, disable_logging=True, timeout=0)
-            self.loop.run_until_complete(self.loop.shutdown_default_executor())   # no thread left behind
-            self.loop.close()
+            try:
+                self.server.start(port=self.port, host=self.host, thread=True, open_browser=False,
+                                  show_connection_info=False, disable_logging=True, timeout=0)
+            except BaseException as exc:   # argparse's SystemExit too: said by start(), not lost in the thread
+                failed.append(exc)
+                self.ready.set()
+            finally:
+                self.loop.run_until_complete(self.loop.shutdown_default_executor())   # no thread left behind
+                self.loop.close()
         self._thread = threading.Thread(target=run, name="vfray-view-server", daemon=True)
         self._thread.start()
-        if not self.ready.wait(timeout):
-            raise ViewError(f"the viewer's server did not start in {timeout:g} s")
+        if not self.ready.wait(timeout) or failed:
+            self.frames.stop()
+            why = f": {type(failed[0]).__name__} {failed[0]}" if failed else f" in {timeout:g} s"
+            raise ViewError(f"the viewer's server did not start on {self.host}:{self.port}{why}")
         return self.url
 
     def stop(self, timeout: float = 10.0) -> None:
