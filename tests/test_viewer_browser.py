@@ -1,10 +1,10 @@
-"""`vfray view` end to end in headless Chromium (playwright): the server as a subprocess on a free port, a
-first frame, a drag that changes the image, the opacity curve edited, a bad value refused on the page, the
-array and the colormap switched, the stats read, the page without the secret shows nothing, and the server's
-process group torn down. Skipped, with the reason, where Chromium or playwright is missing."""
+"""`vfray view` end to end in headless Chromium (playwright): the server as a subprocess on a free port; the
+page without the secret shows nothing; with it, a first frame, a drag that changes the image, the opacity
+curve edited, a bad value refused on the page, the array and the colormap switched, the stats read, and
+Ctrl-C ending the server's process group. Skipped, with the reason, where Chromium or playwright is
+missing."""
 
 import os
-import pathlib
 import re
 import shutil
 import signal
@@ -91,7 +91,15 @@ def _image(page) -> bytes:
     return page.locator("#vfray-image img").first.screenshot()
 
 
-def test_the_page_orbits_edits_and_switches(server, page):
+def test_the_page_without_the_secret_shows_nothing(server, page):
+    url, _ = server
+    page.goto(url.split("?")[0])
+    page.wait_for_timeout(3000)
+    assert page.evaluate("() => !document.querySelector('#vfray-image img')?.naturalWidth")
+    assert not page.locator("#vfray-stats").count() or "rays" not in page.inner_text("#vfray-stats")
+
+
+def test_the_page_orbits_edits_switches_and_stops(server, page):
     url, proc = server
     page.goto(url)
     _wait_full_frame_after(page, 0)
@@ -134,20 +142,8 @@ def test_the_page_orbits_edits_and_switches(server, page):
     stats = page.inner_text("#vfray-stats")
     assert re.search(r"160x128 full \d+ ms, [\d,]+ rays, [\d.]+ M cell steps/s, [\d.]+ fps", stats), stats
 
-
-def test_the_page_without_the_secret_shows_nothing(server, page):
-    url, _ = server
-    page.goto(url.split("?")[0])
-    page.wait_for_timeout(3000)
-    assert page.evaluate("() => !document.querySelector('#vfray-image img')?.naturalWidth")
-    assert not page.locator("#vfray-stats").count() or "rays" not in page.inner_text("#vfray-stats")
-
-
-def test_ctrl_c_stops_the_server_and_leaves_no_process(server):
-    url, proc = server
-    os.killpg(proc.pid, signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)   # Ctrl-C: a clean stop, and the whole process group is gone
     assert proc.wait(30) == 0
     time.sleep(0.5)
     with pytest.raises(ProcessLookupError):
-        os.killpg(proc.pid, 0)   # the whole group is gone
-    assert not pathlib.Path(f"/proc/{proc.pid}").exists()
+        os.killpg(proc.pid, 0)
