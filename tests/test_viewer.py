@@ -167,7 +167,7 @@ class _FakeRenderer:
 
 def _source(renderer, state, **kw):
     got, errors = [], []
-    src = FrameSource(renderer, lambda: (state.version, state.camera, None, None), got.append, errors.append, **kw)
+    src = FrameSource(lambda: (state.version, renderer, state.camera, None, None), got.append, errors.append, **kw)
     return src, got, errors
 
 

@@ -139,6 +139,17 @@ def test_the_page_orbits_edits_switches_and_stops(server, page):
         _wait_full_frame_after(page, n)
         assert _image(page) != before, key
     assert "--scalar g" in page.input_value("#vfray-command")
+    n = _frames(page)
+    page.evaluate("() => window.trame.state.set('precision', 'double')")   # a Renderer in float64 swapped in
+    page.wait_for_function("() => document.querySelector('#vfray-command')?.value.includes('--precision double')",
+                           timeout=FRAME_DEADLINE_MS)
+    _wait_full_frame_after(page, n)
+
+    other = page.context.new_page()   # a second tab shares the one state
+    other.goto(url)
+    _wait_full_frame_after(other, 0)
+    assert other.evaluate("() => [window.trame.state.get('array'), window.trame.state.get('cmap')]") == ["g", "plasma"]
+    other.close()
     stats = page.inner_text("#vfray-stats")
     assert re.search(r"160x128 full \d+ ms, [\d,]+ rays, [\d.]+ M cell steps/s, [\d.]+ fps", stats), stats
 

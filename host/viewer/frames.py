@@ -38,13 +38,12 @@ class Frame:
 
 
 class FrameSource:
-    """Frames of SNAPSHOT() — a callable returning (version, camera, tf, options), taken under the caller's
-    lock — rendered by RENDERER on one thread; ON_FRAME(Frame) and ON_ERROR(message) are called from that
-    thread."""
+    """Frames of SNAPSHOT() — a callable returning (version, renderer, camera, tf, options), taken under the
+    caller's lock: the renderer travels with the options it renders (a precision switch replaces both) —
+    rendered on one thread; ON_FRAME(Frame) and ON_ERROR(message) are called from that thread."""
 
-    def __init__(self, renderer, snapshot, on_frame, on_error, *, target_s: float = TARGET_S,
-                 quiet_s: float = QUIET_S):
-        self.renderer, self.snapshot, self.on_frame, self.on_error = renderer, snapshot, on_frame, on_error
+    def __init__(self, snapshot, on_frame, on_error, *, target_s: float = TARGET_S, quiet_s: float = QUIET_S):
+        self.snapshot, self.on_frame, self.on_error = snapshot, on_frame, on_error
         self.target_s, self.quiet_s = target_s, quiet_s
         self.scale = 2   # the coarse scale, adapted to the last interactive frame's time
         self._cv = threading.Condition()
@@ -127,12 +126,12 @@ class FrameSource:
                     self._cv.notify_all()
 
     def _render(self, interactive: bool) -> Frame | None:
-        version, camera, tf, options = self.snapshot()
+        version, renderer, camera, tf, options = self.snapshot()
         k = self.scale if interactive else 1
         W, H = camera.width, camera.height
         cam = resized(camera, math.ceil(W / k), math.ceil(H / k)) if k > 1 else camera
         t0 = time.perf_counter()
-        img = self.renderer.render(cam, tf, options=options)
+        img = renderer.render(cam, tf, options=options)
         seconds = time.perf_counter() - t0
         if interactive:   # the next coarse scale: pixels in proportion to the time left to the target
             self.scale = int(min(MAX_SCALE, max(1, math.ceil(k * math.sqrt(seconds / self.target_s)))))

@@ -87,15 +87,14 @@ class Viewer:
 
         self.renderer, self.view, self.host, self.port = renderer, state, host, int(port)
         self.secret = secrets.token_urlsafe(24)
-        # trame parses these, never vfray's argv; `=`: a secret may start with "-"
-        os.environ["TRAME_ARGS"] = f"--authKey={self.secret}"
+        self._trame_args()
         self.server = get_server(f"{name}-{id(self)}", client_type="vue3")
         self.lock = threading.RLock()
         self.loop = None
         self.ready = threading.Event()
         self.url = None
         self._thread = None
-        self.frames = FrameSource(renderer, self.snapshot, self._on_frame, self._on_error)
+        self.frames = FrameSource(self.snapshot, self._on_frame, self._on_error)
         self.area = _Area(self)
         self._build()
 
@@ -103,7 +102,7 @@ class Viewer:
     def snapshot(self):
         with self.lock:
             v = self.view
-            return v.version, v.camera, v.transfer_function(), v.options
+            return v.version, self.renderer, v.camera, v.transfer_function(), v.options
 
     def apply(self, change, interactive: bool = False) -> bool:
         """CHANGE(view state) under the lock; a ViewError is shown on the page and nothing changes."""
@@ -163,7 +162,8 @@ class Viewer:
         s.update(message="", stats="waiting for the first frame", frames=0, full=False, command="",
                  array=view.source.scalar or self.renderer.tet_mesh.scalar_name, arrays=list(view.arrays),
                  cmap=view.cmap, cmaps=list(CMAPS), unit_distance=view.unit_distance, perspective=False,
-                 walls=False, precision=self.renderer.precision.name, scheduler=view.options.scheduler,
+                 walls=False, precision=self.renderer.precision.name, precisions=["single", "double"],
+                 scheduler=view.options.scheduler,
                  schedulers=_scheduler_names(), views=["auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso"],
                  **self._tf_state(hist, edges))
         s.change("color_nodes")(lambda color_nodes, **_: self.apply(lambda v: v.set_color_nodes(color_nodes)))
@@ -174,6 +174,7 @@ class Viewer:
         s.change("perspective")(lambda perspective, **_: self.apply(lambda v: v.projection(bool(perspective))))
         s.change("walls")(lambda walls, **_: self.apply(lambda v: v.set_options(walls=bool(walls))))
         s.change("scheduler")(lambda scheduler, **_: self.apply(lambda v: v.set_options(scheduler=scheduler)))
+        s.change("precision")(lambda precision, **_: self._precision(precision))
         ctrl.view_named = lambda name: self.apply(lambda v: v.view(name, self.renderer.tet_mesh))
         ctrl.view_reset = lambda: self.apply(lambda v: v.reset())
         self.server.trigger("save_png")(lambda: self._save("png"))
@@ -213,7 +214,8 @@ class Viewer:
                     v3.VSwitch(label="perspective", v_model=("perspective",), density="compact")
                     v3.VSwitch(label="walls", v_model=("walls",), density="compact")
                     v3.VSelect(label="scheduler", v_model=("scheduler",), items=("schedulers",), density="compact")
-                    html.Div("precision: {{ precision }} (vfray view --precision)", classes="text-caption")
+                    v3.VSelect(label="precision", v_model=("precision",), items=("precisions",), density="compact",
+                               id="vfray-precision")
                     v3.VTextarea(label="vfray render ...", v_model=("command",), readonly=True, rows=4,
                                  density="compact", id="vfray-command")
             with layout.content:
@@ -258,6 +260,27 @@ class Viewer:
             self.server.state.update(**self._tf_state(hist, edges))
         self.frames.request(False)
 
+    def _precision(self, name) -> None:
+        """Another precision: a Renderer of the current mesh in it on the same devices (prepared and uploaded
+        anew: the precision is the device mesh's), swapped in with the options that name it."""
+        from .. import api
+
+        with self.lock:
+            if name == self.renderer.precision.name:
+                return
+            mesh, devices = self.renderer.mesh, [p.device for p in self.renderer.pipelines]
+        try:
+            if name not in ("single", "double"):
+                raise ViewError(f"precision must be single or double, not {name!r}")
+            renderer = api.Renderer(mesh, devices, precision=name)
+            with self.lock:
+                self.renderer = renderer
+                self.view.set_options(precision=name)
+        except Exception as exc:   # a device without float64: shown, the old renderer kept
+            self._message(str(exc).splitlines()[0])
+            return
+        self.frames.request(False)
+
     def _save(self, kind: str):
         """The download's bytes: a full-resolution render of the current view (PNG or EXR) or the TF's JSON."""
         import tempfile
@@ -267,8 +290,8 @@ class Viewer:
         if kind == "tf":
             with self.lock:
                 return self.server.protocol.addAttachment(tf_json(self.view.transfer_function()).encode())
-        _, camera, tf, options = self.snapshot()
-        img = self.renderer.render(camera, tf, options=options)
+        _, renderer, camera, tf, options = self.snapshot()
+        img = renderer.render(camera, tf, options=options)
         with tempfile.TemporaryDirectory() as d:   # Image.save writes whole files; read back, then removed
             path = os.path.join(d, f"view.{kind}")
             img.save(path)
@@ -286,8 +309,13 @@ class Viewer:
         self.ready.set()
         self.frames.request(False)
 
+    def _trame_args(self) -> None:
+        # trame parses these, never vfray's argv; `=`: a secret may start with "-"
+        os.environ["TRAME_ARGS"] = f"--authKey={self.secret}"
+
     def start(self, timeout: float = 60.0) -> str:
         """Serve on a thread of its own; returns the URL (with the secret) once the server listens."""
+        self._trame_args()   # again: another viewer made since may have set its own
         failed = []
 
         def run():
