@@ -145,6 +145,12 @@ def test_the_page_orbits_edits_switches_and_stops(server, page):
                            timeout=FRAME_DEADLINE_MS)
     _wait_full_frame_after(page, n)
 
+    for button, magic in (("png", b"\x89PNG"), ("exr", b"\x76\x2f\x31\x01"), ("tf", b'{"color"')):
+        with page.expect_download(timeout=FRAME_DEADLINE_MS) as download:   # made on demand, not on disk there
+            page.click(f"#vfray-save-{button}")
+        with open(download.value.path(), "rb") as f:
+            assert f.read(len(magic)) == magic, button
+
     other = page.context.new_page()   # a second tab shares the one state
     other.goto(url)
     _wait_full_frame_after(other, 0)

@@ -189,9 +189,10 @@ class Viewer:
                 v3.VSpacer()
                 html.Span("{{ stats }}", classes="text-caption mx-2", id="vfray-stats")
                 v3.VBtn("reset", click=ctrl.view_reset, id="vfray-reset")
-                v3.VBtn("png", click="utils.download('view.png', trigger('save_png'), 'image/png')")
-                v3.VBtn("exr", click="utils.download('view.exr', trigger('save_exr'), 'image/x-exr')")
-                v3.VBtn("tf", click="utils.download('tf.json', trigger('save_tf'), 'application/json')")
+                for kind, file, mime in (("png", "view.png", "image/png"), ("exr", "view.exr", "image/x-exr"),
+                                         ("tf", "tf.json", "application/json")):   # the browser downloads them
+                    v3.VBtn(kind, click=f"utils.download('{file}', trigger('save_{kind}'), '{mime}')",
+                            id=f"vfray-save-{kind}")
                 v3.VBtn("copy command", id="vfray-copy",
                         click="window.navigator.clipboard && window.navigator.clipboard.writeText(command)")
             with layout.drawer as drawer:
