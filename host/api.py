@@ -290,7 +290,14 @@ class Renderer:
         Returns the mesh prepared with it."""
         if self.mesh is None:
             raise UsageError("set_scalar needs the vfray.Mesh the Renderer holds, not a prepared TetMesh")
-        mesh = self.mesh.with_scalar(scalar)
+        return self.set_values(self.mesh.with_scalar(scalar))
+
+    def set_values(self, mesh: Mesh) -> TetMesh:
+        """Render MESH from now on: the same points and cells as the Renderer's with other values (another
+        array, another time step of the file), written over the device's in place (DeviceMesh.with_scalar
+        refuses another mesh). Returns MESH prepared."""
+        if not isinstance(mesh, Mesh):
+            raise UsageError(f"set_values takes a vfray.Mesh, not {type(mesh).__name__}")
         tet = mesh.prepared(self.precision)
         for p in self.pipelines:
             p.set_scalar(tet)

@@ -2,7 +2,9 @@
 renders, the command line that reproduces its frame bitwise), the frame source's render thread (latest wins,
 coarse then full, errors reported, a clean stop), the scalar swapped in place, the command line's flags."""
 
+import dataclasses
 import math
+import pathlib
 import threading
 import time
 import types
@@ -287,3 +289,27 @@ def test_a_host_off_loopback_warns(hole, monkeypatch):
 
     with pytest.warns(UserWarning, match="other machines can reach the page"), pytest.raises(AttributeError):
         viewer.serve(types.SimpleNamespace(), None, None, None, None, host="0.0.0.0")   # stops after the warning
+
+
+def test_time_steps_swap_in_place_and_reach_the_command_line(device_spec, tmp_path):
+    """An Exodus II file's time step: checked, its values written over the device's, the frame bitwise a fresh
+    Renderer's at that step, and `--time-step K` in the line that reproduces it."""
+    path = str(pathlib.Path(__file__).parent / "data" / "readers" / "blocks_steps.exo")
+    source = MeshSource(path, scalar="pressure")
+    mesh = source.load()
+    r = vfray.Renderer(mesh, device_spec)
+    state = ViewState.for_mesh(source, r.tet_mesh, width=24, height=20, time_steps=mesh.raw.info["time_steps"])
+    assert state.time_steps == 3 and state.time_step(-1) == 2
+    for bad in (3, 1.5, "x", float("nan")):
+        with pytest.raises(ViewError, match="time step"):
+            state.time_step(bad)
+    step0 = dataclasses.replace(source, time_step=0)
+    state.set_time_step(0, r.set_values(step0.load()))
+    a = r.render(state.camera, state.transfer_function(), options=state.options)
+    b = vfray.Renderer(step0.load(), device_spec).render(state.camera, state.transfer_function(),
+                                                           options=state.options)
+    assert np.array_equal(a.rgba, b.rgba)
+    argv = state.command(str(tmp_path / "t.exr"), device_spec)
+    assert argv[argv.index("--time-step") + 1] == "0"
+    assert main([*argv, "--quiet"]) == 0
+    assert np.array_equal(read_exr(tmp_path / "t.exr"), np.asarray(a.rgba, np.float32))

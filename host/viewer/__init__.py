@@ -79,8 +79,9 @@ def serve(renderer, source, camera, tf, options, *, host: str = "127.0.0.1", por
     if warn and host not in LOCAL_HOSTS:
         warnings.warn(f"vfray view on {host}: other machines can reach the page (its URL's secret guards it)",
                       UserWarning, stacklevel=3)
-    state = ViewState.for_mesh(source, renderer.tet_mesh, arrays=array_names(renderer.mesh.raw),
-                               options=options, camera=camera)
+    raw = renderer.mesh.raw
+    state = ViewState.for_mesh(source, renderer.tet_mesh, arrays=array_names(raw), options=options, camera=camera,
+                               time_steps=raw.info.get("time_steps", 0))
     if tf is not None:   # its opacities read back from the extinction: o = 1 - exp(-tau D)
         state.set_color_nodes(tf.color.tolist())
         state.set_opacity_nodes([[s, -math.expm1(-t * state.unit_distance)] for s, t in tf.extinction])

@@ -7,6 +7,7 @@ tab shares the one state (trame's)."""
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import os
 import secrets
 import threading
@@ -163,7 +164,8 @@ class Viewer:
                  array=view.source.scalar or self.renderer.tet_mesh.scalar_name, arrays=list(view.arrays),
                  cmap=view.cmap, cmaps=list(CMAPS), unit_distance=view.unit_distance, perspective=False,
                  walls=False, precision=self.renderer.precision.name, precisions=["single", "double"],
-                 scheduler=view.options.scheduler,
+                 scheduler=view.options.scheduler, time_steps=view.time_steps,
+                 time_step=self.renderer.mesh.raw.info.get("time_step", 0),
                  schedulers=_scheduler_names(), views=["auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso"],
                  **self._tf_state(hist, edges))
         s.change("color_nodes")(lambda color_nodes, **_: self.apply(lambda v: v.set_color_nodes(color_nodes)))
@@ -171,6 +173,7 @@ class Viewer:
         s.change("unit_distance")(lambda unit_distance, **_: self.apply(lambda v: v.set_unit_distance(unit_distance)))
         s.change("cmap")(lambda cmap, **_: self._cmap(cmap))
         s.change("array")(lambda array, **_: self._array(array))
+        s.change("time_step")(lambda time_step, **_: self._time_step(time_step))
         s.change("perspective")(lambda perspective, **_: self.apply(lambda v: v.projection(bool(perspective))))
         s.change("walls")(lambda walls, **_: self.apply(lambda v: v.set_options(walls=bool(walls))))
         s.change("scheduler")(lambda scheduler, **_: self.apply(lambda v: v.set_options(scheduler=scheduler)))
@@ -202,6 +205,9 @@ class Viewer:
                                id="vfray-array")
                     v3.VSelect(label="colormap", v_model=("cmap",), items=("cmaps",), density="compact",
                                id="vfray-cmap")
+                    v3.VSlider(label="time step", v_model_number=("time_step",), v_if="time_steps > 1", min=0,
+                               max=("time_steps - 1",), step=1, thumb_label=True, density="compact",
+                               id="vfray-time-step")
                     ColorOpacityEditor(colorNodes=("color_nodes",), opacityNodes=("opacity_nodes",),
                                        v_model_colorNodes=("color_nodes",), v_model_opacityNodes=("opacity_nodes",),
                                        histograms=("histograms",), scalar_range=("scalar_range",),
@@ -247,14 +253,38 @@ class Viewer:
         with self.lock:
             if name == (self.view.source.scalar or self.renderer.tet_mesh.scalar_name):
                 return
+
+        def swap():
+            if name not in self.view.arrays:
+                raise ViewError(f"unknown array {name!r}")
+            self.view.set_array(name, self.renderer.set_scalar(name))
+            return True
+        self._new_values(swap)
+
+    def _time_step(self, k) -> None:
+        def swap():
+            step = self.view.time_step(k)
+            if step == self.renderer.mesh.raw.info.get("time_step"):
+                return False
+            # the file read again at that step: the same cells, other values
+            self.view.set_time_step(step, self.renderer.set_values(
+                dataclasses.replace(self.view.source, time_step=step).load()))
+            return True
+        self._new_values(swap)
+
+    def _new_values(self, swap) -> None:
+        """SWAP() the device's values (another array or time step) and the view's nodes, under the lock; it
+        returns whether anything changed. A refusal (ViewError, or the device's) is shown and the state stays."""
         try:
             with self.lock:
-                tet = self.renderer.set_scalar(name) if name in self.view.arrays else None
-                if tet is None:
-                    raise ViewError(f"unknown array {name!r}")
-                self.view.set_array(name, tet)
-        except Exception as exc:   # refused (ViewError) or the device refused the swap: shown, state kept
+                if not swap():
+                    return
+                tet = self.renderer.tet_mesh
+        except Exception as exc:
             self._message(str(exc).splitlines()[0])
+            with self.lock, self.server.state:   # the menus back on what is shown
+                self.server.state.update(array=self.view.source.scalar or self.renderer.tet_mesh.scalar_name,
+                                         time_step=self.renderer.mesh.raw.info.get("time_step", 0))
             return
         hist, edges = np.histogram(tet.values, bins=HIST_BINS, range=self.view.range)
         with self.server.state:

@@ -70,13 +70,15 @@ class ViewState:
     unit_distance: float
     range: tuple
     arrays: tuple = ()
+    time_steps: int = 0   # the file's time steps (Exodus II), 0: none
     cmap: str = presets.DEFAULT_CMAP
     options: RenderOptions = dataclasses.field(default_factory=lambda: RenderOptions.of("ray"))
     version: int = 0   # bumped by every change: the frame source renders the newest
 
     @classmethod
     def for_mesh(cls, source: scene.MeshSource, tet, *, width: int = 512, height: int = 512, arrays=(),
-                 options: RenderOptions | None = None, camera: Camera | None = None) -> ViewState:
+                 options: RenderOptions | None = None, camera: Camera | None = None, time_steps: int = 0
+                 ) -> ViewState:
         """The first view of TET (the prepared mesh SOURCE reads): the 'auto' view (or CAMERA), viridis over
         the array's range with the default opacity ramp (vfray.presets.default_top)."""
         cam = camera or Camera.view(tet, "auto", clamp_size(width), clamp_size(height))
@@ -85,7 +87,7 @@ class ViewState:
         top = presets.default_top(tet, d)
         return cls(source=source, camera=cam, home=cam, color=colormap_nodes(presets.DEFAULT_CMAP, lo, hi),
                    opacity=np.array([[lo, 0.0], [hi, top]]), unit_distance=d, range=(lo, hi),
-                   arrays=tuple(arrays), options=options or RenderOptions.of("ray"))
+                   arrays=tuple(arrays), options=options or RenderOptions.of("ray"), time_steps=int(time_steps))
 
     def changed(self) -> ViewState:
         self.version += 1
@@ -218,14 +220,31 @@ class ViewState:
         """Array NAME (one of ARRAYS), TET the mesh prepared with it: the nodes rescaled onto its range."""
         if self.arrays and name not in self.arrays:
             raise ViewError(f"unknown array {name!r}; arrays: {', '.join(self.arrays)}")
+        self.source = dataclasses.replace(self.source, scalar=name)
+        return self._values(tet)
+
+    def time_step(self, k) -> int:
+        """Time step K checked: an integer in [0, time_steps) (negative from the end), else a ViewError."""
+        if not self.time_steps:
+            raise ViewError("the mesh's file has no time steps")
+        v = _finite(k, "time step")
+        if v != int(v) or not -self.time_steps <= v < self.time_steps:
+            raise ViewError(f"time step must be an integer in [0, {self.time_steps - 1}], not {k!r}")
+        return int(v) % self.time_steps
+
+    def set_time_step(self, k, tet) -> ViewState:
+        """Time step K (time_step checks it), TET the mesh prepared from it: the nodes rescaled onto its range."""
+        self.source = dataclasses.replace(self.source, time_step=self.time_step(k))
+        return self._values(tet)
+
+    def _values(self, tet) -> ViewState:
         lo, hi = _range(tet)
         olo, span = self.range[0], self.range[1] - self.range[0]
         for table in ("color", "opacity"):
             a = getattr(self, table).copy()
             a[:, 0] = lo + (a[:, 0] - olo) / span * (hi - lo) if span > 0 else np.linspace(lo, hi, len(a))
             setattr(self, table, a)
-        self.range, self.source = (lo, hi), dataclasses.replace(self.source, scalar=name)
-        self.unit_distance = presets.unit_distance(tet)
+        self.range = (lo, hi)   # the unit distance stays: it is a length, and the cells are the same
         return self.changed()
 
     def set_options(self, **changes) -> ViewState:
