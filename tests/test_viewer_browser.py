@@ -78,12 +78,16 @@ def server(tmp_path_factory):
 
 
 def _frames(page) -> int:
-    return page.evaluate("() => window.trame.state.get('frames')")
+    """The version of the newest view state the page has heard of (`latest`)."""
+    return page.evaluate("() => window.trame.state.get('latest')")
 
 
 def _wait_full_frame_after(page, n: int) -> None:
-    page.wait_for_function(f"() => window.trame?.state?.get && window.trame.state.get('frames') > {n}"
-                           " && window.trame.state.get('full')",
+    """Until a full frame of a state newer than version N is on screen (`shown`, the frame's version, has
+    caught up with `latest`, the newest state's)."""
+    page.wait_for_function(f"() => {{ const s = window.trame?.state; if (!s?.get) return false;"
+                           f" const latest = s.get('latest');"
+                           f" return latest > {n} && s.get('shown') >= latest && s.get('full'); }}",
                            timeout=FRAME_DEADLINE_MS)
 
 
@@ -102,7 +106,7 @@ def test_the_page_without_the_secret_shows_nothing(server, page):
 def test_the_page_orbits_edits_switches_and_stops(server, page):
     url, proc = server
     page.goto(url)
-    _wait_full_frame_after(page, 0)
+    _wait_full_frame_after(page, -1)
     page.wait_for_function("() => { const i = document.querySelector('#vfray-image img');"
                            " return i && i.naturalWidth === 160 && i.naturalHeight === 128; }",
                            timeout=FRAME_DEADLINE_MS)
@@ -153,7 +157,7 @@ def test_the_page_orbits_edits_switches_and_stops(server, page):
 
     other = page.context.new_page()   # a second tab shares the one state
     other.goto(url)
-    _wait_full_frame_after(other, 0)
+    _wait_full_frame_after(other, -1)
     assert other.evaluate("() => [window.trame.state.get('array'), window.trame.state.get('cmap')]") == ["g", "plasma"]
     other.close()
     stats = page.inner_text("#vfray-stats")

@@ -7,10 +7,12 @@ tab shares the one state (trame's)."""
 from __future__ import annotations
 
 import asyncio
+import collections
 import dataclasses
 import os
 import secrets
 import threading
+import time
 
 import numpy as np
 
@@ -94,7 +96,9 @@ class Viewer:
         self.loop = None
         self.ready = threading.Event()
         self.url = None
+        self.handler = None   # trame-rca's view adapter, once the server is ready
         self._thread = None
+        self._shown = collections.deque(maxlen=32)   # when the last frames were pushed: the fps shown
         self.frames = FrameSource(self.snapshot, self._on_frame, self._on_error)
         self.area = _Area(self)
         self._build()
@@ -113,8 +117,20 @@ class Viewer:
         except ViewError as exc:
             self._message(str(exc))
             return False
-        self.frames.request(interactive)
+        self.request(interactive)
         return True
+
+    def request(self, interactive: bool = False) -> None:
+        """A frame of the newest state; the page learns that state's version (`latest`; `shown` is the version
+        of the frame on screen: a page, or a test, knows when what it asked for is shown)."""
+        with self.lock:
+            version = self.view.version
+
+        def tell():
+            with self.server.state:
+                self.server.state.latest = version
+        self._call(tell)
+        self.frames.request(interactive)
 
     def _call(self, fn, *args):
         if self.loop is not None and self.loop.is_running():
@@ -136,19 +152,26 @@ class Viewer:
                                                           90 if frame.full else 60)
         st = frame.stats
         steps = st.get("steps_per_s", 0.0)
+        now = time.monotonic()
+        self._shown.append(now)
+        recent = [t for t in self._shown if now - t <= 1.0]   # frames shown in the last second
+        fps = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 else 1 / max(frame.seconds, 1e-6)
         line = (f"{frame.rgb.shape[1]}x{frame.rgb.shape[0]} {'full' if frame.full else f'1/{frame.scale}'} "
                 f"{frame.seconds * 1e3:.0f} ms, {st.get('rays', 0):,} rays, {steps / 1e6:.1f} M cell steps/s, "
-                f"{1 / max(frame.seconds, 1e-6):.1f} fps")
+                f"{fps:.1f} fps")
+        with self.lock:   # the line of this frame's state: none when a newer state is on its way
+            command = self.view.command_text() if frame.full and frame.version == self.view.version else None
 
         def push():
             if self.handler is not None:
                 self.handler.push(content, meta)
             with self.server.state:
-                self.server.state.update(stats=line, frames=self.frames.frames, full=frame.full)
+                self.server.state.update(stats=line, frames=self.frames.frames, full=frame.full,
+                                         shown=frame.version)
                 if frame.full:
                     self.server.state.message = ""
-                    with self.lock:
-                        self.server.state.command = self.view.command_text()
+                if command is not None:
+                    self.server.state.command = command
         self._call(push)
 
     # -- the page ------------------------------------------------------------------------------------
@@ -160,7 +183,8 @@ class Viewer:
 
         s, ctrl, view = self.server.state, self.server.controller, self.view
         hist, edges = np.histogram(self.renderer.tet_mesh.values, bins=HIST_BINS, range=view.range)
-        s.update(message="", stats="waiting for the first frame", frames=0, full=False, command="",
+        s.update(message="", stats="waiting for the first frame", frames=0, full=False, command="", latest=0,
+                 shown=-1,
                  array=view.source.scalar or self.renderer.tet_mesh.scalar_name, arrays=list(view.arrays),
                  cmap=view.cmap, cmaps=list(CMAPS), unit_distance=view.unit_distance, perspective=False,
                  walls=False, precision=self.renderer.precision.name, precisions=["single", "double"],
@@ -183,7 +207,6 @@ class Viewer:
         self.server.trigger("save_png")(lambda: self._save("png"))
         self.server.trigger("save_exr")(lambda: self._save("exr"))
         self.server.trigger("save_tf")(lambda: self._save("tf"))
-        self.handler = None
         ctrl.on_server_ready.add(self._ready)
 
         with SinglePageWithDrawerLayout(self.server, full_height=True) as layout:
@@ -289,7 +312,7 @@ class Viewer:
         hist, edges = np.histogram(tet.values, bins=HIST_BINS, range=self.view.range)
         with self.server.state:
             self.server.state.update(**self._tf_state(hist, edges))
-        self.frames.request(False)
+        self.request(False)
 
     def _precision(self, name) -> None:
         """Another precision: a Renderer of the current mesh in it on the same devices (prepared and uploaded
@@ -310,7 +333,7 @@ class Viewer:
         except Exception as exc:   # a device without float64: shown, the old renderer kept
             self._message(str(exc).splitlines()[0])
             return
-        self.frames.request(False)
+        self.request(False)
 
     def _save(self, kind: str):
         """The download's bytes: a full-resolution render of the current view (PNG or EXR) or the TF's JSON."""
@@ -338,7 +361,7 @@ class Viewer:
         self.server.controller.rc_area_register(self.handler)
         self.url = f"http://{self.host}:{self.server.port}/?secret={self.secret}"
         self.ready.set()
-        self.frames.request(False)
+        self.request(False)
 
     def _trame_args(self) -> None:
         # trame parses these, never vfray's argv; `=`: a secret may start with "-"
