@@ -124,6 +124,30 @@ def test_the_page_orbits_edits_switches_and_stops(server, page):
     _wait_full_frame_after(page, n)
     assert _image(page) != first
 
+    def changed(act) -> bytes:
+        n, before = _frames(page), _image(page)
+        act()
+        _wait_full_frame_after(page, n)
+        after = _image(page)
+        assert after != before
+        return after
+
+    def drag(dx, dy, shift=False):
+        if shift:
+            page.keyboard.down("Shift")
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x + dx, y + dy, steps=4)
+        page.mouse.up()
+        if shift:
+            page.keyboard.up("Shift")
+
+    changed(lambda: (page.mouse.move(x, y), page.mouse.wheel(0, -240)))   # zoom
+    changed(lambda: drag(-40, -20, shift=True))                           # pan
+    named = changed(lambda: page.get_by_role("button", name="+x", exact=True).click())
+    changed(lambda: drag(60, 10))
+    assert changed(lambda: page.click("#vfray-reset")) == named           # back to the named view, exactly
+
     n = _frames(page)   # the opacity curve, as the editor reports it: the whole array in data units
     page.evaluate("() => { const lo = window.trame.state.get('scalar_range')[0],"
                   " hi = window.trame.state.get('scalar_range')[1];"
