@@ -313,3 +313,8 @@ def test_time_steps_swap_in_place_and_reach_the_command_line(device_spec, tmp_pa
     assert argv[argv.index("--time-step") + 1] == "0"
     assert main([*argv, "--quiet"]) == 0
     assert np.array_equal(read_exr(tmp_path / "t.exr"), np.asarray(a.rgba, np.float32))
+
+
+def test_view_scheduler_help_lists_the_registry(capsys):
+    assert main(["view", "m.vtu", "--scheduler", "help"]) == 0
+    assert "ray" in capsys.readouterr().out

@@ -284,6 +284,11 @@ def cmd_view(args) -> int:
     """`vfray view`: the page (vfray.viewer) on the command line's scene; Ctrl-C stops it."""
     from .. import viewer
 
+    if args.scheduler == "help":   # as vfray render: the registry's schedulers and their flags
+        from ..schedulers import describe
+
+        print(describe())
+        return 0
     viewer.check_installed()   # before the mesh is read: one line naming the extra
     opts = RenderOptions.from_args(args)
     if args.host not in viewer.LOCAL_HOSTS:
