@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from .frames import FrameSource
-from .state import CMAPS, ViewError, ViewState
+from .state import CMAPS, VIEW_NAMES, ViewError, ViewState
 
 WHEEL_STEP = 1.1   # zoom per wheel notch
 HIST_BINS = 64
@@ -184,14 +184,12 @@ class Viewer:
         s, ctrl, view = self.server.state, self.server.controller, self.view
         hist, edges = np.histogram(self.renderer.tet_mesh.values, bins=HIST_BINS, range=view.range)
         s.update(message="", stats="waiting for the first frame", frames=0, full=False, command="", latest=0,
-                 shown=-1,
-                 array=view.source.scalar or self.renderer.tet_mesh.scalar_name, arrays=list(view.arrays),
-                 cmap=view.cmap, cmaps=list(CMAPS), unit_distance=view.unit_distance, perspective=False,
-                 walls=False, precision=self.renderer.precision.name, precisions=["single", "double"],
-                 scheduler=view.options.scheduler, time_steps=view.time_steps,
-                 time_step=self.renderer.mesh.raw.info.get("time_step", 0),
-                 schedulers=_scheduler_names(), views=["auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso"],
-                 **self._tf_state(hist, edges))
+                 shown=-1, array=view.source.scalar or self.renderer.tet_mesh.scalar_name, arrays=list(view.arrays),
+                 cmap=view.cmap, cmaps=list(CMAPS), unit_distance=view.unit_distance,
+                 perspective=view.camera.perspective, walls=view.options.walls,
+                 precision=self.renderer.precision.name, precisions=["single", "double"],
+                 scheduler=view.options.scheduler, schedulers=_scheduler_names(), time_steps=view.time_steps,
+                 time_step=self.renderer.mesh.raw.info.get("time_step", 0), **self._tf_state(hist, edges))
         s.change("color_nodes")(lambda color_nodes, **_: self.apply(lambda v: v.set_color_nodes(color_nodes)))
         s.change("opacity_nodes")(lambda opacity_nodes, **_: self.apply(lambda v: v.set_opacity_nodes(opacity_nodes)))
         s.change("unit_distance")(lambda unit_distance, **_: self.apply(lambda v: v.set_unit_distance(unit_distance)))
@@ -239,7 +237,7 @@ class Viewer:
                     v3.VTextField(label="opacity unit distance", v_model_number=("unit_distance",), type="number",
                                   density="compact")
                     with v3.VBtnToggle(density="compact", classes="flex-wrap"):
-                        for name in ("auto", "+x", "-x", "+y", "-y", "+z", "-z", "iso"):
+                        for name in VIEW_NAMES:   # vfray.views' names
                             v3.VBtn(name, click=(ctrl.view_named, f"['{name}']"), size="small")
                     v3.VSwitch(label="perspective", v_model=("perspective",), density="compact")
                     v3.VSwitch(label="walls", v_model=("walls",), density="compact")

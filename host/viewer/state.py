@@ -10,12 +10,13 @@ import math
 
 import numpy as np
 
-from .. import presets, scene
+from .. import presets, scene, views
 from ..camera import Camera
 from ..errors import UsageError
 from ..options import RenderOptions
 from ..tf import TransferFunction
 
+VIEW_NAMES = (views.DEFAULT, *views.VIEWS)   # the named views the page offers
 MIN_SIZE, MAX_SIZE = 16, 4096      # a frame's width and height (pixels)
 MAX_ZOOM = 1000.0                  # magnification either way, against the home view
 MAX_NODES = 256                    # colour or opacity nodes from the page
@@ -133,8 +134,6 @@ class ViewState:
     def view(self, name: str, tet) -> ViewState:
         """View NAME (vfray.views: +x ... iso, auto) framing the whole mesh, in the current projection and size;
         it becomes the home view."""
-        from ..cli.grammar import VIEW_NAMES
-
         if name not in VIEW_NAMES:
             raise ViewError(f"unknown view {name!r}; views: {', '.join(VIEW_NAMES)}")
         fov = self.camera.fov
