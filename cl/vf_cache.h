@@ -48,17 +48,31 @@ VF_INLINE bool face_params(real4 X, real4 Y, real4 Dv, real4 *plane, real4 *grad
 }
 
 /* Depth and scalar where the ray crosses the face (ix, iy, id), from its world (or projected)
- * plane.  Evaluated relative to the face's vertex X as the ray sees it (px: its frame
- * coordinates), so the result keeps its precision far from the origin: with
- * X - o = x u + y v + z d, t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.
- * Faces seen nearly edge-on give false (the barycentric path then). */
-VF_INLINE bool face_plane_eval(const vf_ray *ray, real4 plane, real4 grad, vf_pv px, real *t_out, real *s_out)
+ * plane, evaluated from one of the face's vertices so the result keeps its precision far from
+ * the origin.  Projected rays take X's frame coordinates px: with X - o = x u + y v + z d,
+ * t = z + (x n.u + y n.v) / n.d and s = s_X + (t - z) g.d - x g.u - y g.v.  World rays take a
+ * vertex P of the face itself, relative to the depth origin oz: with q = P - oz,
+ * t = q.n / n.d and s = s_P + t g.d - q.g.  A frame coordinate of a far vertex carries
+ * eps |P - eye| (x and y are measured from the eye, bitwise as the topology needs them), which
+ * n.u / n.d multiplies into every exit depth; q reaches no farther than the ray's path in the
+ * mesh, so the depth then carries eps |q| / cos (through x and y, a 1:820 slab 71 diameters away loses 0.5 % of
+ * its alpha: tests/test_extremes.py::test_far_slab_depths_from_the_entry_point).  Faces seen
+ * nearly edge-on give false (the barycentric path then). */
+VF_INLINE bool face_plane_eval(const vf_ray *ray, real4 plane, real4 grad, vf_pv px, real4 P, real *t_out,
+                               real *s_out)
 {
     const real nd = ray_dd(ray, plane.xyz);
     /* |cos| < 1/64: too oblique for the plane.  (At 0.1, a needle's wall crossed at 5 degrees fell
      * back to weights of vertices 400 lengths away and lost 3/4 of its chord; the range check
      * in vf_tet.h still catches a plane gone wrong.) */
     if (!(nd * nd > R(0x1p-12) * plane.w)) return false;
+    if (!ray->projected) {
+        const real3 q = P.xyz - ray->oz;
+        const real t = cam_dot(q, plane.xyz) / nd;
+        *t_out = t;
+        *s_out = P.w + t * cam_dot(grad.xyz, ray->d) - cam_dot(q, grad.xyz);
+        return true;
+    }
     /* dt = t - z from X's own frame offsets: no difference of two large depths */
     const real dt = (px.x * ray_du(ray, plane.xyz) + px.y * ray_dv(ray, plane.xyz)) / nd;
     *t_out = px.z + dt;
@@ -75,12 +89,14 @@ VF_INLINE bool face_params_sorted(__global const real4 *points, int ix, int iy, 
     return face_params(points[lo], points[md], points[hi], plane, grad);
 }
 
-/* The exit face's crossing from its plane, without the cache (perspective rays, vf_tet.h). */
+/* The exit face's crossing from its plane, without the cache (perspective rays, vf_tet.h); px and P
+ * as face_plane_eval takes them. */
 VF_INLINE bool face_plane_exit(const vf_ray *ray, __global const real4 *points, int ix, int iy, int id, vf_pv px,
-                               real *t_out, real *s_out)
+                               real4 P, real *t_out, real *s_out)
 {
     real4 plane, grad;
-    return face_params_sorted(points, ix, iy, id, &plane, &grad) && face_plane_eval(ray, plane, grad, px, t_out, s_out);
+    return face_params_sorted(points, ix, iy, id, &plane, &grad)
+        && face_plane_eval(ray, plane, grad, px, P, t_out, s_out);
 }
 
 /* The entry kernels' side of the cache, the same for all of them and empty without one:
@@ -201,7 +217,7 @@ VF_INLINE void cache_store(vf_cache *c, int key, int key2, real4 plane, real4 gr
 /* The same through the cache.  The face is tet T's slot loc, its neighbour n (-1: none);
  * points are world or projected (vf_ray.projected), the parameters then in that frame. */
 VF_INLINE void cache_exit(vf_cache *c, const vf_ray *ray, __global const real4 *points, int T, int loc, int n,
-                       int ix, int iy, int id, vf_pv px, real *t_out, real *s_out, bool *ok)
+                       int ix, int iy, int id, vf_pv px, real4 P, real *t_out, real *s_out, bool *ok)
 {
     /* both sides name one face: (lower tet, higher tet), or (tet, -1 - slot) on the boundary */
     const int key = n >= 0 ? min(T, n) : T, key2 = n >= 0 ? max(T, n) : -1 - loc;
@@ -213,7 +229,7 @@ VF_INLINE void cache_exit(vf_cache *c, const vf_ray *ray, __global const real4 *
         if (!face_params_sorted(points, ix, iy, id, &plane, &grad)) { *ok = false; return; }
         cache_store(c, key, key2, plane, grad);
     }
-    *ok = face_plane_eval(ray, plane, grad, px, t_out, s_out);
+    *ok = face_plane_eval(ray, plane, grad, px, P, t_out, s_out);
 }
 
 #endif

@@ -192,7 +192,8 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     w->D = tet_xor(m, w->T) ^ w->A ^ w->B ^ w->C;   /* the new vertex (vf_mesh.h) */
     w->PD = m->points[w->D];
     w->ray = *ray0;
-    vf_pv pa = ray_project(ray0, m->points[w->A]), pb = ray_project(ray0, m->points[w->B]),
+    const real4 PA = m->points[w->A];
+    vf_pv pa = ray_project(ray0, PA), pb = ray_project(ray0, m->points[w->B]),
           pc = ray_project(ray0, m->points[w->C]);
     real eAB, eBC, eCA;
     ray_esign(pa, pb, &eAB); ray_esign(pb, pc, &eBC); ray_esign(pc, pa, &eCA);
@@ -200,27 +201,36 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     VF_BARY(pa, pb, pc, eBC, eCA, eAB, t_in, s_in);
     if (!face_weights_ok(pa, pb, pc, eBC, eCA, eAB))
         walk_enter_bounded(pa, pb, pc, ray_project(ray0, w->PD), eAB, eBC, eCA, &t_in, &s_in);
+    real4 plane, grad;
+    bool on_plane = false;
     if (!ray0->projected) {
         /* Perspective: the entry point from the face's world plane, as at every exit (walk_step
          * says why: a needle's far vertices make the weights' depths ill-conditioned). */
         real t_p, s_p;
-        if (face_plane_exit(ray0, m->points, w->A, w->B, w->C, pa, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p)) {
-            t_in = t_p; s_in = s_p;
-        }
+        on_plane = face_params_sorted(m->points, w->A, w->B, w->C, &plane, &grad)
+                && face_plane_eval(ray0, plane, grad, pa, PA, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p);
+        if (on_plane) { t_in = t_p; s_in = s_p; }
     }
     w->t_entry = t_in;
     if (!ray0->projected) {
         /* Re-base depths on the entry point: (P - oz).d is then small along the whole segment,
          * so differences of depths (cell lengths) keep float32 precision.  x and y, which make
          * every topological decision, still come from the original origin (bitwise as in scan).
-         * The entry point is then at depth 0 by definition (not recomputed from weights, whose
-         * rounding would come back).  (Projected frames measure depth from the origin plane just
-         * behind the mesh already.) */
+         * oz carries the rounding of a depth measured from the far eye (eps |oz - eye|), along
+         * the ray as much as across it: across, it is a ray moved by that much, but along, it
+         * would lengthen or shorten the first cell.  So the entry face's plane is evaluated
+         * again from oz (its depth there is that rounding), and the entry taken at depth 0
+         * where the plane does not hold (the weights' rounding would come back).  (Projected
+         * frames measure depth from the origin plane just behind the mesh already.) */
         w->ray.oz = ray0->o + t_in * ray0->d;
-        pa = ray_project(&w->ray, m->points[w->A]); pb = ray_project(&w->ray, m->points[w->B]);
+        pa = ray_project(&w->ray, PA); pb = ray_project(&w->ray, m->points[w->B]);
         pc = ray_project(&w->ray, m->points[w->C]);
         tmin -= t_in;
         t_in = R(0.0);
+        real t_p, s_p;
+        if (on_plane && face_plane_eval(&w->ray, plane, grad, pa, PA, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p)) {
+            t_in = t_p; s_in = s_p;
+        }
     }
     w->pa = pa; w->pb = pb; w->pc = pc;
     w->eAB = eAB; w->eBC = eBC; w->eCA = eCA;
@@ -270,16 +280,17 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     const int n = tet_neighbour(m, T, loc);
     real t_out, s_out;
     /* Depth and scalar where the ray crosses the exit face.  Perspective rays (and every ray
-     * with the face-buffer cache) take them from the face's world plane, evaluated from X
-     * (vf_cache.h): their frame coordinates of far vertices carry rounding of eps |P - eye|,
+     * with the face-buffer cache) take them from the face's world plane, evaluated from X's
+     * frame coordinates or, on world rays, from D relative to the entry point (vf_cache.h,
+     * face_plane_eval): their frame coordinates of far vertices carry rounding of eps |P - eye|,
      * which barycentric weights multiply by the face's depth extent (a fuzz-found needle,
      * 1e3 x 0.1 x 0.1 with the eye inside, lost 3 % of its chord that way).  Projected rays'
      * coordinates are relative to the camera axis, so their weights stay well conditioned. */
     bool ok;
 #if VF_CACHE_SIZE > 0
-    cache_exit(cache, ray, m->points, T, loc, n, X, Y, D, px, &t_out, &s_out, &ok);
+    cache_exit(cache, ray, m->points, T, loc, n, X, Y, D, px, w->PD, &t_out, &s_out, &ok);
 #else
-    ok = !ray->projected && face_plane_exit(ray, m->points, X, Y, D, px, &t_out, &s_out);
+    ok = !ray->projected && face_plane_exit(ray, m->points, X, Y, D, px, w->PD, &t_out, &s_out);
 #endif
     ok = ok && on_face(px, py, pd, t_out, s_out);
     if (!ok) {

@@ -167,7 +167,7 @@ def bound_tf(p, mesh):
             "extinction": [[0.0, p["theta"] / diameter], [1.75, 0.3 * p["theta"] / diameter]]}
 
 
-def check_bound(p, dev):
+def check_bound(p, dev, bound=BOUND):
     x, tets, scalar = bound_mesh(p)
     mesh = from_arrays(x, tets, scalar)
     assert not mesh.warnings, mesh.warnings
@@ -180,7 +180,7 @@ def check_bound(p, dev):
         check_image(res.image, name, res.stats)
         assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
         err, px, where = worst(outside(res.image.astype(np.float64), lo, hi))
-        assert err <= BOUND, (f"{name}/{cache}: {err:.3g} > {BOUND} outside the float64 reference at {where}: image "
+        assert err <= bound, (f"{name}/{cache}: {err:.3g} > {bound} outside the float64 reference at {where}: image "
                               f"{res.image[px].tolist()}, reference {ref[px].tolist()}")
 
 
@@ -195,6 +195,20 @@ def test_bound(dev, p):
 @given(p=bound_scenes)
 def test_bound_long(dev, p):
     check_bound(p, dev)
+
+
+# A 1:820 slab seen in perspective from 71 diameters, its centre ray crossing it obliquely (a chord of 11 through 0.27).
+FAR_SLAB = {"family": "slab", "cells": (1, 1, 2), "aspect": 2.9138951074124133, "log_size": 2.34304380181292,
+            "log_offset": None, "rotation": 938722520, "projection": "perspective", "log_distance": 1.8543413529343797,
+            "direction": 26148082, "theta": 2.446732929374454}
+
+
+def test_far_slab_depths_from_the_entry_point(dev):
+    """Far perspective rays measure depth from their entry point, face planes from a vertex relative to it
+    (cl/vf_cache.h, face_plane_eval). Through frame coordinates measured from the eye, whose rounding
+    (eps x 71 diameters) n.u / n.d carries into each exit depth, the centre pixel's alpha came out 0.5 %
+    low, 1.9e-4 outside the reference envelope, just inside BOUND: a twentieth of it holds now."""
+    check_bound(FAR_SLAB, dev, bound=BOUND / 20)
 
 
 # ---------------------------------------------------------------------------------------------------------------
