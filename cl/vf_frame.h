@@ -68,7 +68,9 @@ inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_en
     const int slot = atomic_inc(&fr->fill[p]);
     if (slot >= fr->count[p]) { atomic_inc(&stats[VF_STAT_OVERFLOW]); return; }
     const int idx = fr->off[p] + slot;
-    fr->c[idx] = (real4)(acc->C, -expm1(-acc->tau));
+    /* OpenCL allows expm1 3 ulp: past -1 for an opaque ray, so alpha is held to 1 (a NaN stays NaN) */
+    const real alpha = -expm1(-acc->tau);
+    fr->c[idx] = (real4)(acc->C, alpha > R(1.0) ? R(1.0) : alpha);
     fr->z[idx] = t_entry;
     fr->k[idx] = b;
 #ifdef VF_AOV
