@@ -202,14 +202,14 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     if (!face_weights_ok(pa, pb, pc, eBC, eCA, eAB))
         walk_enter_bounded(pa, pb, pc, ray_project(ray0, w->PD), eAB, eBC, eCA, &t_in, &s_in);
     real4 plane, grad;
-    bool on_plane = false;
-    if (!ray0->projected) {
+    const bool has_plane = !ray0->projected && face_params_sorted(m->points, w->A, w->B, w->C, &plane, &grad);
+    if (has_plane) {
         /* Perspective: the entry point from the face's world plane, as at every exit (walk_step
          * says why: a needle's far vertices make the weights' depths ill-conditioned). */
         real t_p, s_p;
-        on_plane = face_params_sorted(m->points, w->A, w->B, w->C, &plane, &grad)
-                && face_plane_eval(ray0, plane, grad, pa, PA, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p);
-        if (on_plane) { t_in = t_p; s_in = s_p; }
+        if (face_plane_eval(ray0, plane, grad, pa, PA, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p)) {
+            t_in = t_p; s_in = s_p;
+        }
     }
     w->t_entry = t_in;
     if (!ray0->projected) {
@@ -219,17 +219,24 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
          * oz carries the rounding of a depth measured from the far eye (eps |oz - eye|), along
          * the ray as much as across it: across, it is a ray moved by that much, but along, it
          * would lengthen or shorten the first cell.  So the entry face's plane is evaluated
-         * again from oz (its depth there is that rounding), and the entry taken at depth 0
-         * where the plane does not hold (the weights' rounding would come back).  (Projected
-         * frames measure depth from the origin plane just behind the mesh already.) */
+         * again from oz (its depth there is that rounding).  A face seen face-on spans no depth,
+         * so on_face holds a plane's t (a length along d) to the vertices' (P - oz).d (a
+         * projection on it) exactly, and a direction a few ulps from unit length parts them:
+         * there the weights give the depth, now of depths measured from oz, so their rounding
+         * is that of small numbers (and a face-on face's weights multiply no depth extent).
+         * Where neither holds (a face seen edge-on) the entry is at depth 0.  (Projected frames
+         * measure depth from the origin plane just behind the mesh already.) */
         w->ray.oz = ray0->o + t_in * ray0->d;
         pa = ray_project(&w->ray, PA); pb = ray_project(&w->ray, m->points[w->B]);
         pc = ray_project(&w->ray, m->points[w->C]);
         tmin -= t_in;
         t_in = R(0.0);
         real t_p, s_p;
-        if (on_plane && face_plane_eval(&w->ray, plane, grad, pa, PA, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p)) {
+        if (has_plane && face_plane_eval(&w->ray, plane, grad, pa, PA, &t_p, &s_p) && on_face(pa, pb, pc, t_p, s_p)) {
             t_in = t_p; s_in = s_p;
+        } else if (face_weights_ok(pa, pb, pc, eBC, eCA, eAB)) {
+            VF_BARY(pa, pb, pc, eBC, eCA, eAB, t_p, s_p);
+            t_in = t_p;
         }
     }
     w->pa = pa; w->pb = pb; w->pc = pc;

@@ -215,6 +215,28 @@ def test_far_slab_depths_from_the_entry_point(dev):
     check_bound(FAR_SLAB, dev, bound=BOUND / 20)
 
 
+def test_face_on_slab_entry_from_a_far_eye(dev):
+    """A 1 x 730 x 730 slab turned at random, seen along its normal from 2.4 sizes: the centre ray enters
+    through a face seen face-on, whose depth range is a point, so on_face holds the plane's t (a length along
+    the ray) to the vertices' projections, which a direction a few ulps from unit length parts at 1750 from
+    the eye. The entry's weights, on depths re-based on the entry point, keep alpha within BOUND / 10 of the
+    reference envelope (taking the entry at depth 0 there left 6.7e-5; plane depths from the eye, 7.1e-5)."""
+    pts, tets = meshgen.grid_mesh(2, 2, 2)
+    q, _ = np.linalg.qr(np.random.default_rng(11).normal(size=(3, 3)))
+    mesh = from_arrays(((pts - 0.5) * [1.0, 730.0, 730.0]) @ q.T, tets, np.zeros(len(pts)))
+    c = 0.5 * (mesh.bounds[0] + mesh.bounds[1])
+    cam = Camera(eye=c + 2.4 * 730.0 * q[:, 0], center=c, up=q[:, 2], width=9, height=5, fov=24.24)
+    tf = {"color": [[0.0, 1.0, 1.0, 1.0]], "extinction": [[0.0, 1.0]]}
+    view = DeviceView(mesh, cam, dev)
+    lo, hi, ref = view.reference_envelope(tf, 8 * EPS32 * view.span())
+    for name, cache in (("tile", "none"), ("ray", "hash")):
+        res = render(mesh, cam, tf, name, dev, face_cache=cache)
+        check_image(res.image, name, res.stats)
+        err, px, where = worst(outside(res.image.astype(np.float64), lo, hi))
+        assert err <= BOUND / 10, (f"{name}/{cache}: {err:.3g} outside the reference at {where}: alpha "
+                                   f"{res.image[px][3]:.7f}, reference {ref[px][3]:.7f}")
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # The sweep: views of a tetrahedralized grid whose pixel centres fall on its vertices, edges and faces (the
 # rays the exact traversal must neither lose nor double), alpha against the box's analytic chord.
