@@ -94,7 +94,11 @@ def test_small_cells_in_a_big_domain_warn(tmp_path, capsys, device_spec):
 # The bound (issue 10): for a valid mesh offset at most 1e4 sizes from the origin with its smallest edge at
 # least 2^-16 of its extent, the image is within BOUND of the float64 reference rendering of the device's
 # float32 positions, whatever the aspect ratio (to 1:1000), size (1e-3 to 1e3), projection, eye distance (to
-# ~100 diameters), with no lost rays.
+# ~100 diameters), with no lost rays. On any conformant runtime: OpenCL allows exp, expm1 and sqrt 3 ulp and
+# division 2.5 ulp, which move a piece's weights by a few 1e-7 relative (a pixel by a few 1e-6 at most over the
+# 9.2 of depth a ray integrates) and a ray's direction by a few ulps, inside the envelope (8 eps x span across
+# the ray). What comes near BOUND is float32 depth seen from a far eye, which world rays measure from
+# their entry point (test_far_slab_depths_from_the_entry_point).
 # ---------------------------------------------------------------------------------------------------------------
 
 BOUND = 2e-4
@@ -167,7 +171,7 @@ def bound_tf(p, mesh):
             "extinction": [[0.0, p["theta"] / diameter], [1.75, 0.3 * p["theta"] / diameter]]}
 
 
-def check_bound(p, dev):
+def check_bound(p, dev, bound=BOUND):
     x, tets, scalar = bound_mesh(p)
     mesh = from_arrays(x, tets, scalar)
     assert not mesh.warnings, mesh.warnings
@@ -180,7 +184,7 @@ def check_bound(p, dev):
         check_image(res.image, name, res.stats)
         assert res.stats["lost_rays"] == 0, res.stats["lost_detail"]
         err, px, where = worst(outside(res.image.astype(np.float64), lo, hi))
-        assert err <= BOUND, (f"{name}/{cache}: {err:.3g} > {BOUND} outside the float64 reference at {where}: image "
+        assert err <= bound, (f"{name}/{cache}: {err:.3g} > {bound} outside the float64 reference at {where}: image "
                               f"{res.image[px].tolist()}, reference {ref[px].tolist()}")
 
 
@@ -195,6 +199,42 @@ def test_bound(dev, p):
 @given(p=bound_scenes)
 def test_bound_long(dev, p):
     check_bound(p, dev)
+
+
+# A 1:820 slab seen in perspective from 71 diameters, its centre ray crossing it obliquely (a chord of 11 through 0.27).
+FAR_SLAB = {"family": "slab", "cells": (1, 1, 2), "aspect": 2.9138951074124133, "log_size": 2.34304380181292,
+            "log_offset": None, "rotation": 938722520, "projection": "perspective", "log_distance": 1.8543413529343797,
+            "direction": 26148082, "theta": 2.446732929374454}
+
+
+def test_far_slab_depths_from_the_entry_point(dev):
+    """Far perspective rays measure depth from their entry point, face planes from a vertex relative to it
+    (cl/vf_cache.h, face_plane_eval). Through frame coordinates measured from the eye, whose rounding
+    (eps x 71 diameters) n.u / n.d carries into each exit depth, the centre pixel's alpha came out 0.5 %
+    low, 1.9e-4 outside the reference envelope, just inside BOUND: a twentieth of it holds now."""
+    check_bound(FAR_SLAB, dev, bound=BOUND / 20)
+
+
+def test_face_on_slab_entry_from_a_far_eye(dev):
+    """A 1 x 730 x 730 slab turned at random, seen along its normal from 2.4 sizes: the centre ray enters
+    through a face seen face-on, whose depth range is a point, so on_face holds the plane's t (a length along
+    the ray) to the vertices' projections, which a direction a few ulps from unit length parts at 1750 from
+    the eye. The entry's weights, on depths re-based on the entry point, keep alpha within BOUND / 10 of the
+    reference envelope (taking the entry at depth 0 there left 6.7e-5; plane depths from the eye, 7.1e-5)."""
+    pts, tets = meshgen.grid_mesh(2, 2, 2)
+    q, _ = np.linalg.qr(np.random.default_rng(11).normal(size=(3, 3)))
+    mesh = from_arrays(((pts - 0.5) * [1.0, 730.0, 730.0]) @ q.T, tets, np.zeros(len(pts)))
+    c = 0.5 * (mesh.bounds[0] + mesh.bounds[1])
+    cam = Camera(eye=c + 2.4 * 730.0 * q[:, 0], center=c, up=q[:, 2], width=9, height=5, fov=24.24)
+    tf = {"color": [[0.0, 1.0, 1.0, 1.0]], "extinction": [[0.0, 1.0]]}
+    view = DeviceView(mesh, cam, dev)
+    lo, hi, ref = view.reference_envelope(tf, 8 * EPS32 * view.span())
+    for name, cache in (("tile", "none"), ("ray", "hash")):
+        res = render(mesh, cam, tf, name, dev, face_cache=cache)
+        check_image(res.image, name, res.stats)
+        err, px, where = worst(outside(res.image.astype(np.float64), lo, hi))
+        assert err <= BOUND / 10, (f"{name}/{cache}: {err:.3g} outside the reference at {where}: alpha "
+                                   f"{res.image[px][3]:.7f}, reference {ref[px][3]:.7f}")
 
 
 # ---------------------------------------------------------------------------------------------------------------
