@@ -6,8 +6,8 @@ import os
 
 from ..deprecated import module_getattr
 from ..errors import InputError
-from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
-from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension
+from . import exodus, havs, meshio_reader, plot3d, slac, su2, vtk_reader, vts
+from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension, library_errors
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
 __all__ = ["MeshData", "load", "notes", "choose_scalar", "CONSTANT", "split_structured", "split_hexahedra",
@@ -19,6 +19,8 @@ FORMATS = {
     "vts": vts.EXTENSIONS,
     "slac-netcdf": slac.EXTENSIONS,
     "havs-off": havs.EXTENSIONS,
+    "su2": su2.EXTENSIONS,
+    "exodus-ii": exodus.EXTENSIONS,
 }
 
 
@@ -51,16 +53,21 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
         return plot3d.read(source, None if q is None else os.fspath(q))
     if mode is not None and ext not in slac.EXTENSIONS:
         raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(slac.EXTENSIONS)}), not '{ext}'", source)
-    if time_step is not None and ext not in vtk_reader.EXODUS:
-        raise InputError(f"time_step= is for Exodus II files ({'/'.join(vtk_reader.EXODUS)}), not '{ext}'", source)
+    if time_step is not None and ext not in exodus.EXTENSIONS:
+        raise InputError(f"time_step= is for Exodus II files ({'/'.join(exodus.EXTENSIONS)}), not '{ext}'", source)
     if ext in vtk_reader.EXTENSIONS and vtk_reader.available():
         return vtk_reader.read(source, ext, time_step)
+    if ext in exodus.EXTENSIONS:  # netCDF4 reads the file; what it raises on a corrupt one is one line
+        with library_errors("netCDF4", source):
+            return exodus.read(source, time_step)
     if ext in vts.EXTENSIONS:
         return vts.read(source)
     if ext in (".pvtu", ".pvts"):
         raise InputError(f"parallel VTK files ({ext}) are read with VTK: install vfray[vtk]", source)
     if ext in slac.EXTENSIONS:
         return slac.read(source, None if mode is None else os.fspath(mode))
+    if ext in su2.EXTENSIONS:
+        return su2.read(source)
     if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
         return havs.read(source)
     if ext not in meshio_reader.extensions():
@@ -95,7 +102,8 @@ def notes(mesh: MeshData) -> list[str]:
 
 
 def _known_other_format(ext: str) -> bool:
-    return ext in vts.EXTENSIONS + slac.EXTENSIONS + vtk_reader.EXTENSIONS or ext in meshio_reader.extensions()
+    ours = vts.EXTENSIONS + slac.EXTENSIONS + su2.EXTENSIONS + exodus.EXTENSIONS + vtk_reader.EXTENSIONS
+    return ext in ours or ext in meshio_reader.extensions()
 
 
 def _supported() -> str:

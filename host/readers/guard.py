@@ -20,7 +20,7 @@ from ..errors import InputError
 
 __all__ = ["Messages", "check_claims", "isolated"]
 
-_EXODUS = (".e", ".exo", ".ex2", ".exii")
+_EXODUS = (".e", ".exo", ".ex2", ".exii", ".g", ".gen")
 
 
 _ADDRESS = re.compile(r"^\S+ \(0x[0-9a-fA-F]+\): ")  # "vtkXMLDataParser (0x5591...): " before each message

@@ -14,14 +14,14 @@ import re
 import numpy as np
 
 from ..errors import InputError, MeshError
-from . import guard, legacy
+from . import exodus, guard, legacy
 from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
 from .volume import Cells, tetrahedralize
 
 LEGACY = (".vtk",)
 XML = {".vtu": "vtkXMLUnstructuredGridReader", ".pvtu": "vtkXMLPUnstructuredGridReader",
        ".vts": "vtkXMLStructuredGridReader", ".pvts": "vtkXMLPStructuredGridReader"}
-EXODUS = (".e", ".exo", ".ex2", ".exii")
+EXODUS = (".e", ".exo", ".ex2", ".exii", ".g", ".gen")
 EXTENSIONS = LEGACY + tuple(XML) + EXODUS
 # Arrays VTK or a writer adds for its own bookkeeping: never a field to render.
 _BOOKKEEPING = ("vtkGhostType", "vtkValidPointMask", "vtkOriginalPointIds", "GlobalNodeId", "PedigreeNodeId")
@@ -203,6 +203,8 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> MeshData:
         raise MeshError("the file has no points", path)
     n = first.GetNumberOfPoints()
     arrays, skipped = _point_arrays(first, n)
+    if info.get("format") == "exodus (vtk)":  # one vector naming on both paths: 'disp', not VTK's 'disp_'
+        arrays = {exodus.vector_name(k) if np.ndim(v) == 2 else k: v for k, v in arrays.items()}
     if notes:
         info["reader_notes"] = notes
     if skipped:
