@@ -38,6 +38,7 @@ def describe(path, *, q=None, mode=None, scalar=None, time_step=None, weld=None,
         "device_mesh_bytes": layout.device_mesh_bytes(c["points"], c["tets"], c["boundary_faces"], prec.real_bytes,
                                                       cell_data=tm.cell_scalar is not None),
         "boundary": walls.check(tm),
+        "parts": raw.info.get("read", []), "dropped": raw.info.get("dropped", []),
         "notes": notes(raw), "warnings": [*raw.info.get("warnings", []), *tm.warnings],
     }
 
@@ -78,6 +79,9 @@ def text(d: dict) -> str:
     mem = d["device_mesh_bytes"]
     lines = [f"{d['file']} ({d['format']})",
              f"  read:      {d['points_in']:,} points; cells {_n(d['cells_in'])}",
+             *[f"  part:      {p['part']}: {_n(p['cells'])}"
+               + (f" (the file says {', '.join(f'{k}= {v:,}' for k, v in p['declared'].items())})"
+                  if p.get("declared") else "") for p in d.get("parts", [])],
              f"  split:     {_n(d['split']) if d['split'] else 'nothing to split'} -> {d['tets_in']:,} tets",
              f"  bounds:    [{', '.join(f'{x:.6g}' for x in lo)}] .. [{', '.join(f'{x:.6g}' for x in hi)}]",
              "  arrays:    " + _listed(d["point_arrays"])

@@ -196,7 +196,7 @@ def test_unsupported_cells(tmp_path):
         meshio_reader.read(str(path), ".vtu")
     path = tmp_path / "polygons.vtu"
     meshio.write_points_cells(path, pts, [("polygon", [[0, 1, 2, 3]]), ("triangle", [[0, 1, 3]])])
-    with pytest.raises(MeshError, match=r"no volume cells.*polygon: 1.*polygons\.vtu"):
+    with pytest.raises(MeshError, match=r"a surface-only mesh .*polygon: 1.*polygons\.vtu"):
         load(path)
 
 

@@ -43,6 +43,10 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     `vtk` package is installed (vfray[vtk]), else through meshio (or vfray's .vts decoder).
     """
     source = os.fspath(path)
+    if os.path.isdir(source) and os.path.isdir(os.path.join(source, "constant", "polyMesh")) or \
+            extension(source) == ".foam":
+        raise InputError("an OpenFOAM case: vfray reads it only through VTK's OpenFOAM reader, which is not wired "
+                         "in yet (convert it with foamToVTK and read the .vtu)", source)
     check_readable(source)
     ext = extension(source)
     if q is not None and ext not in plot3d.EXTENSIONS and _known_other_format(ext):
@@ -92,6 +96,8 @@ def notes(mesh: MeshData) -> list[str]:
         total = sum(info["ignored"].values())
         kinds = ", ".join(f"{k}: {v:,}" for k, v in info["ignored"].items())
         out.append(f"skipped {total:,} cells of lower dimension beside the volume cells ({kinds})")
+    for d in info.get("dropped", []):
+        out.append(f"dropped {d['part']}" + (f" ({d['cells']:,} cells)" if d["cells"] else "") + f": {d['reason']}")
     if info.get("ghost_cells_dropped"):
         out.append(f"left out {info['ghost_cells_dropped']:,} ghost cells (copies of a neighbour piece's cells)")
     if info.get("piece_points_welded"):

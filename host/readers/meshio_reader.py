@@ -4,6 +4,7 @@ into tets by readers.volume, surfaces skipped; files meshio is known to misread 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import io
 import logging
 import mmap
@@ -20,6 +21,7 @@ from .volume import Cells, tetrahedralize
 # Other formats' higher-order cells that meshio names but VTK does not (Gmsh's tetra20, ...): corners only.
 _HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
 _CORNERS = {"tetra": (10, 4), "hexahedron": (12, 8), "wedge": (13, 6), "pyramid": (14, 5)}
+_LINEAR_NODES = {10: 4, 12: 8, 13: 6, 14: 5}
 
 
 def _vtk_type(ctype: str):
@@ -133,6 +135,52 @@ def _declared_cells(path: str, ext: str) -> int | None:
         return None
 
 
+# meshio's own bookkeeping arrays (element tags and references), never a field to render
+BOOKKEEPING = ("gmsh:", "su2:", "medit:", "nastran:")
+# meshio reads these formats' HDF5 layouts with h5py, which vfray[hdf5] installs
+_HDF5 = {".cgns": "CGNS", ".xdmf": "XDMF", ".xmf": "XDMF", ".h5m": "MOAB h5m", ".med": "MED", ".hmf": "HMF"}
+
+
+def _gmsh_partial_physical(fmt: str):
+    """meshio 5.3's Gmsh 4.1 reader gives 'gmsh:physical' only to the blocks of entities in a physical group,
+    then refuses its own cell data ('Incompatible cell data ...'), where Gmsh reads the file. vfray renders
+    no gmsh:* array, so an array that does not cover every block is left out before meshio builds its Mesh
+    (tests/test_readers_formats.py pins meshio's refusal)."""
+    if fmt != "gmsh":
+        return contextlib.nullcontext()
+    from unittest import mock
+
+    import meshio.gmsh._gmsh41 as gmsh41
+    from meshio import Mesh
+
+    def build(points, cells, *, cell_data=None, **kw):
+        cell_data = {k: v for k, v in (cell_data or {}).items() if len(v) == len(cells)}
+        return Mesh(points, cells, cell_data=cell_data, **kw)
+
+    return mock.patch.object(gmsh41, "Mesh", build)
+
+
+def _needs(path: str, ext: str) -> str | None:
+    """Why meshio cannot read this file here at all, or None: an HDF5 format without h5py, a CGNS file in the
+    older ADF layout (meshio reads only HDF5 CGNS)."""
+    if ext == ".cgns":
+        with open(path, "rb") as f:
+            if f.read(8) != b"\x89HDF\r\n\x1a\n":
+                return "a CGNS file in the ADF layout, which meshio cannot read: install vfray[vtk] (VTK's CGNS reader)"
+    if ext in _HDF5 and importlib.util.find_spec("h5py") is None:
+        return f"{_HDF5[ext]} files are HDF5, read with h5py: install vfray[hdf5] (pip install 'vfray[hdf5]')"
+    return None
+
+
+def _pieces(path: str, ext: str) -> int:
+    """How many <Piece> elements a .vtu holds (meshio 5.3 reads only the first)."""
+    if ext != ".vtu":
+        return 1
+    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:
+        end = raw.find(b"<AppendedData")
+        return len(re.findall(rb"<Piece\b", raw[: end if end >= 0 else len(raw)]))
+
+
 _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
 
 
@@ -150,6 +198,9 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
         raise InputError(f"{why}; install vfray[vtk] (pip install 'vfray[vtk]') to read it with VTK", path)
     if time_step is not None and ext not in (".e", ".exo", ".ex2"):
         raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
+    why = _needs(path, ext)
+    if why:
+        raise InputError(why, path)
     formats = extensions()[ext]
     # Each candidate file type in turn, as meshio.read() would; corrupt input raises anything from
     # ReadError to IndexError, and a write-only file type (.svg) has no reader: KeyError. The table
@@ -160,7 +211,8 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
         # meshio prints its own warnings (and logs them); keep them for our one-line messages
         out, err = io.StringIO(), io.StringIO()
         try:
-            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings(), \
+                    _gmsh_partial_physical(fmt):
                 warnings.simplefilter("ignore")
                 logging.disable(logging.WARNING)
                 try:
@@ -178,6 +230,9 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
             hint = "; Exodus II needs netCDF4 (pip install netCDF4) or vfray[vtk]"
         raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)}){hint}", path)
     declared, got = _declared_cells(path, ext), sum(len(b.data) for b in m.cells)
+    if declared is not None and got != declared and _pieces(path, ext) > 1:
+        raise InputError(f"meshio 5.3 reads only the first of the file's {_pieces(path, ext)} pieces ({got} of "
+                         f"{declared} cells){_VTK_HINT}", path)
     if declared is not None and got != declared:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)
@@ -223,8 +278,12 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
             data = data[:, :ncorner]
         if data.ndim != 2:
             raise MeshError(f"{ctype} cells of shape {data.shape}", path)
+        if ext in (".vtk", ".vtu") and vtype in _LINEAR_NODES and data.shape[1] != _LINEAR_NODES[vtype]:
+            # meshio 5.3 names a legacy file's 20-node hexahedra (VTK type 25) as linear ones
+            raise InputError(f"meshio 5.3 reads {ctype} cells of {data.shape[1]} nodes (a higher-order cell it "
+                             f"misnames){_VTK_HINT}", path)
         cells.blocks.append((vtype, data.astype(np.int64)))
-    raw = {k: v for k, v in m.point_data.items() if not k.startswith("gmsh:")}
+    raw = {k: v for k, v in m.point_data.items() if not k.startswith(BOOKKEEPING)}
     if ext == ".vtk":  # legacy names are stored %-encoded (a space is %20); VTK decodes them, meshio does not
         raw = {urllib.parse.unquote(k): v for k, v in raw.items()}
     steps = {}
@@ -238,7 +297,7 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     cell_info = {}
     by_name = {}
     for name, per_block in m.cell_data.items():
-        if name.startswith("gmsh:") or name in ("vtkGhostType", "cell_tags"):
+        if name.startswith(BOOKKEEPING) or name in ("vtkGhostType", "cell_tags"):
             continue
         parts = [np.asarray(v)[kept_cells[b]] if b in kept_cells else np.asarray(v) for b, v in enumerate(per_block)]
         if all(p.dtype.kind in "fiub" for p in parts) and len({p.shape[1:] for p in parts}) == 1:

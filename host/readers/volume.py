@@ -156,6 +156,9 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
         split["polyhedron"] = len(cells.polyhedra[3])
     if not tets:
         found = ", ".join(f"{k}: {v}" for k, v in cells_in.items()) or "none"
+        if cells_in and set(cells_in) <= set(SURFACE.values()):
+            raise MeshError(f"a surface-only mesh (cells: {found}): vfray renders volume cells (tetra, hexahedron, "
+                            f"wedge, pyramid, ...), and this file has none", source)
         raise MeshError(f"no volume cells (tetra, hexahedron, wedge, pyramid, ...); cells found: {found}", source)
     info = {"cells_in": cells_in, "split": split}
     # every tet knows its file cell: cell data is carried to the tets (a subdivided cell's sub-tets share it)
