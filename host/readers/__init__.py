@@ -43,11 +43,13 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     `vtk` package is installed (vfray[vtk]), else through meshio (or vfray's .vts decoder).
     """
     source = os.fspath(path)
-    if os.path.isdir(source) and os.path.isdir(os.path.join(source, "constant", "polyMesh")) or \
-            extension(source) == ".foam":
-        raise InputError("an OpenFOAM case: vfray reads it only through VTK's OpenFOAM reader, which is not wired "
-                         "in yet (convert it with foamToVTK and read the .vtu)", source)
-    check_readable(source)
+    if os.path.isdir(os.path.join(source, "constant", "polyMesh")):  # an OpenFOAM case folder
+        source = _foam_marker(source)
+    if extension(source) in vtk_reader.FOAM and not vtk_reader.available():
+        raise InputError("an OpenFOAM case is read with VTK's OpenFOAM reader: install vfray[vtk] "
+                         "(pip install 'vfray[vtk]')", os.fspath(path))
+    if not (extension(source) in vtk_reader.FOAM and os.path.isdir(os.path.dirname(source) or ".")):
+        check_readable(source)
     ext = extension(source)
     if q is not None and ext not in plot3d.EXTENSIONS and _known_other_format(ext):
         raise InputError(f"q= is for PLOT3D grids ({'/'.join(plot3d.EXTENSIONS)}), not '{ext}'", source)
@@ -60,7 +62,12 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     if time_step is not None and ext not in exodus.EXTENSIONS:
         raise InputError(f"time_step= is for Exodus II files ({'/'.join(exodus.EXTENSIONS)}), not '{ext}'", source)
     if ext in vtk_reader.EXTENSIONS and vtk_reader.available():
-        return vtk_reader.read(source, ext, time_step)
+        try:
+            return vtk_reader.read(source, ext, time_step)
+        except vtk_reader.Refused:
+            if ext not in vtk_reader.CGNS:
+                raise
+            # a CGNS file VTK's reader refuses (meshio writes one without CGNS's node labels): meshio's turn
     if ext in exodus.EXTENSIONS:  # netCDF4 reads the file; what it raises on a corrupt one is one line
         with library_errors("netCDF4", source):
             return exodus.read(source, time_step)
@@ -105,6 +112,13 @@ def notes(mesh: MeshData) -> list[str]:
     if "time_step" in info and isinstance(info["time_step"], int):
         out.append(f"time step {info['time_step']} of {info.get('time_steps', '?')}")
     return out
+
+
+def _foam_marker(case: str) -> str:
+    """The file VTK's OpenFOAM reader is given for a case folder: its own .foam marker if it has one, else
+    'case.foam' (the reader reads the folder the name is in; the file itself need not exist)."""
+    marks = sorted(f for f in os.listdir(case) if f.lower().endswith(".foam"))
+    return os.path.join(case, marks[0] if marks else "case.foam")
 
 
 def _known_other_format(ext: str) -> bool:

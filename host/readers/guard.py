@@ -124,7 +124,7 @@ def check_claims(path: str, ext: str) -> None:
 def _receive(rfd: int, pid: int, path: str):
     """The child's pickled answer, read until it closes the pipe; (data, 0) or (b"", seconds) if it takes longer
     than a reading of this file can (20 s, plus 10 s per MB), the child then killed."""
-    limit = 20.0 + 10.0 * os.path.getsize(path) / 1e6
+    limit = 20.0 + 10.0 * (os.path.getsize(path) if os.path.isfile(path) else 0) / 1e6  # a case.foam may be absent
     deadline = time.monotonic() + limit
     chunks = []
     with os.fdopen(rfd, "rb", buffering=0) as r:

@@ -22,9 +22,16 @@ LEGACY = (".vtk",)
 XML = {".vtu": "vtkXMLUnstructuredGridReader", ".pvtu": "vtkXMLPUnstructuredGridReader",
        ".vts": "vtkXMLStructuredGridReader", ".pvts": "vtkXMLPStructuredGridReader"}
 EXODUS = (".e", ".exo", ".ex2", ".exii", ".g", ".gen")
-EXTENSIONS = LEGACY + tuple(XML) + EXODUS
+# Formats only VTK reads here: CGNS (both layouts, vtkCGNSReader) and OpenFOAM cases (vtkOpenFOAMReader)
+CGNS = (".cgns",)
+FOAM = (".foam",)
+EXTENSIONS = LEGACY + tuple(XML) + EXODUS + CGNS + FOAM
 # Arrays VTK or a writer adds for its own bookkeeping: never a field to render.
 _BOOKKEEPING = ("vtkGhostType", "vtkValidPointMask", "vtkOriginalPointIds", "GlobalNodeId", "PedigreeNodeId")
+
+
+class Refused(InputError):
+    """VTK's reader for the format says the file is not one of its own (CanReadFile): another reader may be."""
 
 
 @functools.cache
@@ -63,7 +70,7 @@ def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
     """
     # vfray's own checks run here, not in the child, so that a bug in them is not reported as VTK's failure;
     # an Exodus file's claims are read through netCDF4, a library, in the child.
-    if ext not in EXODUS:
+    if ext not in EXODUS + CGNS + FOAM:
         guard.check_claims(path, ext)
     if ext in LEGACY:
         legacy.check_complete(path)
@@ -80,7 +87,10 @@ def _import_vtk() -> None:
     import numpy.ma  # noqa: F401
     import vtkmodules.util.numpy_support  # noqa: F401
     import vtkmodules.vtkCommonDataModel  # noqa: F401
+    import vtkmodules.vtkFiltersCore  # noqa: F401
+    import vtkmodules.vtkIOCGNSReader  # noqa: F401
     import vtkmodules.vtkIOExodus  # noqa: F401
+    import vtkmodules.vtkIOGeometry  # noqa: F401
     import vtkmodules.vtkIOLegacy  # noqa: F401
     import vtkmodules.vtkIOXML  # noqa: F401
 
@@ -91,6 +101,8 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if ext in EXODUS:
         guard.check_claims(path, ext)
         data, notes, info = _read_exodus(path, time_step)
+    elif ext in CGNS + FOAM:
+        data, notes, info = _read_zones(path, ext, time_step)
     else:
         if time_step is not None:
             raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
@@ -162,14 +174,66 @@ def _read_exodus(path: str, time_step: int | None):
     return blocks, notes, info
 
 
+def _read_zones(path: str, ext: str, time_step: int | None):
+    """A CGNS file's zones or an OpenFOAM case's internal mesh (fields as cell data and, interpolated by VTK's
+    reader, point data), each zone on its own points, appended into one grid."""
+    from vtkmodules.vtkFiltersCore import vtkAppendFilter
+
+    if ext in CGNS:
+        from vtkmodules.vtkIOCGNSReader import vtkCGNSReader
+
+        reader = vtkCGNSReader()
+        if not reader.CanReadFile(path):
+            raise Refused("not a CGNS file (VTK's vtkCGNSReader refuses it)", path)
+        reader.SetFileName(path)
+        reader.UpdateInformation()
+        reader.EnableAllBases()
+        reader.EnableAllCellArrays()
+        reader.EnableAllPointArrays()
+        reader.LoadMeshOn()
+    else:
+        from vtkmodules.vtkIOGeometry import vtkOpenFOAMReader
+
+        reader = vtkOpenFOAMReader()
+        reader.SetFileName(path)
+        reader.UpdateInformation()
+        for i in range(reader.GetNumberOfPatchArrays()):  # the internal mesh, not the boundary patches
+            name = reader.GetPatchArrayName(i)
+            reader.SetPatchArrayStatus(name, int(name == "internalMesh"))
+        reader.SkipZeroTimeOff()  # a case of initial fields only: those are its data
+        reader.CreateCellToPointOn()  # VTK 9.7 gives polyhedra whole: readers.cells splits the convex ones
+    times = reader.GetTimeValues() if hasattr(reader, "GetTimeValues") else None
+    nsteps = times.GetNumberOfTuples() if times is not None else 0
+    info = {"format": f"{'cgns' if ext in CGNS else 'openfoam'} (vtk)", "time_steps": nsteps}
+    if time_step is not None and not -max(nsteps, 1) <= time_step < max(nsteps, 1):
+        raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps", path)
+    if nsteps:
+        k = (nsteps - 1 if time_step is None else time_step) % nsteps
+        reader.UpdateTimeStep(times.GetValue(k))
+        info["time_step"] = k
+    notes = _run(reader, path)
+    zones = _leaves(reader.GetOutputDataObject(0))
+    if not zones:
+        raise MeshError("no zones with cells", path)
+    append = vtkAppendFilter()
+    append.MergePointsOff()
+    for z in zones:
+        append.AddInputData(z)
+    append.Update()
+    info["read"] = [{"part": f"zone {i + 1}", "cells": {"cells": z.GetNumberOfCells()}} for i, z in enumerate(zones)]
+    return append.GetOutput(), notes, info
+
+
 def _leaves(obj) -> list:
     """The non-empty data sets of a (nested) multiblock, in order."""
-    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
+    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet, vtkMultiPieceDataSet
 
     if obj is None:
         return []
     if isinstance(obj, vtkMultiBlockDataSet):
         return [leaf for i in range(obj.GetNumberOfBlocks()) for leaf in _leaves(obj.GetBlock(i))]
+    if isinstance(obj, vtkMultiPieceDataSet):
+        return [leaf for i in range(obj.GetNumberOfPieces()) for leaf in _leaves(obj.GetPiece(i))]
     return [obj] if obj.GetNumberOfCells() else []
 
 
