@@ -65,7 +65,7 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
         try:
             return vtk_reader.read(source, ext, time_step)
         except vtk_reader.Refused:
-            if ext not in vtk_reader.CGNS:
+            if ext not in vtk_reader.CGNS or not meshio_reader.is_hdf5(source):
                 raise
             # a CGNS file VTK's reader refuses (meshio writes one without CGNS's node labels): meshio's turn
     if ext in exodus.EXTENSIONS:  # netCDF4 reads the file; what it raises on a corrupt one is one line

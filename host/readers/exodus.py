@@ -120,7 +120,7 @@ def _read(nc, path: str, time_step: int | None) -> MeshData:
         first += ncell
     if not kept:
         what = ", ".join(f"{d['part']}: {d['reason']}" for d in dropped) or "no element blocks"
-        raise MeshError(f"no volume element blocks ({what}): surface or line elements only", path)
+        raise MeshError(f"a surface-only mesh ({what}): no volume element blocks to render", path)
     # cell ids over the kept blocks only, so that cell data (kept blocks, in order) lines up with them
     start = np.cumsum([0] + [k for _, k in kept])
     cells.block_ids = [np.arange(start[i], start[i + 1]) for i in range(len(kept))]

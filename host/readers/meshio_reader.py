@@ -160,13 +160,31 @@ def _gmsh_partial_physical(fmt: str):
     return mock.patch.object(gmsh41, "Mesh", build)
 
 
+def _nastran(path: str):
+    """meshio 5.3 continues a fixed-format Nastran card onto a line that starts with 8 blanks only when the
+    card's own line is 80 columns long; writers trim trailing blanks, so a 10-node CTETRA keeps the 6 nodes of
+    its first line and the mesh fails as 'tetra10 cells with 6 nodes' (tests/test_readers_formats.py pins it).
+    Every non-empty line is padded to 80 columns before meshio's own parser reads it."""
+    from meshio.nastran._nastran import read_buffer
+
+    with open(path, "rb") as f:
+        text = f.read().decode("latin-1").replace("\r\n", "\n")
+    lines = np.array(text.split("\n"))
+    padded = np.where(np.char.str_len(lines) > 0, np.char.ljust(lines, 80), lines)
+    return read_buffer(io.StringIO("\n".join(padded.tolist())))
+
+
+def is_hdf5(path: str) -> bool:
+    """Does the file start with HDF5's signature (CGNS's HDF5 layout; the older ADF layout does not)?"""
+    with open(path, "rb") as f:
+        return f.read(8) == b"\x89HDF\r\n\x1a\n"
+
+
 def _needs(path: str, ext: str) -> str | None:
     """Why meshio cannot read this file here at all, or None: an HDF5 format without h5py, a CGNS file in the
     older ADF layout (meshio reads only HDF5 CGNS)."""
-    if ext == ".cgns":
-        with open(path, "rb") as f:
-            if f.read(8) != b"\x89HDF\r\n\x1a\n":
-                return "a CGNS file in the ADF layout, which meshio cannot read: install vfray[vtk] (VTK's CGNS reader)"
+    if ext == ".cgns" and not is_hdf5(path):
+        return "a CGNS file in the ADF layout, which meshio cannot read: install vfray[vtk] (VTK's CGNS reader)"
     if ext in _HDF5 and importlib.util.find_spec("h5py") is None:
         return f"{_HDF5[ext]} files are HDF5, read with h5py: install vfray[hdf5] (pip install 'vfray[hdf5]')"
     return None
@@ -216,7 +234,7 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
                 warnings.simplefilter("ignore")
                 logging.disable(logging.WARNING)
                 try:
-                    m = readers[fmt](path)
+                    m = (_nastran if fmt == "nastran" else readers[fmt])(path)
                 finally:
                     logging.disable(logging.NOTSET)
             notes += [ln.strip() for ln in (out.getvalue() + err.getvalue()).splitlines() if ln.strip()]

@@ -1,0 +1,454 @@
+"""What CFD and FEM codes write, as they write it: SU2 zones and line ends, Exodus blocks and names, Gmsh physical
+groups, CGNS, OpenFOAM, Nastran, multi-piece .vtu and surface meshes, each with VTK and with the VTK path
+switched off. Where vfray works around meshio 5.3, a test pins meshio's own behaviour, so that the workaround
+is seen to be needed (and is dropped when a meshio release fixes it)."""
+
+import configparser
+import contextlib
+import io
+import pathlib
+import re
+import shutil
+
+import meshio
+import netCDF4
+import numpy as np
+import pytest
+
+from vfray import info as vinfo
+from vfray.errors import InputError, MeshError
+from vfray.readers import exodus, load, meshio_reader, notes, su2, vtk_reader
+
+ROOT = pathlib.Path(__file__).parent.parent
+READERS = ROOT / "tests" / "data" / "readers"
+
+
+@pytest.fixture(params=["vtk", "meshio"])
+def path_kind(request, monkeypatch):
+    """Each test twice: with VTK's readers, and with the VTK path switched off (meshio and our own readers)."""
+    if request.param == "meshio":
+        monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    else:
+        assert vtk_reader.available(), "the test extra installs vtk (setup.cfg)"
+    return request.param
+
+
+def _quiet(fn, *args, **kw):
+    """meshio prints its warnings; the pins below only look at what it returns or raises."""
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        return fn(*args, **kw)
+
+
+# ---------------------------------------------------------------- SU2
+
+def _su2_lines(n=12, elements_first=True):
+    """A grid of n^3 points and one tet per cell corner, in SU2's own layout, with one boundary marker."""
+    g = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)[:, ::-1].astype(float)
+    c = np.stack(np.meshgrid(*[np.arange(n - 1)] * 3, indexing="ij"), -1).reshape(-1, 3)[:, ::-1]
+
+    def idx(v):
+        return v[:, 0] + n * (v[:, 1] + n * v[:, 2])
+
+    tets = np.stack([idx(c), idx(c + [1, 0, 0]), idx(c + [0, 1, 0]), idx(c + [0, 0, 1])], 1)
+    el = [f"NELEM= {len(tets)}"] + [f"10 {a} {b} {d} {e} {i}" for i, (a, b, d, e) in enumerate(tets)]
+    po = [f"NPOIN= {len(g)}"] + [f"{p[0]:.6f} {p[1]:.6f} {p[2]:.6f} {i}" for i, p in enumerate(g)]
+    marker = ["NMARK= 1", "MARKER_TAG= wall", "MARKER_ELEMS= 1", "5 0 1 12"]
+    return ["% a comment", "NDIME= 3"] + (el + po if elements_first else po + el) + marker, len(g), len(tets)
+
+
+def test_su2_crlf_reads_whole_where_meshio_stops(tmp_path):
+    lines, npts, ncells = _su2_lines()
+    lf, crlf = tmp_path / "lf.su2", tmp_path / "crlf.su2"
+    lf.write_bytes(("\n".join(lines) + "\n").encode())
+    crlf.write_bytes(("\r\n".join(lines) + "\r\n").encode())
+    assert sum(len(b.data) for b in _quiet(meshio.read, lf).cells) == ncells + 1
+    with pytest.raises(ValueError, match="could not be read to its end"):  # meshio 5.3 loses its place on CRLF
+        _quiet(meshio.read, crlf)
+    for f in (lf, crlf):
+        m = load(f)
+        assert (len(m.points), len(m.tets), m.info["cells_in"]) == (npts, ncells, {"tetra": ncells})
+        assert m.info["dropped"] == [{"part": "the mesh, marker wall", "cells": 1,
+                                      "reason": "boundary marker (surface cells)"}]
+
+
+def _two_zones(tmp_path, end="\n"):
+    text = """NZONE= 2
+IZONE= 1
+NDIME= 3
+NELEM= 1
+10 0 1 2 3 0
+NPOIN= 4
+0 0 0 0
+1 0 0 1
+0 1 0 2
+0 0 1 3
+IZONE= 2
+NDIME= 3
+NELEM= 2
+10 0 1 5 4
+14 0 1 2 3 4
+NPOIN= 6
+5 0 0
+6 0 0
+6 1 0
+5 1 0
+5.5 0.5 1
+5.5 -1 0.5
+"""
+    path = tmp_path / "zones.su2"
+    path.write_bytes(text.replace("\n", end).encode())
+    return path, text
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n"])
+def test_su2_every_zone_on_its_own_points(tmp_path, end):
+    path, _ = _two_zones(tmp_path, end)
+    pinned = _quiet(meshio.read, path)
+    assert len(pinned.points) == 6 and sum(len(b.data) for b in pinned.cells) == 3  # meshio: the last zone's points
+    m = load(path)
+    assert len(m.points) == 10 and m.info["cells_in"] == {"tetra": 2, "pyramid": 1} and len(m.tets) == 4
+    assert m.points[m.tets[m.tet_cell == 0]].max() <= 1  # zone 1's tet stays on zone 1's points
+    assert m.points[m.tets[m.tet_cell > 0]][..., 0].min() >= 5
+    assert [p["declared"] for p in m.info["read"]] == [{"NELEM": 1, "NPOIN": 4}, {"NELEM": 2, "NPOIN": 6}]
+
+
+def test_su2_short_files_are_one_line_errors(tmp_path):
+    path, text = _two_zones(tmp_path)
+    cut = tmp_path / "cut.su2"
+    cut.write_text(text[: text.index("14 0 1")])  # zone 2's NELEM= 2 with one row, and no NPOIN
+    with pytest.raises(InputError, match=r"NELEM= 2 but 1 element lines follow: a short file.*cut\.su2"):
+        load(cut)
+    cut.write_text(text[: text.index("IZONE= 2")])
+    with pytest.raises(InputError, match=r"NZONE= 2 but the file holds 1 zones: a short file"):
+        load(cut)
+    cut.write_text(text.replace("0 0 1 3\nIZONE", "IZONE"))
+    with pytest.raises(InputError, match=r"NPOIN= 4 but 3 point lines follow"):
+        load(cut)
+    cut.write_text(text.replace("14 0 1 2 3 4", "14 0 1 2 3 4 7 7"))
+    with pytest.raises(InputError, match=r"NELEM element 1: 8 numbers for a pyramid of 5 nodes"):
+        load(cut)
+
+
+# ---------------------------------------------------------------- Exodus II
+
+def write_exodus(path):
+    """A unit hexahedron (block 1), a BAR2 (block 2) and a SPHERE (block 3) over 8 nodes; nodal disp_x/y/z and t
+    at 2 time steps; the element variable 'stress' stored in block 1 only (the truth table says so)."""
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+    with netCDF4.Dataset(path, "w", format="NETCDF3_64BIT_OFFSET") as nc:
+        nc.setncatts({"title": "mixed blocks", "api_version": np.float32(8.0), "version": np.float32(8.0),
+                      "floating_point_word_size": 8, "file_size": 1})
+        for k, v in {"len_string": 33, "len_line": 81, "four": 4, "num_dim": 3, "num_nodes": 8, "num_elem": 3,
+                     "num_el_blk": 3, "num_el_in_blk1": 1, "num_nod_per_el1": 8, "num_el_in_blk2": 1,
+                     "num_nod_per_el2": 2, "num_el_in_blk3": 1, "num_nod_per_el3": 1, "num_nod_var": 4,
+                     "num_elem_var": 1, "len_name": 33, "time_step": None}.items():
+            nc.createDimension(k, v)
+        for a in range(3):
+            nc.createVariable("coord" + "xyz"[a], "f8", ("num_nodes",))[:] = pts[:, a]
+        nc.createVariable("eb_status", "i4", ("num_el_blk",))[:] = [1, 1, 1]
+        nc.createVariable("eb_prop1", "i4", ("num_el_blk",))[:] = [1, 2, 3]
+        nc.variables["eb_prop1"].setncattr("name", "ID")
+        for b, (t, c) in enumerate([("HEX8", [[1, 2, 3, 4, 5, 6, 7, 8]]), ("BAR2", [[1, 7]]), ("SPHERE", [[8]])], 1):
+            v = nc.createVariable(f"connect{b}", "i4", (f"num_el_in_blk{b}", f"num_nod_per_el{b}"))
+            v[:] = c
+            v.elem_type = t
+        nc.createVariable("time_whole", "f8", ("time_step",))[:] = [0.0, 1.0]
+        names = nc.createVariable("name_nod_var", "S1", ("num_nod_var", "len_name"))
+        names[:] = netCDF4.stringtochar(np.array(["disp_x", "disp_y", "disp_z", "t"], "S33"))
+        for i in range(4):
+            nc.createVariable(f"vals_nod_var{i + 1}", "f8", ("time_step", "num_nodes"))[:] = \
+                np.stack([np.zeros(8), pts[:, i] if i < 3 else np.arange(8.0)])
+        en = nc.createVariable("name_elem_var", "S1", ("num_elem_var", "len_name"))
+        en[:] = netCDF4.stringtochar(np.array(["stress"], "S33"))
+        nc.createVariable("elem_var_tab", "i4", ("num_el_blk", "num_elem_var"))[:] = [[1], [0], [0]]
+        nc.createVariable("vals_elem_var1eb1", "f8", ("time_step", "num_el_in_blk1"))[:] = [[1.0], [2.0]]
+    return path
+
+
+def test_exodus_mixed_blocks_meshio_raises(tmp_path):
+    with pytest.raises(ValueError, match="Incompatible cell data"):
+        _quiet(meshio.read, write_exodus(tmp_path / "mixed.exo"))
+
+
+@pytest.mark.parametrize("ext", exodus.EXTENSIONS)
+def test_exodus_every_name_mixed_blocks_one_vector_naming(tmp_path, path_kind, ext):
+    m = load(write_exodus(tmp_path / f"mixed{ext}"))
+    assert m.info["cells_in"]["hexahedron"] == 1 and len(m.tets) in (5, 6)
+    assert sorted(m.point_data) == ["disp_magnitude", "t"] and list(m.vectors) == ["disp"]
+    np.testing.assert_allclose(m.vectors["disp"][6], [1, 1, 1])  # the last step, as x, y, z
+    if path_kind == "meshio":  # ours drops them, saying so; VTK's reader keeps them and the split skips them
+        said = " | ".join(notes(m))
+        assert "dropped block 2 (1 cells): BAR2 (not a volume element)" in said
+        assert "dropped block 3 (1 cells): SPHERE (not a volume element)" in said
+        assert m.cell_data["stress"].tolist() == [2.0] * len(m.tets)
+    else:
+        assert m.info["ignored"] == {"line": 1, "vertex": 1}
+
+
+def test_exodus_time_step_and_short_connectivity(tmp_path, monkeypatch):
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    path = write_exodus(tmp_path / "mixed.g")
+    assert np.allclose(load(path, time_step=0).vectors["disp"], 0)
+    with pytest.raises(InputError, match=r"--time-step 2 is out of range: the file has 2 time steps"):
+        load(path, time_step=2)
+    with netCDF4.Dataset(path, "a") as nc:
+        nc.variables["connect1"][0, 7] = 9
+    with pytest.raises(InputError, match=r"block 1 names node 9 of 8.*mixed\.g"):
+        load(path)
+
+
+# ---------------------------------------------------------------- Gmsh, meshio's bookkeeping arrays
+
+GMSH_PARTIAL = """$MeshFormat
+4.1 0 8
+$EndMeshFormat
+$PhysicalNames
+1
+3 1 "solid"
+$EndPhysicalNames
+$Entities
+0 0 0 2
+1 0 0 0 1 1 1 1 1 0
+2 0 0 0 1 1 1 0 0
+$EndEntities
+$Nodes
+1 5 1 5
+3 1 0 5
+1
+2
+3
+4
+5
+0 0 0
+1 0 0
+0 1 0
+0 0 1
+1 1 1
+$EndNodes
+$Elements
+2 2 1 2
+3 1 4 1
+1 1 2 3 4
+3 2 4 1
+2 2 3 4 5
+$EndElements
+"""
+
+
+def test_gmsh_physical_group_over_some_entities(tmp_path):
+    path = tmp_path / "partial.msh"
+    path.write_text(GMSH_PARTIAL)  # volume 1 is in physical group "solid", volume 2 in none
+    with pytest.raises(ValueError, match="Incompatible cell data 'gmsh:physical'"):
+        _quiet(meshio.read, path)
+    m = load(path)
+    assert len(m.tets) == 2 and m.info["cells_in"] == {"tetra": 2}
+
+
+def test_meshio_bookkeeping_arrays_are_never_rendered(tmp_path):
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    path = tmp_path / "ref.mesh"
+    meshio.write(path, meshio.Mesh(pts, [("tetra", [[0, 1, 2, 3]])], point_data={"medit:ref": np.arange(4)},
+                                   cell_data={"medit:ref": [np.array([7])]}))
+    assert "medit:ref" in _quiet(meshio.read, path).cell_data
+    m = load(path)
+    assert not any(k.startswith(meshio_reader.BOOKKEEPING) for k in [*m.point_data, *m.cell_data])
+
+
+# ---------------------------------------------------------------- CGNS, XDMF (h5py), OpenFOAM
+
+def test_hdf5_formats_declare_h5py():
+    cfg = configparser.ConfigParser()
+    cfg.read(ROOT / "setup.cfg")
+    extras = cfg["options.extras_require"]
+    assert "h5py" in extras["hdf5"] and "h5py" in extras["all"] and "vtk" in extras["all"]
+    assert "gmsh" not in cfg["options"]["install_requires"] + "".join(extras.values())  # the SDK is GPL
+
+
+def test_without_h5py_one_line_naming_the_extra(tmp_path, monkeypatch):
+    import importlib.util
+
+    path = tmp_path / "t.xdmf"
+    meshio.write_points_cells(path, np.eye(4, 3), [("tetra", [[0, 1, 2, 3]])])
+    find = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "h5py" else find(name, *a))
+    with pytest.raises(InputError, match=r"XDMF files are HDF5, read with h5py: install vfray\[hdf5\].*t\.xdmf"):
+        load(path)
+
+
+def test_cgns(tmp_path, path_kind):
+    path = tmp_path / "t.cgns"  # meshio's CGNS, which VTK's reader refuses (no CGNS node labels): meshio reads it
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    meshio.write_points_cells(path, pts, [("tetra", [[0, 1, 2, 3]])])
+    assert len(load(path).tets) == 1
+    adf = tmp_path / "adf.cgns"
+    adf.write_bytes(b"ADF Database Version A02011>" + bytes(512))
+    want = (r"not a CGNS file \(VTK's vtkCGNSReader refuses it\)" if path_kind == "vtk" else
+            r"ADF layout.*install vfray\[vtk\]")
+    with pytest.raises(InputError, match=want):
+        load(adf)
+
+
+def _foam_case(root):
+    def write(name, cls, body):
+        (root / "constant" / "polyMesh" / name).write_text(
+            f"FoamFile\n{{\n    version 2.0;\n    format ascii;\n    class {cls};\n    object {name};\n}}\n{body}")
+
+    (root / "constant" / "polyMesh").mkdir(parents=True)
+    write("points", "vectorField", "8\n(\n(0 0 0)\n(1 0 0)\n(1 1 0)\n(0 1 0)\n(0 0 1)\n(1 0 1)\n(1 1 1)\n(0 1 1)\n)\n")
+    write("faces", "faceList", "6\n(\n4(0 3 2 1)\n4(4 5 6 7)\n4(0 1 5 4)\n4(2 3 7 6)\n4(0 4 7 3)\n4(1 2 6 5)\n)\n")
+    write("owner", "labelList", "6\n(\n0\n0\n0\n0\n0\n0\n)\n")
+    write("neighbour", "labelList", "0\n(\n)\n")
+    write("boundary", "polyBoundaryMesh", "1\n(\nwalls\n{\n    type wall;\n    nFaces 6;\n    startFace 0;\n}\n)\n")
+    return root
+
+
+def test_openfoam_case(tmp_path, path_kind):
+    case = _foam_case(tmp_path / "cavity")
+    (case / "cavity.foam").write_text("")
+    for given in (case, case / "cavity.foam"):
+        if path_kind == "vtk":
+            m = load(given)
+            assert m.info["format"] == "openfoam (vtk)" and m.info["cells_in"] == {"hexahedron": 1}
+        else:
+            with pytest.raises(InputError, match=r"OpenFOAM case is read with VTK's OpenFOAM reader: install "
+                                                 r"vfray\[vtk\].*cavity"):
+                load(given)
+
+
+# ---------------------------------------------------------------- Nastran, multi-piece .vtu, surfaces, prisms
+
+def test_nastran_4_and_10_node_ctetra(tmp_path):
+    grid = "".join(f"GRID    {i + 1:<8d}        {x:<8.3f}{y:<8.3f}{z:<8.3f}\n" for i, (x, y, z) in enumerate(
+        [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (.5, 0, 0), (.5, .5, 0), (0, .5, 0), (0, 0, .5), (.5, 0, .5),
+         (0, .5, .5), (1, 1, 1)]))
+    cards = ("CTETRA  1       1       1       2       3       4       5       6\n"
+             "        7       8       9       10\n"
+             "CTETRA  2       1       2       3       4       11\n")
+    path = tmp_path / "mixed.bdf"
+    path.write_text(f"BEGIN BULK\n{grid}{cards}ENDDATA\n")  # lines trimmed, as writers leave them
+    pinned = _quiet(meshio.read, path, file_format="nastran")  # meshio: the 10-node CTETRA's first line only
+    assert [(b.type, b.data.shape[1]) for b in pinned.cells] == [("tetra10", 6), ("tetra", 4)]
+    m = load(path)
+    assert m.info["cells_in"] == {"tetra10": 1, "tetra": 1}
+    assert not any(k.startswith("nastran:") for k in m.cell_data)
+
+
+def _two_piece_vtu(tmp_path):
+    text = (READERS / "linear_ascii.vtu").read_text()
+    start, end = text.index("<Piece"), text.index("</Piece>") + len("</Piece>")
+    path = tmp_path / "two.vtu"
+    path.write_text(text[:end] + text[start:end] + text[end:])
+    return path, int(re.search(r'NumberOfCells="(\d+)"', text).group(1))
+
+
+def test_multi_piece_vtu_all_pieces_or_one_line(tmp_path, path_kind):
+    path, ncell = _two_piece_vtu(tmp_path)
+    assert sum(len(b.data) for b in _quiet(meshio.read, path).cells) == ncell  # meshio: the first piece only
+    if path_kind == "vtk":
+        assert sum(load(path).info["cells_in"].values()) == 2 * ncell
+    else:
+        with pytest.raises(InputError, match=rf"reads only the first of the file's 2 pieces \({ncell} of "
+                                             rf"{2 * ncell} cells\).*vfray\[vtk\]"):
+            load(path)
+
+
+def test_misnamed_linear_cells_name_vtk():
+    """meshio naming a 20-node cell 'hexahedron' (seen on a legacy 5.1 file): one line naming vfray[vtk]."""
+    pts = np.random.default_rng(0).random((20, 3))
+    m = meshio.Mesh(pts, [("hexahedron", np.arange(20)[None])])
+    with pytest.raises(InputError, match=r"hexahedron cells of 20 nodes.*install vfray\[vtk\]"):
+        meshio_reader.convert(m, "h.vtk", ".vtk")
+
+
+def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind):
+    from vtkmodules.vtkCommonCore import vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+
+    base = [(0, 0), (2, 0), (2, 2), (1, 0.5), (0, 2)]  # a dart: vertex 3 is reflex
+    ug, pts = vtkUnstructuredGrid(), vtkPoints()
+    for z in (0, 1):
+        for x, y in base:
+            pts.InsertNextPoint(x, y, z)
+    ug.SetPoints(pts)
+    ug.InsertNextCell(15, 10, list(range(10)))
+    w = vtkXMLUnstructuredGridWriter()
+    w.SetInputData(ug)
+    w.SetFileName(str(tmp_path / "dart.vtu"))
+    w.Write()
+    want = r"penta_prism cell 0 is not convex" if path_kind == "vtk" else r"penta_prism.*install vfray\[vtk\]"
+    with pytest.raises(InputError, match=want):
+        load(tmp_path / "dart.vtu")
+
+
+# ---------------------------------------------------------------- the corpus of real files
+
+CORPUS = ROOT / "tests" / "data" / "corpus"
+CAP_BYTES = 1_000_000  # tests/data/corpus/README.md: the corpus stays under 1 MB in all
+SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2"}
+
+
+def declared(path: pathlib.Path) -> dict:
+    """The file's own count of its cells, read from its header: {'volume': n, 'other': n}."""
+    if path.suffix == ".su2":
+        zones = su2.parse(str(path))
+        nelem = sum(z["declared"]["NELEM"] for z in zones)
+        return {"volume": nelem if all(z["ndime"] == 3 for z in zones) else 0, "other": 0 if zones[0]["ndime"] == 3
+                else nelem}
+    if path.suffix == ".bdf":
+        text = path.read_text(errors="replace")
+        volume = len(re.findall(r"(?m)^(CTETRA|CHEXA|CPENTA|CPYRA)", text))
+        return {"volume": volume, "other": len(re.findall(r"(?m)^C(QUAD|TRIA|BAR|ROD|BEAM)", text))}
+    with netCDF4.Dataset(path) as nc:
+        out = {"volume": 0, "other": 0}
+        for b in range(1, len(nc.dimensions["num_el_blk"]) + 1):
+            var = nc.variables[f"connect{b}"]
+            kind = "volume" if var.elem_type.upper().startswith(("TET", "HEX", "WEDGE", "PYRA")) else "other"
+            out[kind] += var.shape[0]
+        assert sum(out.values()) == len(nc.dimensions["num_elem"])
+        return out
+
+
+def test_corpus_is_small_and_recorded():
+    files = sorted(p for p in CORPUS.iterdir() if p.name != "README.md")
+    assert sum(p.stat().st_size for p in files) < CAP_BYTES
+    readme = (CORPUS / "README.md").read_text()
+    for p in files:
+        row = next((ln for ln in readme.splitlines() if f"`{p.name}`" in ln), "")
+        assert re.search(r"[0-9a-f]{40}", row) and "github.com/" in row, f"{p.name}: repository and commit in README"
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
+def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
+    path = CORPUS / name
+    want = declared(path)
+    if name in SURFACE_ONLY:
+        with pytest.raises(MeshError, match="surface-only|surface only"):
+            load(path)
+        return
+    m = load(path)
+    volume = sum(v for k, v in m.info["cells_in"].items() if k in ("tetra", "hexahedron", "wedge", "pyramid"))
+    assert volume == want["volume"], f"{name}: read {volume} volume cells, the file declares {want['volume']}"
+    other = sum(d["cells"] for d in m.info.get("dropped", [])) + sum(m.info.get("ignored", {}).values())
+    assert other == want["other"], f"{name}: {other} other cells accounted for, the file has {want['other']}"
+
+
+def test_corpus_vectors_same_on_both_paths(monkeypatch):
+    path = CORPUS / "8-block.g"
+    with_vtk = load(path)
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    without = load(path)
+    assert sorted(with_vtk.vectors) == sorted(without.vectors) == ["accel", "disp", "force", "vel"]
+    np.testing.assert_allclose(with_vtk.vectors["disp"], without.vectors["disp"])
+    assert sorted(with_vtk.point_data) == sorted(without.point_data)
+
+
+def test_info_prints_what_was_read_and_dropped(tmp_path, monkeypatch):
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    shutil.copy(CORPUS / "exodus.g", tmp_path / "exodus.g")
+    text = vinfo.text(vinfo.describe(tmp_path / "exodus.g", scalar="constant"))
+    assert "part:      block 1 (inner_core): 24 HEX8 (the file says num_el_in_blk= 24)" in text
+    assert "note: dropped block 2 (Shell-MinX) (12 cells): SHELL4 (not a volume element)" in text
+    path, _ = _two_zones(tmp_path)
+    text = vinfo.text(vinfo.describe(path, scalar="constant"))
+    assert "part:      zone 2: 1 tetra, 1 pyramid (the file says NELEM= 2, NPOIN= 6)" in text
