@@ -112,6 +112,13 @@ def test_su2_every_zone_on_its_own_points(tmp_path, end):
     assert [p["declared"] for p in m.info["read"]] == [{"NELEM": 1, "NPOIN": 4}, {"NELEM": 2, "NPOIN": 6}]
 
 
+def test_su2_ndime_before_the_zones_holds_for_each(tmp_path):
+    path, text = _two_zones(tmp_path)
+    path.write_text("NDIME= 3\n" + text.replace("NDIME= 3\n", ""))  # as SU2's own multizone scripts write it
+    m = load(path)
+    assert len(m.points) == 10 and m.info["cells_in"] == {"tetra": 2, "pyramid": 1}
+
+
 def test_su2_short_files_are_one_line_errors(tmp_path):
     path, text = _two_zones(tmp_path)
     cut = tmp_path / "cut.su2"
@@ -123,6 +130,9 @@ def test_su2_short_files_are_one_line_errors(tmp_path):
         load(cut)
     cut.write_text(text.replace("0 0 1 3\nIZONE", "IZONE"))
     with pytest.raises(InputError, match=r"NPOIN= 4 but 3 point lines follow"):
+        load(cut)
+    cut.write_text(text[: text.index("NPOIN= 6")])
+    with pytest.raises(InputError, match=r"zone 2 has no NPOIN= section: a short file"):
         load(cut)
     cut.write_text(text.replace("14 0 1 2 3 4", "14 0 1 2 3 4 7 7"))
     with pytest.raises(InputError, match=r"NELEM element 1: 8 numbers for a pyramid of 5 nodes"):

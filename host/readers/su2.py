@@ -32,7 +32,7 @@ def parse(path: str) -> list:
     lines = np.array(text.split("\n"))
     keys = np.flatnonzero(np.char.find(lines, "=") >= 0)
     zones, zone, k = [], None, 0
-    declared_zones = None
+    declared_zones, ndime = None, None  # NDIME before the first IZONE holds for every zone (SU2's multizone files)
     while k < len(keys):
         i = int(keys[k])
         m = _KEY.match(str(lines[i]))
@@ -43,16 +43,21 @@ def parse(path: str) -> list:
         if key == "NZONE":
             declared_zones = _int(value, key, path)
             continue
+        if key == "NDIME":
+            n = _int(value, key, path)
+            if n not in (2, 3):
+                raise InputError(f"NDIME= {value}: SU2 meshes are 2-D or 3-D", path)
+            if zone is None:
+                ndime = n
+            else:
+                zone["ndime"] = n
+            continue
         if key == "IZONE" or zone is None:
-            zone = {"ndime": None, "points": None, "elements": {}, "declared": {}, "markers": {}}
+            zone = {"ndime": ndime, "points": None, "elements": {}, "declared": {}, "markers": {}}
             zones.append(zone)
             if key == "IZONE":
                 continue
-        if key == "NDIME":
-            zone["ndime"] = _int(value, key, path)
-            if zone["ndime"] not in (2, 3):
-                raise InputError(f"NDIME= {value}: SU2 meshes are 2-D or 3-D", path)
-        elif key == "NPOIN":
+        if key == "NPOIN":
             n = _int(value.split()[0] if value else value, key, path)
             zone["declared"]["NPOIN"] = n
             zone["points"] = _points(lines[i + 1:i + 1 + n], n, zone["ndime"] or 3, path)
@@ -70,9 +75,10 @@ def parse(path: str) -> list:
     if declared_zones is not None and declared_zones != len(zones):
         raise InputError(f"NZONE= {declared_zones} but the file holds {len(zones)} zones: a short file", path)
     for z, zone in enumerate(zones):
-        for key in ("NDIME", "NPOIN", "NELEM"):
-            if (zone["ndime"] if key == "NDIME" else zone[{"NPOIN": "points", "NELEM": "elements"}[key]]) is None:
-                raise InputError(f"zone {z + 1} has no {key}= section", path)
+        missing = [key for key in ("NDIME", "NPOIN", "NELEM") if (zone["ndime"] is None if key == "NDIME" else
+                                                                   key not in zone["declared"])]
+        if missing:
+            raise InputError(f"zone {z + 1} has no {missing[0]}= section: a short file", path)
     if not zones:
         raise InputError("no SU2 sections (NDIME=, NELEM=, NPOIN=) in the file", path)
     return zones
