@@ -405,6 +405,11 @@ def declared(path: pathlib.Path) -> dict:
         nelem = sum(z["declared"]["NELEM"] for z in zones)
         return {"volume": nelem if all(z["ndime"] == 3 for z in zones) else 0, "other": 0 if zones[0]["ndime"] == 3
                 else nelem}
+    if path.suffix == ".mesh":  # Medit: a section keyword, then its count on the next line
+        counts = {k: int(n) for k, n in re.findall(r"(?m)^\s*(Tetrahedra|Hexahedra|Prisms|Pyramids|Triangles|"
+                                                   r"Quadrilaterals|Edges)\s*\n\s*(\d+)", path.read_text())}
+        volume = sum(counts.get(k, 0) for k in ("Tetrahedra", "Hexahedra", "Prisms", "Pyramids"))
+        return {"volume": volume, "other": sum(counts.values()) - volume}
     if path.suffix == ".bdf":
         text = path.read_text(errors="replace")
         volume = len(re.findall(r"(?m)^(CTETRA|CHEXA|CPENTA|CPYRA)", text))
@@ -441,6 +446,8 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
     assert volume == want["volume"], f"{name}: read {volume} volume cells, the file declares {want['volume']}"
     other = sum(d["cells"] for d in m.info.get("dropped", [])) + sum(m.info.get("ignored", {}).values())
     assert other == want["other"], f"{name}: {other} other cells accounted for, the file has {want['other']}"
+    parts = sum(sum(p["cells"].values()) for p in m.info["read"])  # what `vfray info` lists, block by block
+    assert parts == want["volume"] + want["other"], f"{name}: the parts listed hold {parts} cells"
 
 
 def test_corpus_vectors_same_on_both_paths(monkeypatch):

@@ -254,12 +254,14 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if declared is not None and got != declared:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)
-    return convert(m, path, ext, time_step, notes)
+    return convert(m, path, ext, time_step, notes, declared)
 
 
-def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None = None, notes=()) -> MeshData:
+def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None = None, notes=(),
+            declared: int | None = None) -> MeshData:
     """A meshio.Mesh (read() above, or one a user built) as a raw MeshData: its volume cells split into tets,
-    its numeric point arrays kept. PATH names it in messages; EXT (the file's) selects the format quirks."""
+    its numeric point arrays kept. PATH names it in messages; EXT (the file's) selects the format quirks;
+    DECLARED is the cell count the file's header gives, where it gives one (info['read'])."""
     notes = list(notes)
     points = np.asarray(m.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
@@ -325,8 +327,12 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     cell_data = cell_arrays_to_tets({k: v for k, v in by_name.items() if len(v) == n_cells}, n_cells, tet_cell,
                                     cell_info, vectors=cell_vectors)
     point_data, skipped = scalars_from(arrays, len(points), vectors=vectors)
-    skipped += [k for k in m.point_data if k not in arrays]
-    info = {"format": "meshio", **cinfo, **steps}
+    skipped += [k for k in m.point_data if k not in arrays and not k.startswith(BOOKKEEPING)]
+    info = {"format": "meshio", **cinfo, **steps,
+            "read": [{"part": f"block {b + 1}", "cells": {block.type: len(block.data)}}
+                     for b, block in enumerate(m.cells)]}
+    if declared is not None:  # read() compared it with the cells meshio read: they agree
+        info["declared_cells"] = declared
     if nghost:
         info["ghost_cells_dropped"] = nghost
     if corners_only:

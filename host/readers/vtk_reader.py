@@ -148,6 +148,10 @@ def _read_exodus(path: str, time_step: int | None):
     errors, _ = msgs.lines()
     if errors:
         raise InputError(f"VTK cannot read the file: {errors[0][:300]}", path)
+    blk = vtkExodusIIReader.ELEM_BLOCK
+    read = [{"part": f"block {i + 1} ({reader.GetObjectName(blk, i)})",  # VTK's name: the file's or 'Unnamed ...'
+             "cells": {"cells": reader.GetNumberOfEntriesInObject(blk, i)}}
+            for i in range(reader.GetNumberOfObjects(blk))]
     reader.SetAllArrayStatus(vtkExodusIIReader.ELEM_BLOCK, 1)
     reader.SetAllArrayStatus(vtkExodusIIReader.NODAL, 1)
     # Every block over the whole node table, so the blocks share point ids and merge by concatenation.
@@ -156,7 +160,7 @@ def _read_exodus(path: str, time_step: int | None):
                  "FileIdArray", "ObjectIdCellArray"):
         getattr(reader, f"Generate{flag}Off")()
     nsteps = reader.GetNumberOfTimeSteps()
-    info = {"format": "exodus (vtk)", "time_steps": nsteps}
+    info = {"format": "exodus (vtk)", "time_steps": nsteps, "read": read}
     if time_step is not None or nsteps:
         k = nsteps - 1 if time_step is None else time_step
         if not (0 <= k < max(nsteps, 1)) and not (nsteps and -nsteps <= k < 0):
