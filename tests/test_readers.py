@@ -174,10 +174,7 @@ def test_meshio_private_reader_table_is_where_we_use_it():
             for ft in filetypes:
                 assert callable(table.get(ft)), f"meshio reader_map has no reader for {ft!r} ({ext})"
     from meshio._vtk_common import meshio_to_vtk_type  # readers/meshio_reader.py: cell names to VTK type ids
-    from meshio.exodus._exodus import categorize  # and Exodus variable names to arrays
-
     assert meshio_to_vtk_type["tetra10"] == 24 and meshio_to_vtk_type["hexahedron27"] == 29
-    assert categorize(["vX", "vY", "vZ", "p"]) == ([("p", 3)], [], [("v", 0, 1, 2)])
     spec = importlib.metadata.requires("vfray")
     bound = [r for r in spec if r.replace(" ", "").startswith("meshio")]
     assert bound and "<" in bound[0], f"setup.cfg must bound meshio from above (private reader_map): {bound}"

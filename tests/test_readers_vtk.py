@@ -14,7 +14,7 @@ from vfray.cli import main
 from vfray.errors import InputError, MeshError
 from vfray.mesh import prepare
 from vfray.pipeline import render_prepared as render
-from vfray.readers import extension, load, meshio_reader, notes, vtk_reader, vts
+from vfray.readers import exodus, extension, load, meshio_reader, notes, vtk_reader, vts
 
 CORPUS = pathlib.Path(__file__).parent / "data" / "readers"
 PIECES = ["linear_0.vtu", "linear_2pieces_0.vtu", "linear_2pieces_1.vtu"]  # read through their .pvtu
@@ -129,10 +129,18 @@ def test_names_and_arrays(by_vtk):
     assert meshio_reader.read(str(CORPUS / "linear_ghost.vtu"), ".vtu").info["ghost_cells_dropped"] == 1
 
 
+def without_vtk(name, time_step=None):
+    """The file through the path without VTK: vfray's Exodus reader, or meshio."""
+    if extension(name) in exodus.EXTENSIONS:
+        return exodus.read(str(CORPUS / name), time_step)
+    return meshio_reader.read(str(CORPUS / name), extension(name), time_step)
+
+
 @pytest.mark.parametrize("name", BOTH)
 def test_meshio_reads_the_same(by_vtk, name):
-    """Where meshio reads a file at all, it reads what VTK reads: points, cells (as split), arrays."""
-    a, b = by_vtk[name], meshio_reader.read(str(CORPUS / name), extension(name))
+    """Where meshio (or, for Exodus, vfray's reader) reads a file at all, it reads what VTK reads: points, cells
+    (as split), arrays."""
+    a, b = by_vtk[name], without_vtk(name)
     np.testing.assert_array_equal(a.points, b.points)
     assert np.array_equal(np.unique(np.sort(a.tets, 1), axis=0), np.unique(np.sort(b.tets, 1), axis=0))
     assert list(a.point_data) == list(b.point_data)
@@ -178,10 +186,10 @@ def test_exodus_blocks_and_time_steps(by_vtk):
     np.testing.assert_allclose(load(CORPUS / "blocks_steps.exo", time_step=-2).point_data["pressure"],
                                raw.point_data["pressure"] - 5.0)
     for reader in (lambda k: load(CORPUS / "blocks_steps.exo", time_step=k),
-                   lambda k: meshio_reader.read(str(CORPUS / "blocks_steps.exo"), ".exo", k)):
+                   lambda k: without_vtk("blocks_steps.exo", k)):
         with pytest.raises(InputError, match=r"--time-step 3 is out of range: the file has 3 time steps"):
             reader(3)
-    m0 = meshio_reader.read(str(CORPUS / "blocks_steps.exo"), ".exo", 0)
+    m0 = without_vtk("blocks_steps.exo", 0)
     np.testing.assert_allclose(m0.point_data["temperature"], first.point_data["temperature"])
     with pytest.raises(InputError, match="time_step= is for Exodus"):
         load(CORPUS / "linear_ascii.vtu", time_step=1)

@@ -1,4 +1,4 @@
-"""Every other format through meshio (.msh, .xdmf, ...; .vtu/.vtk/Exodus when VTK is not installed): cells split
+"""Every other format through meshio (.msh, .xdmf, ...; .vtu/.vtk when VTK is not installed): cells split
 into tets by readers.volume, surfaces skipped; files meshio is known to misread are refused."""
 
 from __future__ import annotations
@@ -29,51 +29,6 @@ def _vtk_type(ctype: str):
     from meshio._vtk_common import meshio_to_vtk_type
 
     return meshio_to_vtk_type.get(ctype)
-
-
-def _exodus_step(path: str, point_data: dict, time_step: int | None):
-    """meshio keeps the first time step's nodal variables; vfray renders the last (or `time_step`)."""
-    import netCDF4
-    from meshio.exodus._exodus import categorize
-
-    with netCDF4.Dataset(path) as nc:
-        nsteps = len(nc.dimensions["time_step"]) if "time_step" in nc.dimensions else 0
-        if nsteps == 0:
-            if time_step is not None:
-                raise InputError(f"--time-step {time_step}: the file has no time steps", path)
-            return point_data, {"time_steps": 0}
-        k = nsteps - 1 if time_step is None else time_step
-        if not -nsteps <= k < nsteps:
-            raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps "
-                             f"(0..{nsteps - 1})", path)
-        k %= nsteps
-        if "name_nod_var" not in nc.variables:
-            return point_data, {"time_steps": nsteps, "time_step": k}
-        names = [str(x).strip() for x in netCDF4.chartostring(nc.variables["name_nod_var"][:])]
-        values = {}
-        for i, _ in enumerate(names):
-            var = nc.variables.get(f"vals_nod_var{i + 1}")
-            if var is not None:
-                values[i] = np.asarray(var[k])
-            elif "vals_nod_var" in nc.variables:  # the older layout: (time, variable, node)
-                values[i] = np.asarray(nc.variables["vals_nod_var"][k, i])
-    single, double, triple = categorize(names)  # as meshio groups <name>X, <name>Y, <name>Z
-    out = {name: values[i] for name, i in single if i in values}
-    for groups in (double, triple):
-        for name, *idx in groups:
-            if all(i in values for i in idx):
-                out[name] = np.column_stack([values[i] for i in idx])
-    return out, {"time_steps": nsteps, "time_step": k}
-
-
-# Exodus II numbers the nodes of these unlike VTK: VTK node i is Exodus node _EXODUS_TO_VTK[type][i] (as
-# vtkExodusIIReader reorders them; tests/test_readers_vtk.py checks it). Others of unknown order: corners only.
-_EXODUS_TO_VTK = {
-    25: [*range(12), 16, 17, 18, 19, 12, 13, 14, 15],  # HEX20: the vertical edges come before the top ones
-    29: [*range(12), 16, 17, 18, 19, 12, 13, 14, 15, 23, 24, 25, 26, 21, 22, 20],  # HEX27
-    26: [*range(9), 12, 13, 14, 9, 10, 11],  # WEDGE15
-}
-_EXODUS_ORDER_UNKNOWN = {32, 33}
 
 
 def _lagrange():
@@ -210,12 +165,14 @@ def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
 
 
 def _read(path: str, ext: str, time_step: int | None) -> MeshData:
-    vtk_format = ext in (".vtk", ".vtu", ".e", ".exo", ".ex2")
+    vtk_format = ext in (".vtk", ".vtu")
+    if ext in (".e", ".exo", ".ex2"):  # meshio raises on mixed blocks and keeps Exodus's node order
+        raise InputError("Exodus II files are read by vfray's own reader (readers.exodus) or VTK's, not meshio", path)
     why = known_misread(path, ext)
     if why:
         raise InputError(f"{why}; install vfray[vtk] (pip install 'vfray[vtk]') to read it with VTK", path)
-    if time_step is not None and ext not in (".e", ".exo", ".ex2"):
-        raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
+    if time_step is not None:
+        raise InputError("--time-step is for Exodus II files", path)
     why = _needs(path, ext)
     if why:
         raise InputError(why, path)
@@ -244,8 +201,6 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
             errors.append(f"{fmt}: {type(exc).__name__}: {msg}")
     if m is None:
         hint = _VTK_HINT if vtk_format else ""
-        if any("netCDF4" in e for e in errors):
-            hint = "; Exodus II needs netCDF4 (pip install netCDF4) or vfray[vtk]"
         raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)}){hint}", path)
     declared, got = _declared_cells(path, ext), sum(len(b.data) for b in m.cells)
     if declared is not None and got != declared and _pieces(path, ext) > 1:
@@ -254,11 +209,10 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if declared is not None and got != declared:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)
-    return convert(m, path, ext, time_step, notes, declared)
+    return convert(m, path, ext, notes, declared)
 
 
-def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None = None, notes=(),
-            declared: int | None = None) -> MeshData:
+def convert(m, path: str = "<meshio.Mesh>", ext: str = "", notes=(), declared: int | None = None) -> MeshData:
     """A meshio.Mesh (read() above, or one a user built) as a raw MeshData: its volume cells split into tets,
     its numeric point arrays kept. PATH names it in messages; EXT (the file's) selects the format quirks;
     DECLARED is the cell count the file's header gives, where it gives one (info['read'])."""
@@ -267,7 +221,6 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     if points.ndim != 2 or points.shape[1] != 3:
         raise MeshError(f"points have shape {points.shape}; a volume mesh needs 3-D points", path)
     cells, corners_only = Cells(), {}
-    exodus = ext in (".e", ".exo", ".ex2")
     ghosts = m.cell_data.get("vtkGhostType")  # duplicate cells of a parallel writer's neighbour piece
     nghost = 0
     kept_cells = {}  # block -> the rows kept (ghost cells left out): the cell data follows them
@@ -283,10 +236,6 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
                             f"to read them with VTK", path)
         vtype = _vtk_type(ctype)
         data = np.asarray(data)
-        if exodus and vtype in _EXODUS_TO_VTK:  # meshio keeps Exodus's node order: VTK's, as VTK's reader makes it
-            data = data[:, _EXODUS_TO_VTK[vtype]]
-        elif exodus and vtype in _EXODUS_ORDER_UNKNOWN:
-            vtype = None  # corners only
         if vtype is None:
             hm = _HIGHER_ORDER.match(ctype)
             if not hm or hm.group(1) not in _CORNERS:
@@ -306,10 +255,6 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     raw = {k: v for k, v in m.point_data.items() if not k.startswith(BOOKKEEPING)}
     if ext == ".vtk":  # legacy names are stored %-encoded (a space is %20); VTK decodes them, meshio does not
         raw = {urllib.parse.unquote(k): v for k, v in raw.items()}
-    steps = {}
-    if exodus:
-        raw, steps = _exodus_step(path, raw, time_step)
-        notes = [n for n in notes if "Skipping some time data" not in n]  # the step asked for is read here
     arrays = {k: np.asarray(v) for k, v in raw.items() if np.asarray(v).dtype.kind in "fiub"
               and np.asarray(v).shape[:1] == (len(points),)}
     points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=_lagrange())
@@ -328,7 +273,7 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
                                     cell_info, vectors=cell_vectors)
     point_data, skipped = scalars_from(arrays, len(points), vectors=vectors)
     skipped += [k for k in m.point_data if k not in arrays and not k.startswith(BOOKKEEPING)]
-    info = {"format": "meshio", **cinfo, **steps,
+    info = {"format": "meshio", **cinfo,
             "read": [{"part": f"block {b + 1}", "cells": {block.type: len(block.data)}}
                      for b, block in enumerate(m.cells)]}
     if declared is not None:  # read() compared it with the cells meshio read: they agree
