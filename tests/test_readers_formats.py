@@ -207,6 +207,20 @@ def test_exodus_time_step_and_short_connectivity(tmp_path, monkeypatch):
         load(path)
 
 
+@pytest.mark.parametrize("name", ["8-block.g", "exodus.g"])
+def test_exodus_cut_short_is_one_line(tmp_path, path_kind, name):
+    """netCDF-C reads a cut NetCDF classic file's missing records as fill values, with no error (pinned here):
+    both paths check the size the header gives first."""
+    data = (ROOT / "tests" / "data" / "corpus" / name).read_bytes()
+    cut = tmp_path / name
+    cut.write_bytes(data[: len(data) - 21])
+    with netCDF4.Dataset(cut) as nc:
+        assert nc.variables["time_whole"][:].size == len(nc.dimensions["time_step"])  # no word from netCDF-C
+    with pytest.raises(InputError, match=rf"cut short: its NetCDF header says {len(data):,} bytes, the file has "
+                                         rf"{len(data) - 21:,}"):
+        load(cut)
+
+
 # ---------------------------------------------------------------- Gmsh, meshio's bookkeeping arrays
 
 GMSH_PARTIAL = """$MeshFormat

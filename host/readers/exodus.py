@@ -13,6 +13,7 @@ import re
 import numpy as np
 
 from ..errors import InputError, MeshError
+from . import netcdf3
 from .base import MeshData, cell_arrays_to_tets, scalars_from
 from .volume import Cells, tetrahedralize
 
@@ -65,6 +66,7 @@ def _vectors(names: list) -> list:
 def read(path: str, time_step: int | None = None) -> MeshData:
     import netCDF4
 
+    netcdf3.check_complete(path)
     try:
         nc = netCDF4.Dataset(path)
     except OSError as exc:

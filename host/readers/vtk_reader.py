@@ -14,7 +14,7 @@ import re
 import numpy as np
 
 from ..errors import InputError, MeshError
-from . import exodus, guard, legacy
+from . import exodus, guard, legacy, netcdf3
 from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
 from .volume import Cells, tetrahedralize
 
@@ -74,6 +74,8 @@ def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
         guard.check_claims(path, ext)
     if ext in LEGACY:
         legacy.check_complete(path)
+    if ext in EXODUS:  # netCDF-C reads a cut file's missing time steps as fill values
+        netcdf3.check_complete(path)
     with library_errors("VTK", path):
         if not hasattr(os, "fork"):
             return _read(path, ext, time_step)
