@@ -221,6 +221,18 @@ def test_exodus_cut_short_is_one_line(tmp_path, path_kind, name):
         load(cut)
 
 
+def test_exodus_without_vtk_reads_in_a_child(tmp_path, monkeypatch):
+    """netCDF-C can crash the process on a corrupt classic file (seen on flipped header bytes): the reading runs
+    in a forked child, and a crash there is one line."""
+    import os
+    import signal
+
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    monkeypatch.setattr(exodus, "_read", lambda *a: os.kill(os.getpid(), signal.SIGSEGV))
+    with pytest.raises(InputError, match=r"netCDF-C \(reading Exodus II\) crashed on the file \(signal 11"):
+        load(write_exodus(tmp_path / "mixed.exo"))
+
+
 # ---------------------------------------------------------------- Gmsh, meshio's bookkeeping arrays
 
 GMSH_PARTIAL = """$MeshFormat

@@ -140,8 +140,9 @@ def _receive(rfd: int, pid: int, path: str):
             chunks.append(chunk)
 
 
-def isolated(fn, *args):
-    """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError."""
+def isolated(fn, *args, who: str = "VTK's reader"):
+    """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError
+    naming WHO crashed."""
     path = args[0]
     rfd, wfd = os.pipe()
     with tempfile.TemporaryFile() as log:
@@ -168,14 +169,14 @@ def isolated(fn, *args):
         data, timed_out = _receive(rfd, pid, path)
         _, status = os.waitpid(pid, 0)
         if timed_out:
-            raise InputError(f"VTK's reader did not finish in {timed_out:.0f} s and was stopped; the file is "
-                             f"probably corrupt (a header that sends VTK round in a loop)", path)
+            raise InputError(f"{who} did not finish in {timed_out:.0f} s and was stopped; the file is "
+                             f"probably corrupt (a header that sends it round in a loop)", path)
         if not data or not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
             log.seek(0)
             said = [ln.strip() for ln in log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
             how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit {os.WEXITSTATUS(status)}")
             last = "".join(c if c.isprintable() else "?" for c in said[-1])[:200] if said else "no message"
-            raise InputError(f"VTK's reader crashed on the file ({how}: {last}); it is corrupt or not what its "
+            raise InputError(f"{who} crashed on the file ({how}: {last}); it is corrupt or not what its "
                              f"name says", path)
     kind, value = pickle.loads(data)
     if kind == "err":
