@@ -335,6 +335,12 @@ def _foam_case(root):
     write("owner", "labelList", "6\n(\n0\n0\n0\n0\n0\n0\n)\n")
     write("neighbour", "labelList", "0\n(\n)\n")
     write("boundary", "polyBoundaryMesh", "1\n(\nwalls\n{\n    type wall;\n    nFaces 6;\n    startFace 0;\n}\n)\n")
+    for time, value in (("0", "uniform 3"), ("0.5", "nonuniform List<scalar> 1(7)")):  # p at two times
+        (root / time).mkdir()
+        (root / time / "p").write_text(
+            "FoamFile\n{\n    version 2.0;\n    format ascii;\n    class volScalarField;\n    object p;\n}\n"
+            f"dimensions [0 2 -2 0 0 0 0];\ninternalField {value};\n"
+            "boundaryField\n{\n    walls\n    {\n        type zeroGradient;\n    }\n}\n")
     return root
 
 
@@ -345,6 +351,8 @@ def test_openfoam_case(tmp_path, path_kind):
         if path_kind == "vtk":
             m = load(given)
             assert m.info["format"] == "openfoam (vtk)" and m.info["cells_in"] == {"hexahedron": 1}
+            assert m.info["time_step"] == 1 and set(m.cell_data["p"]) == {7.0} and set(m.point_data["p"]) == {7.0}
+            assert set(load(given, time_step=0).cell_data["p"]) == {3.0}
         else:
             with pytest.raises(InputError, match=r"OpenFOAM case is read with VTK's OpenFOAM reader: install "
                                                  r"vfray\[vtk\].*cavity"):

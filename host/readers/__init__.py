@@ -59,8 +59,10 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
         return plot3d.read(source, None if q is None else os.fspath(q))
     if mode is not None and ext not in slac.EXTENSIONS:
         raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(slac.EXTENSIONS)}), not '{ext}'", source)
-    if time_step is not None and ext not in exodus.EXTENSIONS:
-        raise InputError(f"time_step= is for Exodus II files ({'/'.join(exodus.EXTENSIONS)}), not '{ext}'", source)
+    stepped = exodus.EXTENSIONS + vtk_reader.FOAM + vtk_reader.CGNS
+    if time_step is not None and ext not in stepped:
+        raise InputError(f"time_step= is for Exodus II files, OpenFOAM cases and CGNS ({'/'.join(stepped)}), not "
+                         f"'{ext}'", source)
     if ext in vtk_reader.EXTENSIONS and vtk_reader.available():
         try:
             return vtk_reader.read(source, ext, time_step)
