@@ -41,7 +41,8 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
                    help="cell data averaged to the points (ParaView's Cell Data to Point Data) and rendered as point "
                         "data; by default cell data renders exactly, constant over each cell")
     g.add_argument("--time-step", type=int, metavar="K",
-                   help="Exodus II time step whose nodal variables to render (default: the last; -1 is the last)")
+                   help="time step of an Exodus II file, OpenFOAM case or CGNS file to render (default: the last; "
+                        "-1 is the last)")
     g.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
     g.add_argument("--nan-policy", choices=("error", "drop"), default="error",
                    help="NaN/inf in points or scalars: refuse (default) or drop the cells touching them")
@@ -188,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--q", metavar="Q.bin", help="PLOT3D solution file for a PLOT3D grid")
     i.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file (NetCDF) for a SLAC mesh")
     i.add_argument("--scalar", metavar="NAME", help="the array `vfray render` would render (NAME, NAME:K)")
-    i.add_argument("--time-step", type=int, metavar="K", help="Exodus II time step (default: the last)")
+    i.add_argument("--time-step", type=int, metavar="K", help="Exodus/OpenFOAM/CGNS time step (default: last)")
     i.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
     i.add_argument("--nan-policy", choices=("error", "drop"), default="error")
     i.add_argument("--precision", choices=precision.CHOICES, default="single",
@@ -201,7 +202,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--mode", metavar="MODE.mod", help="SLAC mode file (NetCDF) for a SLAC mesh")
     s.add_argument("--scalar", metavar="NAME", help="the array `vfray render` would render: with --nan-policy drop, "
                    "the cells dropped are the render's (default: none, the shape alone)")
-    s.add_argument("--time-step", type=int, metavar="K", help="Exodus II time step (default: the last)")
+    s.add_argument("--time-step", type=int, metavar="K", help="Exodus/OpenFOAM/CGNS time step (default: last)")
     s.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
     s.add_argument("--nan-policy", choices=("error", "drop"), default="error")
     s.add_argument("--precision", choices=precision.CHOICES, default="single",
