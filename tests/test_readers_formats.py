@@ -429,7 +429,8 @@ def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind)
 
 CORPUS = ROOT / "tests" / "data" / "corpus"
 CAP_BYTES = 1_000_000  # tests/data/corpus/README.md: the corpus stays under 1 MB in all
-SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2"}
+VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10")
+SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2", "annulus.msh"}
 
 
 def declared(path: pathlib.Path) -> dict:
@@ -444,6 +445,16 @@ def declared(path: pathlib.Path) -> dict:
                                                    r"Quadrilaterals|Edges)\s*\n\s*(\d+)", path.read_text())}
         volume = sum(counts.get(k, 0) for k in ("Tetrahedra", "Hexahedra", "Prisms", "Pyramids"))
         return {"volume": volume, "other": sum(counts.values()) - volume}
+    if path.suffix == ".msh":  # Gmsh 4.1 ASCII: $Elements, then per entity block 'dim tag type count'
+        lines = path.read_text().split("$Elements\n", 1)[1].splitlines()
+        nblocks, total = (int(x) for x in lines[0].split()[:2])
+        out, row = {"volume": 0, "other": 0}, 1
+        for _ in range(nblocks):
+            dim, _, _, count = (int(x) for x in lines[row].split())
+            out["volume" if dim == 3 else "other"] += count
+            row += 1 + count
+        assert sum(out.values()) == total
+        return out
     if path.suffix == ".bdf":
         text = path.read_text(errors="replace")
         volume = len(re.findall(r"(?m)^(CTETRA|CHEXA|CPENTA|CPYRA)", text))
@@ -476,7 +487,7 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
             load(path)
         return
     m = load(path)
-    volume = sum(v for k, v in m.info["cells_in"].items() if k in ("tetra", "hexahedron", "wedge", "pyramid"))
+    volume = sum(v for k, v in m.info["cells_in"].items() if k in VOLUME)
     assert volume == want["volume"], f"{name}: read {volume} volume cells, the file declares {want['volume']}"
     other = sum(d["cells"] for d in m.info.get("dropped", [])) + sum(m.info.get("ignored", {}).values())
     assert other == want["other"], f"{name}: {other} other cells accounted for, the file has {want['other']}"
