@@ -311,6 +311,16 @@ def test_without_h5py_one_line_naming_the_extra(tmp_path, monkeypatch):
         load(path)
 
 
+def test_xdmf_with_hdf5_data(tmp_path, path_kind):
+    path = tmp_path / "t.xdmf"  # heavy data in a .h5 beside it, read through h5py (vfray[hdf5])
+    pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    meshio.write(path, meshio.Mesh(pts, [("tetra", [[0, 1, 2, 3]])], point_data={"T": np.arange(4.0)}),
+                 data_format="HDF")
+    assert (tmp_path / "t.h5").exists()
+    m = load(path)
+    assert len(m.tets) == 1 and m.point_data["T"].tolist() == [0, 1, 2, 3]
+
+
 def test_cgns(tmp_path, path_kind):
     path = tmp_path / "t.cgns"  # meshio's CGNS, which VTK's reader refuses (no CGNS node labels): meshio reads it
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
