@@ -186,11 +186,11 @@ def test_exodus_every_name_mixed_blocks_one_vector_naming(tmp_path, path_kind, e
     assert m.info["cells_in"]["hexahedron"] == 1 and len(m.tets) in (5, 6)
     assert sorted(m.point_data) == ["disp_magnitude", "t"] and list(m.vectors) == ["disp"]
     np.testing.assert_allclose(m.vectors["disp"][6], [1, 1, 1])  # the last step, as x, y, z
+    assert m.cell_data["stress"].tolist() == [2.0] * len(m.tets)  # stored in the hexahedron's block only
     if path_kind == "meshio":  # ours drops them, saying so; VTK's reader keeps them and the split skips them
         said = " | ".join(notes(m))
         assert "dropped block 2 (1 cells): BAR2 (not a volume element)" in said
         assert "dropped block 3 (1 cells): SPHERE (not a volume element)" in said
-        assert m.cell_data["stress"].tolist() == [2.0] * len(m.tets)
     else:
         assert m.info["ignored"] == {"line": 1, "vertex": 1}
 

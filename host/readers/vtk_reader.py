@@ -16,7 +16,7 @@ import numpy as np
 from ..errors import InputError, MeshError
 from . import exodus, guard, legacy, netcdf3
 from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
-from .volume import Cells, tetrahedralize
+from .volume import SURFACE, Cells, tetrahedralize
 
 LEGACY = (".vtk",)
 XML = {".vtu": "vtkXMLUnstructuredGridReader", ".pvtu": "vtkXMLPUnstructuredGridReader",
@@ -328,16 +328,24 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> MeshData:
 
 
 def _cell_arrays(blocks) -> dict:
-    """The numeric cell arrays every block has, concatenated in block order (the file's cell order)."""
+    """The numeric cell arrays every block with volume cells has, concatenated in block order (the file's cell
+    order). A block of surface, line or point cells only (an Exodus shell, bar or sphere block, which the
+    element variable need not cover) gets NaN there: the split skips its cells, so no tet carries it."""
     from vtkmodules.util.numpy_support import vtk_to_numpy
 
     out = {}
     cd0 = blocks[0].GetCellData()
+    flat = [bool(np.isin(vtk_to_numpy(b.GetCellTypes()), list(SURFACE)).all()) for b in blocks]
     for i in range(cd0.GetNumberOfArrays()):
         name = cd0.GetArrayName(i)
         parts = [b.GetCellData().GetArray(name) for b in blocks]
-        if name and all(p is not None for p in parts):
-            out[name] = np.concatenate([vtk_to_numpy(p) for p in parts])
+        if not name or any(p is None and not f for p, f in zip(parts, flat)):
+            continue
+        if cd0.GetArray(i) is None:  # a string array
+            continue
+        width = vtk_to_numpy(cd0.GetArray(i)).shape[1:]
+        out[name] = np.concatenate([np.full((b.GetNumberOfCells(), *width), np.nan) if p is None else vtk_to_numpy(p)
+                                    for p, b in zip(parts, blocks)])
     return out
 
 
