@@ -493,7 +493,7 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
     path = CORPUS / name
     want = declared(path)
     if name in SURFACE_ONLY:
-        with pytest.raises(MeshError, match="surface-only|surface only"):
+        with pytest.raises(MeshError, match="a surface-only mesh"):
             load(path)
         return
     m = load(path)

@@ -169,7 +169,7 @@ def read(path: str) -> MeshData:
         offset += len(zone["points"])
     if not points:
         found = ", ".join(f"{v:,} {k}" for r in report for k, v in r["cells"].items())
-        raise MeshError(f"a 2-D SU2 mesh (NDIME= 2: {found}): surface only, no volume cells to render", path)
+        raise MeshError(f"a surface-only mesh (2-D SU2, NDIME= 2: {found}): no volume cells to render", path)
     pts, tets, _, cinfo = tetrahedralize(np.concatenate(points), {}, cells, path)
     tet_cell = cinfo.pop("tet_cell")
     info = {"format": "su2", **cinfo, "read": report, "zones": len(zones)}
