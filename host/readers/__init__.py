@@ -25,10 +25,11 @@ FORMATS = {
 
 
 def load(path, *, q=None, mode=None, time_step=None) -> MeshData:
-    """Read a mesh file (see _load). vfray's own decoders (PLOT3D, .vts, SLAC, HAVS, the legacy .vtk check)
-    raise InputError naming the field, byte offset or count that is wrong; the library readers (meshio, VTK)
-    turn a library's exception into one InputError line with its reason (base.library_errors). Any other
-    exception is a bug in vfray and is not caught here."""
+    """Read a mesh file, or an OpenFOAM case folder (see _load). vfray's own decoders (PLOT3D, .vts, SLAC, HAVS,
+    SU2, the legacy .vtk and NetCDF size checks) raise InputError naming the field, byte offset or count that is
+    wrong; the library readers (meshio, VTK, netCDF4 under readers.exodus) turn a library's exception into one
+    InputError line with its reason (base.library_errors). Any other exception is a bug in vfray and is not
+    caught here."""
     try:
         return _load(path, q=q, mode=mode, time_step=time_step)
     except MemoryError as exc:
@@ -39,8 +40,9 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
     step of an Exodus II file (default: the last).
 
-    VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II) go through VTK's own readers when the
-    `vtk` package is installed (vfray[vtk]), else through meshio (or vfray's .vts decoder).
+    VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II, CGNS, OpenFOAM) go through VTK's own
+    readers when the `vtk` package is installed (vfray[vtk]), else through meshio, vfray's .vts decoder or
+    readers.exodus; OpenFOAM cases and ADF CGNS need VTK.
     """
     source = os.fspath(path)
     if os.path.isdir(os.path.join(source, "constant", "polyMesh")):  # an OpenFOAM case folder

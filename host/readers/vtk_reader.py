@@ -1,4 +1,5 @@
-"""VTK's own readers (the `vtk` package, extra vfray[vtk]): legacy .vtk, XML .vtu/.pvtu/.vts/.pvts, Exodus II.
+"""VTK's own readers (the `vtk` package, extra vfray[vtk]): legacy .vtk, XML .vtu/.pvtu/.vts/.pvts, Exodus II,
+CGNS and OpenFOAM cases.
 
 VTK is the reference implementation of its formats, so when it is installed these files are read by it
 and converted with vtk.util.numpy_support; every message VTK prints is caught and becomes one line.
