@@ -228,7 +228,7 @@ def test_exodus_without_vtk_reads_in_a_child(tmp_path, monkeypatch):
     import signal
 
     monkeypatch.setattr(vtk_reader, "available", lambda: False)
-    monkeypatch.setattr(exodus, "_read", lambda *a: os.kill(os.getpid(), signal.SIGSEGV))
+    monkeypatch.setattr(exodus, "_fetch", lambda *a: os.kill(os.getpid(), signal.SIGSEGV))
     with pytest.raises(InputError, match=r"netCDF-C \(reading Exodus II\) crashed on the file \(signal 11"):
         load(write_exodus(tmp_path / "mixed.exo"))
 

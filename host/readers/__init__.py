@@ -7,7 +7,7 @@ import os
 from ..deprecated import module_getattr
 from ..errors import InputError
 from . import exodus, guard, havs, meshio_reader, plot3d, slac, su2, vtk_reader, vts
-from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension, library_errors
+from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
 __all__ = ["MeshData", "load", "notes", "choose_scalar", "CONSTANT", "split_structured", "split_hexahedra",
@@ -72,14 +72,13 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
             if ext not in vtk_reader.CGNS or not meshio_reader.is_hdf5(source):
                 raise
             # a CGNS file VTK's reader refuses (meshio writes one without CGNS's node labels): meshio's turn
-    if ext in exodus.EXTENSIONS:  # netCDF4 reads the file; what it raises on a corrupt one is one line
-        with library_errors("netCDF4", source):
-            if not hasattr(os, "fork"):
-                return exodus.read(source, time_step)
-            import netCDF4  # noqa: F401  (once here, not in every child)
+    if ext in exodus.EXTENSIONS:
+        if not hasattr(os, "fork"):
+            return exodus.read(source, time_step)
+        import netCDF4  # noqa: F401  (once here, not in every child)
 
-            # netCDF-C trusts a classic file's header and can crash the process on a corrupt one: a child reads it
-            return guard.isolated(exodus.read, source, time_step, who="netCDF-C (reading Exodus II)")
+        # netCDF-C trusts a classic file's header and can crash the process on a corrupt one: a child reads it
+        return guard.isolated(exodus.read, source, time_step, who="netCDF-C (reading Exodus II)")
     if ext in vts.EXTENSIONS:
         return vts.read(source)
     if ext in (".pvtu", ".pvts"):

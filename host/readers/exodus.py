@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from . import netcdf3
-from .base import MeshData, cell_arrays_to_tets, scalars_from
+from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from
 from .volume import Cells, tetrahedralize
 
 EXTENSIONS = (".e", ".exo", ".ex2", ".exii", ".g", ".gen")
@@ -64,45 +64,66 @@ def _vectors(names: list) -> list:
 
 
 def read(path: str, time_step: int | None = None) -> MeshData:
+    """The file's volume blocks split into tets, its variables at TIME_STEP (default: the last). What netCDF4
+    raises on a corrupt file is one InputError line (base.library_errors, around _fetch only)."""
+    netcdf3.check_complete(path)
+    with library_errors("netCDF4", path):
+        f = _fetch(path, time_step)
+    return _build(f, path)
+
+
+def _fetch(path: str, time_step: int | None) -> dict:
+    """What the mesh needs from the file as plain arrays: the one place netCDF4 is called."""
     import netCDF4
 
-    netcdf3.check_complete(path)
-    try:
-        nc = netCDF4.Dataset(path)
-    except OSError as exc:
-        raise InputError(f"not an Exodus II (NetCDF) file ({exc})", path) from exc
-    with nc:
-        return _read(nc, path, time_step)
+    with netCDF4.Dataset(path) as nc:
+        dims, var = nc.dimensions, nc.variables
+        ndim = len(dims["num_dim"]) if "num_dim" in dims else 3
+        if "coordx" in var:
+            axes = [np.asarray(var[f"coord{a}"][:], np.float64) for a in "xyz"[:ndim]]
+        elif "coord" in var:
+            axes = list(np.asarray(var["coord"][:], np.float64))
+        else:
+            raise InputError("no node coordinates (coordx or coord) in the file", path)
+        names, blocks = _names(nc, "eb_names"), []
+        for b in range(1, (len(dims["num_el_blk"]) if "num_el_blk" in dims else 0) + 1):
+            c = var.get(f"connect{b}")
+            ok = c is not None and c.ndim == 2 and c.shape[0] > 0
+            blocks.append((b, names[b - 1] if b - 1 < len(names) else "", str(getattr(c, "elem_type", "?")).upper(),
+                           np.asarray(c[:], np.int64) if ok else None))
+        k, steps = _step(nc, path, time_step)
+        nodal_names, elem_names, nodal, elemental = _names(nc, "name_nod_var"), _names(nc, "name_elem_var"), {}, {}
+        if k is not None:
+            for i in range(len(nodal_names)):
+                if f"vals_nod_var{i + 1}" in var:
+                    nodal[i] = np.asarray(var[f"vals_nod_var{i + 1}"][k], np.float64)
+                elif "vals_nod_var" in var:  # the older layout: (time, variable, node)
+                    nodal[i] = np.asarray(var["vals_nod_var"][k, i], np.float64)
+            for i in range(len(elem_names)):
+                for b, *_ in blocks:
+                    if f"vals_elem_var{i + 1}eb{b}" in var:
+                        elemental[i, b] = np.asarray(var[f"vals_elem_var{i + 1}eb{b}"][k], np.float64)
+    return {"ndim": ndim, "axes": axes, "blocks": blocks, "steps": steps, "nodal_names": nodal_names,
+            "nodal": nodal, "elem_names": elem_names, "elemental": elemental}
 
 
-def _read(nc, path: str, time_step: int | None) -> MeshData:
-    dims = nc.dimensions
-    ndim = len(dims["num_dim"]) if "num_dim" in dims else 3
-    if "coordx" in nc.variables:
-        axes = [np.asarray(nc.variables[f"coord{a}"][:], np.float64) for a in "xyz"[:ndim]]
-    elif "coord" in nc.variables:
-        axes = list(np.asarray(nc.variables["coord"][:], np.float64))
-    else:
-        raise InputError("no node coordinates (coordx or coord) in the file", path)
+def _build(f: dict, path: str) -> MeshData:
+    ndim, axes = f["ndim"], f["axes"]
     n = len(axes[0])
     points = np.zeros((n, 3))
     points[:, :ndim] = np.column_stack(axes)
-    nblk = len(dims["num_el_blk"]) if "num_el_blk" in dims else 0
-    names = _names(nc, "eb_names")
     cells, report, dropped, kept = Cells(), [], [], []
     first = 0
-    for b in range(1, nblk + 1):
-        var = nc.variables.get(f"connect{b}")
-        label = f"block {b}" + (f" ({names[b - 1]})" if b - 1 < len(names) and names[b - 1] else "")
-        if var is None or var.ndim != 2 or var.shape[0] == 0:
+    for b, name, etype, conn in f["blocks"]:
+        label = f"block {b}" + (f" ({name})" if name else "")
+        if conn is None:
             dropped.append({"part": label, "cells": 0, "reason": "empty block"})
             continue
-        etype = str(getattr(var, "elem_type", "?")).upper()
-        ncell, nodes = var.shape
+        ncell, nodes = conn.shape
         report.append({"part": label, "type": etype, "cells": {etype: ncell}, "declared": {"num_el_in_blk": ncell}})
         kind = next((k for k in _CORNERS if etype.startswith(k)), None)
         vtype = _VOLUME.get((kind, nodes))
-        conn = np.asarray(var[:], np.int64) - 1
+        conn = conn - 1
         if kind is None or ndim != 3:
             why = "2-D mesh" if ndim != 3 else "not a volume element"
             dropped.append({"part": label, "cells": ncell, "reason": f"{etype} ({why})"})
@@ -117,7 +138,6 @@ def _read(nc, path: str, time_step: int | None) -> MeshData:
         if conn.size and (conn.min() < 0 or conn.max() >= n):
             raise InputError(f"{label} names node {int(conn.max()) + 1} of {n}", path)
         cells.blocks.append((vtype, conn))
-        cells.block_ids.append(np.arange(first, first + ncell))
         kept.append((b, ncell))
         first += ncell
     if not kept:
@@ -126,13 +146,14 @@ def _read(nc, path: str, time_step: int | None) -> MeshData:
     # cell ids over the kept blocks only, so that cell data (kept blocks, in order) lines up with them
     start = np.cumsum([0] + [k for _, k in kept])
     cells.block_ids = [np.arange(start[i], start[i + 1]) for i in range(len(kept))]
-    k, steps = _step(nc, path, time_step)
-    point_arrays = _nodal(nc, k, n)
+    point_arrays = {name: (f["nodal"][idx[0]] if len(idx) == 1 else np.column_stack([f["nodal"][i] for i in idx]))
+                    for name, idx in _vectors(f["nodal_names"])
+                    if all(i in f["nodal"] for i in idx) and len(f["nodal"][idx[0]]) == n}
     points, tets, point_arrays, cinfo = tetrahedralize(points, point_arrays, cells, path)
     tet_cell = cinfo.pop("tet_cell")
-    vectors, cell_vectors, info = {}, {}, {"format": "exodus", **cinfo, **steps, "read": report}
+    vectors, cell_vectors, info = {}, {}, {"format": "exodus", **cinfo, **f["steps"], "read": report}
     point_data, skipped = scalars_from(point_arrays, len(points), vectors=vectors)
-    cell_data = cell_arrays_to_tets(_elemental(nc, k, kept, dropped), int(start[-1]), tet_cell, info,
+    cell_data = cell_arrays_to_tets(_elemental(f, kept, dropped), int(start[-1]), tet_cell, info,
                                     vectors=cell_vectors)
     if skipped:
         info["skipped_point_data"] = skipped
@@ -155,33 +176,16 @@ def _step(nc, path: str, time_step: int | None):
     return k % nsteps, {"time_steps": nsteps, "time_step": k % nsteps}
 
 
-def _nodal(nc, k, n: int) -> dict:
-    """The nodal variables at step K, vectors joined: name -> (n,) or (n, 2|3)."""
-    if k is None:
-        return {}
-    names, values = _names(nc, "name_nod_var"), {}
-    for i in range(len(names)):
-        var = nc.variables.get(f"vals_nod_var{i + 1}")
-        if var is not None:
-            values[i] = np.asarray(var[k], np.float64)
-        elif "vals_nod_var" in nc.variables:  # the older layout: (time, variable, node)
-            values[i] = np.asarray(nc.variables["vals_nod_var"][k, i], np.float64)
-    return {name: (values[idx[0]] if len(idx) == 1 else np.column_stack([values[i] for i in idx]))
-            for name, idx in _vectors(names) if all(i in values for i in idx) and len(values[idx[0]]) == n}
-
-
-def _elemental(nc, k, kept: list, dropped: list) -> dict:
-    """Element variables at step K over the kept blocks, in their order; a variable some kept block lacks
-    (the truth table says it is not stored there) is reported and left out."""
-    if k is None:
-        return {}
+def _elemental(f: dict, kept: list, dropped: list) -> dict:
+    """Element variables over the kept blocks, in their order; a variable some kept block lacks (the truth
+    table says it is not stored there) is reported and left out."""
     out = {}
-    for name, idx in _vectors(_names(nc, "name_elem_var")):
-        parts = [[nc.variables.get(f"vals_elem_var{i + 1}eb{b}") for i in idx] for b, _ in kept]
-        if any(v is None for p in parts for v in p):
-            dropped.append({"part": f"element variable {name}", "cells": 0, "reason": "not stored in every block"})
+    for name, idx in _vectors(f["elem_names"]):
+        if not all((i, b) in f["elemental"] for i in idx for b, _ in kept):
+            if any((i, b) in f["elemental"] for i in idx for b, _ in kept):
+                dropped.append({"part": f"element variable {name}", "cells": 0,
+                                "reason": "not stored in every volume block"})
             continue
-        cols = [np.column_stack([np.asarray(v[k], np.float64) for v in p]) for p in parts]
-        whole = np.concatenate(cols)
+        whole = np.concatenate([np.column_stack([f["elemental"][i, b] for i in idx]) for b, _ in kept])
         out[name] = whole[:, 0] if whole.shape[1] == 1 else whole
     return out
