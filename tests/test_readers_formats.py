@@ -385,6 +385,15 @@ def test_nastran_4_and_10_node_ctetra(tmp_path):
     m = load(path)
     assert m.info["cells_in"] == {"tetra10": 1, "tetra": 1}
     assert not any(k.startswith("nastran:") for k in m.cell_data)
+    others = "CELAS1  3       1       1       1       2       1\nCQUAD4  4       1       1       2       11      4\n"
+    path.write_text(f"BEGIN BULK\n{grid}{cards}{others}ENDDATA\n")  # a spring and a shell beside the tets
+    with pytest.raises(AssertionError, match="Illegal cell type vertex"):
+        _quiet(meshio.read, path, file_format="nastran")
+    m = load(path)
+    assert m.info["cells_in"] == {"tetra10": 1, "tetra": 1}
+    assert "dropped CELAS1 cards (1 cells): not a solid element" in notes(m)
+    assert "dropped CQUAD4 cards (1 cells): not a solid element" in notes(m)
+    assert not any(k.startswith("nastran:") for k in m.cell_data)
 
 
 def _two_piece_vtu(tmp_path):

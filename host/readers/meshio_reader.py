@@ -115,18 +115,42 @@ def _gmsh_partial_physical(fmt: str):
     return mock.patch.object(gmsh41, "Mesh", build)
 
 
+# The bulk data cards vfray renders: the nodes and the solid elements; meshio also parses every other element
+# card it names, and fails on some of them (a CELAS1 is "Illegal cell type vertex", a CQUAD8 an IndexError).
+_NASTRAN_KEEP = ("GRID", "GRID*", "CTETRA", "CTETRA*", "CPENTA", "CPENTA*", "CHEXA", "CHEXA*", "CPYRA", "CPYRA*",
+                 "ENDDATA")
+
+
 def _nastran(path: str):
-    """meshio 5.3 continues a fixed-format Nastran card onto a line that starts with 8 blanks only when the
-    card's own line is 80 columns long; writers trim trailing blanks, so a 10-node CTETRA keeps the 6 nodes of
-    its first line and the mesh fails as 'tetra10 cells with 6 nodes' (tests/test_readers_formats.py pins it).
-    Every non-empty line is padded to 80 columns before meshio's own parser reads it."""
-    from meshio.nastran._nastran import read_buffer
+    """meshio 5.3's Nastran reader, given only the nodes and solid elements of the bulk data.
+
+    meshio continues a fixed-format card onto a line that starts with 8 blanks only when the card's own line
+    is 80 columns long; writers trim trailing blanks, so a 10-node CTETRA keeps the 6 nodes of its first line
+    and fails as 'tetra10 cells with 6 nodes' (tests/test_readers_formats.py pins it): every non-empty line
+    is padded to 80 columns. The other cards (with their continuation lines) are left out before meshio
+    parses them (element cards among them counted in the mesh's info['dropped'])."""
+    from meshio.nastran._nastran import nastran_to_meshio_type, read_buffer
 
     with open(path, "rb") as f:
         text = f.read().decode("latin-1").replace("\r\n", "\n")
     lines = np.array(text.split("\n"))
-    padded = np.where(np.char.str_len(lines) > 0, np.char.ljust(lines, 80), lines)
-    return read_buffer(io.StringIO("\n".join(padded.tolist())))
+    head = np.char.upper(np.char.strip(np.char.partition(np.char.partition(lines, ",")[:, 0], " ")[:, 0]))
+    comment = np.char.startswith(lines, "$") | (np.char.str_len(np.char.strip(lines)) == 0)
+    begin = np.char.startswith(np.char.upper(np.char.lstrip(lines)), "BEGIN BULK")
+    bulk = np.cumsum(begin) > 0  # the executive and case control before BEGIN BULK go to meshio as they are
+    continued = (np.char.startswith(lines, "+") | np.char.startswith(lines, "*") | np.char.startswith(lines, " ")
+                 | np.char.startswith(lines, ","))
+    card = bulk & ~comment & ~continued & ~begin
+    owner = np.maximum.accumulate(np.where(card, np.arange(len(lines)), -1))  # the card each line belongs to
+    keep_card = np.isin(head, _NASTRAN_KEEP)
+    keep = ~bulk | comment | begin | ((owner >= 0) & keep_card[np.maximum(owner, 0)])
+    elements = np.isin(np.char.rstrip(head, "*"), list(nastran_to_meshio_type))  # what meshio would make cells of
+    names, counts = np.unique(head[card & ~keep_card & elements], return_counts=True)
+    kept = lines[keep]
+    padded = np.where(np.char.str_len(kept) > 0, np.char.ljust(kept, 80), kept)
+    mesh = read_buffer(io.StringIO("\n".join(padded.tolist())))
+    return mesh, [{"part": f"{n} cards", "cells": int(c), "reason": "not a solid element"}
+                  for n, c in zip(names.tolist(), counts)]
 
 
 def is_hdf5(path: str) -> bool:
@@ -181,7 +205,7 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     # ReadError to IndexError, and a write-only file type (.svg) has no reader: KeyError. The table
     # itself is fetched outside the loop, so if it moves that fails loudly, not as "cannot read".
     readers = _reader_table()
-    m, errors, notes = None, [], []
+    m, errors, notes, dropped = None, [], [], []
     for fmt in formats:
         # meshio prints its own warnings (and logs them); keep them for our one-line messages
         out, err = io.StringIO(), io.StringIO()
@@ -191,7 +215,10 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
                 warnings.simplefilter("ignore")
                 logging.disable(logging.WARNING)
                 try:
-                    m = (_nastran if fmt == "nastran" else readers[fmt])(path)
+                    if fmt == "nastran":
+                        m, dropped = _nastran(path)
+                    else:
+                        m = readers[fmt](path)
                 finally:
                     logging.disable(logging.NOTSET)
             notes += [ln.strip() for ln in (out.getvalue() + err.getvalue()).splitlines() if ln.strip()]
@@ -209,7 +236,10 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if declared is not None and got != declared:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)
-    return convert(m, path, ext, notes, declared)
+    mesh = convert(m, path, ext, notes, declared)
+    if dropped:
+        mesh.info["dropped"] = mesh.info.get("dropped", []) + dropped
+    return mesh
 
 
 def convert(m, path: str = "<meshio.Mesh>", ext: str = "", notes=(), declared: int | None = None) -> MeshData:
