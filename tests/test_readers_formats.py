@@ -474,10 +474,12 @@ def declared(path: pathlib.Path) -> dict:
             row += 1 + count
         assert sum(out.values()) == total
         return out
-    if path.suffix == ".bdf":
-        text = path.read_text(errors="replace")
-        volume = len(re.findall(r"(?m)^(CTETRA|CHEXA|CPENTA|CPYRA)", text))
-        return {"volume": volume, "other": len(re.findall(r"(?m)^C(QUAD|TRIA|BAR|ROD|BEAM)", text))}
+    if path.suffix == ".bdf":  # one card per element; the element cards are those meshio's table names
+        from meshio.nastran._nastran import nastran_to_meshio_type
+
+        cards = re.findall(r"(?m)^([A-Z][A-Z0-9]*)", path.read_text(errors="replace"))
+        volume = sum(c in ("CTETRA", "CHEXA", "CPENTA", "CPYRA", "CPYRAM") for c in cards)
+        return {"volume": volume, "other": sum(c in nastran_to_meshio_type for c in cards) - volume}
     with netCDF4.Dataset(path) as nc:
         out = {"volume": 0, "other": 0}
         for b in range(1, len(nc.dimensions["num_el_blk"]) + 1):

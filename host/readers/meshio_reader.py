@@ -118,7 +118,7 @@ def _gmsh_partial_physical(fmt: str):
 # The bulk data cards vfray renders: the nodes and the solid elements; meshio also parses every other element
 # card it names, and fails on some of them (a CELAS1 is "Illegal cell type vertex", a CQUAD8 an IndexError).
 _NASTRAN_KEEP = ("GRID", "GRID*", "CTETRA", "CTETRA*", "CPENTA", "CPENTA*", "CHEXA", "CHEXA*", "CPYRA", "CPYRA*",
-                 "ENDDATA")
+                 "CPYRAM", "ENDDATA")
 
 
 def _nastran(path: str):
@@ -237,7 +237,8 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)
     mesh = convert(m, path, ext, notes, declared)
-    if dropped:
+    if dropped:  # parts of the file meshio never saw: listed as read (the file holds them), then as dropped
+        mesh.info["read"] += [{"part": d["part"], "cells": {d["part"].split()[0]: d["cells"]}} for d in dropped]
         mesh.info["dropped"] = mesh.info.get("dropped", []) + dropped
     return mesh
 
