@@ -17,7 +17,7 @@ import pytest
 
 from vfray import info as vinfo
 from vfray.errors import InputError, MeshError
-from vfray.readers import exodus, load, meshio_reader, notes, su2, vtk_reader
+from vfray.readers import exodus, load, meshio_reader, notes, vtk_reader
 
 ROOT = pathlib.Path(__file__).parent.parent
 READERS = ROOT / "tests" / "data" / "readers"
@@ -447,18 +447,20 @@ def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind)
 # ---------------------------------------------------------------- the corpus of real files
 
 CORPUS = ROOT / "tests" / "data" / "corpus"
-CAP_BYTES = 1_000_000  # tests/data/corpus/README.md: the corpus stays under 1 MB in all
+CAP_BYTES = 2_000_000  # tests/data/corpus/README.md: the corpus stays under 2 MB in all
+ADF_CGNS = {"mesh_bend_coarse.cgns"}  # no header vfray reads without the CGNS library: checked whole by its walls
 VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10")
 SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2", "annulus.msh"}
 
 
 def declared(path: pathlib.Path) -> dict:
     """The file's own count of its cells, read from its header: {'volume': n, 'other': n}."""
-    if path.suffix == ".su2":
-        zones = su2.parse(str(path))
-        nelem = sum(z["declared"]["NELEM"] for z in zones)
-        return {"volume": nelem if all(z["ndime"] == 3 for z in zones) else 0, "other": 0 if zones[0]["ndime"] == 3
-                else nelem}
+    if path.suffix == ".su2":  # NELEM= of every zone; markers are boundary faces, counted apart
+        text = path.read_text(errors="replace")
+        nelem = sum(int(n) for n in re.findall(r"(?m)^\s*NELEM\s*=\s*(\d+)", text))
+        three = set(re.findall(r"(?m)^\s*NDIME\s*=\s*(\d)", text)) == {"3"}
+        markers = sum(int(n) for n in re.findall(r"(?m)^\s*MARKER_ELEMS\s*=\s*(\d+)", text))
+        return {"volume": nelem if three else 0, "other": markers if three else nelem}
     if path.suffix == ".mesh":  # Medit: a section keyword, then its count on the next line
         counts = {k: int(n) for k, n in re.findall(r"(?m)^\s*(Tetrahedra|Hexahedra|Prisms|Pyramids|Triangles|"
                                                    r"Quadrilaterals|Edges)\s*\n\s*(\d+)", path.read_text())}
@@ -502,6 +504,15 @@ def test_corpus_is_small_and_recorded():
 @pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
 def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
     path = CORPUS / name
+    if name in ADF_CGNS:
+        if path_kind == "meshio":
+            with pytest.raises(InputError, match=r"CGNS file in the ADF layout.*install vfray\[vtk\]"):
+                load(path)
+            return
+        d = vinfo.describe(path, scalar="constant")  # a short read would leave the boundary open or the volume short
+        assert d["boundary"]["closed"] and d["boundary"]["rel_diff"] < 1e-4, d["boundary"]
+        assert d["cells_in"] == {"tetra": 154, "hexahedron": 770, "wedge": 31, "pyramid": 333}
+        return
     want = declared(path)
     if name in SURFACE_ONLY:
         with pytest.raises(MeshError, match="a surface-only mesh"):
@@ -514,6 +525,14 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
     assert other == want["other"], f"{name}: {other} other cells accounted for, the file has {want['other']}"
     parts = sum(sum(p["cells"].values()) for p in m.info["read"])  # what `vfray info` lists, block by block
     assert parts == want["volume"] + want["other"], f"{name}: the parts listed hold {parts} cells"
+
+
+def test_corpus_two_zone_su2_every_zone_on_its_points():
+    path = CORPUS / "single_stage_mesh.su2"
+    pinned = _quiet(meshio.read, path)
+    assert len(pinned.points) == 1984 and sum(len(b.data) for b in pinned.cells if b.type == "tetra") == 16538
+    m = load(path)
+    assert len(m.points) == 1983 + 1984 and m.info["zones"] == 2 and len(m.tets) == 16538
 
 
 def test_corpus_vectors_same_on_both_paths(monkeypatch):
