@@ -527,6 +527,22 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
     assert parts == want["volume"] + want["other"], f"{name}: the parts listed hold {parts} cells"
 
 
+@pytest.mark.parametrize("fraction", [0.6, 0.99])
+@pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
+def test_corpus_cut_short_is_whole_or_one_line(tmp_path, name, fraction, path_kind):
+    """No silent short read: a corpus file cut short reads every volume cell it declares, or is one error line."""
+    data = (CORPUS / name).read_bytes()
+    cut = tmp_path / name
+    cut.write_bytes(data[: int(len(data) * fraction)])
+    try:
+        m = load(cut)
+    except InputError as exc:
+        assert "\n" not in str(exc) and name in str(exc)
+        return
+    want = 1288 if name in ADF_CGNS else declared(CORPUS / name)["volume"]
+    assert sum(v for k, v in m.info["cells_in"].items() if k in VOLUME) == want
+
+
 def test_corpus_two_zone_su2_every_zone_on_its_points():
     path = CORPUS / "single_stage_mesh.su2"
     pinned = _quiet(meshio.read, path)
