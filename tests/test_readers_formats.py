@@ -396,6 +396,23 @@ def test_nastran_4_and_10_node_ctetra(tmp_path):
     assert not any(k.startswith("nastran:") for k in m.cell_data)
 
 
+def test_nastran_15_node_cpenta(tmp_path):
+    """meshio 5.3 builds the 15-node CPENTA as 'wedge15' and then fails on its own table of cell dimensions."""
+    corners = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1)]
+    edges = [(0, 1), (1, 2), (2, 0), (0, 3), (1, 4), (2, 5), (3, 4), (4, 5), (5, 3)]  # Nastran's G7..G15
+    pts = corners + [tuple((np.add(corners[a], corners[b]) / 2).tolist()) for a, b in edges]
+    grid = "".join(f"GRID,{i + 1},,{x},{y},{z}\n" for i, (x, y, z) in enumerate(pts))
+    path = tmp_path / "penta15.bdf"
+    path.write_text(f"BEGIN BULK\n{grid}CPENTA,1,1,1,2,3,4,5,6,+\n+,7,8,9,10,11,12,13,14,+\n+,15\nENDDATA\n")
+    with pytest.raises(KeyError, match="wedge15"):
+        _quiet(meshio.read, path, file_format="nastran")
+    m = load(path)
+    assert m.info["cells_in"] == {"wedge15": 1} and m.info["linearised"] == {"wedge15": 1}
+    a, b, c, d = (m.points[m.tets[:, i]] for i in range(4))
+    volumes = np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a) / 6
+    assert abs(np.abs(volumes).sum() - 0.5) < 1e-12  # the sub-tets fill the wedge: its mid-edge nodes in place
+
+
 def _two_piece_vtu(tmp_path):
     text = (READERS / "linear_ascii.vtu").read_text()
     start, end = text.index("<Piece"), text.index("</Piece>") + len("</Piece>")

@@ -128,7 +128,11 @@ def _nastran(path: str):
     is 80 columns long; writers trim trailing blanks, so a 10-node CTETRA keeps the 6 nodes of its first line
     and fails as 'tetra10 cells with 6 nodes' (tests/test_readers_formats.py pins it): every non-empty line
     is padded to 80 columns. The other cards (with their continuation lines) are left out before meshio
-    parses them (element cards among them counted in the mesh's info['dropped'])."""
+    parses them (element cards among them counted in the mesh's info['dropped']). tests/test_readers_formats.py
+    pins each of meshio's failures worked around here."""
+    from unittest import mock
+
+    import meshio._mesh as meshio_mesh
     from meshio.nastran._nastran import nastran_to_meshio_type, read_buffer
 
     with open(path, "rb") as f:
@@ -148,7 +152,9 @@ def _nastran(path: str):
     names, counts = np.unique(head[card & ~keep_card & elements], return_counts=True)
     kept = lines[keep]
     padded = np.where(np.char.str_len(kept) > 0, np.char.ljust(kept, 80), kept)
-    mesh = read_buffer(io.StringIO("\n".join(padded.tolist())))
+    # meshio's table of cell dimensions lacks the 15-node CPENTA and 13-node CPYRA it makes (KeyError 'wedge15')
+    with mock.patch.dict(meshio_mesh.topological_dimension, {"wedge15": 3, "pyramid13": 3}):
+        mesh = read_buffer(io.StringIO("\n".join(padded.tolist())))
     return mesh, [{"part": f"{n} cards", "cells": int(c), "reason": "not a solid element"}
                   for n, c in zip(names.tolist(), counts)]
 
