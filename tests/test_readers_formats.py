@@ -432,6 +432,30 @@ def test_multi_piece_vtu_all_pieces_or_one_line(tmp_path, path_kind):
             load(path)
 
 
+@pytest.mark.parametrize("binary", [False, True])
+def test_legacy_51_hexahedron20(tmp_path, path_kind, binary):
+    """Legacy 5.1 files of 20-node hexahedra: VTK reads both encodings; meshio 5.3 reads the ASCII one whole and
+    misreads 5.x binary cell arrays, which is one line naming vfray[vtk]."""
+    from vtkmodules.vtkIOLegacy import vtkUnstructuredGridWriter
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
+
+    r = vtkXMLUnstructuredGridReader()
+    r.SetFileName(str(READERS / "hexahedron20.vtu"))
+    r.Update()
+    path = tmp_path / "hex20.vtk"
+    w = vtkUnstructuredGridWriter()
+    w.SetInputData(r.GetOutput())
+    w.SetFileName(str(path))
+    w.SetFileVersion(51)
+    (w.SetFileTypeToBinary if binary else w.SetFileTypeToASCII)()
+    w.Write()
+    if binary and path_kind == "meshio":
+        with pytest.raises(InputError, match=r"legacy VTK 5\.x binary.*install vfray\[vtk\]"):
+            load(path)
+    else:
+        assert load(path).info["cells_in"] == {"hexahedron20": 2}
+
+
 def test_misnamed_linear_cells_name_vtk():
     """meshio naming a 20-node cell 'hexahedron' (seen on a legacy 5.1 file): one line naming vfray[vtk]."""
     pts = np.random.default_rng(0).random((20, 3))
