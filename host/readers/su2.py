@@ -19,6 +19,8 @@ from .volume import Cells, name_of, tetrahedralize
 EXTENSIONS = (".su2",)
 # SU2 element type (= VTK's) -> nodes: line, triangle, quad, tetra, hexahedron, wedge, pyramid
 _NODES = {3: 2, 5: 3, 9: 4, 10: 4, 12: 8, 13: 6, 14: 5}
+_NODE_COUNT = np.zeros(max(_NODES) + 1, np.int64)
+_NODE_COUNT[list(_NODES)] = list(_NODES.values())
 _KEY = re.compile(r"^\s*([A-Z_]+)\s*=\s*(.*?)\s*$")
 
 
@@ -132,7 +134,7 @@ def _elements(lines, n: int, key: str, path: str) -> dict:
     if not known.all():
         bad = int(np.flatnonzero(~known)[0])
         raise InputError(f"{key} element {bad}: unknown SU2 element type {int(types[bad])}", path)
-    nodes = np.vectorize(_NODES.get, otypes=[np.int64])(types) if len(types) else types
+    nodes = _NODE_COUNT[types]
     wrong = (ntok != nodes + 1) & (ntok != nodes + 2)
     if wrong.any():
         bad = int(np.flatnonzero(wrong)[0])
