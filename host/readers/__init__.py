@@ -38,7 +38,7 @@ def load(path, *, q=None, mode=None, time_step=None) -> MeshData:
 
 def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
-    step of an Exodus II file (default: the last).
+    step of an Exodus II file, OpenFOAM case or CGNS file (default: the last).
 
     VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II, CGNS, OpenFOAM) go through VTK's own
     readers when the `vtk` package is installed (vfray[vtk]), else through meshio, vfray's .vts decoder or
