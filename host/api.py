@@ -132,8 +132,8 @@ class Mesh:
 def load(source, scalar: str | None = None, *, q=None, mode=None, time_step: int | None = None,
          weld: float | None = None, nan_policy: str = "error", cell_to_point: bool = False) -> Mesh:
     """A Mesh from a file (any format `vfray render` reads; Q a PLOT3D solution, MODE a SLAC mode file,
-    TIME_STEP an Exodus II step) or from a meshio.Mesh; SCALAR names the point or cell array to render
-    (CELL_TO_POINT: a cell array averaged to the points)."""
+    TIME_STEP an Exodus II, OpenFOAM or CGNS step) or from a meshio.Mesh; SCALAR names the point or cell array to
+    render (CELL_TO_POINT: a cell array averaged to the points)."""
     if hasattr(source, "cells") and hasattr(source, "points") and not isinstance(source, (str, os.PathLike)):
         from .readers.meshio_reader import convert
 
