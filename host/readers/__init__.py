@@ -6,7 +6,7 @@ import os
 
 from ..deprecated import module_getattr
 from ..errors import InputError
-from . import havs, meshio_reader, plot3d, slac, vtk_reader, vts
+from . import exodus, guard, havs, meshio_reader, plot3d, slac, su2, vtk_reader, vts
 from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
@@ -19,14 +19,17 @@ FORMATS = {
     "vts": vts.EXTENSIONS,
     "slac-netcdf": slac.EXTENSIONS,
     "havs-off": havs.EXTENSIONS,
+    "su2": su2.EXTENSIONS,
+    "exodus-ii": exodus.EXTENSIONS,
 }
 
 
 def load(path, *, q=None, mode=None, time_step=None) -> MeshData:
-    """Read a mesh file (see _load). vfray's own decoders (PLOT3D, .vts, SLAC, HAVS, the legacy .vtk check)
-    raise InputError naming the field, byte offset or count that is wrong; the library readers (meshio, VTK)
-    turn a library's exception into one InputError line with its reason (base.library_errors). Any other
-    exception is a bug in vfray and is not caught here."""
+    """Read a mesh file, or an OpenFOAM case folder (see _load). vfray's own decoders (PLOT3D, .vts, SLAC, HAVS,
+    SU2, the legacy .vtk and NetCDF size checks) raise InputError naming the field, byte offset or count that is
+    wrong; the library readers (meshio, VTK, netCDF4 under readers.exodus) turn a library's exception into one
+    InputError line with its reason (base.library_errors). Any other exception is a bug in vfray and is not
+    caught here."""
     try:
         return _load(path, q=q, mode=mode, time_step=time_step)
     except MemoryError as exc:
@@ -35,13 +38,20 @@ def load(path, *, q=None, mode=None, time_step=None) -> MeshData:
 
 def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     """Read a mesh file; `q` is a PLOT3D solution file, `mode` a SLAC Omega3P mode file, `time_step` the
-    step of an Exodus II file (default: the last).
+    step of an Exodus II file, OpenFOAM case or CGNS file (default: the last).
 
-    VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II) go through VTK's own readers when the
-    `vtk` package is installed (vfray[vtk]), else through meshio (or vfray's .vts decoder).
+    VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II, CGNS, OpenFOAM) go through VTK's own
+    readers when the `vtk` package is installed (vfray[vtk]), else through meshio, vfray's .vts decoder or
+    readers.exodus; OpenFOAM cases and ADF CGNS need VTK.
     """
     source = os.fspath(path)
-    check_readable(source)
+    if os.path.isdir(os.path.join(source, "constant", "polyMesh")):  # an OpenFOAM case folder
+        source = _foam_marker(source)
+    if extension(source) in vtk_reader.FOAM and not vtk_reader.available():
+        raise InputError("an OpenFOAM case is read with VTK's OpenFOAM reader: install vfray[vtk] "
+                         "(pip install 'vfray[vtk]')", os.fspath(path))
+    if not (extension(source) in vtk_reader.FOAM and os.path.isdir(os.path.dirname(source) or ".")):
+        check_readable(source)
     ext = extension(source)
     if q is not None and ext not in plot3d.EXTENSIONS and _known_other_format(ext):
         raise InputError(f"q= is for PLOT3D grids ({'/'.join(plot3d.EXTENSIONS)}), not '{ext}'", source)
@@ -51,16 +61,32 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
         return plot3d.read(source, None if q is None else os.fspath(q))
     if mode is not None and ext not in slac.EXTENSIONS:
         raise InputError(f"mode= is for SLAC NetCDF meshes ({'/'.join(slac.EXTENSIONS)}), not '{ext}'", source)
-    if time_step is not None and ext not in vtk_reader.EXODUS:
-        raise InputError(f"time_step= is for Exodus II files ({'/'.join(vtk_reader.EXODUS)}), not '{ext}'", source)
+    stepped = exodus.EXTENSIONS + vtk_reader.FOAM + vtk_reader.CGNS
+    if time_step is not None and ext not in stepped:
+        raise InputError(f"time_step= is for Exodus II files, OpenFOAM cases and CGNS ({'/'.join(stepped)}), not "
+                         f"'{ext}'", source)
     if ext in vtk_reader.EXTENSIONS and vtk_reader.available():
-        return vtk_reader.read(source, ext, time_step)
+        try:
+            return vtk_reader.read(source, ext, time_step)
+        except vtk_reader.Refused:
+            if ext not in vtk_reader.CGNS or not meshio_reader.is_hdf5(source):
+                raise
+            # a CGNS file VTK's reader refuses (meshio writes one without CGNS's node labels): meshio's turn
+    if ext in exodus.EXTENSIONS:
+        if not hasattr(os, "fork"):
+            return exodus.read(source, time_step)
+        import netCDF4  # noqa: F401  (once here, not in every child)
+
+        # netCDF-C trusts a classic file's header and can crash the process on a corrupt one: a child reads it
+        return guard.isolated(exodus.read, source, time_step, who="netCDF-C (reading Exodus II)")
     if ext in vts.EXTENSIONS:
         return vts.read(source)
     if ext in (".pvtu", ".pvts"):
         raise InputError(f"parallel VTK files ({ext}) are read with VTK: install vfray[vtk]", source)
     if ext in slac.EXTENSIONS:
         return slac.read(source, None if mode is None else os.fspath(mode))
+    if ext in su2.EXTENSIONS:
+        return su2.read(source)
     if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
         return havs.read(source)
     if ext not in meshio_reader.extensions():
@@ -85,6 +111,8 @@ def notes(mesh: MeshData) -> list[str]:
         total = sum(info["ignored"].values())
         kinds = ", ".join(f"{k}: {v:,}" for k, v in info["ignored"].items())
         out.append(f"skipped {total:,} cells of lower dimension beside the volume cells ({kinds})")
+    for d in info.get("dropped", []):
+        out.append(f"dropped {d['part']}" + (f" ({d['cells']:,} cells)" if d["cells"] else "") + f": {d['reason']}")
     if info.get("ghost_cells_dropped"):
         out.append(f"left out {info['ghost_cells_dropped']:,} ghost cells (copies of a neighbour piece's cells)")
     if info.get("piece_points_welded"):
@@ -94,8 +122,16 @@ def notes(mesh: MeshData) -> list[str]:
     return out
 
 
+def _foam_marker(case: str) -> str:
+    """The file VTK's OpenFOAM reader is given for a case folder: its own .foam marker if it has one, else
+    'case.foam' (the reader reads the folder the name is in; the file itself need not exist)."""
+    marks = sorted(f for f in os.listdir(case) if f.lower().endswith(".foam"))
+    return os.path.join(case, marks[0] if marks else "case.foam")
+
+
 def _known_other_format(ext: str) -> bool:
-    return ext in vts.EXTENSIONS + slac.EXTENSIONS + vtk_reader.EXTENSIONS or ext in meshio_reader.extensions()
+    ours = vts.EXTENSIONS + slac.EXTENSIONS + su2.EXTENSIONS + exodus.EXTENSIONS + vtk_reader.EXTENSIONS
+    return ext in ours or ext in meshio_reader.extensions()
 
 
 def _supported() -> str:

@@ -20,7 +20,7 @@ from ..errors import InputError
 
 __all__ = ["Messages", "check_claims", "isolated"]
 
-_EXODUS = (".e", ".exo", ".ex2", ".exii")
+_EXODUS = (".e", ".exo", ".ex2", ".exii", ".g", ".gen")
 
 
 _ADDRESS = re.compile(r"^\S+ \(0x[0-9a-fA-F]+\): ")  # "vtkXMLDataParser (0x5591...): " before each message
@@ -124,7 +124,7 @@ def check_claims(path: str, ext: str) -> None:
 def _receive(rfd: int, pid: int, path: str):
     """The child's pickled answer, read until it closes the pipe; (data, 0) or (b"", seconds) if it takes longer
     than a reading of this file can (20 s, plus 10 s per MB), the child then killed."""
-    limit = 20.0 + 10.0 * os.path.getsize(path) / 1e6
+    limit = 20.0 + 10.0 * (os.path.getsize(path) if os.path.isfile(path) else 0) / 1e6  # a case.foam may be absent
     deadline = time.monotonic() + limit
     chunks = []
     with os.fdopen(rfd, "rb", buffering=0) as r:
@@ -140,8 +140,9 @@ def _receive(rfd: int, pid: int, path: str):
             chunks.append(chunk)
 
 
-def isolated(fn, *args):
-    """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError."""
+def isolated(fn, *args, who: str = "VTK's reader"):
+    """fn(*args) in a forked child: its result or exception comes back pickled; a crash becomes InputError
+    naming WHO crashed."""
     path = args[0]
     rfd, wfd = os.pipe()
     with tempfile.TemporaryFile() as log:
@@ -168,14 +169,14 @@ def isolated(fn, *args):
         data, timed_out = _receive(rfd, pid, path)
         _, status = os.waitpid(pid, 0)
         if timed_out:
-            raise InputError(f"VTK's reader did not finish in {timed_out:.0f} s and was stopped; the file is "
-                             f"probably corrupt (a header that sends VTK round in a loop)", path)
+            raise InputError(f"{who} did not finish in {timed_out:.0f} s and was stopped; the file is "
+                             f"probably corrupt (a header that sends it round in a loop)", path)
         if not data or not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
             log.seek(0)
             said = [ln.strip() for ln in log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
             how = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status) else f"exit {os.WEXITSTATUS(status)}")
             last = "".join(c if c.isprintable() else "?" for c in said[-1])[:200] if said else "no message"
-            raise InputError(f"VTK's reader crashed on the file ({how}: {last}); it is corrupt or not what its "
+            raise InputError(f"{who} crashed on the file ({how}: {last}); it is corrupt or not what its "
                              f"name says", path)
     kind, value = pickle.loads(data)
     if kind == "err":

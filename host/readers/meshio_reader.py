@@ -1,9 +1,10 @@
-"""Every other format through meshio (.msh, .xdmf, ...; .vtu/.vtk/Exodus when VTK is not installed): cells split
+"""Every other format through meshio (.msh, .xdmf, ...; .vtu/.vtk when VTK is not installed): cells split
 into tets by readers.volume, surfaces skipped; files meshio is known to misread are refused."""
 
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import io
 import logging
 import mmap
@@ -20,6 +21,7 @@ from .volume import Cells, tetrahedralize
 # Other formats' higher-order cells that meshio names but VTK does not (Gmsh's tetra20, ...): corners only.
 _HIGHER_ORDER = re.compile(r"^(tetra|hexahedron|wedge|pyramid)(\d+)$")
 _CORNERS = {"tetra": (10, 4), "hexahedron": (12, 8), "wedge": (13, 6), "pyramid": (14, 5)}
+_LINEAR_NODES = {10: 4, 12: 8, 13: 6, 14: 5}
 
 
 def _vtk_type(ctype: str):
@@ -27,51 +29,6 @@ def _vtk_type(ctype: str):
     from meshio._vtk_common import meshio_to_vtk_type
 
     return meshio_to_vtk_type.get(ctype)
-
-
-def _exodus_step(path: str, point_data: dict, time_step: int | None):
-    """meshio keeps the first time step's nodal variables; vfray renders the last (or `time_step`)."""
-    import netCDF4
-    from meshio.exodus._exodus import categorize
-
-    with netCDF4.Dataset(path) as nc:
-        nsteps = len(nc.dimensions["time_step"]) if "time_step" in nc.dimensions else 0
-        if nsteps == 0:
-            if time_step is not None:
-                raise InputError(f"--time-step {time_step}: the file has no time steps", path)
-            return point_data, {"time_steps": 0}
-        k = nsteps - 1 if time_step is None else time_step
-        if not -nsteps <= k < nsteps:
-            raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps "
-                             f"(0..{nsteps - 1})", path)
-        k %= nsteps
-        if "name_nod_var" not in nc.variables:
-            return point_data, {"time_steps": nsteps, "time_step": k}
-        names = [str(x).strip() for x in netCDF4.chartostring(nc.variables["name_nod_var"][:])]
-        values = {}
-        for i, _ in enumerate(names):
-            var = nc.variables.get(f"vals_nod_var{i + 1}")
-            if var is not None:
-                values[i] = np.asarray(var[k])
-            elif "vals_nod_var" in nc.variables:  # the older layout: (time, variable, node)
-                values[i] = np.asarray(nc.variables["vals_nod_var"][k, i])
-    single, double, triple = categorize(names)  # as meshio groups <name>X, <name>Y, <name>Z
-    out = {name: values[i] for name, i in single if i in values}
-    for groups in (double, triple):
-        for name, *idx in groups:
-            if all(i in values for i in idx):
-                out[name] = np.column_stack([values[i] for i in idx])
-    return out, {"time_steps": nsteps, "time_step": k}
-
-
-# Exodus II numbers the nodes of these unlike VTK: VTK node i is Exodus node _EXODUS_TO_VTK[type][i] (as
-# vtkExodusIIReader reorders them; tests/test_readers_vtk.py checks it). Others of unknown order: corners only.
-_EXODUS_TO_VTK = {
-    25: [*range(12), 16, 17, 18, 19, 12, 13, 14, 15],  # HEX20: the vertical edges come before the top ones
-    29: [*range(12), 16, 17, 18, 19, 12, 13, 14, 15, 23, 24, 25, 26, 21, 22, 20],  # HEX27
-    26: [*range(9), 12, 13, 14, 9, 10, 11],  # WEDGE15
-}
-_EXODUS_ORDER_UNKNOWN = {32, 33}
 
 
 def _lagrange():
@@ -133,6 +90,100 @@ def _declared_cells(path: str, ext: str) -> int | None:
         return None
 
 
+# meshio's own bookkeeping arrays (element tags and references), never a field to render
+BOOKKEEPING = ("gmsh:", "su2:", "medit:", "nastran:")
+# meshio reads these formats' HDF5 layouts with h5py, which vfray[hdf5] installs
+_HDF5 = {".cgns": "CGNS", ".xdmf": "XDMF", ".xmf": "XDMF", ".h5m": "MOAB h5m", ".med": "MED", ".hmf": "HMF"}
+
+
+def _gmsh_partial_physical(fmt: str):
+    """meshio 5.3's Gmsh 4.1 reader gives 'gmsh:physical' only to the blocks of entities in a physical group,
+    then refuses its own cell data ('Incompatible cell data ...'), where Gmsh reads the file. vfray renders
+    no gmsh:* array, so an array that does not cover every block is left out before meshio builds its Mesh
+    (tests/test_readers_formats.py pins meshio's refusal)."""
+    if fmt != "gmsh":
+        return contextlib.nullcontext()
+    from unittest import mock
+
+    import meshio.gmsh._gmsh41 as gmsh41
+    from meshio import Mesh
+
+    def build(points, cells, *, cell_data=None, **kw):
+        cell_data = {k: v for k, v in (cell_data or {}).items() if len(v) == len(cells)}
+        return Mesh(points, cells, cell_data=cell_data, **kw)
+
+    return mock.patch.object(gmsh41, "Mesh", build)
+
+
+# The bulk data cards vfray renders: the nodes and the solid elements; meshio also parses every other element
+# card it names, and fails on some of them (a CELAS1 is "Illegal cell type vertex", a CQUAD8 an IndexError).
+_NASTRAN_KEEP = ("GRID", "GRID*", "CTETRA", "CTETRA*", "CPENTA", "CPENTA*", "CHEXA", "CHEXA*", "CPYRA", "CPYRA*",
+                 "CPYRAM", "ENDDATA")
+
+
+def _nastran(path: str):
+    """meshio 5.3's Nastran reader, given only the nodes and solid elements of the bulk data.
+
+    meshio continues a fixed-format card onto a line that starts with 8 blanks only when the card's own line
+    is 80 columns long; writers trim trailing blanks, so a 10-node CTETRA keeps the 6 nodes of its first line
+    and fails as 'tetra10 cells with 6 nodes' (tests/test_readers_formats.py pins it): every non-empty line
+    is padded to 80 columns. The other cards (with their continuation lines) are left out before meshio
+    parses them (element cards among them counted in the mesh's info['dropped']). tests/test_readers_formats.py
+    pins each of meshio's failures worked around here."""
+    from unittest import mock
+
+    import meshio._mesh as meshio_mesh
+    from meshio.nastran._nastran import nastran_to_meshio_type, read_buffer
+
+    with open(path, "rb") as f:
+        text = f.read().decode("latin-1").replace("\r\n", "\n")
+    lines = np.array(text.split("\n"))
+    head = np.char.upper(np.char.strip(np.char.partition(np.char.partition(lines, ",")[:, 0], " ")[:, 0]))
+    comment = np.char.startswith(lines, "$") | (np.char.str_len(np.char.strip(lines)) == 0)
+    begin = np.char.startswith(np.char.upper(np.char.lstrip(lines)), "BEGIN BULK")
+    bulk = np.cumsum(begin) > 0  # the executive and case control before BEGIN BULK go to meshio as they are
+    continued = (np.char.startswith(lines, "+") | np.char.startswith(lines, "*") | np.char.startswith(lines, " ")
+                 | np.char.startswith(lines, ","))
+    card = bulk & ~comment & ~continued & ~begin
+    owner = np.maximum.accumulate(np.where(card, np.arange(len(lines)), -1))  # the card each line belongs to
+    keep_card = np.isin(head, _NASTRAN_KEEP)
+    keep = ~bulk | comment | begin | ((owner >= 0) & keep_card[np.maximum(owner, 0)])
+    elements = np.isin(np.char.rstrip(head, "*"), list(nastran_to_meshio_type))  # what meshio would make cells of
+    names, counts = np.unique(head[card & ~keep_card & elements], return_counts=True)
+    kept = lines[keep]
+    padded = np.where(np.char.str_len(kept) > 0, np.char.ljust(kept, 80), kept)
+    # meshio's table of cell dimensions lacks the 15-node CPENTA and 13-node CPYRA it makes (KeyError 'wedge15')
+    with mock.patch.dict(meshio_mesh.topological_dimension, {"wedge15": 3, "pyramid13": 3}):
+        mesh = read_buffer(io.StringIO("\n".join(padded.tolist())))
+    return mesh, [{"part": f"{n} cards", "cells": int(c), "reason": "not a solid element"}
+                  for n, c in zip(names.tolist(), counts)]
+
+
+def is_hdf5(path: str) -> bool:
+    """Does the file start with HDF5's signature (CGNS's HDF5 layout; the older ADF layout does not)?"""
+    with open(path, "rb") as f:
+        return f.read(8) == b"\x89HDF\r\n\x1a\n"
+
+
+def _needs(path: str, ext: str) -> str | None:
+    """Why meshio cannot read this file here at all, or None: an HDF5 format without h5py, a CGNS file in the
+    older ADF layout (meshio reads only HDF5 CGNS)."""
+    if ext == ".cgns" and not is_hdf5(path):
+        return "a CGNS file in the ADF layout, which meshio cannot read: install vfray[vtk] (VTK's CGNS reader)"
+    if ext in _HDF5 and importlib.util.find_spec("h5py") is None:
+        return f"{_HDF5[ext]} files are HDF5, read with h5py: install vfray[hdf5] (pip install 'vfray[hdf5]')"
+    return None
+
+
+def _pieces(path: str, ext: str) -> int:
+    """How many <Piece> elements a .vtu holds (meshio 5.3 reads only the first)."""
+    if ext != ".vtu":
+        return 1
+    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:
+        end = raw.find(b"<AppendedData")
+        return len(re.findall(rb"<Piece\b", raw[: end if end >= 0 else len(raw)]))
+
+
 _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
 
 
@@ -144,27 +195,36 @@ def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
 
 
 def _read(path: str, ext: str, time_step: int | None) -> MeshData:
-    vtk_format = ext in (".vtk", ".vtu", ".e", ".exo", ".ex2")
+    vtk_format = ext in (".vtk", ".vtu")
+    if ext in (".e", ".exo", ".ex2"):  # meshio raises on mixed blocks and keeps Exodus's node order
+        raise InputError("Exodus II files are read by vfray's own reader (readers.exodus) or VTK's, not meshio", path)
     why = known_misread(path, ext)
     if why:
         raise InputError(f"{why}; install vfray[vtk] (pip install 'vfray[vtk]') to read it with VTK", path)
-    if time_step is not None and ext not in (".e", ".exo", ".ex2"):
-        raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
+    if time_step is not None:
+        raise InputError("--time-step is for Exodus II files", path)
+    why = _needs(path, ext)
+    if why:
+        raise InputError(why, path)
     formats = extensions()[ext]
     # Each candidate file type in turn, as meshio.read() would; corrupt input raises anything from
     # ReadError to IndexError, and a write-only file type (.svg) has no reader: KeyError. The table
     # itself is fetched outside the loop, so if it moves that fails loudly, not as "cannot read".
     readers = _reader_table()
-    m, errors, notes = None, [], []
+    m, errors, notes, dropped = None, [], [], []
     for fmt in formats:
         # meshio prints its own warnings (and logs them); keep them for our one-line messages
         out, err = io.StringIO(), io.StringIO()
         try:
-            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+            with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings(), \
+                    _gmsh_partial_physical(fmt):
                 warnings.simplefilter("ignore")
                 logging.disable(logging.WARNING)
                 try:
-                    m = readers[fmt](path)
+                    if fmt == "nastran":
+                        m, dropped = _nastran(path)
+                    else:
+                        m = readers[fmt](path)
                 finally:
                     logging.disable(logging.NOTSET)
             notes += [ln.strip() for ln in (out.getvalue() + err.getvalue()).splitlines() if ln.strip()]
@@ -174,25 +234,30 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
             errors.append(f"{fmt}: {type(exc).__name__}: {msg}")
     if m is None:
         hint = _VTK_HINT if vtk_format else ""
-        if any("netCDF4" in e for e in errors):
-            hint = "; Exodus II needs netCDF4 (pip install netCDF4) or vfray[vtk]"
         raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)}){hint}", path)
     declared, got = _declared_cells(path, ext), sum(len(b.data) for b in m.cells)
+    if declared is not None and got != declared and _pieces(path, ext) > 1:
+        raise InputError(f"meshio 5.3 reads only the first of the file's {_pieces(path, ext)} pieces ({got} of "
+                         f"{declared} cells){_VTK_HINT}", path)
     if declared is not None and got != declared:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)
-    return convert(m, path, ext, time_step, notes)
+    mesh = convert(m, path, ext, notes, declared)
+    if dropped:  # parts of the file meshio never saw: listed as read (the file holds them), then as dropped
+        mesh.info["read"] += [{"part": d["part"], "cells": {d["part"].split()[0]: d["cells"]}} for d in dropped]
+        mesh.info["dropped"] = mesh.info.get("dropped", []) + dropped
+    return mesh
 
 
-def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None = None, notes=()) -> MeshData:
+def convert(m, path: str = "<meshio.Mesh>", ext: str = "", notes=(), declared: int | None = None) -> MeshData:
     """A meshio.Mesh (read() above, or one a user built) as a raw MeshData: its volume cells split into tets,
-    its numeric point arrays kept. PATH names it in messages; EXT (the file's) selects the format quirks."""
+    its numeric point arrays kept. PATH names it in messages; EXT (the file's) selects the format quirks;
+    DECLARED is the cell count the file's header gives, where it gives one (info['read'])."""
     notes = list(notes)
     points = np.asarray(m.points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise MeshError(f"points have shape {points.shape}; a volume mesh needs 3-D points", path)
     cells, corners_only = Cells(), {}
-    exodus = ext in (".e", ".exo", ".ex2")
     ghosts = m.cell_data.get("vtkGhostType")  # duplicate cells of a parallel writer's neighbour piece
     nghost = 0
     kept_cells = {}  # block -> the rows kept (ghost cells left out): the cell data follows them
@@ -208,10 +273,6 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
                             f"to read them with VTK", path)
         vtype = _vtk_type(ctype)
         data = np.asarray(data)
-        if exodus and vtype in _EXODUS_TO_VTK:  # meshio keeps Exodus's node order: VTK's, as VTK's reader makes it
-            data = data[:, _EXODUS_TO_VTK[vtype]]
-        elif exodus and vtype in _EXODUS_ORDER_UNKNOWN:
-            vtype = None  # corners only
         if vtype is None:
             hm = _HIGHER_ORDER.match(ctype)
             if not hm or hm.group(1) not in _CORNERS:
@@ -223,14 +284,14 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
             data = data[:, :ncorner]
         if data.ndim != 2:
             raise MeshError(f"{ctype} cells of shape {data.shape}", path)
+        if ext in (".vtk", ".vtu") and vtype in _LINEAR_NODES and data.shape[1] != _LINEAR_NODES[vtype]:
+            # meshio 5.3 names a legacy file's 20-node hexahedra (VTK type 25) as linear ones
+            raise InputError(f"meshio 5.3 reads {ctype} cells of {data.shape[1]} nodes (a higher-order cell it "
+                             f"misnames){_VTK_HINT}", path)
         cells.blocks.append((vtype, data.astype(np.int64)))
-    raw = {k: v for k, v in m.point_data.items() if not k.startswith("gmsh:")}
+    raw = {k: v for k, v in m.point_data.items() if not k.startswith(BOOKKEEPING)}
     if ext == ".vtk":  # legacy names are stored %-encoded (a space is %20); VTK decodes them, meshio does not
         raw = {urllib.parse.unquote(k): v for k, v in raw.items()}
-    steps = {}
-    if exodus:
-        raw, steps = _exodus_step(path, raw, time_step)
-        notes = [n for n in notes if "Skipping some time data" not in n]  # the step asked for is read here
     arrays = {k: np.asarray(v) for k, v in raw.items() if np.asarray(v).dtype.kind in "fiub"
               and np.asarray(v).shape[:1] == (len(points),)}
     points, tets, arrays, cinfo = tetrahedralize(points, arrays, cells, path, lagrange=_lagrange())
@@ -238,7 +299,7 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     cell_info = {}
     by_name = {}
     for name, per_block in m.cell_data.items():
-        if name.startswith("gmsh:") or name in ("vtkGhostType", "cell_tags"):
+        if name.startswith(BOOKKEEPING) or name in ("vtkGhostType", "cell_tags"):
             continue
         parts = [np.asarray(v)[kept_cells[b]] if b in kept_cells else np.asarray(v) for b, v in enumerate(per_block)]
         if all(p.dtype.kind in "fiub" for p in parts) and len({p.shape[1:] for p in parts}) == 1:
@@ -248,8 +309,12 @@ def convert(m, path: str = "<meshio.Mesh>", ext: str = "", time_step: int | None
     cell_data = cell_arrays_to_tets({k: v for k, v in by_name.items() if len(v) == n_cells}, n_cells, tet_cell,
                                     cell_info, vectors=cell_vectors)
     point_data, skipped = scalars_from(arrays, len(points), vectors=vectors)
-    skipped += [k for k in m.point_data if k not in arrays]
-    info = {"format": "meshio", **cinfo, **steps}
+    skipped += [k for k in m.point_data if k not in arrays and not k.startswith(BOOKKEEPING)]
+    info = {"format": "meshio", **cinfo,
+            "read": [{"part": f"block {b + 1}", "cells": {block.type: len(block.data)}}
+                     for b, block in enumerate(m.cells)]}
+    if declared is not None:  # read() compared it with the cells meshio read: they agree
+        info["declared_cells"] = declared
     if nghost:
         info["ghost_cells_dropped"] = nghost
     if corners_only:

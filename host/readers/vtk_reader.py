@@ -1,4 +1,5 @@
-"""VTK's own readers (the `vtk` package, extra vfray[vtk]): legacy .vtk, XML .vtu/.pvtu/.vts/.pvts, Exodus II.
+"""VTK's own readers (the `vtk` package, extra vfray[vtk]): legacy .vtk, XML .vtu/.pvtu/.vts/.pvts, Exodus II,
+CGNS and OpenFOAM cases.
 
 VTK is the reference implementation of its formats, so when it is installed these files are read by it
 and converted with vtk.util.numpy_support; every message VTK prints is caught and becomes one line.
@@ -14,17 +15,24 @@ import re
 import numpy as np
 
 from ..errors import InputError, MeshError
-from . import guard, legacy
+from . import exodus, guard, legacy, netcdf3
 from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
-from .volume import Cells, tetrahedralize
+from .volume import SURFACE, Cells, tetrahedralize
 
 LEGACY = (".vtk",)
 XML = {".vtu": "vtkXMLUnstructuredGridReader", ".pvtu": "vtkXMLPUnstructuredGridReader",
        ".vts": "vtkXMLStructuredGridReader", ".pvts": "vtkXMLPStructuredGridReader"}
-EXODUS = (".e", ".exo", ".ex2", ".exii")
-EXTENSIONS = LEGACY + tuple(XML) + EXODUS
+EXODUS = (".e", ".exo", ".ex2", ".exii", ".g", ".gen")
+# Formats only VTK reads here: CGNS (both layouts, vtkCGNSReader) and OpenFOAM cases (vtkOpenFOAMReader)
+CGNS = (".cgns",)
+FOAM = (".foam",)
+EXTENSIONS = LEGACY + tuple(XML) + EXODUS + CGNS + FOAM
 # Arrays VTK or a writer adds for its own bookkeeping: never a field to render.
 _BOOKKEEPING = ("vtkGhostType", "vtkValidPointMask", "vtkOriginalPointIds", "GlobalNodeId", "PedigreeNodeId")
+
+
+class Refused(InputError):
+    """VTK's reader for the format says the file is not one of its own (CanReadFile): another reader may be."""
 
 
 @functools.cache
@@ -63,10 +71,12 @@ def read(path: str, ext: str, time_step: int | None = None) -> MeshData:
     """
     # vfray's own checks run here, not in the child, so that a bug in them is not reported as VTK's failure;
     # an Exodus file's claims are read through netCDF4, a library, in the child.
-    if ext not in EXODUS:
+    if ext not in EXODUS + CGNS + FOAM:
         guard.check_claims(path, ext)
     if ext in LEGACY:
         legacy.check_complete(path)
+    if ext in EXODUS:  # netCDF-C reads a cut file's missing time steps as fill values
+        netcdf3.check_complete(path)
     with library_errors("VTK", path):
         if not hasattr(os, "fork"):
             return _read(path, ext, time_step)
@@ -80,7 +90,10 @@ def _import_vtk() -> None:
     import numpy.ma  # noqa: F401
     import vtkmodules.util.numpy_support  # noqa: F401
     import vtkmodules.vtkCommonDataModel  # noqa: F401
+    import vtkmodules.vtkFiltersCore  # noqa: F401
+    import vtkmodules.vtkIOCGNSReader  # noqa: F401
     import vtkmodules.vtkIOExodus  # noqa: F401
+    import vtkmodules.vtkIOGeometry  # noqa: F401
     import vtkmodules.vtkIOLegacy  # noqa: F401
     import vtkmodules.vtkIOXML  # noqa: F401
 
@@ -91,6 +104,8 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if ext in EXODUS:
         guard.check_claims(path, ext)
         data, notes, info = _read_exodus(path, time_step)
+    elif ext in CGNS + FOAM:
+        data, notes, info = _read_zones(path, ext, time_step)
     else:
         if time_step is not None:
             raise InputError("--time-step is for Exodus II files (.e/.exo/.ex2)", path)
@@ -136,6 +151,10 @@ def _read_exodus(path: str, time_step: int | None):
     errors, _ = msgs.lines()
     if errors:
         raise InputError(f"VTK cannot read the file: {errors[0][:300]}", path)
+    blk = vtkExodusIIReader.ELEM_BLOCK
+    read = [{"part": f"block {i + 1} ({reader.GetObjectName(blk, i)})",  # VTK's name: the file's or 'Unnamed ...'
+             "cells": {"cells": reader.GetNumberOfEntriesInObject(blk, i)}}
+            for i in range(reader.GetNumberOfObjects(blk))]
     reader.SetAllArrayStatus(vtkExodusIIReader.ELEM_BLOCK, 1)
     reader.SetAllArrayStatus(vtkExodusIIReader.NODAL, 1)
     # Every block over the whole node table, so the blocks share point ids and merge by concatenation.
@@ -144,7 +163,7 @@ def _read_exodus(path: str, time_step: int | None):
                  "FileIdArray", "ObjectIdCellArray"):
         getattr(reader, f"Generate{flag}Off")()
     nsteps = reader.GetNumberOfTimeSteps()
-    info = {"format": "exodus (vtk)", "time_steps": nsteps}
+    info = {"format": "exodus (vtk)", "time_steps": nsteps, "read": read}
     if time_step is not None or nsteps:
         k = nsteps - 1 if time_step is None else time_step
         if not (0 <= k < max(nsteps, 1)) and not (nsteps and -nsteps <= k < 0):
@@ -162,14 +181,66 @@ def _read_exodus(path: str, time_step: int | None):
     return blocks, notes, info
 
 
+def _read_zones(path: str, ext: str, time_step: int | None):
+    """A CGNS file's zones or an OpenFOAM case's internal mesh (fields as cell data and, interpolated by VTK's
+    reader, point data), each zone on its own points, appended into one grid."""
+    from vtkmodules.vtkFiltersCore import vtkAppendFilter
+
+    if ext in CGNS:
+        from vtkmodules.vtkIOCGNSReader import vtkCGNSReader
+
+        reader = vtkCGNSReader()
+        if not reader.CanReadFile(path):
+            raise Refused("not a CGNS file (VTK's vtkCGNSReader refuses it)", path)
+        reader.SetFileName(path)
+        reader.UpdateInformation()
+        reader.EnableAllBases()
+        reader.EnableAllCellArrays()
+        reader.EnableAllPointArrays()
+        reader.LoadMeshOn()
+    else:
+        from vtkmodules.vtkIOGeometry import vtkOpenFOAMReader
+
+        reader = vtkOpenFOAMReader()
+        reader.SetFileName(path)
+        reader.UpdateInformation()
+        for i in range(reader.GetNumberOfPatchArrays()):  # the internal mesh, not the boundary patches
+            name = reader.GetPatchArrayName(i)
+            reader.SetPatchArrayStatus(name, int(name == "internalMesh"))
+        reader.SkipZeroTimeOff()  # a case of initial fields only: those are its data
+        reader.CreateCellToPointOn()  # VTK 9.7 gives polyhedra whole: readers.cells splits the convex ones
+    times = reader.GetTimeValues() if hasattr(reader, "GetTimeValues") else None
+    nsteps = times.GetNumberOfTuples() if times is not None else 0
+    info = {"format": f"{'cgns' if ext in CGNS else 'openfoam'} (vtk)", "time_steps": nsteps}
+    if time_step is not None and not -max(nsteps, 1) <= time_step < max(nsteps, 1):
+        raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps", path)
+    if nsteps:
+        k = (nsteps - 1 if time_step is None else time_step) % nsteps
+        reader.UpdateTimeStep(times.GetValue(k))
+        info["time_step"] = k
+    notes = _run(reader, path)
+    zones = _leaves(reader.GetOutputDataObject(0))
+    if not zones:
+        raise MeshError("no zones with cells", path)
+    append = vtkAppendFilter()
+    append.MergePointsOff()
+    for z in zones:
+        append.AddInputData(z)
+    append.Update()
+    info["read"] = [{"part": f"zone {i + 1}", "cells": {"cells": z.GetNumberOfCells()}} for i, z in enumerate(zones)]
+    return append.GetOutput(), notes, info
+
+
 def _leaves(obj) -> list:
     """The non-empty data sets of a (nested) multiblock, in order."""
-    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
+    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet, vtkMultiPieceDataSet
 
     if obj is None:
         return []
     if isinstance(obj, vtkMultiBlockDataSet):
         return [leaf for i in range(obj.GetNumberOfBlocks()) for leaf in _leaves(obj.GetBlock(i))]
+    if isinstance(obj, vtkMultiPieceDataSet):
+        return [leaf for i in range(obj.GetNumberOfPieces()) for leaf in _leaves(obj.GetPiece(i))]
     return [obj] if obj.GetNumberOfCells() else []
 
 
@@ -203,6 +274,8 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> MeshData:
         raise MeshError("the file has no points", path)
     n = first.GetNumberOfPoints()
     arrays, skipped = _point_arrays(first, n)
+    if info.get("format") == "exodus (vtk)":  # one vector naming on both paths: 'disp', not VTK's 'disp_'
+        arrays = {exodus.vector_name(k) if np.ndim(v) == 2 else k: v for k, v in arrays.items()}
     if notes:
         info["reader_notes"] = notes
     if skipped:
@@ -256,16 +329,24 @@ def _to_mesh(data, path: str, notes: list, info: dict) -> MeshData:
 
 
 def _cell_arrays(blocks) -> dict:
-    """The numeric cell arrays every block has, concatenated in block order (the file's cell order)."""
+    """The numeric cell arrays every block with volume cells has, concatenated in block order (the file's cell
+    order). A block of surface, line or point cells only (an Exodus shell, bar or sphere block, which the
+    element variable need not cover) gets NaN there: the split skips its cells, so no tet carries it."""
     from vtkmodules.util.numpy_support import vtk_to_numpy
 
     out = {}
     cd0 = blocks[0].GetCellData()
+    flat = [bool(np.isin(vtk_to_numpy(b.GetCellTypes()), list(SURFACE)).all()) for b in blocks]
     for i in range(cd0.GetNumberOfArrays()):
         name = cd0.GetArrayName(i)
         parts = [b.GetCellData().GetArray(name) for b in blocks]
-        if name and all(p is not None for p in parts):
-            out[name] = np.concatenate([vtk_to_numpy(p) for p in parts])
+        if not name or any(p is None and not f for p, f in zip(parts, flat)):
+            continue
+        if cd0.GetArray(i) is None:  # a string array
+            continue
+        width = vtk_to_numpy(cd0.GetArray(i)).shape[1:]
+        out[name] = np.concatenate([np.full((b.GetNumberOfCells(), *width), np.nan) if p is None else vtk_to_numpy(p)
+                                    for p, b in zip(parts, blocks)])
     return out
 
 
