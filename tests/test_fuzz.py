@@ -375,8 +375,14 @@ def check_scene(scene, variant, cache_size, dev):
                             f"[{lo[px].tolist()}, {hi[px].tolist()}]")
 
 
-def _scene_test(transforms):
-    @given(mesh=mesh_params, transform=transforms, field=field_params, tf=tf_params, cam=cam_params,
+# The default run's cameras stay outside the mesh: with the eye inside, float32 frames can lose whole rays
+# (test_found_eye_inside_wide_fov_loses_the_ray, a known failure), and the default run's draws are not the same
+# from one process to the next, so it would fail at random. The long runs keep every camera kind.
+outside_cams = cam_params.filter(lambda c: c["kind"] != "inside")
+
+
+def _scene_test(transforms, cams=cam_params):
+    @given(mesh=mesh_params, transform=transforms, field=field_params, tf=tf_params, cam=cams,
            variant=variants, cache_size=cache_sizes)
     def prop(dev, mesh, transform, field, tf, cam, variant, cache_size):
         check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, dev)
@@ -388,9 +394,9 @@ def _scene_test(transforms):
 # The transformed boxes reuse the unit box's programs but draw new cameras and fields: 6 each.
 SCENE_FAST = settings(FAST, max_examples=10)
 SCENE_FAST_MORE = settings(FAST, max_examples=6)
-test_scene_unit_box = SCENE_FAST(_scene_test(identity))
-test_scene_similarity = SCENE_FAST_MORE(_scene_test(similarity))
-test_scene_anisotropic = SCENE_FAST_MORE(_scene_test(anisotropic))
+test_scene_unit_box = SCENE_FAST(_scene_test(identity, outside_cams))
+test_scene_similarity = SCENE_FAST_MORE(_scene_test(similarity, outside_cams))
+test_scene_anisotropic = SCENE_FAST_MORE(_scene_test(anisotropic, outside_cams))
 test_scene_unit_box_long = pytest.mark.slow(SLOW(_scene_test(identity)))
 test_scene_similarity_long = pytest.mark.slow(SLOW(_scene_test(similarity)))
 test_scene_anisotropic_long = pytest.mark.slow(SLOW(_scene_test(anisotropic)))
@@ -577,6 +583,23 @@ _NO_TRANSFORM = {"kind": "none", "seed": 0, "log_scale": 0.0, "log_aniso": (0.0,
 def test_found_scenes(dev, mesh, transform, field, tf, cam, variant, cache_size):
     """Cases the scene properties found, as explicit examples (see each comment)."""
     check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, dev)
+
+
+@pytest.mark.xfail(strict=True, reason="known bug: float32 frames lose the whole ray of this eye-inside view "
+                   "(every scheduler, every packet width; float64 renders it); it fails at 40512f8 too")
+def test_found_eye_inside_wide_fov_loses_the_ray(dev):
+    """The eye strictly inside a tet of an 18-point Delaunay mesh, fov 111 degrees, a 1 x 12 image: float32
+    renders alpha 0 down the column, float64 (and the reference) about 0.0027; a mesh offset from the origin
+    or not, any transfer function. Found by test_scene_similarity; kept here until it is fixed."""
+    check_scene(make_scene(
+        {"corners": False, "jitter": 1e-09, "n_points": 18, "seed": 36206307},
+        {"seed": 979543, "log_aniso": (0.0, 0.0, 0.0), "log_scale": 0.0, "kind": "permute", "reflect": True,
+         "log_offset": None},
+        {"kind": "constant", "seed": 242635870},
+        {"n_ext": 4, "n_color": 3, "seed": 9, "span": "above", "theta": 0.019789270465458118},
+        {"up": (-0.0, -1.0, -0.0), "distance": 1.03, "zoom": 0.8153717659882735, "aim": (0.0, 0.0, 0.0), "seed": 241,
+         "kind": "inside", "direction": (0.0, 1.0, 1.0), "fov": 111.3890590062024, "width": 1, "height": 12}),
+        _PLAIN, 256, dev)
 
 
 def test_tf_step(dev):
