@@ -34,7 +34,7 @@ from .image import AOVS, Image, exr_extras
 from .mesh import TetMesh, prepare
 from .options import RenderOptions
 from .parallel import FrameArgs
-from .parallel.runner import Behind
+from .parallel.runner import Behind, FrameCancelled
 from .readers import CONSTANT, choose_scalar
 from .readers import MeshData as RawMesh
 from .readers import load as read_mesh
@@ -353,11 +353,13 @@ class Renderer:
                 "device_mesh_bytes": self.pipeline.device_mesh_bytes,
                 "device_mesh_bytes_per_tet": self.pipeline.device_mesh_bytes / max(len(mesh.tets), 1)}
 
-    def render(self, camera: Camera | None = None, tf=None, *, scheduler=None, aov=(), options=None,
+    def render(self, camera: Camera | None = None, tf=None, *, scheduler=None, aov=(), options=None, cancel=None,
                **kw) -> Image | None:
         """One frame (the whole image in memory; `render_to_file` streams frames of any size); AOV names the
         output variables to add (AOVS: depth, steps, fragments); OPTIONS a vfray.RenderOptions, changed by the
-        keyword arguments (or made from them). None on an MPI rank other than 0."""
+        keyword arguments (or made from them). CANCEL, a callable, is asked after every band: True stops the
+        frame there with FrameCancelled (the viewer's full frame when the user moves again). None on an MPI
+        rank other than 0."""
         if not self.runner.root:
             return self._follow(1)
         opts = render_options(scheduler, options, aov=aov, **kw)
@@ -366,8 +368,14 @@ class Renderer:
         build_s = self._build(args.scheduler, bool(names))
         whole = WholeFrame(args.camera, self.precision.dtype, bool(names))
         args.sink_bytes = whole.nbytes
+
+        def keep(row0, rows, extra=None):
+            whole.keep(row0, rows, extra)
+            if cancel is not None and row0 + len(rows) < args.camera.height and cancel():
+                raise FrameCancelled(f"frame cancelled after row {row0 + len(rows)} of {args.camera.height}")
+
         with self._collective():
-            stats = self.runner.frame(args, whole.keep)
+            stats = self.runner.frame(args, keep)
         stats["timings_s"]["build"] = build_s
         extra = {a: whole.aovs[a] for a in names}
         attrs = {**self.attributes(args.scheduler), **({"vfray_aov": ",".join(names)} if names else {})}

@@ -15,6 +15,7 @@ import pytest
 
 import meshgen
 import vfray
+from vfray import blocks
 from vfray.cli import build_parser, main
 from vfray.output import read_exr
 from vfray.scene import MeshSource
@@ -158,7 +159,7 @@ class _FakeRenderer:
     def __init__(self, seconds=lambda w: 0.0, fail=False):
         self.seconds, self.fail, self.sizes = seconds, fail, []
 
-    def render(self, camera, tf, options=None):
+    def render(self, camera, tf, options=None, cancel=None):
         self.sizes.append((camera.width, camera.height))
         time.sleep(self.seconds(camera.width))
         if self.fail:
@@ -318,3 +319,19 @@ def test_time_steps_swap_in_place_and_reach_the_command_line(device_spec, tmp_pa
 def test_view_scheduler_help_lists_the_registry(capsys):
     assert main(["view", "m.vtu", "--scheduler", "help"]) == 0
     assert "ray" in capsys.readouterr().out
+
+
+def test_a_full_frame_stops_between_bands_when_cancelled(state, device_spec, monkeypatch):
+    """Renderer.render's `cancel` is asked after each band: True stops the frame there (the frame source's full
+    frame when the user moves again); a frame never cancelled is the whole frame."""
+    r = vfray.Renderer(state.source.load(), device_spec)
+    cam = vfray.Camera.view(r.tet_mesh, "iso", 64, 160)
+    monkeypatch.setattr(blocks, "DEFAULT_BAND_BYTES", 64 * 32 * 120)   # the default budget: bands of a few rows
+    whole = r.render(cam, state.transfer_function(), scheduler="ray")
+    assert whole.stats["bands"] > 2, whole.stats["band_rows"]
+    asked = []
+    with pytest.raises(vfray.parallel.FrameCancelled, match=r"after row \d+ of 160"):
+        r.render(cam, state.transfer_function(), scheduler="ray", cancel=lambda: asked.append(1) or len(asked) >= 2)
+    assert len(asked) == 2   # two bands, then no more
+    assert np.array_equal(r.render(cam, state.transfer_function(), scheduler="ray", cancel=lambda: False).rgba,
+                          whole.rgba)

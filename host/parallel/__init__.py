@@ -12,9 +12,9 @@ runners, which only a launcher's environment chooses (mpi.launched)."""
 from __future__ import annotations
 
 from .distribute import local_runner
-from .runner import FrameArgs, InOrder, OneDevice, Runner
+from .runner import FrameArgs, FrameCancelled, InOrder, OneDevice, Runner
 
-__all__ = ["FrameArgs", "InOrder", "OneDevice", "Runner", "local_runner", "runner_for"]
+__all__ = ["FrameArgs", "FrameCancelled", "InOrder", "OneDevice", "Runner", "local_runner", "runner_for"]
 
 DISTRIBUTE = ("image", "data")   # --distribute: how MPI ranks share a frame
 

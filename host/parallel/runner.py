@@ -16,6 +16,10 @@ import threading
 import time
 
 
+class FrameCancelled(Exception):
+    """A frame stopped between bands because its caller asked (vfray.Renderer.render's `cancel`)."""
+
+
 @dataclasses.dataclass
 class FrameArgs:
     """What a frame is rendered from, as the caller resolved it (MPI runners send it to the other ranks)."""

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from ..output import to_srgb8
+from ..parallel.runner import FrameCancelled
 from .state import resized
 
 TARGET_S = 0.08      # an interactive frame's time the coarse scale aims at
@@ -131,7 +132,10 @@ class FrameSource:
         W, H = camera.width, camera.height
         cam = resized(camera, math.ceil(W / k), math.ceil(H / k)) if k > 1 else camera
         t0 = time.perf_counter()
-        img = renderer.render(cam, tf, options=options)
+        try:   # a full frame stops between bands when the user moves again
+            img = renderer.render(cam, tf, options=options, cancel=None if interactive else self._overtaken)
+        except FrameCancelled:
+            return None
         seconds = time.perf_counter() - t0
         if interactive:   # the next coarse scale: pixels in proportion to the time left to the target
             self.scale = int(min(MAX_SCALE, max(1, math.ceil(k * math.sqrt(seconds / self.target_s)))))
