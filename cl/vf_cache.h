@@ -13,25 +13,13 @@
 #ifndef VF_CACHE_H
 #define VF_CACHE_H
 #pragma OPENCL FP_CONTRACT OFF
+#include "vf_camera.h"   /* cam_dot, vf_ray */
 #include "vf_inline.h"
 #include "vf_real.h"
 
 #ifndef VF_CACHE_SIZE
 #define VF_CACHE_SIZE 0
 #endif
-
-#define VF_BARY(px, py, pd, lX, lY, lD, t_out, s_out)                                     \
-    {                                                                                     \
-        const real S_ = lX + lY + lD;                                                     \
-        if (S_ != R(0.0)) {                                                               \
-            const real iS_ = R(1.0) / S_;                                                 \
-            t_out = (lX * px.z + lY * py.z + lD * pd.z) * iS_;                            \
-            s_out = (lX * px.s + lY * py.s + lD * pd.s) * iS_;                            \
-        } else {                                                                          \
-            t_out = (px.z + py.z + pd.z) / R(3.0);                                        \
-            s_out = (px.s + py.s + pd.s) / R(3.0);                                        \
-        }                                                                                 \
-    }
 
 /* Face parameters from the three world-space vertices: the normal n and the scalar
  * gradient g in the face's plane; false for a zero-area face. */

@@ -22,9 +22,6 @@
 #error "VF_TET_WORDS, VF_TET_VBITS, VF_TET_NBITS come from vfray.layout (the renderer defines them)"
 #endif
 
-/* Face i of a tet is opposite vertex i; outward vertex order for a positive tet
- * (mirrors vfray.mesh.FACE_VERTS). */
-__constant int VF_FACE[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
 
 #define VF_TET_NONE ((uint)((1ul << VF_TET_NBITS) - 1ul))
 

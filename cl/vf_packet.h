@@ -1,7 +1,7 @@
-/* Packets: VF_PACKET rays walked side by side by one work-item, one SIMD lane each (issue 9).
+/* Packets: VF_PACKET rays walked side by side by one work-item, one SIMD lane each.
  *
  * On PoCL a work-item is one lane of a core's vector unit: the scalar walk (vf_tet.h) leaves the
- * others idle, at ~150-250 cycles a cell step.  Here each field of the walk is a VF_PACKET-wide
+ * others idle.  Here each field of the walk is a VF_PACKET-wide
  * vector (a struct of arrays) and one step of every lane is computed at once: the three edge
  * functions against the new vertex with every tier of ray_esign (a structured grid seen along its
  * lines stacks vertices exactly behind one another, so its ties are common), the exit selects, the

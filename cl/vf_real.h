@@ -1,7 +1,7 @@
 /* The precision every coordinate, scalar, depth and colour is computed in: one kernel source for
- * both, chosen at build time (vfray.precision; the brief's "device differences are compile-time
- * parameters").  float32 by default; VF_DOUBLE builds float64 (`--precision double`, issue 10:
- * meshes whose smallest cells float32 positions cannot hold), which needs cl_khr_fp64.
+ * both, chosen at build time (vfray.precision: device differences are compile-time parameters,
+ * never separate sources).  float32 by default; VF_DOUBLE builds float64 (`--precision double`:
+ * for meshes whose smallest cells float32 positions cannot hold), which needs cl_khr_fp64.
  *   real, real2, real3, real4   the working scalar and vectors
  *   R(x)                        a literal in that precision (R(0.5): 0.5f, or 0.5 in double); a
  *                               bare float literal would make OpenCL's built-ins ambiguous in double

@@ -24,6 +24,23 @@
 #include "vf_cache.h"
 #include "vf_stats.h"
 
+/* VF_BARY: the depth and scalar where a ray crosses a face, from the face's three projected vertices
+ * (px, py, pd) and the ray's edge functions against its edges (lX, lY, lD): barycentric weights; the
+ * centroid where they vanish together (a ray through the face's edge-on line).  The walk's entries and
+ * exits and the surfaces' hits (vf_surface.cl) share it. */
+#define VF_BARY(px, py, pd, lX, lY, lD, t_out, s_out)                                     \
+    {                                                                                     \
+        const real S_ = lX + lY + lD;                                                     \
+        if (S_ != R(0.0)) {                                                               \
+            const real iS_ = R(1.0) / S_;                                                 \
+            t_out = (lX * px.z + lY * py.z + lD * pd.z) * iS_;                            \
+            s_out = (lX * px.s + lY * py.s + lD * pd.s) * iS_;                            \
+        } else {                                                                          \
+            t_out = (px.z + py.z + pd.z) / R(3.0);                                        \
+            s_out = (px.s + py.s + pd.s) / R(3.0);                                        \
+        }                                                                                 \
+    }
+
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP R(9.21034037)
 
@@ -114,8 +131,8 @@ VF_INLINE real tet_clamp_scalar(real s, vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd)
 }
 
 /* The exit when the exit face's weights fail face_weights_ok: the ray runs (within rounding)
- * in that face's plane, so the exact exit depth is ill-posed, but it is bounded, as the issue
- * asks, by the entry depth and by the tet: the ray is in the tet's closure from t_in up to the
+ * in that face's plane, so the exact exit depth is ill-posed, but it is bounded by the entry
+ * depth and by the tet: the ray is in the tet's closure from t_in up to the
  * first crossing of another back-facing face's plane, a well-conditioned root.  Any depth in
  * that range is a point of the ray on the exit face within rounding, where the two tets'
  * fields agree; the scalar there follows the tet's linear field along the ray (s_in + g dt),
@@ -163,8 +180,8 @@ VF_COLD void walk_enter_bounded(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd, real eAB
 /* One ray's walk through the mesh: where it is (tet T, entry face (A, B, C) with its
  * projected vertices and edge functions, depth and scalar at the entry point) and what it
  * has gathered (acc).  A walk is entered once and stepped until it ends.  (Several walks in
- * flight per work-item, stepped in turn, were measured slower on PoCL: 207-312 against
- * 125-192 cycles a step, the lanes' state spilled; docs/results.md.) */
+ * flight per work-item, stepped in turn, were slower on PoCL: the lanes' state spilled;
+ * docs/results.md, "Kernel notes".) */
 typedef struct {
     vf_ray ray;         /* on the world path: depths re-based on the entry point */
     int T;              /* the current tet */
@@ -290,8 +307,8 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
      * with the face-buffer cache) take them from the face's world plane, evaluated from X's
      * frame coordinates or, on world rays, from D relative to the entry point (vf_cache.h,
      * face_plane_eval): their frame coordinates of far vertices carry rounding of eps |P - eye|,
-     * which barycentric weights multiply by the face's depth extent (a fuzz-found needle,
-     * 1e3 x 0.1 x 0.1 with the eye inside, lost 3 % of its chord that way).  Projected rays'
+     * which barycentric weights multiply by the face's depth extent (a fuzz-found needle with
+     * the eye inside: tests/test_fuzz.py::test_found_needle_eye_inside).  Projected rays'
      * coordinates are relative to the camera axis, so their weights stay well conditioned. */
     bool ok;
 #if VF_CACHE_SIZE > 0

@@ -8,7 +8,7 @@ import pytest
 
 import reference
 from vfray.camera import CAMERA_DTYPE, Camera
-from vfray.kernels import build, kernel
+from vfray.kernels import build, cl_dir, kernel
 from vfray.tf import from_dict
 
 TWINS = __import__("pathlib").Path(__file__).parent / "kernels" / "twins.cl"
@@ -145,3 +145,15 @@ def test_tf_matches_host_evaluate(dev, prog, case):
         cl.enqueue_copy(dev.queue, k, bk)
         assert np.array_equal(k, want_k), s[k != want_k][:10]
         assert np.array_equal(walk.view(np.int32), out.view(np.int32))
+
+
+@pytest.mark.parametrize("header", sorted(p.name for p in cl_dir().glob("*.h")))
+def test_every_header_includes_what_it_uses(dev, header, tmp_path):
+    """Each cl/ header builds on its own (vf_packet.h with a width, which it requires): none leans on another
+    header having been included before it."""
+    source = tmp_path / "alone.cl"
+    source.write_text(f'#include "{header}"\n__kernel void alone(__global int *a) {{ a[0] = 1; }}\n')
+    defines = {"VF_TET_NBITS": 19, "VF_TET_VBITS": 17, "VF_TET_WORDS": 3}
+    if header == "vf_packet.h":
+        defines.update(VF_PACKET=4, VF_PACKET_RAYS=16)
+    build(dev.context, source, defines)
