@@ -1,4 +1,4 @@
-"""Issue 10, exact at the extremes: positions centred in float64 before the float32 cast, the warning
+"""Exact at the extremes: positions centred in float64 before the float32 cast, the warning
 where float32 cannot hold the cells, and the image of an offset mesh against the float64 reference."""
 
 import meshio
@@ -29,7 +29,7 @@ def _grid(offset, size):
 @pytest.mark.parametrize("offset", [1e4, -3e4])
 def test_offset_mesh_keeps_its_cells(dev, offset):
     """A unit grid of 0.25 x 0.33 cells moved 1e4 sizes from the origin: float32 keeps 1e-3 there, so
-    rounding before centring (as until issue 10) moved every vertex by up to 5e-4 of the mesh; centred
+    rounding before centring (as vfray once did) moved every vertex by up to 5e-4 of the mesh; centred
     in float64 first, the device holds exactly the positions of the same grid at the origin, and the
     image equals the float64 reference of those positions to TOL (and the origin's image bitwise)."""
     p0, tets, s = _grid(0.0, 1.0)
@@ -91,7 +91,7 @@ def test_small_cells_in_a_big_domain_warn(tmp_path, capsys, device_spec):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# The bound (issue 10): for a valid mesh offset at most 1e4 sizes from the origin with its smallest edge at
+# The bound (docs/results.md, Exact at the extremes): for a valid mesh offset at most 1e4 sizes from the origin with its smallest edge at
 # least 2^-16 of its extent, the image is within BOUND of the float64 reference rendering of the device's
 # float32 positions, whatever the aspect ratio (to 1:1000), size (1e-3 to 1e3), projection, eye distance (to
 # ~100 diameters), with no lost rays. On any conformant runtime: OpenCL allows exp, expm1 and sqrt 3 ulp and
@@ -319,7 +319,7 @@ def test_sweep_lattice_views(dev):
 
 @pytest.mark.slow
 def test_sweep_lattice_views_long(dev):
-    """10^4 views (issue 10): no lost ray, alpha exact to 1e-5."""
+    """10^4 views: no lost ray, alpha exact to 1e-5."""
     err, lost = check_sweep(10_000, dev, seed=1)
     assert lost == 0 and err <= 1e-5
 
@@ -340,7 +340,7 @@ def test_frame_size_limit(tmp_path, capsys, device_spec):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Where float32 is not enough (issue 10): `--precision double`, float64 from the reader to the pixel, within
+# Where float32 is not enough: `--precision double`, float64 from the reader to the pixel, within
 # DOUBLE_TOL of the float64 reference.
 # ---------------------------------------------------------------------------------------------------------------
 
