@@ -91,14 +91,14 @@ def test_small_cells_in_a_big_domain_warn(tmp_path, capsys, device_spec):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# The bound (docs/results.md, Exact at the extremes): for a valid mesh offset at most 1e4 sizes from the
-# origin with its smallest edge at least 2^-16 of its extent, the image is within BOUND of the float64
-# reference rendering of the device's float32 positions, whatever the aspect ratio (to 1:1000), size (1e-3 to 1e3), projection, eye distance (to
-# ~100 diameters), with no lost rays. On any conformant runtime: OpenCL allows exp, expm1 and sqrt 3 ulp and
-# division 2.5 ulp, which move a piece's weights by a few 1e-7 relative (a pixel by a few 1e-6 at most over the
-# 9.2 of depth a ray integrates) and a ray's direction by a few ulps, inside the envelope (8 eps x span across
-# the ray). What comes near BOUND is float32 depth seen from a far eye, which world rays measure from
-# their entry point (test_far_slab_depths_from_the_entry_point).
+# The bound (docs/results.md, Exact at the extremes): for a valid mesh offset at most 1e4 sizes from the origin with its
+# smallest edge at least 2^-16 of its extent, the image is within BOUND of the float64 reference rendering of the
+# device's float32 positions, whatever the aspect ratio (to 1:1000), size (1e-3 to 1e3), projection, eye distance (to
+# ~100 diameters), with no lost rays. On any conformant runtime: OpenCL allows exp, expm1 and sqrt 3 ulp and division
+# 2.5 ulp, which move a piece's weights by a few 1e-7 relative (a pixel by a few 1e-6 at most over the 9.2 of depth a
+# ray integrates) and a ray's direction by a few ulps, inside the envelope (8 eps x span across the ray). What comes
+# near BOUND is float32 depth seen from a far eye, which world rays measure from their entry point
+# (test_far_slab_depths_from_the_entry_point).
 # ---------------------------------------------------------------------------------------------------------------
 
 BOUND = 2e-4
