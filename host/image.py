@@ -68,13 +68,29 @@ class Image:
         else:
             raise UsageError("an image is saved as .exr or .png", str(path))
 
-    def _repr_png_(self) -> bytes:
-        """The PNG preview, for Jupyter."""
+    def to_bytes(self, kind: str) -> bytes:
+        """The image as the bytes of an OpenEXR file ("exr": RGBA and the rendered AOVs) or of its sRGB PNG
+        preview ("png"), made in memory (a download, a notebook): nothing is written to disk."""
+        from .exr import FLOAT, UINT, ScanlineWriter
+
         buf = io.BytesIO()
-        w = output.PngWriter(buf, self.width, self.height)
-        w.write(np.asarray(self.rgba, np.float32))
+        rgba = np.asarray(self.rgba, np.float32)
+        if kind == "png":
+            w = output.PngWriter(buf, self.width, self.height)
+            w.write(rgba)
+        elif kind == "exr":
+            extras = exr_extras(vars(self), self.aov)
+            kinds = [(name, UINT if np.asarray(a).dtype.kind in "iu" else FLOAT) for name, a in extras.items()]
+            w = ScanlineWriter(buf, self.width, self.height, self.attributes, kinds)
+            w.write(rgba, extras or None)
+        else:
+            raise UsageError("an image's bytes are an EXR or a PNG", repr(kind))
         w.close()
         return buf.getvalue()
+
+    def _repr_png_(self) -> bytes:
+        """The PNG preview, for Jupyter."""
+        return self.to_bytes("png")
 
     def __repr__(self) -> str:
         return f"vfray.Image({self.width}x{self.height}, {self.stats.get('rays', 0)} rays)"

@@ -95,3 +95,15 @@ def test_aov_channels_in_the_exr(tmp_path, dev, capsys, device_spec):
     err = capsys.readouterr().err
     assert "unknown AOV normals" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "d.exr").exists()
+
+
+def test_image_bytes_are_its_files(tmp_path, device_spec):
+    """Image.to_bytes: the EXR (RGBA and the AOVs) and PNG that Image.save writes, made in memory."""
+    pts, tets = meshgen.block_with_hole(3, 1)
+    mesh = vfray.Mesh.from_arrays(pts, tets, pts[:, 0])
+    img = vfray.render(mesh, vfray.Camera.view(mesh, "iso", 24, 16), device=device_spec, aov="depth,steps")
+    for kind in ("exr", "png"):
+        img.save(tmp_path / f"a.{kind}")
+        assert img.to_bytes(kind) == (tmp_path / f"a.{kind}").read_bytes(), kind
+    with pytest.raises(vfray.UsageError, match="EXR or a PNG"):
+        img.to_bytes("tiff")

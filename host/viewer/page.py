@@ -335,8 +335,6 @@ class Viewer:
 
     def _save(self, kind: str):
         """The download's bytes: a full-resolution render of the current view (PNG or EXR) or the TF's JSON."""
-        import tempfile
-
         from ..scene import tf_json
 
         if kind == "tf":
@@ -344,12 +342,7 @@ class Viewer:
                 return self.server.protocol.addAttachment(tf_json(self.view.transfer_function()).encode())
         _, renderer, camera, tf, options = self.snapshot()
         img = renderer.render(camera, tf, options=options)
-        with tempfile.TemporaryDirectory() as d:   # Image.save writes whole files; read back, then removed
-            path = os.path.join(d, f"view.{kind}")
-            img.save(path)
-            with open(path, "rb") as f:
-                data = f.read()
-        return self.server.protocol.addAttachment(data)
+        return self.server.protocol.addAttachment(img.to_bytes(kind))   # made in memory: nothing on disk
 
     # -- serving -------------------------------------------------------------------------------------
     def _ready(self, **_) -> None:
