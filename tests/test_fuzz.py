@@ -375,9 +375,10 @@ def check_scene(scene, variant, cache_size, dev):
                             f"[{lo[px].tolist()}, {hi[px].tolist()}]")
 
 
-# The default run's cameras stay outside the mesh: with the eye inside, float32 frames can lose whole rays
-# (test_found_eye_inside_wide_fov_loses_the_ray, a known failure), and the default run's draws are not the same
-# from one process to the next, so it would fail at random. The long runs keep every camera kind.
+# The default run's cameras stay outside the mesh: with the eye inside a mesh holding a zero-thickness crack,
+# float32 frames can lose whole rays (test_found_eye_inside_wide_fov_loses_the_ray, a known failure), and the
+# default run's draws are not the same from one process to the next, so it would fail at random. The long runs
+# keep every camera kind.
 outside_cams = cam_params.filter(lambda c: c["kind"] != "inside")
 
 
@@ -585,12 +586,16 @@ def test_found_scenes(dev, mesh, transform, field, tf, cam, variant, cache_size)
     check_scene(make_scene(mesh, transform, field, tf, cam), variant, cache_size, dev)
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: float32 frames lose the whole ray of this eye-inside view "
-                   "(every scheduler, every packet width; float64 renders it); it fails at 40512f8 too")
+@pytest.mark.xfail(strict=True, reason="known bug: float32 frames lose every ray of this eye-inside view of a "
+                   "mesh with an internal crack (every scheduler, every packet width; float64 renders it); it fails "
+                   "at 40512f8 too")
 def test_found_eye_inside_wide_fov_loses_the_ray(dev):
-    """The eye strictly inside a tet of an 18-point Delaunay mesh, fov 111 degrees, a 1 x 12 image: float32
-    renders alpha 0 down the column, float64 (and the reference) about 0.0027; a mesh offset from the origin
-    or not, any transfer function. Found by test_scene_similarity; kept here until it is fixed."""
+    """The eye strictly inside a tet of an 18-point Delaunay mesh of a near-lattice (jitter 1e-9) whose interior
+    holds a zero-thickness crack: boundary face 6 (the plane y = 1/3 of the centred mesh, normal +y) with faces 8
+    and 19 coplanar and opposite. Fov 111 degrees, a 1 x 12 image: float32 renders alpha 0 down the column (rows
+    4-9, whose rays cross the crack, get no fragment; the others one entering ahead of the eye), float64 (and
+    the reference) about 0.0027; with or without an offset from the origin, any transfer function. Found by
+    test_scene_similarity; kept here until it is fixed."""
     check_scene(make_scene(
         {"corners": False, "jitter": 1e-09, "n_points": 18, "seed": 36206307},
         {"seed": 979543, "log_aniso": (0.0, 0.0, 0.0), "log_scale": 0.0, "kind": "permute", "reflect": True,
