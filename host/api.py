@@ -321,7 +321,7 @@ class Renderer:
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
         return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), opts.make_scheduler(), opts.max_memory,
-                         bool(opts.aov), surface=surface, options=opts)
+                         bool(opts.aov), surface=surface)
 
     def _surface(self, opts: RenderOptions):
         """The opaque surface of a frame (surfaces.Surface or None): SURFACE (files, arrays, trimesh objects)

@@ -106,15 +106,6 @@ def suite_spec() -> str | None:
     return os.environ.get("PYOPENCL_CTX") or cpu_spec()
 
 
-def pocl_builds() -> tuple[bool, str]:
-    """(whether a PoCL CPU device builds here, why not): what scripts/_bootstrap.sh asks before it installs
-    the `intel-cpu` extra."""
-    pocl = [d for _s, _p, d in list_devices() if is_pocl(d) and is_cpu(d)]
-    if not pocl:
-        return False, "no PoCL CPU device found"
-    return builds(pocl[0])
-
-
 def find_device(spec: str | None = None):
     """Resolve SPEC: `P:D` or `P` indices, or a case-insensitive substring of a platform name (tried first:
     `intel` is Intel's platform, never PoCL's `pthread-Intel(R) Xeon` device) or else of a device name.

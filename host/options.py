@@ -134,10 +134,6 @@ class RenderOptions:
         return dataclasses.replace(self, params=tuple(sorted((k, v) for k, v in params.items() if v is not None)),
                                    **changes).checked()
 
-    @property
-    def has_surface(self) -> bool:
-        return self.surface is not None or self.walls or self.walls_where is not None
-
     def defines(self) -> dict:
         """The kernel defines the options switch on (each field's `define` where the field is set)."""
         out = {}

@@ -122,21 +122,17 @@ def test_su2_ndime_before_the_zones_holds_for_each(tmp_path):
 def test_su2_short_files_are_one_line_errors(tmp_path):
     path, text = _two_zones(tmp_path)
     cut = tmp_path / "cut.su2"
-    cut.write_text(text[: text.index("14 0 1")])  # zone 2's NELEM= 2 with one row, and no NPOIN
-    with pytest.raises(InputError, match=r"NELEM= 2 but 1 element lines follow: a short file.*cut\.su2"):
-        load(cut)
-    cut.write_text(text[: text.index("IZONE= 2")])
-    with pytest.raises(InputError, match=r"NZONE= 2 but the file holds 1 zones: a short file"):
-        load(cut)
-    cut.write_text(text.replace("0 0 1 3\nIZONE", "IZONE"))
-    with pytest.raises(InputError, match=r"NPOIN= 4 but 3 point lines follow"):
-        load(cut)
-    cut.write_text(text[: text.index("NPOIN= 6")])
-    with pytest.raises(InputError, match=r"zone 2 has no NPOIN= section: a short file"):
-        load(cut)
-    cut.write_text(text.replace("14 0 1 2 3 4", "14 0 1 2 3 4 7 7"))
-    with pytest.raises(InputError, match=r"NELEM element 1: 8 numbers for a pyramid of 5 nodes"):
-        load(cut)
+    cases = [  # (the file's text, the error it gives)
+        (text[: text.index("14 0 1")], r"NELEM= 2 but 1 element lines follow: a short file.*cut\.su2"),  # 1 of 2 rows
+        (text[: text.index("IZONE= 2")], r"NZONE= 2 but the file holds 1 zones: a short file"),
+        (text.replace("0 0 1 3\nIZONE", "IZONE"), r"NPOIN= 4 but 3 point lines follow"),
+        (text[: text.index("NPOIN= 6")], r"zone 2 has no NPOIN= section: a short file"),
+        (text.replace("14 0 1 2 3 4", "14 0 1 2 3 4 7 7"), r"NELEM element 1: 8 numbers for a pyramid of 5 nodes"),
+    ]
+    for body, message in cases:
+        cut.write_text(body)
+        with pytest.raises(InputError, match=message):
+            load(cut)
 
 
 # ---------------------------------------------------------------- Exodus II

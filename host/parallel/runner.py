@@ -31,7 +31,6 @@ class FrameArgs:
     aov: bool = False
     sink_bytes: int = 0       # bytes the sink holds (a whole frame in memory), counted in the band budget
     surface: object = None    # the frame's surfaces.Surface (MPI data mode sends it: other ranks hold no mesh)
-    options: object = None    # the vfray.options.RenderOptions these were resolved from
 
 
 class Runner:
