@@ -17,12 +17,14 @@
  * are the scalar ea_weights, lane by lane.  So images are bitwise the same for every packet width
  * (tests/test_packet.py).
  *
- * A walk ends lane by lane: its fragment is written and the lane takes the work-item's next ray
- * (VF_PACKET_RAYS per work-item), so lanes stay busy until the work-item's rays run out.
+ * One walk under every scheduler: an entry kernel hands packet_trace a ray source (its work-item's rays,
+ * in the order the scheduler distributes them: a run of ray-list pairs, a tile set's stride, a run of
+ * visible faces), and the walk is the same for all.  A walk ends lane by lane: its fragment is written
+ * and the lane takes the source's next ray, so lanes stay busy until the work-item's rays run out.
  *
  * Orthographic frames only (vf_ray.projected: every ray shares the frame of project_vertices), float32,
- * no face-buffer cache, surfaces or cell data: vfray.schedulers.ray.packet_width builds width 1 for
- * everything else, and the packet kernel traces perspective frames' rays one by one. */
+ * no face-buffer cache, surfaces or cell data: vfray.schedulers.packets.packet_width builds width 1 for
+ * everything else, and packet_trace walks perspective frames' rays one by one. */
 #ifndef VF_PACKET_H
 #define VF_PACKET_H
 #pragma OPENCL FP_CONTRACT OFF
@@ -54,9 +56,6 @@ typedef uint16 uintP;
 #define as_realP as_float16
 #else
 #error "VF_PACKET: 4, 8 or 16 lanes"
-#endif
-#ifndef VF_PACKET_RAYS
-#error "VF_PACKET_RAYS: rays per work-item (vfray.schedulers.ray sets it with VF_PACKET)"
 #endif
 
 #if defined(VF_GATHER_AVX512) && (VF_PACKET != 16 || !defined(__AVX512F__))
@@ -382,14 +381,91 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     P->PDz = select(P->PDz, nzv, on_); P->PDs = select(P->PDs, ns, on_);
 }
 
-/* lane L's ray has ended: its fragment (frag_trace's) and its cell steps */
-VF_INLINE void packet_finish(const vf_packet *P, int l, const vf_frags *fr, __global int *work, __global int *stats)
+/* What a scheduler's entry kernel gives the packet walk (packet_trace below): its ray source, the rays its
+ * work-item casts in the order it casts them.  The entry kernel defines struct vf_source and both functions:
+ *   source_next  the source's next ray that enters its face, entered into W (walk_enter): its tag (what
+ *                source_done books it to), face and pixel in Q (x, y, z); false once none is left.  A call
+ *                (VF_COLD): the entry's code stays out of the vector loop's (and its build time);
+ *   source_done  a ray of tag TAG has ended after STEPS cell steps (its fragment is written). */
+typedef struct vf_source vf_source;
+VF_COLD bool source_next(vf_source *src, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
+                         __global int *stats, vf_walk *w, int4 *q);
+void source_done(vf_source *src, int tag, int steps);
+
+/* lane L's ray has ended: its fragment (frag_trace's), and its cell steps to its source */
+VF_INLINE void packet_finish(const vf_packet *P, int l, const vf_frags *fr, __global int *stats, vf_source *src)
 {
     vf_acc a;
     a.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
     a.T = P->Tr[l]; a.tau = P->tau[l]; a.steps = P->steps[l];
     frag_write(fr, stats, P->pix[l], P->t_entry[l], P->hf[l], &a);
-    work[P->q[l]] = a.steps;
+    source_done(src, P->q[l], a.steps);
+}
+
+/* Lane L takes the source's next ray, or is left empty */
+VF_INLINE void packet_fill(vf_packet *P, int l, vf_source *src, __constant const vf_camera *cam, const vf_mesh *m,
+                           const vf_tf *tf, __global int *stats)
+{
+    vf_walk w;
+    int4 q;
+    if (!source_next(src, cam, m, tf, stats, &w, &q)) { P->live[l] = 0; return; }
+    packet_put(P, l, &w, m);
+    P->q[l] = q.x; P->hf[l] = q.y; P->pix[l] = q.z;
+}
+
+/* Lane L's step as walk_step takes it (the vector step could not: see the top of this file); false once its
+ * walk ended.  A call, as source_next: the rare paths stay out of the vector loop's code (and its build time). */
+VF_COLD bool packet_slow_step(vf_packet *P, int l, float tmin, const vf_mesh *m, const vf_tf *tf, __global int *stats)
+{
+    vf_walk w;
+    packet_get(P, l, tmin, &w);
+    const bool go = walk_step(&w, m, tf, stats);
+    packet_put(P, l, &w, m);
+    return go;
+}
+
+/* Cast every ray of SRC, VF_PACKET at a time: the walk under every scheduler's packet kernel (the scheduler
+ * decides only which rays SRC yields, and in what order).  Each ray's fragment is frag_trace's, bitwise.
+ * Perspective frames trace the rays one by one with the scalar walk (walk_enter, walk_step). */
+VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
+                            const vf_frags *fr, __global int *stats)
+{
+    if (cam_is_perspective(cam)) {
+        vf_walk w;
+        int4 q;
+        while (source_next(src, cam, m, tf, stats, &w, &q)) {
+            while (walk_step(&w, m, tf, stats)) {}
+            frag_write(fr, stats, q.z, w.t_entry, q.y, &w.acc);
+            source_done(src, q.x, w.acc.steps);
+        }
+        return;
+    }
+    const float tmin = cam->scale.z;
+    /* Every lane starts empty.  Each round: lanes whose walk ended write their fragment and take the next
+     * ray; then the vector steps run, on a copy held in registers (P, whose lanes the loop indexes, lives in
+     * memory: indexed by a variable lane, all of it would), until a lane is slow or done.  Empty lanes hold
+     * tet 0 and vertex ids 0, so their (unused) reads stay in range. */
+    vf_packet P;
+    P.live = P.T = P.A = P.B = P.C = P.D = (intP)(0);
+    for (int i = 0; i < VF_TET_WORDS; ++i) P.tw[i] = (uintP)(0);
+    intP slow = (intP)(0), done = (intP)(-1);
+    for (;;) {
+        for (int l = 0; l < VF_PACKET; ++l) {
+            if (slow[l]) {
+                if (packet_slow_step(&P, l, tmin, m, tf, stats)) continue;
+            } else if (!done[l]) {
+                continue;
+            }
+            if (P.live[l]) packet_finish(&P, l, fr, stats, src);
+            packet_fill(&P, l, src, cam, m, tf, stats);
+        }
+        if (!any(P.live)) break;
+        vf_packet R = P;
+        do {
+            packet_step(&R, m, tf, tmin, &slow, &done);
+        } while (!any(slow | done));
+        P = R;
+    }
 }
 
 #endif

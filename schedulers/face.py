@@ -7,6 +7,7 @@ import numpy as np
 from vfray import kernels
 
 from .base import Footprint, Param, SchedulerBase, Work, register
+from .packets import PACKET_PARAM, PACKET_RAYS, packet_defines, packet_width
 
 
 @register
@@ -23,10 +24,11 @@ class FaceScheduler(SchedulerBase):
               metavar="T"),
         Param("group", int, 0, "work-group size (0: auto; with the cache, group x cache_size tables must fit in "
               "local memory)", metavar="N"),
+        PACKET_PARAM,
     )
 
     def programs(self, traits):
-        return [("vf_trace_face.cl", self.cache_defines())]
+        return [("vf_trace_face.cl", packet_defines(self, traits))]
 
     def footprint(self, shape):
         """Per visible face: its pixels and cell steps (4 bytes each), on the device and read back."""
@@ -39,16 +41,30 @@ class FaceScheduler(SchedulerBase):
             entry = 8 + 2 * frame.mesh.host.precision.vec4_bytes   # key, tag, plane, gradient
             while group > 1 and group * self.cache_entries * entry > frame.device.local_mem_bytes:
                 group //= 2
+        defines = packet_defines(self, frame.traits)
+        lanes = defines.get("VF_PACKET", 1)
+        run = 1
+        if lanes > 1:
+            # a packet work-item takes a run of visible faces, enough for about PACKET_RAYS rays a lane (a
+            # visible set is often smaller than a packet), in groups of the default size / VF_PACKET as trace_rays
+            per_face = max(1.0, float(frame.frags.count) / max(nv, 1))
+            run = max(1, int(lanes * PACKET_RAYS / per_face))
+            if not self.params["group"]:
+                group = max(1, group // lanes)
         # several launches for big frames: progress, and short launches for GPU watchdogs
         batch = self.params["batch"] or max(4096, -(-nv // 8))
-        kern = kernels.kernel(frame.program("vf_trace_face.cl", self.cache_defines()), "trace_faces")
+        batch = -(-batch // run) * run
+        kern = kernels.kernel(frame.program("vf_trace_face.cl", defines), "trace_faces")
         work_pix = frame.pooled("work_pix", 4 * nv)
         work_steps = frame.pooled("work_steps", 4 * nv)
         for start in range(0, nv, batch):
             m = min(batch, nv - start)
-            frame.launch("traverse", kern, -(-m // group) * group, group, frame.cam_buf, *frame.mesh.args(),
-                         *frame.tf.args(), frame.visible_buf, frame.bbox_buf, np.int32(start), np.int32(m),
+            items = -(-m // run)
+            runs = (np.int32(run),) if lanes > 1 else ()
+            frame.launch("traverse", kern, -(-items // group) * group, group, frame.cam_buf, *frame.mesh.args(),
+                         *frame.tf.args(), frame.visible_buf, frame.bbox_buf, np.int32(start), np.int32(m), *runs,
                          *frame.frags.args(), work_pix, work_steps, frame.stats_buf, *self.cache_args(frame, group))
         frame.wait("traverse")
+        extras = {"packet": lanes, "faces_per_item": run} if lanes > 1 else {"packet": 1}
         return Work("work-item (one visible face)", self.read_work(frame, work_steps, nv),
-                    self.read_work(frame, work_pix, nv), frame.launches("traverse"))
+                    self.read_work(frame, work_pix, nv), frame.launches("traverse"), extras)

@@ -12,7 +12,8 @@ from vfray.mesh import FACE_VERTS
 from vfray.progress import Progress
 
 from .base import Footprint, Param, SchedulerBase, Work, register
-from .ray import PACKET_PARAM, launch_ray_list, packet_width, trace_defines
+from .packets import PACKET_PARAM, packet_width, trace_defines
+from .ray import launch_ray_list
 
 CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
 

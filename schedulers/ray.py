@@ -7,29 +7,7 @@ import numpy as np
 from vfray import kernels
 
 from .base import Footprint, Param, SchedulerBase, Work, register
-
-PACKET_RAYS = 4   # rays per lane of a packet work-item: a lane whose ray ends takes the next (cl/vf_trace.cl)
-PACKET_PARAM = Param("packet", int, 0, "rays walked side by side per work-item, one SIMD lane each (0: the device's "
-                     "choice, vfray.device.Device.packet_width; 1: one ray per work-item)", metavar="W",
-                     choices=(0, 1, 4, 8, 16))
-
-
-def packet_width(sched, traits) -> int:
-    """Lanes of trace_rays' packets (cl/vf_packet.h) for programs built with TRAITS (vfray.frame.BuildTraits): the
-    scheduler's `packet`, else the device's; 1 where the packet walk does not apply (the face-buffer cache,
-    float64, cell data, surfaces)."""
-    if sched.cached or any(traits.has(k) for k in ("VF_DOUBLE", "VF_CELL_DATA", "VF_SURFACE")):
-        return 1
-    return sched.params["packet"] or traits.device.packet_width()
-
-
-def trace_defines(sched, traits) -> dict:
-    """trace_rays' build defines: the cache's, or the packet's width, rays per work-item and memory reads."""
-    w = packet_width(sched, traits)
-    if w == 1:
-        return sched.cache_defines()
-    gather = {"VF_GATHER_AVX512": True} if w == 16 and traits.device.packet_gather() else {}
-    return {"VF_PACKET": w, "VF_PACKET_RAYS": w * PACKET_RAYS, **gather}
+from .packets import PACKET_PARAM, packet_width, trace_defines
 
 
 def launch_ray_list(sched, frame, pairs_buf, base: int, n: int, work_buf, *, group: int, wait_for=None):

@@ -9,6 +9,7 @@ from vfray.camera import project_pixels
 from vfray.mesh import FACE_VERTS
 
 from .base import Footprint, Param, SchedulerBase, Work, register
+from .packets import PACKET_PARAM, packet_defines, packet_width
 
 
 def _morton(i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -76,24 +77,29 @@ class TileScheduler(SchedulerBase):
         Param("sets", int, 0, "face sets = work-groups (0: R x R)", metavar="S"),
         Param("group", int, 0, "work-items per group (0: auto)", metavar="N"),
         Param("batch", int, 0, "sets per launch (0: auto: all up to 256, else an eighth; GPU watchdogs)", metavar="T"),
+        PACKET_PARAM,
     )
 
     def programs(self, traits):
-        return [("vf_trace_tile.cl", self.cache_defines())]
+        return [("vf_trace_tile.cl", packet_defines(self, traits))]
 
     def footprint(self, shape):
         """Per visible face: its tile entry (16 bytes, host) and its place in a set list (4, both sides); fixed:
         the sets' starts and every work-item's pixels and cell steps (4 bytes each, both sides)."""
         R = self.params["tiles"] or max(1, shape.width // 32)
         n_sets = self.params["sets"] or max(1, R * R * shape.rows // max(shape.frame_height, 1))
-        group = self.params["group"] or (32 if shape.is_cpu else 64)
+        group = self.params["group"] or (32 if shape.is_cpu else 64)   # an upper bound with packets
         return Footprint(per_face=16 + 8, fixed=8 * (n_sets + 1) + 16 * n_sets * group)
 
     def trace(self, frame) -> Work:
         R = self.params["tiles"] or max(1, frame.width // 32)
         # R x R sets over the frame: a band (vfray.blocks) gets its share, so sets keep their size
         n_sets = self.params["sets"] or max(1, R * R * frame.height // frame.camera.frame_height)
-        group = self.params["group"] or (32 if frame.device.is_cpu else 64)
+        defines = packet_defines(self, frame.traits)
+        lanes = defines.get("VF_PACKET", 1)
+        # a packet work-item walks VF_PACKET rays at once: groups of the default size / VF_PACKET keep about as many
+        # rays in flight per set as one-ray work-items do, and each work-item a long enough stride to fill its lanes
+        group = self.params["group"] or max(1, (32 if frame.device.is_cpu else 64) // lanes)
         mesh = frame.mesh.host
         hf = frame.mesh.halffaces(frame.visible)
         first = mesh.tets[hf >> 2, FACE_VERTS[hf & 3, 0]]
@@ -108,7 +114,7 @@ class TileScheduler(SchedulerBase):
         start_buf = frame.pooled("tile_starts", set_start.nbytes)
         frame.upload("upload", faces_buf, set_faces)
         frame.upload("upload", start_buf, set_start)
-        kern = kernels.kernel(frame.program("vf_trace_tile.cl", self.cache_defines()), "trace_sets")
+        kern = kernels.kernel(frame.program("vf_trace_tile.cl", defines), "trace_sets")
         work_pix = frame.pooled("work_pix", 4 * ns * group)
         work_steps = frame.pooled("work_steps", 4 * ns * group)
         batch = self.params["batch"] or max(256, -(-ns // 8))
@@ -121,4 +127,5 @@ class TileScheduler(SchedulerBase):
         # work is written per (set, work-item): sum per group
         pix = self.read_work(frame, work_pix, ns * group).reshape(-1, group).sum(axis=1)
         steps = self.read_work(frame, work_steps, ns * group).reshape(-1, group).sum(axis=1)
-        return Work(unit, steps, pix, frame.launches("traverse"), {"tiles": R, "sets": ns})
+        return Work(unit, steps, pix, frame.launches("traverse"),
+                    {"tiles": R, "sets": ns, "packet": packet_width(self, frame.traits)})

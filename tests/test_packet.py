@@ -25,7 +25,7 @@ from vfray.mesh import from_arrays
 from vfray.pipeline import Pipeline
 from vfray.readers.cells import split_hexahedra
 from vfray.schedulers import create
-from vfray.schedulers.ray import packet_width, trace_defines
+from vfray.schedulers.packets import packet_width, trace_defines
 
 WIDTHS = (1, 4, 8, 16)
 
@@ -66,8 +66,9 @@ def _many_knots_tf(lo, hi, k=40, tau=3.0, seed=0):
     return tfmod.TransferFunction(color, ext)
 
 
+@pytest.mark.parametrize("scheduler", ["ray", "tile", "face"])
 @pytest.mark.parametrize("view", ["axis", "on-lines", "diagonal", "grazing"])
-def test_lattice_views_are_bitwise_the_scalar_walk(dev, view):
+def test_lattice_views_are_bitwise_the_scalar_walk(dev, view, scheduler):
     """A hex lattice seen along its lines stacks vertices exactly behind one another: ray_esign's ties.
     `on-lines`: a 5^3 lattice and pixel centres at its vertex columns (half-integers from the centre), so
     rays run along its edges and meet vertices exactly (the perturbation's own tiers)."""
@@ -79,7 +80,7 @@ def test_lattice_views_are_bitwise_the_scalar_walk(dev, view):
     size, half = ((32, 32), 16.0) if view == "on-lines" else ((64, 48), 0.6 * float(np.max(hi - lo)))
     cam = Camera(eye=eye, center=c, up=(0, 1, 0), width=size[0], height=size[1], ortho=half)
     tf = _many_knots_tf(*tm.scalar_range)
-    _assert_same(_render_widths(Pipeline(tm, dev), cam, tf), f"lattice {view}")
+    _assert_same(_render_widths(Pipeline(tm, dev), cam, tf, scheduler), f"lattice {view}, {scheduler}")
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -94,7 +95,7 @@ def test_random_meshes_and_tfs_are_bitwise_the_scalar_walk(dev, seed):
     _assert_same(_render_widths(Pipeline(tm, dev), cam, tf), f"random mesh {seed}")
 
 
-@pytest.mark.parametrize("scheduler", ["ray", "pixlist"])
+@pytest.mark.parametrize("scheduler", ["ray", "pixlist", "tile", "face"])
 def test_non_convex_meshes_and_aovs_are_bitwise_the_scalar_walk(dev, scheduler):
     """Rays leave and re-enter the mesh (several fragments per pixel); the steps AOV counts each."""
     pts, tets = meshgen.block_with_hole(n=6, nz=3)
