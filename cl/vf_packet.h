@@ -31,7 +31,7 @@
 #include "vf_frame.h"
 
 #if defined(VF_DOUBLE) || VF_CACHE_SIZE > 0 || defined(VF_SURFACE) || defined(VF_CELL_DATA)
-#error "VF_PACKET is float32 without the face-buffer cache, surfaces or cell data (vfray.schedulers.ray)"
+#error "VF_PACKET is float32 without the face-buffer cache, surfaces or cell data (vfray.schedulers.packets)"
 #endif
 #if VF_PACKET == 4
 typedef float4 realP;

@@ -7,7 +7,7 @@ import numpy as np
 from vfray import kernels
 
 from .base import Footprint, Param, SchedulerBase, Work, register
-from .packets import PACKET_PARAM, PACKET_RAYS, packet_defines, packet_width
+from .packets import PACKET_PARAM, PACKET_RAYS, packet_defines
 
 
 @register
