@@ -26,10 +26,10 @@
 VF_INLINE bool face_params(real4 X, real4 Y, real4 Dv, real4 *plane, real4 *grad)
 {
     const real3 e1 = Y.xyz - X.xyz, e2 = Dv.xyz - X.xyz;
-    const real3 n = cross(e1, e2);
+    const real3 n = cam_cross(e1, e2);
     const real nn = cam_dot(n, n);
     if (!(nn > R(0.0))) return false;
-    const real3 g = ((Y.w - X.w) * cross(e2, n) + (Dv.w - X.w) * cross(n, e1)) / nn;
+    const real3 g = ((Y.w - X.w) * cam_cross(e2, n) + (Dv.w - X.w) * cam_cross(n, e1)) / nn;
     *plane = (real4)(n, nn);
     *grad = (real4)(g, R(0.0));
     return true;

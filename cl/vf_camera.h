@@ -43,6 +43,13 @@ typedef struct { real x, y, z, s; } vf_pv;  /* projected vertex: frame x, y, dep
 
 VF_INLINE real cam_dot(real3 a, real3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
+/* a x b with the operations written out: the packet walk (vf_packet.h) computes the same products lane by
+ * lane, bitwise, which a runtime's own cross() need not match */
+VF_INLINE real3 cam_cross(real3 a, real3 b)
+{
+    return (real3)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+
 /* The one test for the projection: perspective rays fan out from the eye, orthographic ones
  * are parallel (scale.w, set by vfray.camera). */
 VF_INLINE bool cam_is_perspective(__constant const vf_camera *cam) { return cam->scale.w != R(0.0); }

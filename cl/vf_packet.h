@@ -22,9 +22,11 @@
  * visible faces), and the walk is the same for all.  A walk ends lane by lane: its fragment is written
  * and the lane takes the source's next ray, so lanes stay busy until the work-item's rays run out.
  *
- * Orthographic frames only (vf_ray.projected: every ray shares the frame of project_vertices), float32,
- * no face-buffer cache, surfaces or cell data: vfray.schedulers.packets.packet_width builds width 1 for
- * everything else, and packet_trace walks perspective frames' rays one by one. */
+ * Orthographic rays (vf_ray.projected) subtract their (x, y) from vertices projected once per frame
+ * (project_vertices); perspective rays project each new vertex on their own frame (ray_project) and take
+ * the exit from the face's plane as walk_step does (packet_plane_exit), the weights where it does not
+ * apply.  Float32 only, without the face-buffer cache, surfaces or cell data:
+ * vfray.schedulers.packets.packet_width builds width 1 for those. */
 #ifndef VF_PACKET_H
 #define VF_PACKET_H
 #pragma OPENCL FP_CONTRACT OFF
@@ -122,6 +124,8 @@ typedef struct {
     realP eAB, eBC, eCA;
     realP t_in, s_in, t_entry;
     realP px, py;                             /* the lane's ray: its (x, y) in the camera frame */
+    realP dx_, dy_, dz_, ux, uy, uz, vx, vy, vz, ozx, ozy, ozz;   /* perspective: its d, u, v, oz (vf_ray) */
+    realP tmin;                               /* its clip depth (perspective walks re-base it) */
     realP Cr, Cg, Cb, Tr, tau;                /* vf_acc */
     intP steps;
     intP k;                                   /* vf_tf_interval */
@@ -130,19 +134,24 @@ typedef struct {
     intP q, hf, pix;                          /* its pair, visible face and pixel */
 } vf_packet;
 
-/* lane L's walk as walk_step takes it (a projected ray reads only its p) */
-VF_INLINE void packet_get(const vf_packet *P, int l, float tmin, vf_walk *w)
+/* lane L's walk as walk_step takes it (a projected ray reads only its p; a world ray its eye, from CAM, its
+ * d, u, v and oz) */
+VF_INLINE void packet_get(const vf_packet *P, int l, __constant const vf_camera *cam, vf_walk *w)
 {
-    w->ray.projected = 1;
+    w->ray.projected = !cam_is_perspective(cam);
     w->ray.p = (real2)(P->px[l], P->py[l]);
-    w->ray.o = w->ray.d = w->ray.u = w->ray.v = w->ray.oz = (real3)(R(0.0));
+    w->ray.o = cam->origin.xyz;
+    w->ray.d = (real3)(P->dx_[l], P->dy_[l], P->dz_[l]);
+    w->ray.u = (real3)(P->ux[l], P->uy[l], P->uz[l]);
+    w->ray.v = (real3)(P->vx[l], P->vy[l], P->vz[l]);
+    w->ray.oz = (real3)(P->ozx[l], P->ozy[l], P->ozz[l]);
     w->T = P->T[l]; w->A = P->A[l]; w->B = P->B[l]; w->C = P->C[l]; w->D = P->D[l];
     w->PD = (real4)(P->PDx[l], P->PDy[l], P->PDz[l], P->PDs[l]);
     w->pa.x = P->ax[l]; w->pa.y = P->ay[l]; w->pa.z = P->az[l]; w->pa.s = P->as[l];
     w->pb.x = P->bx[l]; w->pb.y = P->by[l]; w->pb.z = P->bz[l]; w->pb.s = P->bs[l];
     w->pc.x = P->cx[l]; w->pc.y = P->cy[l]; w->pc.z = P->cz[l]; w->pc.s = P->cs[l];
     w->eAB = P->eAB[l]; w->eBC = P->eBC[l]; w->eCA = P->eCA[l];
-    w->t_in = P->t_in[l]; w->s_in = P->s_in[l]; w->tmin = tmin; w->t_entry = P->t_entry[l];
+    w->t_in = P->t_in[l]; w->s_in = P->s_in[l]; w->tmin = P->tmin[l]; w->t_entry = P->t_entry[l];
     w->acc.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
     w->acc.T = P->Tr[l]; w->acc.tau = P->tau[l]; w->acc.steps = P->steps[l];
     w->acc.iv.k = P->k[l]; w->acc.iv.blo = P->blo[l]; w->acc.iv.bhi = P->bhi[l];
@@ -158,6 +167,11 @@ VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w, const vf_mesh *
     P->live[l] = -1;
     for (int i = 0; i < VF_TET_WORDS; ++i) P->tw[i][l] = m->tets[(size_t)w->T * VF_TET_WORDS + i];
     P->px[l] = w->ray.p.x; P->py[l] = w->ray.p.y;
+    P->dx_[l] = w->ray.d.x; P->dy_[l] = w->ray.d.y; P->dz_[l] = w->ray.d.z;
+    P->ux[l] = w->ray.u.x; P->uy[l] = w->ray.u.y; P->uz[l] = w->ray.u.z;
+    P->vx[l] = w->ray.v.x; P->vy[l] = w->ray.v.y; P->vz[l] = w->ray.v.z;
+    P->ozx[l] = w->ray.oz.x; P->ozy[l] = w->ray.oz.y; P->ozz[l] = w->ray.oz.z;
+    P->tmin[l] = w->tmin;
     P->T[l] = w->T; P->A[l] = w->A; P->B[l] = w->B; P->C[l] = w->C; P->D[l] = w->D;
     P->PDx[l] = w->PD.x; P->PDy[l] = w->PD.y; P->PDz[l] = w->PD.z; P->PDs[l] = w->PD.w;
     P->ax[l] = w->pa.x; P->ay[l] = w->pa.y; P->az[l] = w->pa.z; P->as[l] = w->pa.s;
@@ -273,16 +287,60 @@ VF_INLINE void packet_tf_enter(vf_packet *P, const vf_tf *tf, intP mask, intP k)
     P->hi_b = select(P->hi_b, select(b0, b1, inner), mask); P->hi_t = select(P->hi_t, select(t0, t1, inner), mask);
 }
 
+/* face_plane_exit (vf_cache.h) of every lane on a world ray: the exit face (X, Y, D)'s plane from its
+ * vertices in ascending id order (face_params_sorted), evaluated from D (world PD) relative to the lane's oz;
+ * the lanes where it applies (a face of nonzero area, not too oblique). */
+VF_INLINE intP packet_plane_exit(const vf_mesh *m, intP X, intP Y, intP D, realP Px, realP Py, realP Pz, realP Pw,
+                                 const vf_packet *P, realP *t_out, realP *s_out)
+{
+    const intP lo = min(X, min(Y, D)), hi = max(X, max(Y, D)), md = X + Y + D - lo - hi;
+    __global const float *pts = (__global const float *)m->points;
+    const realP Lx = packet_gather_f(pts, 4 * lo), Ly = packet_gather_f(pts + 1, 4 * lo);
+    const realP Lz = packet_gather_f(pts + 2, 4 * lo), Lw = packet_gather_f(pts + 3, 4 * lo);
+    const realP Mx = packet_gather_f(pts, 4 * md), My = packet_gather_f(pts + 1, 4 * md);
+    const realP Mz = packet_gather_f(pts + 2, 4 * md), Mw = packet_gather_f(pts + 3, 4 * md);
+    const realP Hx = packet_gather_f(pts, 4 * hi), Hy = packet_gather_f(pts + 1, 4 * hi);
+    const realP Hz = packet_gather_f(pts + 2, 4 * hi), Hw = packet_gather_f(pts + 3, 4 * hi);
+    /* face_params: n = e1 x e2 (cam_cross), g = ((sM - sL) e2 x n + (sH - sL) n x e1) / n.n */
+    const realP e1x = Mx - Lx, e1y = My - Ly, e1z = Mz - Lz, e2x = Hx - Lx, e2y = Hy - Ly, e2z = Hz - Lz;
+    const realP nx = e1y * e2z - e1z * e2y, ny = e1z * e2x - e1x * e2z, nz = e1x * e2y - e1y * e2x;
+    const realP nn = nx * nx + ny * ny + nz * nz;
+    const realP a1 = Mw - Lw, a2 = Hw - Lw;
+    const realP gx = (a1 * (e2y * nz - e2z * ny) + a2 * (ny * e1z - nz * e1y)) / nn;
+    const realP gy = (a1 * (e2z * nx - e2x * nz) + a2 * (nz * e1x - nx * e1z)) / nn;
+    const realP gz = (a1 * (e2x * ny - e2y * nx) + a2 * (nx * e1y - ny * e1x)) / nn;
+    /* face_plane_eval, world rays: t = q.n / n.d, s = s_P + t g.d - q.g, q = P - oz */
+    const realP nd = nx * P->dx_ + ny * P->dy_ + nz * P->dz_;
+    const realP qx = Px - P->ozx, qy = Py - P->ozy, qz = Pz - P->ozz;
+    const realP t = (qx * nx + qy * ny + qz * nz) / nd;
+    *t_out = t;
+    *s_out = Pw + t * (gx * P->dx_ + gy * P->dy_ + gz * P->dz_) - (qx * gx + qy * gy + qz * gz);
+    return (nn > 0.0f) & (nd * nd > 0x1p-12f * nn);
+}
+
 /* One cell step of every live lane that walk_step would take with the operations below; *slow gets
  * the live lanes it cannot take (their state untouched: walk_step takes them), *done the lanes whose
  * walk ended with this step (their accumulator is final). */
-VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, float tmin, intP *slow, intP *done)
+VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, float tmin_frame, const bool persp,
+                           real3 eye, intP *slow, intP *done)
 {
     const intP live = P->live;
     intP bad = P->steps >= (intP)(m->max_steps);
-    /* FindNextFace: D in the ray's frame against the entry face's vertices, every tier of ray_esign (a
-     * structured grid seen along its lines stacks vertices exactly behind one another: ties are common) */
-    const realP dx = P->PDx - P->px, dy = P->PDy - P->py;
+    /* D in the ray's frame (ray_project): a projected ray subtracts its (x, y); a world ray (PERSP, a constant
+     * at each call site) projects D on its own frame, its depth from oz */
+    realP dx, dy, dz;
+    if (persp) {
+        const realP qx = P->PDx - eye.x, qy = P->PDy - eye.y, qz = P->PDz - eye.z;
+        dx = qx * P->ux + qy * P->uy + qz * P->uz;
+        dy = qx * P->vx + qy * P->vy + qz * P->vz;
+        const realP rx = P->PDx - P->ozx, ry = P->PDy - P->ozy, rz = P->PDz - P->ozz;
+        dz = rx * P->dx_ + ry * P->dy_ + rz * P->dz_;
+    } else {
+        dx = P->PDx - P->px; dy = P->PDy - P->py; dz = P->PDz;
+    }
+    const realP tmin = persp ? P->tmin : (realP)(tmin_frame);
+    /* FindNextFace: D against the entry face's vertices, every tier of ray_esign (a structured grid seen
+     * along its lines stacks vertices exactly behind one another: ties are common) */
     realP eDA, eDB, eDC;
     const intP sA = packet_esign(dx, dy, P->ax, P->ay, &eDA), sB = packet_esign(dx, dy, P->bx, P->by, &eDB);
     const intP sC = packet_esign(dx, dy, P->cx, P->cy, &eDC);
@@ -309,9 +367,18 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     /* the exit's depth and scalar from the face's weights (VF_BARY), trusted where face_weights_ok */
     const realP S = lA + lB + lD, iS = 1.0f / S;
     const intP nz = S != 0.0f;
-    realP t_out = select((xz + yz + P->PDz) / 3.0f, (lA * xz + lB * yz + lD * P->PDz) * iS, nz);
-    const realP s_out = select((xs + ys + P->PDs) / 3.0f, (lA * xs + lB * ys + lD * P->PDs) * iS, nz);
-    bad |= ~packet_weights_ok(xx, xy, yx, yy, dx, dy, lA, lB, lD);
+    realP t_out = select((xz + yz + dz) / 3.0f, (lA * xz + lB * yz + lD * dz) * iS, nz);
+    realP s_out = select((xs + ys + P->PDs) / 3.0f, (lA * xs + lB * ys + lD * P->PDs) * iS, nz);
+    intP weights_ok = packet_weights_ok(xx, xy, yx, yy, dx, dy, lA, lB, lD);
+    if (persp) {   /* world rays take the face's plane first (face_plane_exit), on the face (on_face) */
+        realP tp, sp;
+        const intP plane = packet_plane_exit(m, X, Y, P->D, P->PDx, P->PDy, P->PDz, P->PDs, P, &tp, &sp)
+                           & (tp >= fmin(xz, fmin(yz, dz))) & (tp <= fmax(xz, fmax(yz, dz)))
+                           & (sp >= fmin(xs, fmin(ys, P->PDs))) & (sp <= fmax(xs, fmax(ys, P->PDs)));
+        t_out = select(t_out, tp, plane); s_out = select(s_out, sp, plane);
+        weights_ok |= plane;
+    }
+    bad |= ~weights_ok;
     t_out = fmax(t_out, P->t_in);
     /* the next step's loads (walk_step issues them before the integral too) */
     const intP more = n >= 0;
@@ -370,7 +437,7 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     P->A = select(P->A, X, on_); P->B = select(P->B, Y, on_); P->C = select(P->C, P->D, on_);
     P->ax = select(P->ax, xx, on_); P->ay = select(P->ay, xy, on_); P->az = select(P->az, xz, on_); P->as = select(P->as, xs, on_);
     P->bx = select(P->bx, yx, on_); P->by = select(P->by, yy, on_); P->bz = select(P->bz, yz, on_); P->bs = select(P->bs, ys, on_);
-    P->cx = select(P->cx, dx, on_); P->cy = select(P->cy, dy, on_); P->cz = select(P->cz, P->PDz, on_); P->cs = select(P->cs, P->PDs, on_);
+    P->cx = select(P->cx, dx, on_); P->cy = select(P->cy, dy, on_); P->cz = select(P->cz, dz, on_); P->cs = select(P->cs, P->PDs, on_);
     P->eAB = select(P->eAB, lD, on_); P->eBC = select(P->eBC, lA, on_); P->eCA = select(P->eCA, lB, on_);
     P->t_in = select(P->t_in, t_out, on_); P->s_in = select(P->s_in, s_out, on_);
     P->T = select(P->T, n, on_);
@@ -415,32 +482,24 @@ VF_INLINE void packet_fill(vf_packet *P, int l, vf_source *src, __constant const
 
 /* Lane L's step as walk_step takes it (the vector step could not: see the top of this file); false once its
  * walk ended.  A call, as source_next: the rare paths stay out of the vector loop's code (and its build time). */
-VF_COLD bool packet_slow_step(vf_packet *P, int l, float tmin, const vf_mesh *m, const vf_tf *tf, __global int *stats)
+VF_COLD bool packet_slow_step(vf_packet *P, int l, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
+                              __global int *stats)
 {
     vf_walk w;
-    packet_get(P, l, tmin, &w);
+    packet_get(P, l, cam, &w);
     const bool go = walk_step(&w, m, tf, stats);
     packet_put(P, l, &w, m);
     return go;
 }
 
 /* Cast every ray of SRC, VF_PACKET at a time: the walk under every scheduler's packet kernel (the scheduler
- * decides only which rays SRC yields, and in what order).  Each ray's fragment is frag_trace's, bitwise.
- * Perspective frames trace the rays one by one with the scalar walk (walk_enter, walk_step). */
+ * decides only which rays SRC yields, and in what order).  Each ray's fragment is frag_trace's, bitwise. */
 VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
                             const vf_frags *fr, __global int *stats)
 {
-    if (cam_is_perspective(cam)) {
-        vf_walk w;
-        int4 q;
-        while (source_next(src, cam, m, tf, stats, &w, &q)) {
-            while (walk_step(&w, m, tf, stats)) {}
-            frag_write(fr, stats, q.z, w.t_entry, q.y, &w.acc);
-            source_done(src, q.x, w.acc.steps);
-        }
-        return;
-    }
     const float tmin = cam->scale.z;
+    const bool persp = cam_is_perspective(cam);
+    const real3 eye = cam->origin.xyz;
     /* Every lane starts empty.  Each round: lanes whose walk ended write their fragment and take the next
      * ray; then the vector steps run, on a copy held in registers (P, whose lanes the loop indexes, lives in
      * memory: indexed by a variable lane, all of it would), until a lane is slow or done.  Empty lanes hold
@@ -452,7 +511,7 @@ VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, con
     for (;;) {
         for (int l = 0; l < VF_PACKET; ++l) {
             if (slow[l]) {
-                if (packet_slow_step(&P, l, tmin, m, tf, stats)) continue;
+                if (packet_slow_step(&P, l, cam, m, tf, stats)) continue;
             } else if (!done[l]) {
                 continue;
             }
@@ -461,9 +520,16 @@ VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, con
         }
         if (!any(P.live)) break;
         vf_packet R = P;
-        do {
-            packet_step(&R, m, tf, tmin, &slow, &done);
-        } while (!any(slow | done));
+        /* one loop per projection, each with its step specialised (the branch on persp folds away) */
+        if (persp) {
+            do {
+                packet_step(&R, m, tf, tmin, true, eye, &slow, &done);
+            } while (!any(slow | done));
+        } else {
+            do {
+                packet_step(&R, m, tf, tmin, false, eye, &slow, &done);
+            } while (!any(slow | done));
+        }
         P = R;
     }
 }

@@ -6,7 +6,7 @@ widths with each other (and width 1 is the scalar walk the fidelity tests check 
 reference), on the cases that send lanes down each path: rays along grid lines (ray_esign's tie tiers),
 transfer-function breakpoints inside segments, step zero-width TF steps, the step bound, thick pieces
 (the scalar weights lane by lane), non-convex meshes (several fragments per pixel), perspective frames
-(the scalar walk inside the packet kernel)."""
+(each lane on its own ray frame), under every scheduler that runs the packet walk."""
 
 import types
 
@@ -123,13 +123,20 @@ def test_step_bound_is_bitwise_the_scalar_walk(dev):
         assert r.stats["lost_detail"] == res[1].stats["lost_detail"]
 
 
-def test_perspective_frames_trace_alone(dev):
-    """Perspective rays fan out (no shared frame): the packet kernel traces them with the scalar walk."""
+@pytest.mark.parametrize("scheduler", ["ray", "tile", "face"])
+@pytest.mark.parametrize("where", ["outside", "inside"])
+def test_perspective_frames_are_bitwise_the_scalar_walk(dev, scheduler, where):
+    """Perspective rays fan out: each lane projects its new vertex on its own frame and takes the exit from
+    the face's plane (packet_plane_exit), the weights where the plane does not apply (faces seen obliquely:
+    many, with the eye inside the lattice), re-based depths and clip depths per lane."""
     tm = _lattice()
     lo, hi = tm.bounds
     c = 0.5 * (lo + hi)
-    cam = Camera(eye=c + [2, 3, 12], center=c, up=(0, 1, 0), width=48, height=48, fov=35)
-    _assert_same(_render_widths(Pipeline(tm, dev), cam, _many_knots_tf(*tm.scalar_range)), "perspective")
+    eye, fov = (c + [2, 3, 12], 35) if where == "outside" else (c + [0.31, 0.17, 0.23], 100)
+    cam = Camera(eye=eye, center=c + [0.0, 0.0, -1.0] if where == "inside" else c, up=(0, 1, 0), width=48,
+                 height=48, fov=fov)
+    _assert_same(_render_widths(Pipeline(tm, dev), cam, _many_knots_tf(*tm.scalar_range), scheduler),
+                 f"perspective, eye {where}, {scheduler}")
 
 
 def test_packet_width_is_a_choice_of_the_device_and_of_the_build(dev):
