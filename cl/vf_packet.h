@@ -126,6 +126,7 @@ typedef struct {
     realP px, py;                             /* the lane's ray: its (x, y) in the camera frame */
     realP dx_, dy_, dz_, ux, uy, uz, vx, vy, vz, ozx, ozy, ozz;   /* perspective: its d, u, v, oz (vf_ray) */
     realP tmin;                               /* its clip depth (perspective walks re-base it) */
+    realP wax, way, waz, wbx, wby, wbz, wcx, wcy, wcz;   /* perspective: A, B, C in the world (their planes) */
     realP Cr, Cg, Cb, Tr, tau;                /* vf_acc */
     intP steps;
     intP k;                                   /* vf_tf_interval */
@@ -172,6 +173,10 @@ VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w, const vf_mesh *
     P->vx[l] = w->ray.v.x; P->vy[l] = w->ray.v.y; P->vz[l] = w->ray.v.z;
     P->ozx[l] = w->ray.oz.x; P->ozy[l] = w->ray.oz.y; P->ozz[l] = w->ray.oz.z;
     P->tmin[l] = w->tmin;
+    const real4 WA = m->points[w->A], WB = m->points[w->B], WC = m->points[w->C];
+    P->wax[l] = WA.x; P->way[l] = WA.y; P->waz[l] = WA.z;
+    P->wbx[l] = WB.x; P->wby[l] = WB.y; P->wbz[l] = WB.z;
+    P->wcx[l] = WC.x; P->wcy[l] = WC.y; P->wcz[l] = WC.z;
     P->T[l] = w->T; P->A[l] = w->A; P->B[l] = w->B; P->C[l] = w->C; P->D[l] = w->D;
     P->PDx[l] = w->PD.x; P->PDy[l] = w->PD.y; P->PDz[l] = w->PD.z; P->PDs[l] = w->PD.w;
     P->ax[l] = w->pa.x; P->ay[l] = w->pa.y; P->az[l] = w->pa.z; P->as[l] = w->pa.s;
@@ -288,19 +293,25 @@ VF_INLINE void packet_tf_enter(vf_packet *P, const vf_tf *tf, intP mask, intP k)
 }
 
 /* face_plane_exit (vf_cache.h) of every lane on a world ray: the exit face (X, Y, D)'s plane from its
- * vertices in ascending id order (face_params_sorted), evaluated from D (world PD) relative to the lane's oz;
- * the lanes where it applies (a face of nonzero area, not too oblique). */
-VF_INLINE intP packet_plane_exit(const vf_mesh *m, intP X, intP Y, intP D, realP Px, realP Py, realP Pz, realP Pw,
+ * vertices in ascending id order (face_params_sorted), evaluated from D relative to the lane's oz; the lanes
+ * where it applies (a face of nonzero area, not too oblique).  The vertices' world positions (x, y, z) and
+ * scalars (w) come in per vertex (X: xp, xw; Y: yp, yw; D: dp, dw): no memory read. */
+VF_INLINE intP packet_plane_exit(intP X, intP Y, intP D, realP xpx, realP xpy, realP xpz, realP xw,
+                                 realP ypx, realP ypy, realP ypz, realP yw, realP dpx, realP dpy, realP dpz, realP dw,
                                  const vf_packet *P, realP *t_out, realP *s_out)
 {
-    const intP lo = min(X, min(Y, D)), hi = max(X, max(Y, D)), md = X + Y + D - lo - hi;
-    __global const float *pts = (__global const float *)m->points;
-    const realP Lx = packet_gather_f(pts, 4 * lo), Ly = packet_gather_f(pts + 1, 4 * lo);
-    const realP Lz = packet_gather_f(pts + 2, 4 * lo), Lw = packet_gather_f(pts + 3, 4 * lo);
-    const realP Mx = packet_gather_f(pts, 4 * md), My = packet_gather_f(pts + 1, 4 * md);
-    const realP Mz = packet_gather_f(pts + 2, 4 * md), Mw = packet_gather_f(pts + 3, 4 * md);
-    const realP Hx = packet_gather_f(pts, 4 * hi), Hy = packet_gather_f(pts + 1, 4 * hi);
-    const realP Hz = packet_gather_f(pts + 2, 4 * hi), Hw = packet_gather_f(pts + 3, 4 * hi);
+    /* ascending ids: L < M < H (a tet's ids are distinct) */
+    const intP xl = (X < Y) & (X < D), yl = (Y < X) & (Y < D);   /* X or Y is the lowest; else D */
+    const intP xh = (X > Y) & (X > D), yh = (Y > X) & (Y > D);   /* ... the highest */
+#define VF_SORT3(is_x, is_y, x, y, d) select(select((d), (y), (is_y)), (x), (is_x))
+    const realP Lx = VF_SORT3(xl, yl, xpx, ypx, dpx), Ly = VF_SORT3(xl, yl, xpy, ypy, dpy);
+    const realP Lz = VF_SORT3(xl, yl, xpz, ypz, dpz), Lw = VF_SORT3(xl, yl, xw, yw, dw);
+    const realP Hx = VF_SORT3(xh, yh, xpx, ypx, dpx), Hy = VF_SORT3(xh, yh, xpy, ypy, dpy);
+    const realP Hz = VF_SORT3(xh, yh, xpz, ypz, dpz), Hw = VF_SORT3(xh, yh, xw, yw, dw);
+    const intP xm = ~(xl | xh), ym = ~(yl | yh);
+    const realP Mx = VF_SORT3(xm, ym, xpx, ypx, dpx), My = VF_SORT3(xm, ym, xpy, ypy, dpy);
+    const realP Mz = VF_SORT3(xm, ym, xpz, ypz, dpz), Mw = VF_SORT3(xm, ym, xw, yw, dw);
+#undef VF_SORT3
     /* face_params: n = e1 x e2 (cam_cross), g = ((sM - sL) e2 x n + (sH - sL) n x e1) / n.n */
     const realP e1x = Mx - Lx, e1y = My - Ly, e1z = Mz - Lz, e2x = Hx - Lx, e2y = Hy - Ly, e2z = Hz - Lz;
     const realP nx = e1y * e2z - e1z * e2y, ny = e1z * e2x - e1x * e2z, nz = e1x * e2y - e1y * e2x;
@@ -309,12 +320,12 @@ VF_INLINE intP packet_plane_exit(const vf_mesh *m, intP X, intP Y, intP D, realP
     const realP gx = (a1 * (e2y * nz - e2z * ny) + a2 * (ny * e1z - nz * e1y)) / nn;
     const realP gy = (a1 * (e2z * nx - e2x * nz) + a2 * (nz * e1x - nx * e1z)) / nn;
     const realP gz = (a1 * (e2x * ny - e2y * nx) + a2 * (nx * e1y - ny * e1x)) / nn;
-    /* face_plane_eval, world rays: t = q.n / n.d, s = s_P + t g.d - q.g, q = P - oz */
+    /* face_plane_eval, world rays: t = q.n / n.d, s = s_D + t g.d - q.g, q = D - oz */
     const realP nd = nx * P->dx_ + ny * P->dy_ + nz * P->dz_;
-    const realP qx = Px - P->ozx, qy = Py - P->ozy, qz = Pz - P->ozz;
+    const realP qx = dpx - P->ozx, qy = dpy - P->ozy, qz = dpz - P->ozz;
     const realP t = (qx * nx + qy * ny + qz * nz) / nd;
     *t_out = t;
-    *s_out = Pw + t * (gx * P->dx_ + gy * P->dy_ + gz * P->dz_) - (qx * gx + qy * gy + qz * gz);
+    *s_out = dw + t * (gx * P->dx_ + gy * P->dy_ + gz * P->dz_) - (qx * gx + qy * gy + qz * gz);
     return (nn > 0.0f) & (nd * nd > 0x1p-12f * nn);
 }
 
@@ -370,9 +381,16 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     realP t_out = select((xz + yz + dz) / 3.0f, (lA * xz + lB * yz + lD * dz) * iS, nz);
     realP s_out = select((xs + ys + P->PDs) / 3.0f, (lA * xs + lB * ys + lD * P->PDs) * iS, nz);
     intP weights_ok = packet_weights_ok(xx, xy, yx, yy, dx, dy, lA, lB, lD);
+    /* the exit face's X and Y in the world (perspective: the plane's vertices, and the next entry face's) */
+    realP wxx = 0.0f, wxy = 0.0f, wxz = 0.0f, wyx = 0.0f, wyy = 0.0f, wyz = 0.0f;
     if (persp) {   /* world rays take the face's plane first (face_plane_exit), on the face (on_face) */
+#define VF_SEL3(a, b, c) select(select((c), (b), e1), (a), e0)
+        wxx = VF_SEL3(P->wax, P->wbx, P->wcx); wxy = VF_SEL3(P->way, P->wby, P->wcy); wxz = VF_SEL3(P->waz, P->wbz, P->wcz);
+        wyx = VF_SEL3(P->wbx, P->wcx, P->wax); wyy = VF_SEL3(P->wby, P->wcy, P->way); wyz = VF_SEL3(P->wbz, P->wcz, P->waz);
+#undef VF_SEL3
         realP tp, sp;
-        const intP plane = packet_plane_exit(m, X, Y, P->D, P->PDx, P->PDy, P->PDz, P->PDs, P, &tp, &sp)
+        const intP plane = packet_plane_exit(X, Y, P->D, wxx, wxy, wxz, xs, wyx, wyy, wyz, ys,
+                                             P->PDx, P->PDy, P->PDz, P->PDs, P, &tp, &sp)
                            & (tp >= fmin(xz, fmin(yz, dz))) & (tp <= fmax(xz, fmax(yz, dz)))
                            & (sp >= fmin(xs, fmin(ys, P->PDs))) & (sp <= fmax(xs, fmax(ys, P->PDs)));
         t_out = select(t_out, tp, plane); s_out = select(s_out, sp, plane);
@@ -440,6 +458,11 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     P->cx = select(P->cx, dx, on_); P->cy = select(P->cy, dy, on_); P->cz = select(P->cz, dz, on_); P->cs = select(P->cs, P->PDs, on_);
     P->eAB = select(P->eAB, lD, on_); P->eBC = select(P->eBC, lA, on_); P->eCA = select(P->eCA, lB, on_);
     P->t_in = select(P->t_in, t_out, on_); P->s_in = select(P->s_in, s_out, on_);
+    if (persp) {
+        P->wax = select(P->wax, wxx, on_); P->way = select(P->way, wxy, on_); P->waz = select(P->waz, wxz, on_);
+        P->wbx = select(P->wbx, wyx, on_); P->wby = select(P->wby, wyy, on_); P->wbz = select(P->wbz, wyz, on_);
+        P->wcx = select(P->wcx, P->PDx, on_); P->wcy = select(P->wcy, P->PDy, on_); P->wcz = select(P->wcz, P->PDz, on_);
+    }
     P->T = select(P->T, n, on_);
 #pragma unroll
     for (int i = 0; i < VF_TET_WORDS; ++i) P->tw[i] = select(P->tw[i], nw[i], on_);
