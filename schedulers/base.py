@@ -215,7 +215,8 @@ class SchedulerBase:
 REGISTRY: dict[str, type] = {}
 # The scheduler a frame uses when none is named: written here only (vfray.options.RenderOptions, the command
 # line's --scheduler and vfray.pipeline.render_prepared take it from here).
-DEFAULT = "tile"
+DEFAULT = "auto"
+AUTO = "auto"   # picks one of the others per band (schedulers/auto.py): the study and the sweeps skip it
 
 
 def param_table(cls) -> str:
@@ -257,6 +258,11 @@ def names() -> list[str]:
     return sorted(REGISTRY)
 
 
+def distributors() -> list[str]:
+    """The schedulers that distribute the work themselves: every name but `auto`, which picks one of them."""
+    return [n for n in names() if n != AUTO]
+
+
 def create(name: str, **params):
     if name not in REGISTRY:
         raise UsageError(f"unknown scheduler '{name}'", f"valid: {', '.join(names())}")
@@ -279,7 +285,7 @@ def configurations(schedulers=None, **fixed) -> list[tuple[str, dict]]:
     import itertools
 
     out = []
-    for n in schedulers or names():
+    for n in schedulers or distributors():
         spec = create(n).all_params()  # unknown names raise UsageError here
         axes = []
         for p in spec.values():
@@ -298,6 +304,9 @@ def describe() -> str:
     for n in names():
         cls = REGISTRY[n]
         out.append(f"{n}: {(cls.__doc__ or '').strip().splitlines()[0]}")
+        if n == AUTO:
+            out.append("    (its parameters: those of the scheduler it picks, listed below)")
+            continue
         for p in cls.all_params().values():
             choices = f" ({' | '.join(map(str, p.choices))})" if p.choices else ""
             out.append(f"    {p.name + '=' + str(p.default):<16} {p.help}{choices}")

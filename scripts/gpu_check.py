@@ -132,7 +132,7 @@ def cmd_blunt(a):
     say(f"blunt_fin: {mesh.summary()} from {source} in {time.perf_counter() - t0:.1f} s")
     gpu = open_device(a.gpu)
     ref = open_device(a.cpu) if a.cpu else None
-    configs = [(n, c) for n in S.names() for c in ("none", "hash")]
+    configs = [(n, c) for n in S.distributors() for c in ("none", "hash")]
     doc = {"dataset": "blunt_fin", "view": ds.view.text, "tf": "vfray.study.pinned.pinned_tf",
            "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"), "code": git_commit(),
            "gpu": {"spec": a.gpu, **gpu.info()}, "cpu_reference": {"spec": a.cpu, **ref.info()} if ref else None,

@@ -41,7 +41,7 @@ def harness(spec: str, size: int) -> dict:
             ds = registry.with_view(registry.get(key), view)
             mesh = registry.load_prepared(ds)
             tf, cam = pinned_tf(mesh), ds.view.camera(mesh.bounds, size)
-            for name in S.names():
+            for name in S.distributors():
                 for cache in ("none", "hash"):
                     res = render_prepared(mesh, cam, tf, name, dev, face_cache=cache)
                     out[f"{key}/{view}/{name}/{cache}"] = digest(res.image)

@@ -15,7 +15,7 @@ TOL = 2e-4  # max abs error per channel against the reference
 
 def configs():
     """Every registered scheduler with and without the face-buffer cache."""
-    return [(name, cache) for name in S.names() for cache in ("none", "hash")]
+    return [(name, cache) for name in S.distributors() for cache in ("none", "hash")]
 
 
 def reference_image(tm, cam, tf, values=None, points=None):

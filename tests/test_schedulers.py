@@ -67,7 +67,7 @@ def test_every_parameter_reaches_the_command_line():
 
 def test_study_configurations_come_from_the_tables():
     confs = S.configurations()
-    assert confs == [(n, {"face_cache": c}) for n in S.names() for c in ("none", "hash")]
+    assert confs == [(n, {"face_cache": c}) for n in S.distributors() for c in ("none", "hash")]
     assert S.configurations(["tile"], face_cache="none", sets=5) == [("tile", {"face_cache": "none", "sets": 5})]
     with pytest.raises(UsageError, match="unknown scheduler 'nope'"):
         S.configurations(["nope"])

@@ -11,7 +11,7 @@ import pytest
 import meshgen
 from vfray import datasets
 from vfray.errors import InputError, UsageError
-from vfray.schedulers import names
+from vfray.schedulers import distributors
 from vfray.study import command as compare
 from vfray.study import measuring, results
 
@@ -57,7 +57,7 @@ def test_full_study_on_tiny_mesh(tiny_mesh, tmp_path, device_spec):
     assert doc["datasets"]["holey"]["tets"] == 16 * 6 and doc["datasets"]["holey"]["preprocess_s"] >= 0
     recs = doc["records"]
     main = [r for r in recs if r["units"] == "all"]
-    assert len(main) == 2 * 2 * len(names())  # sizes x caches x schedulers
+    assert len(main) == 2 * 2 * len(distributors())  # sizes x caches x schedulers
     for r in recs:
         assert RECORD_KEYS <= set(r), RECORD_KEYS - set(r)
         assert r["lost_rays"] == 0, r

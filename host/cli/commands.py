@@ -168,15 +168,31 @@ def load_scene(args, comm=None) -> Scene:
     return Scene(devices[0], mesh, tet, tf, renderer, {"load": t1 - t0, "preprocess": t2 - t1})
 
 
+def scheduler_help(args) -> int:
+    """`--scheduler help`: the registry's schedulers and their flags, then what `auto` picks on the device the
+    command line names (or the default one), and why."""
+    from ..device import open_devices
+    from ..errors import DeviceError
+    from ..schedulers import create, describe
+
+    print(describe())
+    try:
+        devices = open_devices(getattr(args, "device", None))
+    except DeviceError as e:
+        print(f"auto here: no device to pick for ({e})")
+        return 0
+    print("auto here (each band picks by its own size):")
+    for device in devices:
+        print(create("auto").explain(device))
+    return 0
+
+
 def cmd_render(args) -> int:
     """`vfray render`: the library's render_to_file (vfray.api) with the command line's arguments."""
     from .. import api, output, progress
 
     if args.scheduler == "help":
-        from vfray.schedulers import describe
-
-        print(describe())
-        return 0
+        return scheduler_help(args)
     if args.mesh is None:
         raise UsageError("the following arguments are required: MESH", "vfray render")
     out = pathlib.Path(args.output or (pathlib.Path(args.mesh).stem + ".exr"))
@@ -241,11 +257,8 @@ def cmd_orbit(args) -> int:
     from ..movie import check
     from ..orbit import orbit
 
-    if args.scheduler == "help":   # as vfray render: the registry's schedulers and their flags
-        from ..schedulers import describe
-
-        print(describe())
-        return 0
+    if args.scheduler == "help":
+        return scheduler_help(args)
     given = (("MESH", args.mesh), ("--frames", args.frames), ("-o/--output", args.output))
     missing = [name for name, value in given if value is None]
     if missing:
@@ -284,11 +297,8 @@ def cmd_view(args) -> int:
     """`vfray view`: the page (vfray.viewer) on the command line's scene; Ctrl-C stops it."""
     from .. import viewer
 
-    if args.scheduler == "help":   # as vfray render: the registry's schedulers and their flags
-        from ..schedulers import describe
-
-        print(describe())
-        return 0
+    if args.scheduler == "help":
+        return scheduler_help(args)
     viewer.check_installed()   # before the mesh is read: one line naming the extra
     opts = RenderOptions.from_args(args)
     if args.host not in viewer.LOCAL_HOSTS:

@@ -260,7 +260,7 @@ def build_parser():
 
 def main(argv=None) -> int:
     from vfray import schedulers as _S  # noqa: F401  (registers)
-    from vfray.schedulers import configurations, names
+    from vfray.schedulers import configurations, distributors, names
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
@@ -278,7 +278,7 @@ def main(argv=None) -> int:
     args.repeat = args.repeat if args.repeat is not None else (QUICK_REPEAT if args.quick else 5)
     if args.repeat < 1:
         raise UsageError("--repeat must be >= 1", str(args.repeat))
-    scheds = _csv_list(args.schedulers, names(), "scheduler") if args.schedulers else names()
+    scheds = _csv_list(args.schedulers, names(), "scheduler") if args.schedulers else distributors()
     caches = _csv_list(args.caches, ALL_CACHES, "cache option")
     fixed = _params_arg(args.param or [])
     precisions = _csv_list(args.precision, PRECISIONS, "precision")
