@@ -32,6 +32,7 @@ class Param:
     help: str
     choices: tuple = ()
     study: tuple = ()        # values `vfray compare` sweeps (empty: the default only)
+    study_unless: tuple = ()  # (parameter, value): where a configuration has it, only the first study value runs
     metavar: str | None = None
 
     @property
@@ -294,7 +295,12 @@ def configurations(schedulers=None, **fixed) -> list[tuple[str, dict]]:
             elif p.study:
                 axes.append([(p.name, v) for v in p.study])
         for combo in itertools.product(*axes):
-            out.append((n, dict(combo)))
+            conf = dict(combo)
+            # a sweep that means nothing beside another parameter's value (packets beside the face cache) runs once
+            if any(spec[k].study_unless and conf.get(spec[k].study_unless[0]) == spec[k].study_unless[1]
+                   and k not in fixed and v != spec[k].study[0] for k, v in conf.items()):
+                continue
+            out.append((n, conf))
     return out
 
 

@@ -8,7 +8,7 @@ from .base import Param
 PACKET_RAYS = 4   # rays per lane of a ray-list work-item: a lane whose ray ends takes the next (cl/vf_trace.cl)
 PACKET_PARAM = Param("packet", int, 0, "rays walked side by side per work-item, one SIMD lane each (0: the device's "
                      "choice, vfray.device.Device.packet_width; 1: one ray per work-item)", metavar="W",
-                     choices=(0, 1, 4, 8, 16))
+                     choices=(0, 1, 4, 8, 16), study=(1, 8, 16), study_unless=("face_cache", "hash"))
 
 
 def packet_width(sched, traits) -> int:

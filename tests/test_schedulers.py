@@ -67,8 +67,12 @@ def test_every_parameter_reaches_the_command_line():
 
 def test_study_configurations_come_from_the_tables():
     confs = S.configurations()
-    assert confs == [(n, {"face_cache": c}) for n in S.distributors() for c in ("none", "hash")]
-    assert S.configurations(["tile"], face_cache="none", sets=5) == [("tile", {"face_cache": "none", "sets": 5})]
+    # every scheduler: packets of 1, 8 and 16 lanes without the cache; with it, width 1 alone (study_unless)
+    assert confs == [(n, {"face_cache": c, "packet": w}) for n in S.distributors()
+                     for c, w in (("none", 1), ("none", 8), ("none", 16), ("hash", 1))]
+    assert S.configurations(["ray"], packet=0) == [("ray", {"face_cache": c, "packet": 0}) for c in ("none", "hash")]
+    assert S.configurations(["tile"], face_cache="none", sets=5, packet=16) == [
+        ("tile", {"face_cache": "none", "sets": 5, "packet": 16})]
     with pytest.raises(UsageError, match="unknown scheduler 'nope'"):
         S.configurations(["nope"])
 

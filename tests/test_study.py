@@ -38,8 +38,11 @@ def tiny_mesh(tmp_path_factory):
 
 
 def study(mesh, out, device_spec, *extra):
+    """The study on MESH; the packet width is fixed to the device's (the sweep over widths is
+    tests/test_schedulers.py's: here it would only build more kernels)."""
+    fixed = [] if "packet=" in " ".join(map(str, extra)) else ["--param", "packet=0"]
     args = ["--datasets", "none", "--mesh", mesh, "--scalar", "f", "--repeat", "1", "--device", device_spec,
-            "-o", out, "--quiet", *extra]
+            "-o", out, "--quiet", *fixed, *extra]
     return compare.main([str(a) for a in args])
 
 
