@@ -4,13 +4,24 @@ It is the exact answer the kernels are checked against: every ray is clipped aga
 segments are sorted, split at every transfer-function breakpoint and each piece is integrated in
 closed form (ea_piece). Nothing is approximated except by float64 rounding; there is no early ray
 termination. Speed is not a goal: it is meant for small images.
+
+Beyond the plain integral, render_reference(..., features=Features(...), aov=True) and render_rays take one
+record: Features(shade=Shade(ambient, diffuse, specular, specular_power, light), iso=(Iso(value, opacity,
+color), ...), clip=((nx, ny, nz, D), ...), clip_box=(x0, y0, z0, x1, y1, z1), surfaces=(Surface(vertices,
+triangles, color, normals), ...)): gradient-shaded volumes, exact isosurfaces, clip planes (n.p <= D kept) and
+opaque surfaces, all exact. With aov=True the result is (rgba, depth, hit): depth the first entry into the
+(clipped) mesh, hit the first opaque isosurface or surface, +inf where none. The model (what the kernels
+must match) is in tests/reference_features.py; features=None is the plain integral, bit for bit.
 """
 
 import numpy as np
 import scipy.special
 
+import reference_features as rf
+
 __all__ = ["camera_rays", "render_reference", "render_rays", "ray_segments", "integrate_segment", "ea_piece",
-           "parse_tf"]
+           "parse_tf", "Features", "Shade", "Iso", "Surface"]
+Features, Shade, Iso, Surface = rf.Features, rf.Shade, rf.Iso, rf.Surface  # the option records (module docstring)
 
 # ---------------------------------------------------------------------------------------------------------------
 # ea_piece: one piece with tau and c linear in t (Max 1995, sec. 4 with linear tau)
@@ -181,12 +192,18 @@ def _split_pieces(t0, t1, s0, s1, breaks):
 
 def _integrate_pieces(t0, t1, s0, s1, tf):
     """Premultiplied colour (P, 3) and optical depth (P,) of every piece of the segments, in ray order."""
-    D, sf, sb, _ = _split_pieces(t0, t1, s0, s1, tf.breaks)
+    rgb, depth, _, _ = _integrate_pieces_of(t0, t1, s0, s1, tf)
+    return rgb, depth
+
+
+def _integrate_pieces_of(t0, t1, s0, s1, tf):
+    """_integrate_pieces, and per piece its segment and w_f + w_b (the weight of a constant colour, 1 - zeta)."""
+    D, sf, sb, seg = _split_pieces(t0, t1, s0, s1, tf.breaks)
     tau_f, tau_b = _tf_piece(tf.ext_s, tf.ext_v, sf, sb)
     c_f, c_b = _tf_piece(tf.color_s, tf.color_v, sf, sb)
     w_f, w_b, _ = ea_piece(D, tau_f, tau_b)
     rgb = c_f * w_f[:, None] + c_b * w_b[:, None]
-    return rgb, 0.5 * D * (tau_f + tau_b)
+    return rgb, 0.5 * D * (tau_f + tau_b), seg, w_f + w_b
 
 
 def _composite(rgb, depth):
@@ -279,6 +296,7 @@ class _Mesh:
         if cell:
             scalar = scalar[ok]
         self.n_skipped = int((~ok).sum())
+        self.cell = cell
 
         # Each face plane is built once from its vertices in sorted global order, so the two tets sharing a
         # face get bit-identical crossing parameters (no gap, no overlap at shared faces).
@@ -300,6 +318,9 @@ class _Mesh:
             self.grad = np.linalg.solve(edges, (sv[:, 1:] - sv[:, :1])[..., None])[..., 0]
             self.s_base = sv[:, 0] - _dot3(self.grad, p[:, 0])
         # Bounding spheres, slightly enlarged so that rounding can never cull a tet the ray touches.
+        # Unit gradients: the normals of the shading and the isosurfaces (zero where the gradient is).
+        g_len = np.sqrt(_dot3(self.grad, self.grad))[:, None]
+        self.unit_grad = np.where(g_len > 0, self.grad / np.where(g_len > 0, g_len, 1.0), 0.0)
         self.centroid = p.mean(axis=1)
         self.radius2 = (np.sqrt(((p - self.centroid[:, None]) ** 2).sum(-1).max(-1)) * (1 + 1e-9) + 1e-300) ** 2
         self.center = 0.5 * (points.min(0) + points.max(0))
@@ -324,6 +345,17 @@ def _dot3(a, b):
 
 def _segments(mesh, o, d, tmin):
     """Clip one ray against every tet; returns sorted, deduplicated (t_in, t_out, s_in, s_out)."""
+    _, t_in, t_out, s_o, s_d = _segment_lines(mesh, o, d, tmin)
+    return t_in, t_out, s_o + t_in * s_d, s_o + t_out * s_d
+
+
+def _ray_tol(mesh, o):
+    """Segments of one ray closer than this in t meet (or duplicate each other)."""
+    return _DUP_REL * (mesh.diag + np.linalg.norm(o - mesh.center) + 1.0)
+
+
+def _segment_lines(mesh, o, d, tmin):
+    """_segments as (tets, t_in, t_out, s_o, s_d): each segment's tet and its scalar s_o + t s_d along the ray."""
     # Only tets whose bounding sphere the line meets can be hit: a conservative cull, so nothing is lost.
     off_axis = np.cross(mesh.centroid - o, d)  # |off_axis| / |d| is the centroid's distance from the line
     cand = np.nonzero(_dot3(off_axis, off_axis) <= mesh.radius2 * _dot3(d, d))[0]
@@ -346,7 +378,7 @@ def _segments(mesh, o, d, tmin):
 
     # A ray running exactly inside a shared face (or along a shared edge) gets the same segment from every
     # tet touching it. Keep a segment only if it starts at or after the end of everything before it.
-    tol = _DUP_REL * (mesh.diag + np.linalg.norm(o - mesh.center) + 1.0)
+    tol = _ray_tol(mesh, o)
     covered = np.maximum.accumulate(np.concatenate([[-np.inf], t_out]))[:-1]
     keep = t_in >= covered - tol
     if np.any(~keep & (t_out > covered + tol)):
@@ -355,7 +387,7 @@ def _segments(mesh, o, d, tmin):
 
     s_o = mesh.s_base[hit] + _dot3(mesh.grad[hit], o)
     s_d = _dot3(mesh.grad[hit], d)
-    return t_in, t_out, s_o + t_in * s_d, s_o + t_out * s_d
+    return hit, t_in, t_out, s_o, s_d
 
 
 def ray_segments(points, tets, scalar, origin, direction, tmin=-np.inf):
@@ -381,31 +413,87 @@ def _prepared(points, tets, scalar) -> _Mesh:
     return mesh
 
 
-def render_rays(points, tets, scalar, tf, origins, dirs, tmin):
+def render_rays(points, tets, scalar, tf, origins, dirs, tmin, features=None, *, aov=False):
     """Premultiplied RGBA (..., 4) float64 of arbitrary rays; origins and dirs broadcast, (..., 3) each.
 
-    dirs are normalised here, so t (and tmin, 0 or -inf in practice) is world distance along each ray.
+    dirs are normalised here, so t (and tmin, 0 or -inf in practice) is world distance along each ray. FEATURES
+    (a Features record, see the module docstring) adds shading, isosurfaces, clip planes and surfaces; None is
+    the plain integral. With AOV the result is (rgba, depth, hit), depth and hit (...,) as the module says.
     """
     mesh = _prepared(points, tets, scalar)
     tf = parse_tf(tf)
+    if features is not None and not isinstance(features, Features):
+        raise ValueError("render_rays: features is a Features record (or None)")
+    if features is not None and features.iso and mesh.cell:
+        raise ValueError("iso: needs point data (a cell field is constant in each tet and crosses no value there)")
     origins, dirs = np.broadcast_arrays(np.asarray(origins, dtype=np.float64), np.asarray(dirs, dtype=np.float64))
     shape = origins.shape[:-1]
     o_flat = origins.reshape(-1, 3)
     d_flat = dirs.reshape(-1, 3) / np.linalg.norm(dirs.reshape(-1, 3), axis=1, keepdims=True)
     out = np.zeros((len(o_flat), 4))
+    depth_aov = np.full(len(o_flat), np.inf)
+    hit_aov = np.full(len(o_flat), np.inf)
     for k in range(len(o_flat)):  # one ray at a time, vectorised over the tets and the pieces
+        if features is not None:
+            out[k], depth_aov[k], hit_aov[k] = _trace(mesh, tf, features, o_flat[k], d_flat[k], tmin)
+            continue
         t_in, t_out, s_in, s_out = _segments(mesh, o_flat[k], d_flat[k], tmin)
         if len(t_in) == 0:
             continue
         color, depth = _composite(*_integrate_pieces(t_in, t_out, s_in, s_out, tf))
         out[k, :3] = color
         out[k, 3] = -np.expm1(-depth)
-    return out.reshape(shape + (4,))
+        depth_aov[k] = t_in[0]
+    rgba = out.reshape(shape + (4,))
+    return (rgba, depth_aov.reshape(shape), hit_aov.reshape(shape)) if aov else rgba
 
 
 def render_reference(points, tets, scalar, tf, *, eye, center, up, width, height, ortho_half_height=None,
-                     fov_deg=None):
-    """The exact image: (height, width, 4) float64 premultiplied RGBA, row 0 = top (see camera_rays)."""
+                     fov_deg=None, features=None, aov=False):
+    """The exact image: (height, width, 4) float64 premultiplied RGBA, row 0 = top (see camera_rays); FEATURES
+    and AOV as in render_rays."""
     origins, dirs, tmin = camera_rays(eye, center, up, width, height, ortho_half_height=ortho_half_height,
                                       fov_deg=fov_deg)
-    return render_rays(points, tets, scalar, tf, origins, dirs, tmin)
+    return render_rays(points, tets, scalar, tf, origins, dirs, tmin, features, aov=aov)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Shading, isosurfaces, clip planes and surfaces on one ray (the model: module docstring; the geometry:
+# reference_features)
+# ---------------------------------------------------------------------------------------------------------------
+
+def _trace(mesh, tf, feat, o, d, tmin):
+    """(rgba (4,), depth, hit) of one ray with FEAT: the volume cut to the clip interval and split at every
+    layer (isosurface crossing, surface hit), shaded per tet, composited front to back with the layers and
+    stopped at the first opaque one."""
+    tet, t_in, t_out, s_o, s_d = _segment_lines(mesh, o, d, tmin)
+    s_in, s_out = s_o + t_in * s_d, s_o + t_out * s_d
+    normals, offsets = feat.planes()
+    t_lo, t_hi = rf.clip_interval(normals, offsets, o, d) if len(offsets) else (-np.inf, np.inf)
+    # Crossings are found on the whole chain (the tie rule needs the carried nodes), then clipped like the volume.
+    contiguous = np.zeros(len(t_in), dtype=bool)
+    contiguous[1:] = t_in[1:] - t_out[:-1] <= _ray_tol(mesh, o)
+    lt, lrgb, lop = rf.iso_layers(feat.iso, feat.shade, tf.color, mesh.unit_grad[tet], d, t_in, t_out, s_in, s_out,
+                                  contiguous)
+    keep = (lt >= t_lo) & (lt <= t_hi)
+    surface = rf.first_surface_hit(feat.surfaces, feat.shade, o, d, lambda t: (t > tmin) & (t >= t_lo) & (t <= t_hi))
+    lt, lrgb, lop = (np.concatenate([x[keep], y]) for x, y in zip((lt, lrgb, lop), surface))
+
+    # The volume: each segment cut to [t_lo, t_hi] (s is linear along it, so the cut is exact), then split at
+    # the layers strictly inside it.
+    a, b = np.maximum(t_in, t_lo), np.minimum(t_out, t_hi)
+    sel = np.nonzero(b > a)[0]
+    tet, a, b, s_o, s_d = tet[sel], a[sel], b[sel], s_o[sel], s_d[sel]
+    sub, t0, t1 = rf.split_at(a, b, lt)
+    rgb, depth, piece, weight = _integrate_pieces_of(t0, t1, s_o[sub] + t0 * s_d[sub], s_o[sub] + t1 * s_d[sub], tf)
+    if feat.shade is not None:
+        # The tet's gradient is constant, so the lit colour factor * c + specular stays linear in s: the exact
+        # weights of the unlit colour carry over, and the constant specular takes w_f + w_b.
+        factor, specular = rf.lighting(feat.shade, mesh.unit_grad[tet[sub[piece]]], d)
+        rgb = factor[:, None] * rgb + (specular * weight)[:, None]
+    rgb, depth, hit = rf.layered(t0[piece], rgb, depth, lt, lrgb, lop)
+    out = np.zeros(4)
+    if len(depth):
+        color, total = _composite(rgb, depth)
+        out[:3], out[3] = color, -np.expm1(-total)
+    return out, (a[0] if len(a) else np.inf), hit
