@@ -14,15 +14,16 @@ own direction, for an orthographic one the view direction). v = -d, h = normaliz
 l + v = 0. A zero gradient (constant vertex values, every cell-data tet) is unshaded: c' = c (VTK would give
 it the ambient term only; the shading issue asks for the plain emission).
 
-Isosurfaces (Features.iso = (Iso(value, opacity=1, color=None), ...)). Along the ray the scalar is piecewise
-linear; a node is above when s >= value (vtkTetra::Contour's case test), a segment crosses when its two nodes
-differ, at the exact linear crossing. The node on a face shared by consecutive segments is evaluated once (the
-front tet's exit value, carried into the next tet), so an isovalue exactly at vertex values is crossed once,
-never twice or not at all; with ">=", value = the field's minimum is never crossed and its maximum is, as in
-VTK. Each crossing is a layer of opacity O and colour Iso.color or the TF's colour at value, lit with the tet's
-gradient as normal (Shade's model under shading, else today's surface light: 0.25 + 0.75 |n.d|), premultiplied
-O c'. Layers are composited in depth order with the volume (optical depth -log(1 - O)); the first opaque one
-ends the ray (nothing behind it is integrated) and its depth is the hit AOV. Cell data has no isosurfaces
+Isosurfaces (Features.iso = (Iso(value, opacity=1, color=None), ...)). Along the ray the scalar is piecewise linear;
+a node is above when s >= value (vtkTetra::Contour's case test), a segment crosses when its two nodes differ, at the
+exact linear crossing. The node on a face shared by consecutive segments is evaluated once (the front tet's exit
+value, carried into the next tet), so an isovalue exactly at vertex values is crossed once, never twice or not at
+all; with ">=", value = the field's minimum is never crossed and its maximum is, as in VTK, where the values are
+exact (at the mesh's boundary they are interpolated: there such a flat isosurface is grazed, hit or missed as the
+rounding falls). Each crossing is a layer of opacity O and colour Iso.color or the TF's colour at value, lit with
+the tet's gradient as normal (Shade's model under shading, else today's surface light: 0.25 + 0.75 |n.d|),
+premultiplied O c'. Layers are composited in depth order with the volume (optical depth -log(1 - O)); the first
+opaque one ends the ray (nothing behind it is integrated) and its depth is the hit AOV. Cell data has no isosurfaces
 (ValueError: a constant tet crosses nothing).
 
 Clip planes (Features.clip = ((nx, ny, nz, D), ...), keeping n.p <= D, ParaView's default side; clip_box = (x0,
