@@ -18,17 +18,19 @@ def configs():
     return [(name, cache) for name in S.names() for cache in ("none", "hash")]
 
 
-def reference_image(tm, cam, tf, values=None, points=None):
+def reference_image(tm, cam, tf, values=None, points=None, features=None):
     """The float64 reference image of prepared mesh TM through camera CAM, in the device's centred frame (the
     camera moved by TM.shift): POINTS its positions (default: the device's own, TM.centred), VALUES one per
-    point or, for cell data, one per tet (default: TM.values)."""
+    point or, for cell data, one per tet (default: TM.values); FEATURES (reference.Features, world coordinates:
+    moved into the frame here) shading, isosurfaces, clip planes and surfaces."""
     f, r, u = cam.frame()
     kw = {"ortho_half_height": cam.ortho} if cam.ortho is not None else {"fov_deg": cam.fov}
     pts = tm.centred if points is None else points
     vals = tm.values if values is None else values
     return reference.render_reference(np.asarray(pts, np.float64), tm.tets, np.asarray(vals, np.float64), tf,
                                       eye=cam.eye - tm.shift, center=cam.center - tm.shift, up=u,
-                                      width=cam.width, height=cam.height, **kw)
+                                      width=cam.width, height=cam.height,
+                                      features=None if features is None else features.moved(tm.shift), **kw)
 
 
 def assert_image_close(img, ref, tol, tmp_path, name="image"):

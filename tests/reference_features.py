@@ -32,9 +32,10 @@ and the volume, isosurface crossings and surface hits outside it are dropped; th
 into the clipped mesh. Crossings are found on the unclipped chain, so a clip never creates or moves one.
 
 Surfaces (Features.surfaces = (Surface(vertices, triangles, color, normals=None), ...)): opaque, either side,
-first hit after tmin in the clip interval (equal depths: the lowest triangle), lit like an isosurface with the
-triangle's normal or the blend of its vertex normals; the volume is integrated up to the hit, which is the hit
-AOV when nearer than every opaque isosurface.
+first hit after tmin in the clip interval (equal depths: the lowest triangle), lit like an isosurface: without
+shading today's light with the triangle's own normal (bit for bit today's walls and --surface), under shading
+Shade's model with the blend of its vertex normals where it has them; the volume is integrated up to the hit,
+which is the hit AOV when nearer than every opaque isosurface.
 """
 
 import dataclasses
@@ -154,6 +155,15 @@ class Features:
         for name, value in (("iso", iso), ("clip", clip), ("clip_box", box), ("surfaces", surfaces)):
             object.__setattr__(self, name, value)
 
+    def moved(self, offset):
+        """The same features in coordinates p - OFFSET (a scene rendered in a shifted frame, as the kernels'
+        centred one): the planes' D less n.offset, the box and the surfaces' vertices less offset."""
+        offset = np.asarray(_vector(offset, "moved: offset"))
+        clip = tuple((*c[:3], c[3] - float(np.dot(c[:3], offset))) for c in self.clip)
+        box = None if self.clip_box is None else tuple(np.subtract(self.clip_box, np.tile(offset, 2)))
+        surfaces = tuple(Surface(s.vertices - offset, s.triangles, s.color, s.normals) for s in self.surfaces)
+        return Features(self.shade, self.iso, clip, box, surfaces)
+
     def planes(self):
         """(normals (k, 3), offsets (k,)) of every clip half-space n.p <= D, the box's six faces included."""
         rows = list(self.clip)
@@ -229,11 +239,11 @@ def iso_crossings(t_in, t_out, s_in, s_out, contiguous, value):
     return np.where(cross, t_in + lam * (t_out - t_in), np.nan)
 
 
-def surface_hits(surface, o, d):
+def surface_hits(surface, o, d, smooth=True):
     """(t, normal) of every crossing of the line o + t d with SURFACE's triangles (t unrestricted, any side).
 
-    Möller-Trumbore in float64; the normal is the triangle's (unit), or the barycentric blend of the vertex normals
-    (renormalised) when the surface has them. Rays in a triangle's plane do not hit it.
+    Möller-Trumbore in float64; the normal is the triangle's (unit), or with SMOOTH the barycentric blend of the
+    vertex normals (renormalised) when the surface has them. Rays in a triangle's plane do not hit it.
     """
     p = surface.vertices[surface.triangles]
     e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
@@ -249,7 +259,7 @@ def surface_hits(surface, o, d):
         t = _dot(e2, r) * inv
     ok &= (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0)
     k = np.nonzero(ok)[0]
-    if surface.normals is None:
+    if surface.normals is None or not smooth:
         n = np.cross(e1[k], e2[k])
     else:
         nv = surface.normals[surface.triangles[k]]
@@ -279,7 +289,7 @@ def first_surface_hit(surfaces, shade, o, d, keep):
     equal depths go to the first surface's lowest triangle (the kernels' lowest triangle id)."""
     best_t, best = np.inf, None
     for surf in surfaces:
-        t, n = surface_hits(surf, o, d)
+        t, n = surface_hits(surf, o, d, smooth=shade is not None)
         ok = np.nonzero(keep(t))[0]
         if len(ok) and t[ok].min() < best_t:
             k = ok[np.argmin(t[ok])]
