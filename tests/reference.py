@@ -317,10 +317,10 @@ class _Mesh:
             sv = scalar[tets]
             self.grad = np.linalg.solve(edges, (sv[:, 1:] - sv[:, :1])[..., None])[..., 0]
             self.s_base = sv[:, 0] - _dot3(self.grad, p[:, 0])
-        # Bounding spheres, slightly enlarged so that rounding can never cull a tet the ray touches.
         # Unit gradients: the normals of the shading and the isosurfaces (zero where the gradient is).
         g_len = np.sqrt(_dot3(self.grad, self.grad))[:, None]
         self.unit_grad = np.where(g_len > 0, self.grad / np.where(g_len > 0, g_len, 1.0), 0.0)
+        # Bounding spheres, slightly enlarged so that rounding can never cull a tet the ray touches.
         self.centroid = p.mean(axis=1)
         self.radius2 = (np.sqrt(((p - self.centroid[:, None]) ** 2).sum(-1).max(-1)) * (1 + 1e-9) + 1e-300) ** 2
         self.center = 0.5 * (points.min(0) + points.max(0))
@@ -458,8 +458,7 @@ def render_reference(points, tets, scalar, tf, *, eye, center, up, width, height
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Shading, isosurfaces, clip planes and surfaces on one ray (the model: module docstring; the geometry:
-# reference_features)
+# Shading, isosurfaces, clip planes and surfaces on one ray (the model and the geometry: reference_features.py)
 # ---------------------------------------------------------------------------------------------------------------
 
 def _trace(mesh, tf, feat, o, d, tmin):

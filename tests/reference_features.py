@@ -1,18 +1,21 @@
 """Shading, isosurfaces, clip planes and surfaces of the float64 reference (tests/reference.py): the option records
 and the per-ray geometry, plain array functions that reference.py integrates. The model, which the kernels match:
 
-Shading (Features.shade = Shade(), off when None). vtkVolumeProperty's model and defaults: ambient 0.1, diffuse
-0.7, specular 0.2, specular power 10, as VTK's GPU ray caster applies it (vtkVolumeShaderComposer.h,
-ComputeLighting): c' = ambient c + diffuse |n.l| c + specular |n.h|^power, the specular white (the light's
-colour, not the sample's), no clamp, alpha untouched. n is the tet's unit gradient, constant per tet, so c' is
-linear in s wherever c is and the integral stays exact (reference.py: factor * the unlit weights, the specular
-times w_f + w_b). |.| is VTK's two-sided lighting, on by default (vtkRenderer's TwoSidedLighting = 1): a
-gradient's sign is arbitrary, so both sides of a layer look alike. l points to the light: -Shade.light (light is
-the direction the light travels, like a vtkLight's focal point minus its position) or, for the headlight
-(light=None), -d along each ray (VTK's headlight sits at the eye: for a perspective camera that is each ray's
-own direction, for an orthographic one the view direction). v = -d, h = normalize(l + v); no specular where
-l + v = 0. A zero gradient (constant vertex values, every cell-data tet) is unshaded: c' = c (VTK would give
-it the ambient term only; the shading issue asks for the plain emission).
+Shading (Features.shade = Shade(), off when None). vtkVolumeProperty's model and defaults: ambient 0.1, diffuse 0.7,
+specular 0.2, specular power 10, as VTK 9's GPU ray caster applies them (vtkVolumeShaderComposer.h, the lighting of
+computeLighting for a headlight): c' = ambient c + diffuse |n.l| c + specular |n.h|^power, the specular white (the
+light's colour, not the sample's), no clamp (with the defaults and c in [0, 1], c' <= 1 anyway), alpha untouched. n
+is the tet's unit gradient, constant per tet, so c' is linear in s wherever c is and the integral stays exact
+(reference.py: factor times the unlit weights, the specular times w_f + w_b). |.| is VTK's two-sided lighting, on by
+default (vtkRenderer's TwoSidedLighting = 1; the shader flips n.l and n.h when negative): a gradient's sign is
+arbitrary, so both sides of a layer look alike. l points to the light: -Shade.light (light is the direction the
+light travels, like a vtkLight's focal point minus its position) or, for the headlight (light=None), -d along each
+ray. VTK's volume shader puts the headlight at the eye (l = normalize(eye - p)): for a perspective camera that is
+each ray's -d, as here; for an orthographic one this takes the view direction instead, the direction today's surface
+light uses (cl/vf_surface.cl), so volume and surfaces share one headlight. v = -d, h = normalize(l + v); no specular
+where l + v = 0. A zero gradient (constant vertex values, every cell-data tet) is unshaded: c' = c (VTK's shader
+would leave it the ambient term only; the shading issue asks for the plain emission). Cell data is therefore never
+shaded here: a kernel that shades it with a cell-to-point gradient needs that field as point data in the reference.
 
 Isosurfaces (Features.iso = (Iso(value, opacity=1, color=None), ...)). Along the ray the scalar is piecewise linear;
 a node is above when s >= value (vtkTetra::Contour's case test), a segment crosses when its two nodes differ, at the

@@ -358,6 +358,11 @@ def test_clip_planes_cut_the_chords_exactly(camera, planes):
     for nx, ny, nz, D in planes:
         on_plane |= np.isclose(p @ np.array([nx, ny, nz]), D, atol=1e-12)
     assert np.all(on_boundary.any(axis=-1) | on_plane | (entry == tmin))
+    # without features the AOVs are the plain ones: the entry into the box, and no opaque hit
+    _, depth, hit = reference.render_reference(points, tets, points[:, 0], _CONST, aov=True, **camera)
+    t_a = np.maximum(_box_interval(o, d)[0], tmin)
+    np.testing.assert_allclose(depth[full > 0], t_a[full > 0], rtol=0, atol=T_TOL)
+    assert np.isinf(depth[full == 0]).all() and np.isinf(hit).all()
 
 
 def test_clip_box_keeps_its_inside_and_a_parallel_plane_all_or_nothing():
