@@ -107,8 +107,9 @@ def test_shading_is_linear_in_the_colour_across_tf_breakpoints():
 
 def test_shading_takes_each_tets_own_normal_two_sided():
     """s = y + |x - 0.5| on a grid with a vertex plane at x = 0.5: normals (+-1, 1, 0)/sqrt 2 on the two halves.
-    Seen along -z, s is constant on each ray: rgb = (F c(s) + S) alpha with the half's own F and S; the light
-    l = (0.8, -0.6, 0) gives n.l = 0.2/sqrt 2 on one half and -1.4/sqrt 2 on the other (two-sided: |n.l|)."""
+    Seen along -z, s is constant on each ray: rgb = (F c(s) + S) alpha with the half's own F and S; the light,
+    travelling along (-0.8, 0.6, 0), so l = (0.8, -0.6, 0), gives n.l = 0.2/sqrt 2 on one half and -1.4/sqrt 2
+    on the other (two-sided: |n.l|)."""
     points, tets = meshgen.grid_mesh(2, 2, 2)
     scalar = points[:, 1] + np.abs(points[:, 0] - 0.5)
     tf = _tf(0.0, 1.5)
