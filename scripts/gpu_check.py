@@ -132,13 +132,35 @@ def cmd_blunt(a):
     say(f"blunt_fin: {mesh.summary()} from {source} in {time.perf_counter() - t0:.1f} s")
     gpu = open_device(a.gpu)
     ref = open_device(a.cpu) if a.cpu else None
-    configs = [(n, c) for n in S.distributors() for c in ("none", "hash")]
+    # every scheduler x cache at the device's packet width (1 on a GPU), then the default (auto), packets forced
+    # on the GPU (the CPU's SIMD walk, which a GPU must build and run alike) and a perspective view
+    configs = ([(n, c, 0, "paper-z") for n in S.distributors() for c in ("none", "hash")]
+               + [("auto", "none", 0, "paper-z"), ("tile", "none", 16, "paper-z"), ("ray", "none", 8, "paper-z"),
+                  ("tile", "none", 0, "iso-fov30"), ("tile", "none", 16, "iso-fov30"), ("ray", "none", 0, "iso-fov30")])
+
+    def camera(rec):
+        if rec["view"] == "paper-z":
+            return ds.view.camera(mesh.bounds, rec["size"])
+        from vfray.camera import Camera
+
+        lo, hi = mesh.bounds
+        c, r = 0.5 * (lo + hi), float(np.linalg.norm(hi - lo))
+        return Camera(eye=c + 1.5 * r * np.ones(3) / 3 ** 0.5, center=c, up=(0, 0, 1), width=rec["size"],
+                      height=rec["size"], fov=30)
+
+    def scheduler(rec):
+        packet = {"packet": rec["packet"]} if rec["packet"] else {}
+        return S.create(rec["scheduler"], face_cache=rec["cache"], **packet)
+
+    def key(rec):
+        return rec["size"], rec["scheduler"], rec["cache"], rec["packet"], rec["view"]
+
     doc = {"dataset": "blunt_fin", "view": ds.view.text, "tf": "vfray.study.pinned.pinned_tf",
            "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"), "code": git_commit(),
            "gpu": {"spec": a.gpu, **gpu.info()}, "cpu_reference": {"spec": a.cpu, **ref.info()} if ref else None,
            "repeat": a.repeat, "tolerance": a.tol, "cpu_sizes": [s for s in sizes if s <= a.cpu_max] if ref else [],
-           "records": [{"size": size, "scheduler": n, "cache": c, "cpu": None, "error": "not run: stopped before it"}
-                       for size in sizes for n, c in configs]}
+           "records": [{"size": size, "scheduler": n, "cache": c, "packet": w, "view": v, "cpu": None,
+                        "error": "not run: stopped before it"} for size in sizes for n, c, w, v in configs]}
     recs = doc["records"]
 
     def save():
@@ -151,15 +173,15 @@ def cmd_blunt(a):
         renderer = Renderer(mesh, gpu)
         for rec in recs:
             size, name, cache = rec["size"], rec["scheduler"], rec["cache"]
-            cam = ds.view.camera(mesh.bounds, size)
+            cam = camera(rec)
             if time.time() + cost.get(size, 0.0) > a.deadline:
                 rec["error"] = "not run: out of time"
                 continue
             rec["error"] = "stopped while it ran"
             t1 = time.time()
             try:
-                sched = S.create(name, face_cache=cache)
-                rec["label"] = sched.label()
+                sched = scheduler(rec)
+                rec["label"] = sched.label() + ("" if rec["view"] == "paper-z" else f" {rec['view']}")
                 rec["build_s"] = renderer.warm_build(sched)
                 renderer.render(cam, tf, sched)
                 runs = [renderer.render(cam, tf, sched) for _ in range(a.repeat)]
@@ -173,6 +195,7 @@ def cmd_blunt(a):
             st = [r.stats for r in runs]
             tr = statistics.median(s["timings_s"]["traverse"] for s in st)
             last = st[-1]
+            rec["label"] = sched.label() + ("" if rec["view"] == "paper-z" else f" {rec['view']}")  # auto(...)
             rec.update(traverse_ms=1e3 * tr, total_ms=1e3 * statistics.median(s["timings_s"]["total"] for s in st),
                        traverse_all_ms=[1e3 * s["timings_s"]["traverse"] for s in st],
                        total_all_ms=[1e3 * s["timings_s"]["total"] for s in st],
@@ -181,7 +204,7 @@ def cmd_blunt(a):
                        steps_per_s=last["cell_steps"] / tr if tr > 0 else 0.0,
                        lost_rays=last["lost_rays"], lost_detail=last["lost_detail"])
             if ref is not None and size <= a.cpu_max:
-                images[(size, name, cache)] = runs[-1].image
+                images[key(rec)] = runs[-1].image
             cost[size] = max(cost.get(size, 0.0), time.time() - t1)
             say(f"blunt_fin {size}^2 {rec['label']:18s} traverse {rec['traverse_ms']:9.2f} ms  total "
                 f"{rec['total_ms']:9.2f} ms  {rec['steps_per_s'] / 1e6:8.1f} M steps/s  lost {rec['lost_rays']}")
@@ -190,23 +213,21 @@ def cmd_blunt(a):
         renderer_p, pcost = (Renderer(mesh, ref) if ref is not None else None), 0.0
         if ref is not None and images:
             for rec in recs:
-                key = (rec["size"], rec["scheduler"], rec["cache"])
-                if key not in images:
+                if key(rec) not in images:
                     continue
                 if time.time() + pcost > a.deadline:
                     rec["cpu"] = {"error": "not run: out of time"}
                     continue
                 t1 = time.time()
                 try:
-                    sched = S.create(rec["scheduler"], face_cache=rec["cache"])
-                    res = renderer_p.render(ds.view.camera(mesh.bounds, rec["size"]), tf, sched)
+                    res = renderer_p.render(camera(rec), tf, scheduler(rec))
                 except KeyboardInterrupt:
                     raise
                 except Exception as exc:
                     rec["cpu"] = {"error": f"{type(exc).__name__}: {exc}"}
                     say(f"blunt_fin {rec['size']}^2 {rec['label']} on the CPU: FAILED {rec['cpu']['error']}")
                     continue
-                d = np.abs(images.pop(key).astype(np.float64) - res.image).reshape(-1, 4).max(axis=0)
+                d = np.abs(images.pop(key(rec)).astype(np.float64) - res.image).reshape(-1, 4).max(axis=0)
                 worst = float(d.max())
                 rec["cpu"] = {"max_diff": [_finite(x) for x in d], "max": _finite(worst),
                                "pass": bool(worst <= a.tol), "traverse_ms": 1e3 * res.stats["timings_s"]["traverse"],
@@ -244,7 +265,7 @@ def cmd_blunt(a):
     lost = sum(r["lost_rays"] for r in timed)
     best = []
     for size in sizes:
-        rs = [r for r in timed if r["size"] == size]
+        rs = [r for r in timed if r["size"] == size and r["view"] == "paper-z"]
         if rs:
             b = min(rs, key=lambda r: r["traverse_ms"])
             best.append(f"{size}^2 {b['traverse_ms']:.2f} ms ({b['label']})")
@@ -262,8 +283,8 @@ def cmd_blunt(a):
 def markdown(doc, gpu, ref):
     from vfray.device import describe
 
-    rows = ["| size | scheduler | cache | traverse ms | total ms | cell steps/s | lost rays | GPU-CPU max diff |",
-            "|---:|---|---|---:|---:|---:|---:|---|"]
+    rows = ["| size | configuration | traverse ms | total ms | cell steps/s | lost rays | GPU-CPU max diff |",
+            "|---:|---|---:|---:|---:|---:|---|"]
     for r in doc["records"]:
         p = r["cpu"]
         if r["size"] not in doc["cpu_sizes"]:
@@ -273,21 +294,23 @@ def markdown(doc, gpu, ref):
         else:
             diff = f"{p['max']:.1e} {'pass' if p['pass'] else '**FAIL**'}" if p["max"] is not None else "NaN **FAIL**"
         if "traverse_ms" in r:
-            rows.append(f"| {r['size']}² | {r['scheduler']} | {r['cache']} | {r['traverse_ms']:.2f} | "
+            rows.append(f"| {r['size']}² | {r['label']} | {r['traverse_ms']:.2f} | "
                         f"{r['total_ms']:.2f} | {r['steps_per_s']:.3g} | {r['lost_rays']} | {diff} |")
         else:
-            rows.append(f"| {r['size']}² | {r['scheduler']} | {r['cache']} | – | – | – | – | {r.get('error', '')} |")
-    best = ["", "Best per size (minimum over scheduler x cache):", "",
+            what = f"{r['scheduler']}+{r['cache']} packet {r['packet']} {r['view']}"
+            rows.append(f"| {r['size']}² | {what} | – | – | – | – | {r.get('error', '')} |")
+    best = ["", "Best per size (minimum over the paper-z configurations):", "",
             "| size | traverse ms | of | total ms | of |", "|---:|---:|---|---:|---|"]
     for size in sorted({r["size"] for r in doc["records"]}):
-        rs = [r for r in doc["records"] if r["size"] == size and "traverse_ms" in r]
+        rs = [r for r in doc["records"] if r["size"] == size and "traverse_ms" in r and r["view"] == "paper-z"]
         if rs:
             t = min(rs, key=lambda r: r["traverse_ms"])
             f = min(rs, key=lambda r: r["total_ms"])
             best.append(f"| {size}² | {t['traverse_ms']:.2f} | {t['label']} | {f['total_ms']:.2f} | {f['label']} |")
     head = [f"# Blunt Fin on {gpu.name}", "",
             f"GPU: {describe(gpu.device)}; CPU reference: {describe(ref.device) if ref else 'none'}.",
-            f"View {doc['view']}; the study's pinned transfer function. Medians of {doc['repeat']} renders after a "
+            f"View {doc['view']} (and iso-fov30: the iso direction at a 30° field of view); the study's pinned "
+            f"transfer function. Medians of {doc['repeat']} renders after a "
             f"warm-up (host wall time); the CPU reference renders once at "
             f"{', '.join(f'{s}²' for s in doc['cpu_sizes']) or 'no size'}, images compared to {doc['tolerance']:g} "
             f"(max abs difference over the RGBA channels). "
