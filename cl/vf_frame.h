@@ -37,8 +37,18 @@
 #define VF_FRAG_SURF_ARGS
 #define VF_FRAG_SURF_SETUP
 #endif
+/* VF_CLIP (vfray --clip, --clip-box): the frame's clip planes, (n, D) each in the device's frame, keeping
+ * the points with n.p <= D; every ray's interval is cut to what all of them keep (frag_limits). */
+#ifdef VF_CLIP
+#define VF_FRAG_CLIP_ARGS , __constant const real4 *clip, int n_clip
+#define VF_FRAG_CLIP_SETUP fr.clip = clip; fr.n_clip = n_clip;
+#else
+#define VF_FRAG_CLIP_ARGS
+#define VF_FRAG_CLIP_SETUP
+#endif
 #define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
-    __global real4 *frag_c, __global real *frag_z, __global int *frag_k VF_FRAG_AOV_ARGS VF_FRAG_SURF_ARGS
+    __global real4 *frag_c, __global real *frag_z, __global int *frag_k VF_FRAG_AOV_ARGS VF_FRAG_SURF_ARGS \
+    VF_FRAG_CLIP_ARGS
 
 /* The fragment buffers: pixel p owns slots pix_off[p] .. + pix_count[p], filled in any order. */
 typedef struct {
@@ -53,6 +63,10 @@ typedef struct {
 #ifdef VF_SURFACE
     __global const real *surf_t;     /* the pixel's first surface hit: the rays' far end */
 #endif
+#ifdef VF_CLIP
+    __constant const real4 *clip;    /* the clip planes (n, D): n.p <= D is kept */
+    int n_clip;
+#endif
 } vf_frags;
 
 /* The structs a trace kernel passes down (m, tf, fr), from VF_MESH_ARGS, VF_TF_ARGS, VF_FRAG_ARGS. */
@@ -61,7 +75,7 @@ typedef struct {
     VF_MESH_CELL_SETUP                                                                      \
     vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;                                        \
     vf_frags fr; fr.count = pix_count; fr.off = pix_off; fr.fill = pix_fill;                \
-    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP VF_FRAG_SURF_SETUP
+    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP VF_FRAG_SURF_SETUP VF_FRAG_CLIP_SETUP
 
 inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_entry, int b, const vf_acc *acc)
 {
@@ -78,20 +92,47 @@ inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_en
 #endif
 }
 
+/* The depths of pixel p's RAY that are integrated, in its original depths: from the frame's clip depth TMIN
+ * to the pixel's first surface hit (VF_SURFACE), both cut to what every clip plane keeps (VF_CLIP: the
+ * points n.p <= D; the ray's points are o + t d, so each plane bounds t on one side, or keeps all or
+ * nothing of a ray parallel to it). */
+VF_INLINE real2 frag_limits(const vf_frags *fr, const vf_ray *ray, int p, real tmin)
+{
+    real lo = tmin, hi = VF_INF;
+#ifdef VF_SURFACE
+    hi = fr->surf_t[p];
+#endif
+#ifdef VF_CLIP
+    for (int i = 0; i < fr->n_clip; ++i) {
+        const real4 P = fr->clip[i];
+        const real a = cam_dot(P.xyz, ray->d), b = P.w - cam_dot(P.xyz, ray->o);
+        if (a > R(0.0)) hi = fmin(hi, b / a);
+        else if (a < R(0.0)) lo = fmax(lo, b / a);
+        else if (b < R(0.0)) hi = -VF_INF;
+    }
+#endif
+    return (real2)(lo, hi);
+}
+
+/* Enter pixel p's ray into the mesh through visible (external) face b, limited as frag_limits says; false
+ * when nothing of its walk is integrated (the fragment is then the empty one walk_enter leaves in w). */
+VF_INLINE bool frag_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const vf_frags *fr,
+                          __constant const vf_camera *cam, const vf_ray *ray, int p, int b)
+{
+    const real2 lim = frag_limits(fr, ray, p, cam->scale.z);
+    return walk_begin(w, m, tf, ray, lim.x, lim.y, b);
+}
+
 /* Cast the ray of pixel p through visible (external) face b (Algorithm 1, lines 4-16) and
  * store its fragment; returns the cell steps. */
 inline int frag_trace(const vf_mesh *m, const vf_tf *tf, const vf_frags *fr, __constant const vf_camera *cam,
                       const vf_ray *ray, int p, int b, __global int *stats VF_CACHE_PARAM)
 {
-    vf_acc acc;
-#ifdef VF_SURFACE
-    const real tfar = fr->surf_t[p];
-#else
-    const real tfar = VF_INF;
-#endif
-    const real t_entry = tet_trace(m, tf, ray, cam->scale.z, tfar, b, &acc, stats VF_CACHE_ARG);
-    frag_write(fr, stats, p, t_entry, b, &acc);
-    return acc.steps;
+    vf_walk w;
+    if (frag_enter(&w, m, tf, fr, cam, ray, p, b))
+        while (walk_step(&w, m, tf, stats VF_CACHE_ARG)) {}
+    frag_write(fr, stats, p, w.t_entry, b, &w.acc);
+    return w.acc.steps;
 }
 
 #endif

@@ -32,8 +32,8 @@
 #pragma OPENCL FP_CONTRACT OFF
 #include "vf_frame.h"
 
-#if defined(VF_DOUBLE) || VF_CACHE_SIZE > 0 || defined(VF_SURFACE) || defined(VF_CELL_DATA)
-#error "VF_PACKET is float32 without the face-buffer cache, surfaces or cell data (vfray.schedulers.packets)"
+#if defined(VF_DOUBLE) || VF_CACHE_SIZE > 0 || defined(VF_CELL_DATA)
+#error "VF_PACKET is float32 without the face-buffer cache or cell data (vfray.schedulers.packets)"
 #endif
 #if VF_PACKET == 4
 typedef float4 realP;
@@ -126,6 +126,9 @@ typedef struct {
     realP px, py;                             /* the lane's ray: its (x, y) in the camera frame */
     realP dx_, dy_, dz_, ux, uy, uz, vx, vy, vz, ozx, ozy, ozz;   /* perspective: its d, u, v, oz (vf_ray) */
     realP tmin;                               /* its clip depth (perspective walks re-base it) */
+#ifdef VF_FAR
+    realP tfar;                               /* its far depth (a surface hit, the clip's end: vf_walk) */
+#endif
     realP wax, way, waz, wbx, wby, wbz, wcx, wcy, wcz;   /* perspective: A, B, C in the world (their planes) */
     realP Cr, Cg, Cb, Tr, tau;                /* vf_acc */
     intP steps;
@@ -153,6 +156,9 @@ VF_INLINE void packet_get(const vf_packet *P, int l, __constant const vf_camera 
     w->pc.x = P->cx[l]; w->pc.y = P->cy[l]; w->pc.z = P->cz[l]; w->pc.s = P->cs[l];
     w->eAB = P->eAB[l]; w->eBC = P->eBC[l]; w->eCA = P->eCA[l];
     w->t_in = P->t_in[l]; w->s_in = P->s_in[l]; w->tmin = P->tmin[l]; w->t_entry = P->t_entry[l];
+#ifdef VF_FAR
+    w->tfar = P->tfar[l];
+#endif
     w->acc.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
     w->acc.T = P->Tr[l]; w->acc.tau = P->tau[l]; w->acc.steps = P->steps[l];
     w->acc.iv.k = P->k[l]; w->acc.iv.blo = P->blo[l]; w->acc.iv.bhi = P->bhi[l];
@@ -173,6 +179,9 @@ VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w, const vf_mesh *
     P->vx[l] = w->ray.v.x; P->vy[l] = w->ray.v.y; P->vz[l] = w->ray.v.z;
     P->ozx[l] = w->ray.oz.x; P->ozy[l] = w->ray.oz.y; P->ozz[l] = w->ray.oz.z;
     P->tmin[l] = w->tmin;
+#ifdef VF_FAR
+    P->tfar[l] = w->tfar;
+#endif
     const real4 WA = m->points[w->A], WB = m->points[w->B], WC = m->points[w->C];
     P->wax[l] = WA.x; P->way[l] = WA.y; P->waz[l] = WA.z;
     P->wbx[l] = WB.x; P->wby[l] = WB.y; P->wbz[l] = WB.z;
@@ -349,7 +358,11 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     } else {
         dx = P->PDx - P->px; dy = P->PDy - P->py; dz = P->PDz;
     }
+#ifdef VF_FAR
+    const realP tmin = P->tmin;   /* each ray's own limits (the clip planes' interval, vf_frame.h) */
+#else
     const realP tmin = persp ? P->tmin : (realP)(tmin_frame);
+#endif
     /* FindNextFace: D against the entry face's vertices, every tier of ray_esign (a structured grid seen
      * along its lines stacks vertices exactly behind one another: ties are common) */
     realP eDA, eDB, eDC;
@@ -409,6 +422,9 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     const realP nzv = packet_gather_f(pts + 2, 4 * Dn), ns = packet_gather_f(pts + 3, 4 * Dn);
     /* seg_integrate, past the clip depth (else walk_step clips; a NaN scalar: walk_step too) */
     bad |= (t_out <= tmin) | (P->t_in < tmin) | (s_out != s_out);
+#ifdef VF_FAR
+    bad |= t_out >= P->tfar;   /* the walk ends inside this tet: walk_step cuts the segment there */
+#endif
     const intP go = live & ~bad;
     /* One piece per pending lane a pass, as seg_integrate's loop takes them: up to the next breakpoint
      * crossed in the direction of travel, or, once the current interval holds the exit scalar, the last
@@ -479,7 +495,7 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
  *   source_done  a ray of tag TAG has ended after STEPS cell steps (its fragment is written). */
 typedef struct vf_source vf_source;
 VF_COLD bool source_next(vf_source *src, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
-                         __global int *stats, vf_walk *w, int4 *q);
+                         const vf_frags *fr, __global int *stats, vf_walk *w, int4 *q);
 void source_done(vf_source *src, int tag, int steps);
 
 /* lane L's ray has ended: its fragment (frag_trace's), and its cell steps to its source */
@@ -494,11 +510,11 @@ VF_INLINE void packet_finish(const vf_packet *P, int l, const vf_frags *fr, __gl
 
 /* Lane L takes the source's next ray, or is left empty */
 VF_INLINE void packet_fill(vf_packet *P, int l, vf_source *src, __constant const vf_camera *cam, const vf_mesh *m,
-                           const vf_tf *tf, __global int *stats)
+                           const vf_tf *tf, const vf_frags *fr, __global int *stats)
 {
     vf_walk w;
     int4 q;
-    if (!source_next(src, cam, m, tf, stats, &w, &q)) { P->live[l] = 0; return; }
+    if (!source_next(src, cam, m, tf, fr, stats, &w, &q)) { P->live[l] = 0; return; }
     packet_put(P, l, &w, m);
     P->q[l] = q.x; P->hf[l] = q.y; P->pix[l] = q.z;
 }
@@ -539,7 +555,7 @@ VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, con
                 continue;
             }
             if (P.live[l]) packet_finish(&P, l, fr, stats, src);
-            packet_fill(&P, l, src, cam, m, tf, stats);
+            packet_fill(&P, l, src, cam, m, tf, fr, stats);
         }
         if (!any(P.live)) break;
         vf_packet R = P;

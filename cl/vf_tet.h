@@ -41,6 +41,12 @@
         }                                                                                 \
     }
 
+/* VF_FAR: walks end at a far depth of their own (vf_walk.tfar): the pixel's first surface hit (VF_SURFACE),
+ * where the clip planes' interval ends (VF_CLIP) */
+#if defined(VF_SURFACE) || defined(VF_CLIP)
+#define VF_FAR
+#endif
+
 /* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
 #define VF_TAU_STOP R(9.21034037)
 
@@ -193,8 +199,8 @@ typedef struct {
     real t_in, s_in;   /* depth and scalar where the ray entered T */
     real tmin;         /* clip depth (perspective: the eye), in the walk's depths */
     real t_entry;      /* depth where the ray entered the mesh: the fragment's compositing order */
-#ifdef VF_SURFACE
-    real tfar;         /* the first surface hit (vf_surface.cl) in the walk's depths: the walk ends there */
+#ifdef VF_FAR
+    real tfar;         /* the far depth (a surface hit, the clip interval's end) in the walk's depths: the walk ends there */
 #endif
     vf_acc acc;
 } vf_walk;
@@ -324,8 +330,8 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
                               w->t_in, w->s_in, &t_out, &s_out);
     }
     t_out = fmax(t_out, w->t_in);  /* rays are monotone; guards rounding on slivers */
-#ifdef VF_SURFACE
-    /* An opaque surface inside this tet: the segment ends at its hit, where the scalar is the tet's linear
+#ifdef VF_FAR
+    /* An opaque surface (or the clip interval's end) inside this tet: the segment ends at its hit, where the scalar is the tet's linear
      * field between the segment's ends (exact: linear along the ray in a tet), and so does the walk. */
     const bool at_surface = t_out >= w->tfar;
     if (at_surface) {
@@ -358,7 +364,7 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
         acc->v = tf_at(&acc->iv, s_out);
     }
 #endif
-#ifdef VF_SURFACE
+#ifdef VF_FAR
     if (at_surface) return false;
 #endif
     if (acc->tau >= VF_TAU_STOP || n < 0) return false;
@@ -373,21 +379,19 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
     return true;
 }
 
-/* Trace one ray through the mesh from external face b to its end (or to TFAR, with VF_SURFACE: the
- * surface the ray hits first, in the ray's original depths).  Returns the entry depth;
- * acc holds colour, optical depth and steps.  stats: VF_STAT_* slots. */
-VF_INLINE real tet_trace(const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, real tmin, real tfar, int b,
-                       vf_acc *acc, __global int *stats VF_CACHE_PARAM)
+/* Enter the walk of a ray from external face b whose depths are limited to [tmin, tfar] (in the ray's
+ * original depths: TFAR is the surface the ray hits first, VF_SURFACE, or the end of the clip planes'
+ * interval, VF_CLIP); false when nothing of the walk is left before tfar (its fragment is then empty). */
+VF_INLINE bool walk_begin(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const vf_ray *ray0, real tmin, real tfar,
+                          int b)
 {
-    vf_walk w;
-    walk_enter(&w, m, tf, ray0, tmin, b);
-#ifdef VF_SURFACE
-    w.tfar = ray0->projected ? tfar : tfar - w.t_entry;   /* perspective walks measure from their entry */
-    if (w.t_in < w.tfar)   /* else the surface hides this visit: an empty fragment */
+    walk_enter(w, m, tf, ray0, tmin, b);
+#ifdef VF_FAR
+    w->tfar = ray0->projected ? tfar : tfar - w->t_entry;   /* perspective walks measure from their entry */
+    return w->t_in < w->tfar;   /* else the surface (or the clip) hides this visit: an empty fragment */
+#else
+    return true;
 #endif
-    while (walk_step(&w, m, tf, stats VF_CACHE_ARG)) {}
-    *acc = w.acc;
-    return w.t_entry;
 }
 
 #endif

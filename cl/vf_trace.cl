@@ -58,7 +58,7 @@ struct vf_source {
 
 /* The next pair whose ray enters its face; rejected pairs are counted as in trace_pair */
 VF_COLD bool source_next(vf_source *s, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
-                         __global int *stats, vf_walk *w, int4 *q)
+                         const vf_frags *fr, __global int *stats, vf_walk *w, int4 *q)
 {
     const int W = cam->size.x;
     while (s->next < s->end) {
@@ -69,7 +69,11 @@ VF_COLD bool source_next(vf_source *s, __constant const vf_camera *cam, const vf
         real4 A, B, C;
         mesh_face_points(m, hf, &A, &B, &C);
         if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); s->work[k] = 0; continue; }
-        walk_enter(w, m, tf, &ray, cam->scale.z, hf);
+        if (!frag_enter(w, m, tf, fr, cam, &ray, pr.y, hf)) {   /* nothing to integrate: its empty fragment */
+            frag_write(fr, stats, pr.y, w->t_entry, hf, &w->acc);
+            source_done(s, k, 0);
+            continue;
+        }
         *q = (int4)(k, hf, pr.y, 0);
         return true;
     }

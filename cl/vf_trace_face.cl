@@ -57,7 +57,7 @@ struct vf_source {
 };
 
 VF_COLD bool source_next(vf_source *s, __constant const vf_camera *cam, const vf_mesh *m, const vf_tf *tf,
-                         __global int *stats, vf_walk *w, int4 *q)
+                         const vf_frags *fr, __global int *stats, vf_walk *w, int4 *q)
 {
     for (;;) {
         if (s->k >= s->area) {   /* the run's next face: its books start at 0 before any of its rays end */
@@ -75,8 +75,13 @@ VF_COLD bool source_next(vf_source *s, __constant const vf_camera *cam, const vf
         const int i = s->x0 + k % s->bw, j = s->y0 + k / s->bw;
         const vf_ray ray = cam_ray(cam, i, j);
         if (!ray_enters_face(&ray, s->A, s->B, s->C)) continue;
-        walk_enter(w, m, tf, &ray, cam->scale.z, s->hf);
-        *q = (int4)(s->v, s->hf, j * cam->size.x + i, 0);
+        const int p = j * cam->size.x + i;
+        if (!frag_enter(w, m, tf, fr, cam, &ray, p, s->hf)) {   /* nothing to integrate: its empty fragment */
+            frag_write(fr, stats, p, w->t_entry, s->hf, &w->acc);
+            source_done(s, s->v, 0);
+            continue;
+        }
+        *q = (int4)(s->v, s->hf, p, 0);
         return true;
     }
 }

@@ -318,10 +318,12 @@ class Renderer:
         if not isinstance(camera, Camera):
             raise UsageError(f"camera must be a vfray.Camera, not {type(camera).__name__}")
         surface = self._surface(opts)
+        planes = opts.clip_planes()
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
+            p.set_clip(planes)       # ... and VF_CLIP
         return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), opts.make_scheduler(), opts.max_memory,
-                         bool(opts.aov), surface=surface)
+                         bool(opts.aov), surface=surface, clip=planes)
 
     def _surface(self, opts: RenderOptions):
         """The opaque surface of a frame (surfaces.Surface or None): SURFACE (files, arrays, trimesh objects)

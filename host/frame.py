@@ -131,12 +131,16 @@ class Fragments:
     count: int      # fragments in the frame
     steps: object = None   # each fragment's cell steps (VF_AOV: the `steps` AOV), else None
     surf_t: object = None  # each pixel's first surface hit, the rays' far end (VF_SURFACE), else None
+    clip: tuple = ()       # the clip planes and their count (VF_CLIP: vfray.clip.DeviceClip.args)
 
     def args(self, surface: bool = True) -> tuple:
-        """VF_FRAG_ARGS (SURFACE False: without the surface's depths, as the compositing takes them)."""
+        """VF_FRAG_ARGS (SURFACE False: without the rays' limits, the surface's depths and the clip planes, as
+        the compositing takes them)."""
         base = (self.pix_count, self.pix_off, self.pix_fill, self.color, self.depth, self.face)
         base += () if self.steps is None else (self.steps,)
-        return base + ((self.surf_t,) if surface and self.surf_t is not None else ())
+        if not surface:
+            return base
+        return base + ((self.surf_t,) if self.surf_t is not None else ()) + self.clip
 
 
 @dataclasses.dataclass(frozen=True)

@@ -60,6 +60,12 @@ class RenderOptions:
     walls_where: str | None = _field(None, "--walls-where", define="VF_SURFACE", group="surface", metavar="EXPR",
                                      help="the boundary faces whose three vertices satisfy EXPR, ARRAY<=VALUE (also "
                                           ">=, <, >, ==)")
+    # clip planes (vfray.clip): each ray's interval cut exactly to what all of them keep
+    clip: tuple = _field((), "--clip", define="VF_CLIP", group="clip", action="append", nargs=4, type=float,
+                         metavar=("NX", "NY", "NZ", "D"), help="keep the points with NX x + NY y + NZ z <= D "
+                                                               "(ParaView's default side); may be given more than once")
+    clip_box: tuple | None = _field(None, "--clip-box", define="VF_CLIP", group="clip", nargs=6, type=float,
+                                    metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"), help="keep the inside of the box")
 
     # -- making one --------------------------------------------------------------------------------------
     @classmethod
@@ -111,6 +117,11 @@ class RenderOptions:
                 raise UsageError("surface_color must be three numbers (R, G, B)", repr(self.surface_color))
             fix["surface_color"] = color
         fix["walls"] = bool(self.walls)
+        from .clip import check_box, check_plane
+
+        fix["clip"] = tuple(check_plane(p, f"clip plane {k + 1}") for k, p in enumerate(self.clip or ()))
+        if self.clip_box is not None:
+            fix["clip_box"] = check_box(self.clip_box)
         out = dataclasses.replace(self, **fix)
         out.make_scheduler()
         return out
@@ -133,6 +144,12 @@ class RenderOptions:
             params = {}
         return dataclasses.replace(self, params=tuple(sorted((k, v) for k, v in params.items() if v is not None)),
                                    **changes).checked()
+
+    def clip_planes(self):
+        """The clip planes ((n, 4) world n.p <= D: vfray.clip.planes_of), or None without any."""
+        from .clip import planes_of
+
+        return planes_of(self.clip, self.clip_box)
 
     def defines(self) -> dict:
         """The kernel defines the options switch on (each field's `define` where the field is set)."""
@@ -157,6 +174,9 @@ class RenderOptions:
             flag, kw = meta["flag"], meta["argparse"]
             if kw.get("action") == "store_true":
                 out.append(flag)
+            elif kw.get("action") == "append" and kw.get("nargs"):   # --clip: one flag per plane
+                for item in value:
+                    out += [flag, *(float_text(v) for v in item)]
             elif kw.get("action") == "append":
                 for item in value if isinstance(value, list) else [value]:
                     if not isinstance(item, str) and not hasattr(item, "__fspath__"):

@@ -6,12 +6,11 @@ from __future__ import annotations
 import collections
 import copy
 import dataclasses
-import math
 import time
 
 import numpy as np
 
-from . import blocks, kernels, layout, progress, stats
+from . import blocks, clip, kernels, layout, progress, stats, surfaces
 from .camera import Camera
 from .device import Device, open_device
 from .errors import DeviceError
@@ -109,9 +108,8 @@ class Pipeline:
         ntets = int(mesh.tets.shape[0])
         # A straight line crosses a convex cell once, so no ray can take more steps than there are tets.
         max_steps = int(max_steps if max_steps is not None else max(ntets, 1))
-        # The device holds the mesh centred on its bounding box: its positions (and the depths and
-        # face planes computed from them) keep their precision far from the origin.
-        # (vfray.mesh centred them in float64 before rounding: TetMesh.centred)
+        # The device holds the mesh centred on its bounding box (vfray.mesh centred it in float64 before rounding,
+        # TetMesh.centred): its positions, and the depths and face planes made of them, keep their precision.
         shift = np.asarray(mesh.shift, np.float64)
         points = device_points(mesh)
         packed = layout.pack_tets(mesh.tets, mesh.nbr, len(points), words_per_tet=tet_words)
@@ -125,10 +123,7 @@ class Pipeline:
             raise DeviceError(f"mesh needs {need} bytes of device memory, the device has {device.global_mem_bytes}"
                               f" (largest buffer {device.max_alloc_bytes})", device.name)
         mf = cl.mem_flags
-
-        def upload(a):
-            return cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)
-
+        upload = lambda a: cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=a)  # noqa: E731
         self.device_mesh = DeviceMesh(points=upload(points), tets=upload(packed.words),
                                       bface=upload(bface if len(bface) else np.zeros((1, 4), np.int32)),
                                       max_steps=max_steps, host=mesh, shift=shift,
@@ -142,18 +137,21 @@ class Pipeline:
         self.pool = BufferPool(device)
         self.aov = False   # set by plan(): whether the frame's programs keep what its AOVs need
         self.surface = None   # a surfaces.DeviceSurface while frames draw opaque surfaces (set_surface)
+        self.clip = None      # a clip.DeviceClip while frames are clipped (set_clip)
 
     def on_queue(self, device: Device) -> Pipeline:
         """This pipeline on DEVICE, another queue of its context (a SPEC named twice): the mesh uploaded once."""
         other = copy.copy(self)
         other.device, other.queue, other.pool, other.surface = device, device.queue, BufferPool(device), None
-        return other
+        return other   # its clip planes (one context) stay shared
 
     def set_surface(self, surface) -> None:
         """Draw SURFACE (a surfaces.Surface, or None) in the frames that follow; uploaded once per surface."""
-        from .surfaces import DeviceSurface
+        self.surface = surfaces.DeviceSurface.of(surface, self, self.surface)
 
-        self.surface = DeviceSurface.of(surface, self, self.surface)
+    def set_clip(self, planes) -> None:
+        """Cut every ray to what PLANES keep ((n, 4) world n.p <= D, or None) in the frames that follow."""
+        self.clip = clip.DeviceClip.of(planes, self, self.clip)
 
     def set_scalar(self, mesh) -> None:
         """MESH (this mesh with another array of the same kind) from now on: DeviceMesh.with_scalar."""
@@ -171,7 +169,8 @@ class Pipeline:
         """The device and the defines every program is built with now."""
         aov = {"VF_AOV": True} if self.aov else {}   # the frame being planned asks for its AOVs
         surf = {"VF_SURFACE": True} if self.surface is not None else {}
-        return BuildTraits(self.device, {**self.defines, **aov, **surf})
+        cut = {"VF_CLIP": True} if self.clip is not None else {}
+        return BuildTraits(self.device, {**self.defines, **aov, **surf, **cut})
 
     def program(self, source: str, defines: dict | None = None):
         before = len(kernels.BUILD_SECONDS)
@@ -317,6 +316,8 @@ class Pipeline:
         if self.surface is not None:   # the rays' far ends: the surface's first hits
             surf_t, band.surf_c = self.surface.hits(launcher, cam_buf, camera)
             scan.frags = dataclasses.replace(scan.frags, surf_t=surf_t)
+        if self.clip is not None:
+            scan.frags = dataclasses.replace(scan.frags, clip=self.clip.args())
         frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=plan.mesh, tf=plan.tf,
                       frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
                       face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=plan.stats_buf,
@@ -475,7 +476,7 @@ class Pipeline:
 
 
 def _round(n: int, m: int) -> int:
-    return int(math.ceil(max(n, 1) / m) * m)
+    return -(-max(n, 1) // m) * m
 
 
 def pipeline_for(mesh, device: Device) -> Pipeline:

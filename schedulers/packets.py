@@ -14,8 +14,8 @@ PACKET_PARAM = Param("packet", int, 0, "rays walked side by side per work-item, 
 def packet_width(sched, traits) -> int:
     """Lanes of the packets (cl/vf_packet.h) for SCHED's programs built with TRAITS (vfray.frame.BuildTraits): the
     scheduler's `packet`, else the device's; 1 where the packet walk does not apply (the face-buffer cache,
-    float64, cell data, surfaces)."""
-    if sched.cached or any(traits.has(k) for k in ("VF_DOUBLE", "VF_CELL_DATA", "VF_SURFACE")):
+    float64, cell data)."""
+    if sched.cached or any(traits.has(k) for k in ("VF_DOUBLE", "VF_CELL_DATA")):
         return 1
     return sched.params["packet"] or traits.device.packet_width()
 

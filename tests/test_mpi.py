@@ -95,7 +95,8 @@ def test_failures_end_the_job_and_leave_no_output(tunnels, tmp_path, device_spec
 def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, device_spec, dev):
     """--distribute data: rank 0 cuts the mesh into N parts (each rank holds about 1/N of the tets, its part
     alone), the ranks' fragments composited by the blocks' owners: within 1e-5 of one process, no ray lost at
-    the seams; on the tunnel mesh in perspective, with a sphere inside whose far limits reach every rank."""
+    the seams; on the tunnel mesh in perspective, with a sphere inside whose far limits reach every rank and a
+    clip plane every rank cuts its rays with."""
     import trimesh
 
     extra = []
@@ -104,21 +105,21 @@ def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, devi
         mesh_args = [str(bf / "bluntfinxyz.bin"), "--q", str(bf / "bluntfinq.bin")]
         mesh = vfray.load(mesh_args[0], q=mesh_args[2])
         cam = vfray.Camera.view(mesh, "auto", 64, 48)
-        surface = None
+        surface, clip = None, ()
     else:
         ball = trimesh.creation.icosphere(subdivisions=2, radius=0.15)
         ball.apply_translation((0.5, 0.3, 0.5))
         ball.export(tmp_path / "ball.stl")
-        surface = tmp_path / "ball.stl"
+        surface, clip = tmp_path / "ball.stl", [(1.0, 0.0, 0.2, 0.7)]
         mesh_args = [str(tunnels), "--view", "iso", "--fov", "35"]
-        extra = ["--surface", str(surface)]
+        extra = ["--surface", str(surface), "--clip", "1", "0", "0.2", "0.7"]
         mesh = vfray.load(tunnels)
         cam = vfray.Camera.view(mesh, "iso", 64, 48, fov=35.0)
     out = tmp_path / "o.exr"
     r = _mpirun(n, [*mesh_args, *extra, "--width", "64", "--height", "48", "--distribute", "data", "-o", str(out),
                     "--stats", str(tmp_path / "s.json"), "--device", device_spec, "--quiet"])
     assert r.returncode == 0, r.stderr
-    one = vfray.render(mesh, cam, device=dev, surface=surface)
+    one = vfray.render(mesh, cam, device=dev, surface=surface, clip=clip)
     assert np.abs(read_exr(out) - one.rgba).max() < 1e-5
     st = json.loads((tmp_path / "s.json").read_text())
     m = len(mesh.prepared().tets)

@@ -139,15 +139,52 @@ def test_perspective_frames_are_bitwise_the_scalar_walk(dev, scheduler, where):
                  f"perspective, eye {where}, {scheduler}")
 
 
+@pytest.mark.parametrize("scheduler", ["ray", "tile"])
+@pytest.mark.parametrize("fov", [None, 35])
+def test_clipped_frames_are_bitwise_the_scalar_walk(dev, scheduler, fov):
+    """Clip planes give each ray its own near and far depth: lanes whose segment crosses either are the scalar
+    walk's (walk_step cuts it), rays with nothing left write their empty fragment at once."""
+    tm = _lattice()
+    lo, hi = tm.bounds
+    c = 0.5 * (lo + hi)
+    kw = {"ortho": 0.6 * float(np.max(hi - lo))} if fov is None else {"fov": fov}
+    cam = Camera(eye=c + [2, 3, 12], center=c, up=(0, 1, 0), width=48, height=48, **kw)
+    pipe = Pipeline(tm, dev)
+    pipe.set_clip(np.array([[0.3, -0.2, 1.0, c[2] + 0.4], [-1.0, 0.1, 0.2, -lo[0] - 1.1],
+                            [0.0, 0.0, -1.0, -c[2] + 1.3]]))
+    res = _render_widths(pipe, cam, _many_knots_tf(*tm.scalar_range), scheduler)
+    _assert_same(res, f"clipped, {scheduler}, fov {fov}")
+    assert 0 < np.count_nonzero(res[1].image[..., 3]) < np.count_nonzero(
+        _render_widths(Pipeline(tm, dev), cam, _many_knots_tf(*tm.scalar_range), scheduler)[1].image[..., 3])
+
+
+@pytest.mark.parametrize("scheduler", ["ray", "face"])
+def test_frames_with_a_surface_are_bitwise_the_scalar_walk(dev, scheduler):
+    """An opaque surface inside the volume ends each ray at its pixel's first hit: a far depth per lane."""
+    from vfray.surfaces import Surface
+
+    tm = _lattice()
+    lo, hi = tm.bounds
+    c = 0.5 * (lo + hi)
+    quad = c + np.array([[-2.0, -2.0, -0.3], [2.0, -2.0, 0.4], [2.0, 2.0, 0.1], [-2.0, 2.0, -0.5]])
+    cam = Camera(eye=c + [2, 3, 12], center=c, up=(0, 1, 0), width=48, height=48, ortho=0.6 * float(np.max(hi - lo)))
+    pipe = Pipeline(tm, dev)
+    pipe.set_surface(Surface(quad, [[0, 1, 2], [0, 2, 3]]))
+    _assert_same(_render_widths(pipe, cam, _many_knots_tf(*tm.scalar_range), scheduler), f"surface, {scheduler}")
+
+
 def test_packet_width_is_a_choice_of_the_device_and_of_the_build(dev):
     plain = BuildTraits(dev, {})
     assert packet_width(create("ray"), plain) == dev.packet_width()
     assert packet_width(create("ray", packet=4), plain) == 4
     assert packet_width(create("pixlist", packet=16), plain) == 16
-    # the packet walk is float32, without the face-buffer cache, cell data or surfaces: width 1 there
+    # the packet walk is float32, without the face-buffer cache or cell data: width 1 there; surfaces and clip
+    # planes (a far depth per ray) run in packets
     assert packet_width(create("ray", face_cache="hash", packet=8), plain) == 1
-    for define in ("VF_DOUBLE", "VF_CELL_DATA", "VF_SURFACE"):
+    for define in ("VF_DOUBLE", "VF_CELL_DATA"):
         assert packet_width(create("ray", packet=8), BuildTraits(dev, {define: True})) == 1
+    for define in ("VF_SURFACE", "VF_CLIP"):
+        assert packet_width(create("tile", packet=8), BuildTraits(dev, {define: True})) == 8
     assert trace_defines(create("ray", packet=8), plain) == {"VF_PACKET": 8, "VF_PACKET_RAYS": 32}
     assert trace_defines(create("ray", packet=1), plain) == {}
     gather = {"VF_GATHER_AVX512": True} if dev.packet_gather() else {}

@@ -14,7 +14,7 @@ VIEW_NAMES = ("auto", "+z", "-z", "+y", "-y", "+x", "-x", "iso")   # vfray.views
 
 
 def add_option_arguments(group, which: str) -> None:
-    """The flags of the RenderOptions fields of WHICH group ("device", "surface", "scheduler", "output", "aov")
+    """The flags of the RenderOptions fields of WHICH group ("device", "surface", "clip", "scheduler", "output", "aov")
     on an argparse GROUP, from each field's metadata (vfray.options)."""
     for f in dataclasses.fields(options.RenderOptions):
         meta = f.metadata
@@ -70,6 +70,8 @@ def add_surface_arguments(p: argparse.ArgumentParser) -> None:
     """Opaque surfaces drawn in the volume (vfray.surfaces): render and orbit."""
     g = p.add_argument_group("Surfaces in the volume (opaque, headlight-shaded; each ray stops at the first)")
     add_option_arguments(g, "surface")   # --surface, --surface-color, --walls, --walls-where
+    g = p.add_argument_group("Clip (each ray's interval cut exactly to what every plane keeps)")
+    add_option_arguments(g, "clip")   # --clip, --clip-box
 
 
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:

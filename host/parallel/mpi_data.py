@@ -225,8 +225,8 @@ def render(comm, pipe, camera, tf, sched, sink=None, *, max_bytes=None, timeout:
 class MpiData(Runner):
     """Data mode: each rank holds its part of the mesh (scatter), traces every block through it and sends each
     block's fragments to the block's owner; rank 0 writes. Every call is collective: the other ranks render
-    what rank 0 sends (its camera, transfer function, scheduler and surface: they hold no whole mesh) and get
-    None."""
+    what rank 0 sends (its camera, transfer function, scheduler, surface and clip planes: they hold no whole
+    mesh) and get None."""
 
     name = "MPI data"
 
@@ -255,6 +255,7 @@ class MpiData(Runner):
             args = _received(msg)
             for p in self.pipelines:
                 p.set_surface(args.surface)   # rank 0's, made from the whole mesh
+                p.set_clip(args.clip)
         t0 = time.perf_counter()
         if not self._faulted:
             self._faulted = True

@@ -31,6 +31,7 @@ class FrameArgs:
     aov: bool = False
     sink_bytes: int = 0       # bytes the sink holds (a whole frame in memory), counted in the band budget
     surface: object = None    # the frame's surfaces.Surface (MPI data mode sends it: other ranks hold no mesh)
+    clip: object = None       # the frame's clip planes ((n, 4) world, vfray.clip.planes_of), or None
 
 
 class Runner:

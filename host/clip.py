@@ -1,0 +1,75 @@
+"""Clip planes (`--clip`, `--clip-box`): every ray's interval is cut exactly to what all of them keep.
+
+A plane (nx, ny, nz, D) keeps the points with nx x + ny y + nz z <= D (ParaView's default side); a box
+(x0, y0, z0, x1, y1, z1) is its six planes, keeping its inside.  The kernels cut each ray where it crosses
+them (cl/vf_frame.h, frag_limits): the interval kept is exact, and so is the integral over it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import UsageError
+
+
+def check_plane(plane, where: str = "clip") -> tuple:
+    """PLANE as four finite floats with a nonzero normal, or a UsageError naming it."""
+    try:
+        p = tuple(float(v) for v in plane)
+    except (TypeError, ValueError):
+        raise UsageError(f"{where} must be four numbers (NX, NY, NZ, D)", repr(plane)) from None
+    if len(p) != 4 or not np.all(np.isfinite(p)):
+        raise UsageError(f"{where} must be four finite numbers (NX, NY, NZ, D)", repr(plane))
+    if not any(p[:3]):
+        raise UsageError(f"{where}: the plane's normal (NX, NY, NZ) is zero", repr(plane))
+    return p
+
+
+def check_box(box) -> tuple:
+    """BOX as six finite floats (x0, y0, z0, x1, y1, z1) with x0 < x1, y0 < y1, z0 < z1, or a UsageError."""
+    try:
+        b = tuple(float(v) for v in box)
+    except (TypeError, ValueError):
+        raise UsageError("clip_box must be six numbers (X0, Y0, Z0, X1, Y1, Z1)", repr(box)) from None
+    if len(b) != 6 or not np.all(np.isfinite(b)):
+        raise UsageError("clip_box must be six finite numbers (X0, Y0, Z0, X1, Y1, Z1)", repr(box))
+    if not all(b[k] < b[k + 3] for k in range(3)):
+        raise UsageError("clip_box: each lower corner coordinate must lie below the upper one", repr(box))
+    return b
+
+
+def planes_of(clip=(), clip_box=None) -> np.ndarray | None:
+    """(n, 4) float64 planes (nx, ny, nz, D) keeping n.p <= D: CLIP's, then CLIP_BOX's six; None for none."""
+    planes = [list(p) for p in clip]
+    if clip_box is not None:
+        lo, hi = np.asarray(clip_box[:3], np.float64), np.asarray(clip_box[3:], np.float64)
+        for k in range(3):
+            e = np.eye(3)[k]
+            planes += [[*(-e), -lo[k]], [*e, hi[k]]]
+    return np.asarray(planes, np.float64).reshape(-1, 4) if planes else None
+
+
+class DeviceClip:
+    """The clip planes on the device, in its centred frame (the mesh is held shifted: n.(p + shift) <= D)."""
+
+    def __init__(self, planes: np.ndarray, buf, n: int):
+        self.planes, self.buf, self.n = planes, buf, n
+
+    @classmethod
+    def of(cls, planes, pipeline, old: DeviceClip | None = None) -> DeviceClip | None:
+        """PLANES ((n, 4) world, or None) on PIPELINE's device; OLD is kept while the planes are the same."""
+        import pyopencl as cl
+
+        if planes is None:
+            return None
+        planes = np.asarray(planes, np.float64)
+        if old is not None and np.array_equal(old.planes, planes):
+            return old
+        dev = planes.copy()
+        dev[:, 3] -= planes[:, :3] @ np.asarray(pipeline.device_mesh.shift, np.float64)
+        host = np.ascontiguousarray(dev, pipeline.precision.dtype)
+        buf = cl.Buffer(pipeline.ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
+        return cls(planes, buf, len(planes))
+
+    def args(self) -> tuple:
+        """VF_FRAG_CLIP_ARGS: the planes and their count."""
+        return self.buf, np.int32(self.n)
