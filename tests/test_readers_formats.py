@@ -519,6 +519,23 @@ def declared(path: pathlib.Path) -> dict:
         cards = re.findall(r"(?m)^([A-Z][A-Z0-9]*)", path.read_text(errors="replace"))
         volume = sum(c in ("CTETRA", "CHEXA", "CPENTA", "CPYRA", "CPYRAM") for c in cards)
         return {"volume": volume, "other": sum(c in nastran_to_meshio_type for c in cards) - volume}
+    if path.suffix == ".cgns":  # HDF5 layout: each Elements_t node's type code and ElementRange; each Zone_t's size
+        import h5py
+
+        out, zone_cells = {"volume": 0, "other": 0}, []
+
+        def visit(_, node):
+            label = node.attrs.get("label", b"").rstrip(b"\0 ") if isinstance(node, h5py.Group) else b""
+            if label == b"Elements_t":
+                code, (lo, hi) = int(node[" data"][0]), node["ElementRange"][" data"][:]
+                out["volume" if 10 <= code <= 19 or code == 21 else "other"] += int(hi - lo + 1)
+            elif label == b"Zone_t":
+                zone_cells.append(int(node[" data"][()].ravel()[1]))
+
+        with h5py.File(path) as f:
+            f.visititems(visit)
+        assert sum(zone_cells) == out["volume"]
+        return out
     with netCDF4.Dataset(path) as nc:
         out = {"volume": 0, "other": 0}
         for b in range(1, len(nc.dimensions["num_el_blk"]) + 1):

@@ -6,7 +6,7 @@ import os
 
 from ..deprecated import module_getattr
 from ..errors import InputError
-from . import exodus, guard, havs, meshio_reader, plot3d, slac, su2, vtk_reader, vts
+from . import cgns, exodus, guard, havs, meshio_reader, plot3d, slac, su2, vtk_reader, vts
 from .base import CONSTANT, MeshData, check_readable, choose_scalar, extension
 from .cells import split_hexahedra, split_polyhedra, split_pyramids, split_structured, split_voxels, split_wedges
 
@@ -42,7 +42,7 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
 
     VTK's formats (legacy .vtk, .vtu/.pvtu, .vts/.pvts, Exodus II, CGNS, OpenFOAM) go through VTK's own
     readers when the `vtk` package is installed (vfray[vtk]), else through meshio, vfray's .vts decoder or
-    readers.exodus; OpenFOAM cases and ADF CGNS need VTK.
+    readers.exodus or readers.cgns (CGNS's HDF5 layout, with h5py); OpenFOAM cases and ADF CGNS need VTK.
     """
     source = os.fspath(path)
     if os.path.isdir(os.path.join(source, "constant", "polyMesh")):  # an OpenFOAM case folder
@@ -69,7 +69,7 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
         try:
             return vtk_reader.read(source, ext, time_step)
         except vtk_reader.Refused:
-            if ext not in vtk_reader.CGNS or not meshio_reader.is_hdf5(source):
+            if ext not in vtk_reader.CGNS or not cgns.is_hdf5(source):
                 raise
             # a CGNS file VTK's reader refuses (meshio writes one without CGNS's node labels): meshio's turn
     if ext in exodus.EXTENSIONS:
@@ -89,6 +89,8 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
         return su2.read(source)
     if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
         return havs.read(source)
+    if ext in cgns.EXTENSIONS and cgns.is_hdf5(source) and cgns.available() and cgns.is_labelled(source):
+        return cgns.read(source, time_step)  # meshio 5.3 reads only the CGNS it writes itself
     if ext not in meshio_reader.extensions():
         raise InputError(f"unknown mesh format '{ext or '(no extension)'}'; supported: {_supported()}", source)
     return meshio_reader.read(source, ext, time_step)

@@ -7,7 +7,6 @@ import contextlib
 import importlib.util
 import io
 import logging
-import mmap
 import re
 import urllib.parse
 import warnings
@@ -16,6 +15,8 @@ import numpy as np
 
 from ..errors import InputError, MeshError
 from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from
+from .cgns import is_hdf5
+from .headers import declared_cells
 from .volume import Cells, tetrahedralize
 
 # Other formats' higher-order cells that meshio names but VTK does not (Gmsh's tetra20, ...): corners only.
@@ -72,22 +73,6 @@ def known_misread(path: str, ext: str) -> str | None:
         # 5.x stores cells as OFFSETS/CONNECTIVITY arrays of vtktypeint64; meshio takes the wrong words
         return "a legacy VTK 5.x binary file, whose cells meshio 5.3 misreads"
     return None
-
-
-def _declared_cells(path: str, ext: str) -> int | None:
-    """The cell count a VTK file declares in its own header (meshio drops the cell types it does not know)."""
-    if ext not in (".vtu", ".vtk"):
-        return None
-    try:
-        with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:  # no copy
-            if ext == ".vtu":
-                end = raw.find(b"<AppendedData")
-                counts = re.findall(rb'NumberOfCells\s*=\s*"(\d+)"', raw[: end if end >= 0 else len(raw)])
-                return sum(int(c) for c in counts) if counts else None
-            m = re.search(rb"\nCELL_TYPES[ \t]+(\d+)", raw)
-            return int(m.group(1)) if m else None
-    except (OSError, ValueError):  # ValueError: an empty file cannot be mapped
-        return None
 
 
 # meshio's own bookkeeping arrays (element tags and references), never a field to render
@@ -159,12 +144,6 @@ def _nastran(path: str):
                   for n, c in zip(names.tolist(), counts)]
 
 
-def is_hdf5(path: str) -> bool:
-    """Does the file start with HDF5's signature (CGNS's HDF5 layout; the older ADF layout does not)?"""
-    with open(path, "rb") as f:
-        return f.read(8) == b"\x89HDF\r\n\x1a\n"
-
-
 def _needs(path: str, ext: str) -> str | None:
     """Why meshio cannot read this file here at all, or None: an HDF5 format without h5py, a CGNS file in the
     older ADF layout (meshio reads only HDF5 CGNS)."""
@@ -173,15 +152,6 @@ def _needs(path: str, ext: str) -> str | None:
     if ext in _HDF5 and importlib.util.find_spec("h5py") is None:
         return f"{_HDF5[ext]} files are HDF5, read with h5py: install vfray[hdf5] (pip install 'vfray[hdf5]')"
     return None
-
-
-def _pieces(path: str, ext: str) -> int:
-    """How many <Piece> elements a .vtu holds (meshio 5.3 reads only the first)."""
-    if ext != ".vtu":
-        return 1
-    with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:
-        end = raw.find(b"<AppendedData")
-        return len(re.findall(rb"<Piece\b", raw[: end if end >= 0 else len(raw)]))
 
 
 _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
@@ -206,6 +176,10 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     why = _needs(path, ext)
     if why:
         raise InputError(why, path)
+    pieces = declared_cells(path, ext)
+    if ext == ".vtu" and pieces and len(pieces) > 1:  # meshio 5.3 reads the first <Piece> and ignores the rest
+        raise InputError(f"meshio 5.3 reads only the first of the file's {len(pieces)} pieces ({pieces[0]} of "
+                         f"{sum(pieces)} cells){_VTK_HINT}", path)
     formats = extensions()[ext]
     # Each candidate file type in turn, as meshio.read() would; corrupt input raises anything from
     # ReadError to IndexError, and a write-only file type (.svg) has no reader: KeyError. The table
@@ -235,10 +209,7 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if m is None:
         hint = _VTK_HINT if vtk_format else ""
         raise InputError(f"cannot read as {'/'.join(formats)} ({'; '.join(errors)}){hint}", path)
-    declared, got = _declared_cells(path, ext), sum(len(b.data) for b in m.cells)
-    if declared is not None and got != declared and _pieces(path, ext) > 1:
-        raise InputError(f"meshio 5.3 reads only the first of the file's {_pieces(path, ext)} pieces ({got} of "
-                         f"{declared} cells){_VTK_HINT}", path)
+    declared, got = None if pieces is None else sum(pieces), sum(len(b.data) for b in m.cells)
     if declared is not None and got != declared:
         raise InputError(f"meshio read {got} of the file's {declared} cells (it drops the cell types it does not "
                          f"know){_VTK_HINT}", path)

@@ -10,12 +10,11 @@ from __future__ import annotations
 import functools
 import importlib.util
 import os
-import re
 
 import numpy as np
 
 from ..errors import InputError, MeshError
-from . import exodus, guard, legacy, netcdf3
+from . import cgns, exodus, guard, headers, legacy, netcdf3
 from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from, structured_mesh
 from .volume import SURFACE, Cells, tetrahedralize
 
@@ -50,10 +49,11 @@ def available() -> bool:
     return True
 
 
-def _run(reader, path: str) -> list:
-    """Update `reader`; VTK's first error becomes an InputError, its warnings are returned as notes."""
+def _run(reader, path: str, update=None) -> list:
+    """Update `reader` (or call UPDATE, which runs its pipeline: UpdateTimeStep); VTK's first error becomes an
+    InputError, its warnings are returned as notes."""
     with guard.Messages() as msgs:
-        reader.Update()
+        (update or reader.Update)()
     errors, warnings = msgs.lines()
     failed = reader.GetErrorCode() != 0 if hasattr(reader, "GetErrorCode") else False
     if errors or failed:
@@ -132,8 +132,16 @@ def _read_vtk(path: str, ext: str):
     if data is None:
         raise InputError("VTK read no data set from the file", path)
     info = {"format": f"vtk {ext}"}
+    pieces = headers.declared_cells(path, ext)
+    if pieces is not None:  # the file's own count, against what VTK's reader made of it
+        got = data.GetNumberOfCells()
+        if got != sum(pieces):
+            raise InputError(f"VTK read {got:,} of the {sum(pieces):,} cells the file declares: a short read", path)
+        key = "NumberOfCells" if ext == ".vtu" else "CELL_TYPES"
+        info["read"] = [{"part": f"the grid ({len(pieces)} pieces)" if len(pieces) > 1 else "the grid",
+                         "cells": {"cells": got}, "declared": {key: sum(pieces)}}]
     if ext == ".pvtu":
-        info["piece_points"] = _piece_points(path)
+        info["piece_points"] = headers.piece_points(path)
     if ext in LEGACY:
         info["vtk_version_line"] = reader.GetHeader() or ""
     return data, notes, info
@@ -214,11 +222,13 @@ def _read_zones(path: str, ext: str, time_step: int | None):
     info = {"format": f"{'cgns' if ext in CGNS else 'openfoam'} (vtk)", "time_steps": nsteps}
     if time_step is not None and not -max(nsteps, 1) <= time_step < max(nsteps, 1):
         raise InputError(f"--time-step {time_step} is out of range: the file has {nsteps} time steps", path)
+    step = None
     if nsteps:
         k = (nsteps - 1 if time_step is None else time_step) % nsteps
-        reader.UpdateTimeStep(times.GetValue(k))
+        step = times.GetValue(k)
         info["time_step"] = k
-    notes = _run(reader, path)
+    # UpdateTimeStep reads the files: inside _run, so that what VTK says of a cut file is heard
+    notes = _run(reader, path, None if step is None else lambda: reader.UpdateTimeStep(step))
     zones = _leaves(reader.GetOutputDataObject(0))
     if not zones:
         raise MeshError("no zones with cells", path)
@@ -228,6 +238,15 @@ def _read_zones(path: str, ext: str, time_step: int | None):
         append.AddInputData(z)
     append.Update()
     info["read"] = [{"part": f"zone {i + 1}", "cells": {"cells": z.GetNumberOfCells()}} for i, z in enumerate(zones)]
+    if ext in CGNS and cgns.available() and cgns.is_hdf5(path) and cgns.is_labelled(path):
+        cgns.hold_to_sections(path, sum(z.GetNumberOfCells() for z in zones), info, "VTK's CGNS reader")
+    declared = headers.foam_cells(os.path.dirname(path) or ".") if ext in FOAM else None
+    if declared is not None:  # the internal mesh, whose polyhedra VTK gives whole: one cell each
+        got = sum(z.GetNumberOfCells() for z in zones)
+        if got != declared:
+            raise InputError(f"VTK's OpenFOAM reader read {got:,} of the {declared:,} cells the mesh declares "
+                             "(constant/polyMesh/owner): a short read", path)
+        info["read"] = [{"part": "internal mesh", "cells": {"cells": got}, "declared": {"nCells": declared}}]
     return append.GetOutput(), notes, info
 
 
@@ -348,22 +367,6 @@ def _cell_arrays(blocks) -> dict:
         out[name] = np.concatenate([np.full((b.GetNumberOfCells(), *width), np.nan) if p is None else vtk_to_numpy(p)
                                     for p, b in zip(parts, blocks)])
     return out
-
-
-def _piece_points(path: str) -> list:
-    """Points per piece of a .pvtu, from the pieces' own headers ([] if that cannot be told)."""
-    base = os.path.dirname(path)
-    with open(path, "rb") as f:
-        sources = re.findall(rb'<Piece\b[^>]*\bSource\s*=\s*"([^"]*)"', f.read())
-    counts = []
-    for src in sources:
-        try:
-            with open(os.path.join(base, src.decode("utf-8", "replace")), "rb") as f:
-                head = f.read(1 << 20).split(b"<AppendedData", 1)[0]
-        except OSError:
-            return []
-        counts.append(sum(int(c) for c in re.findall(rb'NumberOfPoints\s*=\s*"(\d+)"', head)))
-    return counts
 
 
 def _weld_pieces(cells, points, piece, info) -> None:

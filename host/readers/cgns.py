@@ -1,0 +1,309 @@
+"""CGNS in its HDF5 layout, read with h5py (vfray[hdf5]) where VTK is not installed: every base's unstructured zones,
+each on its own points, their element sections (volume sections split into tets, the others reported dropped)
+and their flow solutions at the vertices or cell centres.
+
+The layout is CGNS's SIDS-to-HDF5 mapping: each node is an HDF5 group with attributes 'label', 'name' and
+'type', its value the dataset ' data' (arrays stored with their Fortran dimensions reversed). A file without
+those labels (meshio writes its CGNS so) is not one this reader knows: is_labelled() tells, and meshio reads it.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+
+from ..errors import InputError, MeshError
+from .base import MeshData, cell_arrays_to_tets, library_errors, scalars_from
+from .volume import Cells, tetrahedralize
+
+EXTENSIONS = (".cgns",)
+# ElementType_t (SIDS 3.3): code -> (name, VTK cell type, nodes) of the volume cells read here; CGNS numbers
+# their nodes as VTK does (TETRA_10: corners, then edges 12 23 31 14 24 34)
+_VOLUME = {10: ("TETRA_4", 10, 4), 11: ("TETRA_10", 24, 10), 12: ("PYRA_5", 14, 5), 14: ("PENTA_6", 13, 6),
+           17: ("HEXA_8", 12, 8)}
+# Volume cells whose node order is not VTK's, and polyhedra (NFACE_n): VTK's CGNS reader reads them
+_VOLUME_OTHER = {13: "PYRA_14", 15: "PENTA_15", 16: "PENTA_18", 18: "HEXA_20", 19: "HEXA_27", 21: "PYRA_13",
+                 23: "NFACE_n", **{c: f"higher-order volume type {c}" for c in (*range(29, 40), *range(45, 57))}}
+# Points, lines and faces: boundary sections beside the volume, reported as dropped
+_LOWER = {2: ("NODE", 1), 3: ("BAR_2", 2), 4: ("BAR_3", 3), 5: ("TRI_3", 3), 6: ("TRI_6", 6), 7: ("QUAD_4", 4),
+          8: ("QUAD_8", 8), 9: ("QUAD_9", 9), 22: ("NGON_n", 0), 24: ("BAR_4", 4), 25: ("TRI_9", 9),
+          26: ("TRI_10", 10), 27: ("QUAD_12", 12), 28: ("QUAD_16", 16)}
+_MIXED = 20
+_NPE = np.zeros(64, np.int64)  # nodes per element by code, for MIXED sections (0: not allowed there)
+for _code, (_, _, _n) in _VOLUME.items():
+    _NPE[_code] = _n
+for _code, (_, _n) in _LOWER.items():
+    _NPE[_code] = _n
+_VTK_HINT = "install vfray[vtk] (VTK's CGNS reader reads it)"
+
+
+def _value(node):
+    """A node's value (its ' data' dataset) as an array, or None."""
+    data = node.get(" data")
+    return None if data is None else np.asarray(data[()])
+
+
+def _text(node) -> str:
+    v = _value(node)
+    return "" if v is None else v.astype(np.uint8).tobytes().decode("latin-1").rstrip("\0 ").strip()
+
+
+def _label(node) -> str:
+    lab = node.attrs.get("label", b"")
+    return (lab.decode("latin-1") if isinstance(lab, bytes) else str(lab)).rstrip("\0 ")
+
+
+def _children(node, label: str) -> list:
+    """[(name, node)] of the children of NODE with CGNS label LABEL, in h5py's order (by name)."""
+    import h5py
+
+    return [(name, node[name]) for name in node if isinstance(node[name], h5py.Group) and _label(node[name]) == label]
+
+
+def available() -> bool:
+    """Is h5py installed (vfray[hdf5])?"""
+    return importlib.util.find_spec("h5py") is not None
+
+
+def is_hdf5(path: str) -> bool:
+    """Does the file start with HDF5's signature (CGNS's HDF5 layout; the older ADF layout does not)?"""
+    with open(path, "rb") as f:
+        return f.read(8) == b"\x89HDF\r\n\x1a\n"
+
+
+def is_labelled(path: str) -> bool:
+    """Is the file CGNS's HDF5 layout with its node labels (a CGNSBase_t under the root)?"""
+    import h5py
+
+    with library_errors("h5py", path), h5py.File(path, "r") as f:
+        return bool(_children(f, "CGNSBase_t"))
+
+
+def sections(path: str) -> list[dict]:
+    """Each element section of each zone, from the file's own nodes: {'part', 'type', 'cells', 'volume'} (cells
+    from its ElementRange), for the reader's report and for holding VTK's count to the file's."""
+    import h5py
+
+    out = []
+    with library_errors("h5py", path), h5py.File(path, "r") as f:
+        for bname, base in _children(f, "CGNSBase_t"):
+            for zname, zone in _children(base, "Zone_t"):
+                for sname, sec in _children(zone, "Elements_t"):
+                    code = int(_value(sec)[0])
+                    lo, hi = (int(x) for x in _value(sec["ElementRange"]).ravel()[:2])
+                    where = f"zone {zname}, section {sname}"
+                    out.append({"part": where, "type": _type_name(code), "cells": hi - lo + 1,
+                                "volume": code in _VOLUME or code in _VOLUME_OTHER
+                                or (code == _MIXED and _mixed_has_volume(sec, hi - lo + 1, where, path))})
+    return out
+
+
+def hold_to_sections(path: str, got: int, info: dict, reader: str) -> None:
+    """Another READER's count of the volume cells (GOT) held to the file's own sections: their list becomes the
+    parts read, the boundary sections (which VTK's CGNS reader does not load) the parts dropped."""
+    secs = sections(path)
+    want = sum(s["cells"] for s in secs if s["volume"])
+    if got != want:
+        raise InputError(f"{reader} read {got:,} of the {want:,} volume cells the file's sections declare: a short "
+                         "read", path)
+    info["read"] = [{"part": s["part"], "cells": {s["type"]: s["cells"]}, "declared": {"ElementRange": s["cells"]}}
+                    for s in secs]
+    info["dropped"] = [{"part": s["part"], "cells": s["cells"], "reason": "boundary section (not volume cells)"}
+                       for s in secs if not s["volume"]]
+
+
+def _type_name(code: int) -> str:
+    if code in _VOLUME:
+        return _VOLUME[code][0]
+    if code in _LOWER:
+        return _LOWER[code][0]
+    return "MIXED" if code == _MIXED else _VOLUME_OTHER.get(code, f"element type {code}")
+
+
+def _mixed_has_volume(sec, count: int, where: str, path: str) -> bool:
+    conn = _value(sec["ElementConnectivity"]).ravel().astype(np.int64)
+    starts = _mixed_starts(sec, conn, count, where, path)
+    return bool(np.isin(conn[starts[starts < len(conn)]], list(_VOLUME)).any())
+
+
+def _mixed_starts(sec, conn, count: int, where: str, path: str) -> np.ndarray:
+    """Where each element of a MIXED section starts in its connectivity (its type code there, then its nodes):
+    ElementStartOffset where the file has it (CGNS 4), else found by following each element to the next. That
+    chain is walked by doubling (the starts of k hops, then of 2k), so its cost is log2(count) array steps."""
+    if "ElementStartOffset" in sec:
+        return _value(sec["ElementStartOffset"]).ravel().astype(np.int64)[:-1]
+    n = len(conn)
+    nxt = np.arange(1, n + 1) + _NPE[np.clip(conn, 0, len(_NPE) - 1)]
+    jump = np.append(np.minimum(nxt, n), n)  # position n: past the end, where every chain stops
+    starts, hops = np.zeros(1, np.int64), 1
+    while hops < count:
+        starts = np.concatenate([starts, jump[starts]])
+        jump, hops = jump[jump], hops * 2
+    starts = np.unique(starts[starts < n])
+    if len(starts) != count:
+        raise InputError(f"{where}: its MIXED connectivity holds {len(starts)} elements, its ElementRange "
+                         f"{count}: a short or corrupt section", path)
+    return starts
+
+
+def _section(sec, where: str, nverts: int, path: str) -> tuple[list, int]:
+    """([(vtk type, (k, nodes) 0-based ids, element numbers)], lower-dimensional cells) of one Elements_t."""
+    code = int(_value(sec)[0])
+    lo, hi = (int(x) for x in _value(sec["ElementRange"]).ravel()[:2])
+    count = hi - lo + 1
+    if code in _VOLUME_OTHER:
+        raise InputError(f"{where}: {_VOLUME_OTHER[code]} cells are not read without VTK: {_VTK_HINT}", path)
+    if code in _LOWER:
+        return [], count
+    if code not in _VOLUME and code != _MIXED:
+        raise InputError(f"{where}: unknown CGNS element type {code}", path)
+    conn = _value(sec["ElementConnectivity"]).ravel().astype(np.int64)
+    if code == _MIXED:
+        starts = _mixed_starts(sec, conn, count, where, path)
+        if len(starts) != count or (len(starts) and starts.max() >= len(conn)):
+            raise InputError(f"{where}: ElementStartOffset names {len(starts)} elements, ElementRange {count}", path)
+        types = conn[starts]
+        bad = ~np.isin(types, [*_VOLUME, *_LOWER])
+        if bad.any():
+            raise InputError(f"{where}: MIXED element {lo + int(np.flatnonzero(bad)[0])} has type "
+                             f"{int(types[bad][0])}, which a MIXED section cannot hold here", path)
+        ends = np.append(starts[1:], len(conn))
+        if ((ends - starts - 1) != _NPE[types]).any():
+            raise InputError(f"{where}: a MIXED element's node count is not its type's", path)
+    else:
+        nodes = _VOLUME[code][2]
+        if len(conn) != count * nodes:
+            raise InputError(f"{where}: ElementConnectivity holds {len(conn):,} numbers, ElementRange {lo}..{hi} "
+                             f"of {_VOLUME[code][0]} needs {count * nodes:,}: a short section", path)
+        starts, types = np.arange(count) * nodes - 1, np.full(count, code)
+    out = []
+    for t in np.unique(types[np.isin(types, list(_VOLUME))]):
+        rows = np.flatnonzero(types == t)
+        ids = conn[starts[rows][:, None] + 1 + np.arange(_VOLUME[int(t)][2])] - 1
+        if ids.min() < 0 or ids.max() >= nverts:
+            raise InputError(f"{where}: a {_VOLUME[int(t)][0]} names vertex {int(ids.max()) + 1} of {nverts}", path)
+        out.append((_VOLUME[int(t)][1], ids, lo + rows))
+    return out, int(np.isin(types, list(_LOWER)).sum())
+
+
+def _solutions(zone, time_step, where: str, path: str) -> tuple[list, dict]:
+    """The FlowSolution_t nodes to read: the one ZoneIterativeData names for the time step (default the last)
+    where the file has time steps, else all of them; and the step's info."""
+    sols = dict(_children(zone, "FlowSolution_t"))
+    pointers = [c for _, it in _children(zone, "ZoneIterativeData_t") for n, c in it.items()
+                if n == "FlowSolutionPointers"]
+    if not pointers:
+        if time_step is not None:
+            raise InputError(f"--time-step {time_step} is out of range: the file has 0 time steps", path)
+        return list(sols.values()), {}
+    raw = _value(pointers[0])
+    names = [bytes(r.astype(np.uint8)).decode("latin-1").rstrip("\0 ") for r in raw.reshape(-1, raw.shape[-1])]
+    k = len(names) - 1 if time_step is None else time_step
+    if not -len(names) <= k < len(names):
+        raise InputError(f"--time-step {time_step} is out of range: the file has {len(names)} time steps", path)
+    k %= len(names)
+    if names[k] not in sols:
+        raise InputError(f"{where}: time step {k} names solution '{names[k]}', which the zone does not hold", path)
+    return [sols[names[k]]], {"time_step": k, "time_steps": len(names)}
+
+
+def read(path: str, time_step: int | None = None) -> MeshData:
+    """Every unstructured zone of every 3-D base, its volume cells split into tets; the zones side by side on
+    their own points (point ids offset), solution arrays by name where every zone has them."""
+    import h5py
+
+    with library_errors("h5py", path), h5py.File(path, "r") as f:
+        return _read(f, path, time_step)
+
+
+def _read(f, path: str, time_step) -> MeshData:
+    points, cells, report, dropped, point_arrays, cell_arrays = [], Cells(), [], [], [], []
+    nverts_total = ncells_total = 0
+    step_info: dict = {}
+    for bname, base in _children(f, "CGNSBase_t"):
+        celldim = int(_value(base).ravel()[0])
+        for zname, zone in _children(base, "Zone_t"):
+            where = f"zone {zname}"
+            ztype = [_text(c) for _, c in _children(zone, "ZoneType_t")]
+            if ztype and ztype[0] != "Unstructured":
+                raise InputError(f"{where}: {ztype[0].lower()} CGNS zones are not read without VTK: {_VTK_HINT}", path)
+            size = _value(zone).ravel()
+            nverts, ncells = int(size[0]), int(size[1])
+            secs = _children(zone, "Elements_t")
+            if celldim < 3:
+                dropped.append({"part": where, "cells": ncells, "reason": f"{celldim}-D base (CellDimension= "
+                                                                        f"{celldim})"})
+                report.append({"part": where, "cells": {"cells": ncells}, "declared": {"cells": ncells}})
+                continue
+            grid = dict(_children(zone, "GridCoordinates_t")).get("GridCoordinates")
+            if grid is None:
+                raise InputError(f"{where} has no GridCoordinates node", path)
+            xyz = [grid.get(f"Coordinate{a}") for a in "XYZ"]
+            if any(c is None for c in xyz):
+                raise InputError(f"{where}: GridCoordinates without CoordinateX, Y and Z (only Cartesian "
+                                 f"coordinates are read)", path)
+            pts = np.stack([_value(c).ravel().astype(np.float64) for c in xyz], axis=1)
+            if len(pts) != nverts:
+                raise InputError(f"{where}: {len(pts):,} coordinates, the zone declares {nverts:,} vertices", path)
+            read_cells = 0
+            for sname, sec in secs:
+                swhere = f"{where}, section {sname}"
+                blocks, lower = _section(sec, swhere, nverts, path)
+                got = sum(len(ids) for _, ids, _ in blocks)
+                count = got + lower
+                report.append({"part": swhere, "cells": {_type_name(int(_value(sec)[0])): count},
+                               "declared": {"ElementRange": count}})
+                if lower:
+                    dropped.append({"part": swhere, "cells": lower, "reason": "boundary section (not volume cells)"})
+                for vtype, ids, numbers in blocks:
+                    if numbers.max() > ncells:  # cell-centred data is indexed by the volume elements 1..ncells
+                        raise InputError(f"{swhere}: volume element {int(numbers.max())} past the zone's {ncells:,} "
+                                         f"cells", path)
+                    cells.blocks.append((vtype, ids + nverts_total))
+                    cells.block_ids.append(numbers - 1 + ncells_total)
+                read_cells += got
+            if read_cells != ncells:
+                raise InputError(f"{where}: its sections hold {read_cells:,} volume cells, the zone declares "
+                                 f"{ncells:,}: a short or corrupt file", path)
+            sols, step_info = _solutions(zone, time_step, where, path)
+            point_arrays.append(_arrays(sols, "Vertex", nverts))
+            cell_arrays.append(_arrays(sols, "CellCenter", ncells))
+            points.append(pts)
+            nverts_total += nverts
+            ncells_total += ncells
+    if not points:
+        found = ", ".join(f"{d['cells']:,} in {d['part']}" for d in dropped) or "no zones"
+        raise MeshError(f"a surface-only mesh (CGNS: {found}): no volume cells to render", path)
+    pd = _joined(point_arrays)
+    pts, tets, arrays, cinfo = tetrahedralize(np.concatenate(points), pd, cells, path)
+    tet_cell = cinfo.pop("tet_cell")
+    info = {"format": "cgns (h5py)", **cinfo, **step_info, "read": report, "zones": len(points)}
+    if dropped:
+        info["dropped"] = dropped
+    vectors, cell_vectors = {}, {}
+    point_data, skipped = scalars_from(arrays, len(pts), vectors=vectors)
+    if skipped:
+        info["skipped_point_data"] = skipped
+    cell_data = cell_arrays_to_tets(_joined(cell_arrays), ncells_total, tet_cell, info, vectors=cell_vectors)
+    return MeshData(pts, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)
+
+
+def _arrays(sols, location: str, n: int) -> dict:
+    """The numeric DataArray_t children of the solutions at LOCATION (GridLocation; Vertex if none) of length N."""
+    out = {}
+    for sol in sols:
+        loc = [_text(c) for _, c in _children(sol, "GridLocation_t")]
+        if (loc[0] if loc else "Vertex") != location:
+            continue
+        for name, arr in _children(sol, "DataArray_t"):
+            v = _value(arr)
+            if v is not None and v.dtype.kind in "fiu" and v.size == n:
+                out[name] = v.ravel()
+    return out
+
+
+def _joined(per_zone: list) -> dict:
+    """The arrays every zone has, concatenated in zone order."""
+    names = set.intersection(*(set(z) for z in per_zone)) if per_zone else set()
+    return {k: np.concatenate([z[k] for z in per_zone]).astype(np.float64) for k in sorted(names)}

@@ -1,0 +1,59 @@
+"""What a file says of itself in its header (cells per piece, cells of a case), read without its reader: each
+reader's count is held to it, so a reader that drops cell types, pieces or cells is caught."""
+
+from __future__ import annotations
+
+import gzip
+import mmap
+import os
+import re
+
+
+def declared_cells(path: str, ext: str) -> list[int] | None:
+    """The cells a VTK file declares in its own header: one count per <Piece> of a .vtu (NumberOfCells), [n]
+    for a legacy .vtk (CELL_TYPES n); None where the header says nothing. Both VTK's readers and meshio's
+    are held to it (a reader that drops cell types or pieces reads fewer)."""
+    if ext not in (".vtu", ".vtk"):
+        return None
+    try:
+        with open(path, "rb") as f, mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as raw:  # no copy
+            if ext == ".vtu":
+                end = raw.find(b"<AppendedData")
+                pieces = re.findall(rb"<Piece\b[^>]*>", raw[: end if end >= 0 else len(raw)])
+                counts = [re.search(rb'NumberOfCells\s*=\s*"(\d+)"', p) for p in pieces]
+                return [int(c.group(1)) for c in counts] if counts and all(counts) else None
+            m = re.search(rb"\nCELL_TYPES[ \t]+(\d+)", raw)
+            return [int(m.group(1))] if m else None
+    except (OSError, ValueError):  # ValueError: an empty file cannot be mapped
+        return None
+
+
+def piece_points(path: str) -> list:
+    """Points per piece of a .pvtu, from the pieces' own headers ([] if that cannot be told)."""
+    base = os.path.dirname(path)
+    with open(path, "rb") as f:
+        sources = re.findall(rb'<Piece\b[^>]*\bSource\s*=\s*"([^"]*)"', f.read())
+    counts = []
+    for src in sources:
+        try:
+            with open(os.path.join(base, src.decode("utf-8", "replace")), "rb") as f:
+                head = f.read(1 << 20).split(b"<AppendedData", 1)[0]
+        except OSError:
+            return []
+        counts.append(sum(int(c) for c in re.findall(rb'NumberOfPoints\s*=\s*"(\d+)"', head)))
+    return counts
+
+
+def foam_cells(case: str) -> int | None:
+    """The cells an OpenFOAM case's mesh has, from the note its writer puts in constant/polyMesh/owner's header
+    ('nPoints: 882 nCells: 400 ...'); None where there is no such note."""
+    mesh = os.path.join(case, "constant", "polyMesh")
+    for name, opener in (("owner", open), ("owner.gz", gzip.open)):
+        try:
+            with opener(os.path.join(mesh, name), "rb") as f:
+                head = f.read(4096)
+        except (OSError, EOFError):
+            continue
+        m = re.search(rb"\bnCells:\s*(\d+)", head)
+        return int(m.group(1)) if m else None
+    return None

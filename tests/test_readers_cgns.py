@@ -1,0 +1,183 @@
+"""CGNS in its HDF5 layout without VTK (readers.cgns, through h5py): the CGNS library's own file read as VTK reads
+it, and files written here node by node (MIXED sections with and without ElementStartOffset, time steps, cell
+centres, short sections) for what that file does not hold. meshio 5.3 reads only the CGNS it writes itself
+(pinned below), so without vfray's reader these files would not read at all."""
+
+import contextlib
+import importlib.util
+import io
+import pathlib
+
+import h5py
+import meshio
+import numpy as np
+import pytest
+
+from vfray.errors import InputError, MeshError
+from vfray.readers import load, notes, vtk_reader
+
+CORPUS = pathlib.Path(__file__).parent / "data" / "corpus"
+REAL = CORPUS / "cgnslib_vers-4400.cgns"  # cgnslib 4.4: 2,560 HEXA_8 and three QUAD_4 boundary sections
+
+
+@pytest.fixture
+def no_vtk(monkeypatch):
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+
+
+def test_meshio_reads_only_its_own_cgns():
+    with contextlib.redirect_stdout(io.StringIO()), pytest.raises(meshio.ReadError, match='Expected "Zone1"'):
+        meshio.cgns.read(REAL)  # meshio.read() would print it and exit
+
+
+def test_the_cgns_library_file_reads_as_vtk_reads_it(monkeypatch):
+    with_vtk = load(REAL)
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    ours = load(REAL)
+    assert ours.info["format"] == "cgns (h5py)" and with_vtk.info["format"] == "cgns (vtk)"
+    np.testing.assert_array_equal(ours.points, with_vtk.points)  # the zone's vertices, in the file's order
+    assert len(ours.tets) == len(with_vtk.tets) == 6 * 2560
+    assert sorted(ours.point_data) == sorted(with_vtk.point_data) == ["Density", "Pressure"]
+    for k in ours.point_data:
+        np.testing.assert_allclose(ours.point_data[k], with_vtk.point_data[k])
+    assert ours.info["read"] == with_vtk.info["read"] and ours.info["dropped"] == with_vtk.info["dropped"]
+    assert "dropped zone Zone 1, section SidewallElem (960 cells): boundary section (not volume cells)" in notes(ours)
+
+
+def test_without_h5py_one_line_naming_the_extra(monkeypatch, no_vtk):
+    find = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "h5py" else find(name, *a))
+    with pytest.raises(InputError, match=r"CGNS files are HDF5, read with h5py: install vfray\[hdf5\]"):
+        load(REAL)
+
+
+# ---------------------------------------------------------------- files written node by node
+
+def _node(parent, name, label, value=None, kind="MT"):
+    """A CGNS node as the HDF5 layout stores it: a group with name, label and type, its value in ' data'."""
+    g = parent.create_group(name)
+    g.attrs["name"], g.attrs["label"], g.attrs["type"] = np.bytes_(name), np.bytes_(label), np.bytes_(kind)
+    if value is not None:
+        g.create_dataset(" data", data=value)
+    return g
+
+
+def _chars(text):
+    return np.frombuffer(text.encode(), np.int8)
+
+
+# A unit cube (vertices 1..8), a pyramid on its top face (apex 9) and a tet beside it (vertex 10)
+CUBE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1],
+                 [0.5, 0.5, 2], [2, 0, 0]], float)
+HEXA, PYRA, TETRA, TRI, MIXED = 17, 12, 10, 5, 20
+ELEMENTS = [(HEXA, [1, 2, 3, 4, 5, 6, 7, 8]), (PYRA, [5, 6, 7, 8, 9]), (TETRA, [2, 10, 3, 6]), (TRI, [1, 2, 3])]
+VOLUME = 1 + 1 / 3 + 1 / 6  # the cube, the pyramid (base 1, height 1), the tet
+
+
+def write_cgns(path, *, offsets=True, mixed=True, ncells=3, steps=None, zone_type="Unstructured", celldim=3):
+    """One base, one zone over CUBE: ELEMENTS as one MIXED section (with ElementStartOffset or without, as
+    CGNS 3 writes it) or one section per type; STEPS: per time step, a cell-centred 'T' (FlowSolution_t
+    nodes named by ZoneIterativeData's FlowSolutionPointers)."""
+    with h5py.File(path, "w") as f:
+        _node(f, "CGNSLibraryVersion", "CGNSLibraryVersion_t", np.array([4.4], np.float32), "R4")
+        base = _node(f, "Base", "CGNSBase_t", np.array([celldim, 3], np.int32), "I4")
+        zone = _node(base, "Zone", "Zone_t", np.array([[len(CUBE), ncells, 0]], np.int64).T, "I8")
+        _node(zone, "ZoneType", "ZoneType_t", _chars(zone_type), "C1")
+        grid = _node(zone, "GridCoordinates", "GridCoordinates_t")
+        for a, axis in enumerate("XYZ"):
+            _node(grid, f"Coordinate{axis}", "DataArray_t", CUBE[:, a], "R8")
+        if mixed:
+            sec = _node(zone, "Mixed", "Elements_t", np.array([MIXED, 0], np.int32), "I4")
+            _node(sec, "ElementRange", "IndexRange_t", np.array([1, len(ELEMENTS)], np.int64), "I8")
+            conn = np.concatenate([[t, *n] for t, n in ELEMENTS]).astype(np.int64)
+            _node(sec, "ElementConnectivity", "DataArray_t", conn, "I8")
+            if offsets:
+                start = np.cumsum([0] + [1 + len(n) for _, n in ELEMENTS])
+                _node(sec, "ElementStartOffset", "DataArray_t", start.astype(np.int64), "I8")
+        else:
+            for e, (t, n) in enumerate(ELEMENTS):
+                sec = _node(zone, f"S{e}", "Elements_t", np.array([t, 0], np.int32), "I4")
+                _node(sec, "ElementRange", "IndexRange_t", np.array([e + 1, e + 1], np.int64), "I8")
+                _node(sec, "ElementConnectivity", "DataArray_t", np.array(n, np.int64), "I8")
+        for k, values in enumerate(steps or []):
+            sol = _node(zone, f"FS{k}", "FlowSolution_t")
+            _node(sol, "GridLocation", "GridLocation_t", _chars("CellCenter"), "C1")
+            _node(sol, "T", "DataArray_t", np.asarray(values, float), "R8")
+        if steps:
+            _node(base, "BaseIterativeData", "BaseIterativeData_t", np.array([len(steps)], np.int32), "I4")
+            it = _node(zone, "ZoneIterativeData", "ZoneIterativeData_t")
+            names = np.array([list(f"FS{k}".ljust(32).encode()) for k in range(len(steps))], np.int8)
+            _node(it, "FlowSolutionPointers", "DataArray_t", names, "C1")
+    return path
+
+
+def _volume(m):
+    a, b, c, d = (m.points[m.tets[:, i]] for i in range(4))
+    return np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)).sum() / 6
+
+
+@pytest.mark.parametrize("layout", ["mixed, offsets", "mixed, no offsets", "a section per type"])
+def test_sections_every_layout(tmp_path, no_vtk, layout):
+    path = write_cgns(tmp_path / "t.cgns", offsets=layout == "mixed, offsets", mixed=layout.startswith("mixed"))
+    m = load(path)
+    assert m.info["cells_in"] == {"hexahedron": 1, "pyramid": 1, "tetra": 1}
+    assert abs(_volume(m) - VOLUME) < 1e-12
+    assert sum(d["cells"] for d in m.info["dropped"]) == 1  # the triangle
+    assert sum(sum(p["cells"].values()) for p in m.info["read"]) == len(ELEMENTS)
+
+
+def test_time_steps_of_cell_centred_data(tmp_path, no_vtk):
+    path = write_cgns(tmp_path / "t.cgns", mixed=False, steps=[[1, 2, 3], [4, 5, 6]])
+    m = load(path)
+    assert m.info["time_step"] == 1 and m.info["time_steps"] == 2
+    tet_of = m.info["cells_in"]
+    assert tet_of == {"hexahedron": 1, "pyramid": 1, "tetra": 1}
+    owner = m.tet_cell  # the file cell of each tet: elements 1, 2, 3 -> T's entries
+    np.testing.assert_array_equal(m.cell_data["T"], np.array([4.0, 5, 6])[owner])
+    np.testing.assert_array_equal(load(path, time_step=0).cell_data["T"], np.array([1.0, 2, 3])[owner])
+    with pytest.raises(InputError, match=r"--time-step 2 is out of range: the file has 2 time steps"):
+        load(path, time_step=2)
+
+
+def test_short_or_wrong_sections_are_one_line(tmp_path, no_vtk):
+    path = write_cgns(tmp_path / "t.cgns", mixed=False)
+    with h5py.File(path, "a") as f:
+        del f["Base/Zone/S0/ElementConnectivity/ data"]
+        f["Base/Zone/S0/ElementConnectivity"].create_dataset(" data", data=np.arange(1, 8))
+    with pytest.raises(InputError, match=r"zone Zone, section S0: ElementConnectivity holds 7 numbers, "
+                                         r"ElementRange 1\.\.1 of HEXA_8 needs 8: a short section.*t\.cgns"):
+        load(path)
+    path = write_cgns(tmp_path / "t.cgns", mixed=False, ncells=4)
+    with pytest.raises(InputError, match=r"zone Zone: its sections hold 3 volume cells, the zone declares 4: a short"):
+        load(path)
+    path = write_cgns(tmp_path / "t.cgns", mixed=False)
+    with h5py.File(path, "a") as f:
+        f["Base/Zone/S2/ElementConnectivity/ data"][1] = 11
+    with pytest.raises(InputError, match=r"section S2: a TETRA_4 names vertex 11 of 10"):
+        load(path)
+    path = write_cgns(tmp_path / "t.cgns", offsets=False)
+    with h5py.File(path, "a") as f:
+        f["Base/Zone/Mixed/ElementConnectivity/ data"][0] = PYRA  # the hexahedron now reads as a pyramid
+    with pytest.raises(InputError, match=r"zone Zone: its sections hold 1 volume cells, the zone declares 3"):
+        load(path)
+
+
+def test_structured_zone_names_vtk(tmp_path, no_vtk):
+    with pytest.raises(InputError, match=r"structured CGNS zones are not read without VTK: install vfray\[vtk\]"):
+        load(write_cgns(tmp_path / "t.cgns", zone_type="Structured"))
+
+
+def test_two_dimensional_base_is_surface_only(tmp_path, no_vtk):
+    with pytest.raises(MeshError, match=r"a surface-only mesh \(CGNS: 3 in zone Zone\)"):
+        load(write_cgns(tmp_path / "t.cgns", celldim=2))
+
+
+@pytest.mark.parametrize("offsets", [True, False])
+def test_mixed_section_cut_short_is_one_line(tmp_path, no_vtk, offsets):
+    path = write_cgns(tmp_path / "t.cgns", offsets=offsets)
+    with h5py.File(path, "a") as f:
+        conn = f["Base/Zone/Mixed/ElementConnectivity/ data"][:]
+        del f["Base/Zone/Mixed/ElementConnectivity/ data"]
+        f["Base/Zone/Mixed/ElementConnectivity"].create_dataset(" data", data=conn[:-2])  # the triangle's last two
+    with pytest.raises(InputError, match=r"zone Zone, section Mixed: a MIXED element's node count is not its type's"):
+        load(path)
