@@ -5,6 +5,7 @@ is seen to be needed (and is dropped when a meshio release fixes it)."""
 
 import configparser
 import contextlib
+import hashlib
 import io
 import pathlib
 import re
@@ -484,10 +485,30 @@ def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind)
 # ---------------------------------------------------------------- the corpus of real files
 
 CORPUS = ROOT / "tests" / "data" / "corpus"
-CAP_BYTES = 2_000_000  # tests/data/corpus/README.md: the corpus stays under 2 MB in all
+CAP_BYTES = 3_000_000  # tests/data/corpus/README.md: the corpus stays under 3 MB in all
 ADF_CGNS = {"mesh_bend_coarse.cgns"}  # no header vfray reads without the CGNS library: checked whole by its walls
-VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10")
+VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10", "polyhedron", "penta_prism", "hexa_prism")
 SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2", "annulus.msh"}
+# Files one path refuses, by design: {name: (the error with VTK, the error without)}; each error one line.
+REFUSED = {
+    "PentaHexa.vtk": (r"penta_prism cell 42 is not convex \(7 such cells\)", r"penta_prism.*install vfray\[vtk\]"),
+    "polyhedron2pieces.vtu": (None, r"reads only the first of the file's 2 pieces \(2 of 4 cells\).*vfray\[vtk\]"),
+    "OpenFOAM.zip": (None, r"OpenFOAM case is read with VTK's OpenFOAM reader: install vfray\[vtk\]"),
+}
+FILES = sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md")
+VTK_VOLUME_TYPES = (10, 11, 12, 13, 14, 15, 16, 42)  # tetra, voxel, hexahedron, wedge, pyramid, prisms, polyhedron
+
+
+def inputs(name: str, tmp_path: pathlib.Path) -> list:
+    """What `load` is given for a corpus file: the file, or for an archive of OpenFOAM cases, each case folder
+    (a folder with constant/polyMesh) unpacked under TMP_PATH."""
+    if not name.endswith(".zip"):
+        return [CORPUS / name]
+    import zipfile
+
+    with zipfile.ZipFile(CORPUS / name) as z:
+        z.extractall(tmp_path)
+    return sorted(p.parent.parent for p in tmp_path.rglob("polyMesh") if p.parent.name == "constant")
 
 
 def declared(path: pathlib.Path) -> dict:
@@ -519,6 +540,21 @@ def declared(path: pathlib.Path) -> dict:
         cards = re.findall(r"(?m)^([A-Z][A-Z0-9]*)", path.read_text(errors="replace"))
         volume = sum(c in ("CTETRA", "CHEXA", "CPENTA", "CPYRA", "CPYRAM") for c in cards)
         return {"volume": volume, "other": sum(c in nastran_to_meshio_type for c in cards) - volume}
+    if path.is_dir():  # an OpenFOAM case: the count its writer notes in polyMesh/owner ('nCells: 400')
+        note = (path / "constant" / "polyMesh" / "owner").read_bytes()[:4096]
+        return {"volume": int(re.search(rb"nCells:\s*(\d+)", note).group(1)), "other": 0}
+    if path.suffix == ".vtu":  # NumberOfCells of every <Piece>, the types from their ASCII types arrays
+        text = path.read_text()
+        total = sum(int(n) for n in re.findall(r'NumberOfCells="(\d+)"', text))
+        types = [int(t) for block in re.findall(r'Name="types"[^>]*>([^<]*)<', text) for t in block.split()]
+        assert len(types) == total
+        volume = sum(t in VTK_VOLUME_TYPES for t in types)
+        return {"volume": volume, "other": total - volume}
+    if path.suffix == ".vtk":  # legacy ASCII: CELL_TYPES n, then the n types
+        rest = path.read_text().split("CELL_TYPES", 1)[1].split()
+        types = [int(t) for t in rest[1: 1 + int(rest[0])]]
+        volume = sum(t in VTK_VOLUME_TYPES for t in types)
+        return {"volume": volume, "other": len(types) - volume}
     if path.suffix == ".cgns":  # HDF5 layout: each Elements_t node's type code and ElementRange; each Zone_t's size
         import h5py
 
@@ -551,13 +587,25 @@ def test_corpus_is_small_and_recorded():
     assert sum(p.stat().st_size for p in files) < CAP_BYTES
     readme = (CORPUS / "README.md").read_text()
     for p in files:
-        row = next((ln for ln in readme.splitlines() if f"`{p.name}`" in ln), "")
+        row = next((ln for ln in readme.splitlines() if ln.startswith(f"| `{p.name}` |")), "")
         assert re.search(r"[0-9a-f]{40}", row) and "github.com/" in row, f"{p.name}: repository and commit in README"
+        digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        assert f"| {p.stat().st_size} |" in row and f"`{digest}`" in row, f"{p.name}: its size and sha256 in README"
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
-def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
-    path = CORPUS / name
+@pytest.mark.parametrize("name", FILES)
+def test_corpus_reads_every_cell_the_file_declares(name, path_kind, tmp_path):
+    for path in inputs(name, tmp_path):
+        _reads_every_declared_cell(path, name, path_kind)
+
+
+def _reads_every_declared_cell(path, name, path_kind):
+    refused = REFUSED.get(name, (None, None))[path_kind == "meshio"]
+    if refused:
+        with pytest.raises((InputError, MeshError), match=refused) as caught:
+            load(path)
+        assert "\n" not in str(caught.value)
+        return
     if name in ADF_CGNS:
         if path_kind == "meshio":
             with pytest.raises(InputError, match=r"CGNS file in the ADF layout.*install vfray\[vtk\]"):
@@ -582,19 +630,70 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
 
 
 @pytest.mark.parametrize("fraction", [0.6, 0.99])
-@pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
+@pytest.mark.parametrize("name", FILES)
 def test_corpus_cut_short_is_whole_or_one_line(tmp_path, name, fraction, path_kind):
-    """No silent short read: a corpus file cut short reads every volume cell it declares, or is one error line."""
+    """No silent short read: a corpus file cut short reads every volume cell it declares, or is one error line.
+    An OpenFOAM case is cut one polyMesh file at a time."""
+    if name.endswith(".zip"):
+        whole = tmp_path / "whole"
+        for case in inputs(name, whole):
+            for part in ("points", "faces", "owner", "neighbour"):
+                cut = tmp_path / part / case.name
+                shutil.copytree(case, cut)
+                data = (case / "constant" / "polyMesh" / part).read_bytes()
+                (cut / "constant" / "polyMesh" / part).write_bytes(data[: int(len(data) * fraction)])
+                _whole_or_one_line(cut, case.name, declared(case)["volume"])
+        return
     data = (CORPUS / name).read_bytes()
     cut = tmp_path / name
     cut.write_bytes(data[: int(len(data) * fraction)])
+    _whole_or_one_line(cut, name, 1288 if name in ADF_CGNS else declared(CORPUS / name)["volume"])
+
+
+def _whole_or_one_line(cut, name, want):
     try:
         m = load(cut)
-    except InputError as exc:
+    except (InputError, MeshError) as exc:
         assert "\n" not in str(exc) and name in str(exc)
         return
-    want = 1288 if name in ADF_CGNS else declared(CORPUS / name)["volume"]
     assert sum(v for k, v in m.info["cells_in"].items() if k in VOLUME) == want
+
+
+def _tet_volume(m) -> float:
+    a, b, c, d = (m.points[m.tets[:, i]] for i in range(4))
+    return float(np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)).sum() / 6)
+
+
+def test_corpus_gmsh_physical_groups_on_some_entities():
+    """Gmsh's own benchmark: its six volumes are in physical groups, its 179 points, curves and surfaces in none."""
+    path = CORPUS / "discrete.msh"
+    with pytest.raises(ValueError, match=r"Incompatible cell data 'gmsh:physical'\. 185 cell blocks, but "
+                                         r"'gmsh:physical' has 6 blocks"):
+        _quiet(meshio.read, path)
+    m = load(path)
+    assert len(m.tets) == m.info["cells_in"]["tetra"] == 13059
+    assert m.info["ignored"] == {"vertex": 49, "line": 396, "triangle": 3008}
+
+
+def test_corpus_multi_piece_vtu():
+    path = CORPUS / "polyhedron2pieces.vtu"  # each piece: a unit cube given as a polyhedron, a pyramid on top
+    with pytest.raises(ValueError, match="Implementation assumes single set of cells"):
+        _quiet(meshio.read, path)  # meshio 5.3, on a multi-piece file with polyhedra
+    m = load(path)
+    assert m.info["cells_in"] == {"pyramid": 2, "polyhedron": 2} and abs(_tet_volume(m) - 2 * (1 + 1 / 3)) < 1e-6
+
+
+def test_corpus_openfoam_cavity_time_steps_and_a_cut_file(tmp_path):
+    cavity = next(c for c in inputs("OpenFOAM.zip", tmp_path) if c.name == "cavity")
+    m = load(cavity)
+    assert (m.info["time_step"], m.info["time_steps"]) == (5, 6) and np.ptp(m.cell_data["p"]) > 0
+    assert set(load(cavity, time_step=0).cell_data["p"]) == {0.0}  # 0/p: internalField uniform 0
+    assert abs(_tet_volume(m) - 0.1 * 0.1 * 0.01) < 1e-12  # blockMeshDict: 0.1 x 0.1 x 0.01 (convertToMeters)
+    faces = cavity / "constant" / "polyMesh" / "faces"
+    faces.write_bytes(faces.read_bytes()[:18000])
+    with pytest.raises(InputError, match=r"VTK cannot read the file: Error reading line \d+ of \S*faces: Unexpected "
+                                         r"EOF"):
+        load(cavity)
 
 
 def test_corpus_two_zone_su2_every_zone_on_its_points():
