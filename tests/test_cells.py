@@ -240,7 +240,7 @@ def test_polyhedra_convex_and_not():
     dent = np.vstack([CUBE, [[0.5, 0.5, 0.4]]])
     faces = [cube[0], *cube[2:], (4, 5, 8), (5, 6, 8), (6, 7, 8), (7, 4, 8)]
     offsets = np.concatenate([[0], np.cumsum([len(f) for f in faces])])
-    with pytest.raises(ValueError, match="polyhedron cell 7 is not convex"):
+    with pytest.raises(ValueError, match="polyhedron cell 7 is not star-shaped from its lowest vertex"):
         split_polyhedra(dent, np.zeros(len(faces), int), offsets, np.concatenate(faces), np.array([7]))
 
 

@@ -461,25 +461,85 @@ def test_misnamed_linear_cells_name_vtk():
         meshio_reader.convert(m, "h.vtk", ".vtk")
 
 
-def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind):
+DART = [(0, 0), (2, 0), (2, 2), (1, 0.5), (0, 2)]  # a pentagon whose vertex 3 is reflex: area 2.5
+
+
+def _dart_prisms(path, first):
+    """Two dart prisms stacked (the top of one the bottom of the other), numbered from dart vertex FIRST, as
+    a .vtu; the prisms' split is coned from each one's lowest vertex."""
     from vtkmodules.vtkCommonCore import vtkPoints
     from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
     from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
 
-    base = [(0, 0), (2, 0), (2, 2), (1, 0.5), (0, 2)]  # a dart: vertex 3 is reflex
+    ring = DART[first:] + DART[:first]
     ug, pts = vtkUnstructuredGrid(), vtkPoints()
-    for z in (0, 1):
-        for x, y in base:
+    for z in (0, 1, 2):
+        for x, y in ring:
             pts.InsertNextPoint(x, y, z)
     ug.SetPoints(pts)
-    ug.InsertNextCell(15, 10, list(range(10)))
+    for layer in (0, 1):
+        ug.InsertNextCell(15, 10, list(range(5 * layer, 5 * layer + 10)))
     w = vtkXMLUnstructuredGridWriter()
     w.SetInputData(ug)
-    w.SetFileName(str(tmp_path / "dart.vtu"))
+    w.SetFileName(str(path))
     w.Write()
-    want = r"penta_prism cell 0 is not convex" if path_kind == "vtk" else r"penta_prism.*install vfray\[vtk\]"
+    return path
+
+
+def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind):
+    """Numbered from a convex vertex, the dart's lowest vertex sees one fan triangle of its top from outside:
+    the cone would overlap, and the cell is refused (no split by the shared faces' ids alone tiles it)."""
+    want = (r"penta_prism cell 0 is not star-shaped from its lowest vertex \(2 such cells\)" if path_kind == "vtk"
+            else r"penta_prism.*install vfray\[vtk\]")
     with pytest.raises(InputError, match=want):
-        load(tmp_path / "dart.vtu")
+        load(_dart_prisms(tmp_path / "dart.vtu", 0))
+
+
+def test_nonconvex_pentagonal_prism_star_shaped_from_its_lowest_vertex(tmp_path):
+    """Numbered from its reflex vertex, the dart is star-shaped from that vertex: the fans of its faces (from each
+    face's lowest id: both prisms cut their shared face alike) coned from it fill it, conforming."""
+    from vfray import info as vinfo
+
+    path = _dart_prisms(tmp_path / "dart.vtu", 3)
+    m = load(path)
+    assert m.info["cells_in"] == {"penta_prism": 2}
+    a, b, c, d = (m.points[m.tets[:, i]] for i in range(4))
+    assert np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)).sum() / 6 == pytest.approx(2 * 2.5)
+    walls = vinfo.describe(path, scalar="constant")["boundary"]
+    assert walls["closed"] and walls["rel_diff"] < 1e-12  # no tet overlaps another, none sticks out
+
+
+def test_polyhedron_faces_wound_unlike_must_be_convex(tmp_path):
+    """A polyhedron whose faces are not wound alike has no orientation to hold its cone to: it must be convex."""
+    from vtkmodules.vtkCommonCore import vtkIdList, vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+
+    def write(ring, name):
+        ug, pts = vtkUnstructuredGrid(), vtkPoints()
+        for z in (0, 1):
+            for x, y in ring:
+                pts.InsertNextPoint(x, y, z)
+        ug.SetPoints(pts)
+        k = len(ring)
+        faces = [list(range(k)), list(range(k, 2 * k))]  # bottom and top wound the same way: unlike
+        faces += [[i, (i + 1) % k, (i + 1) % k + k, i + k] for i in range(k)]
+        stream = vtkIdList()
+        stream.InsertNextId(len(faces))
+        for f in faces:
+            stream.InsertNextId(len(f))
+            for v in f:
+                stream.InsertNextId(v)
+        ug.InsertNextCell(42, stream)
+        w = vtkXMLUnstructuredGridWriter()
+        w.SetInputData(ug)
+        w.SetFileName(str(tmp_path / name))
+        w.Write()
+        return tmp_path / name
+
+    assert load(write([(0, 0), (2, 0), (2, 2), (0, 2)], "box.vtu")).info["cells_in"] == {"polyhedron": 1}
+    with pytest.raises(InputError, match=r"polyhedron cell 0 is not convex \(nor are its faces wound alike\)"):
+        load(write(DART, "dart.vtu"))
 
 
 # ---------------------------------------------------------------- the corpus of real files
@@ -491,7 +551,7 @@ VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10", "polyhedron", "p
 SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2", "annulus.msh"}
 # Files one path refuses, by design: {name: (the error with VTK, the error without)}; each error one line.
 REFUSED = {
-    "PentaHexa.vtk": (r"penta_prism cell 42 is not convex \(7 such cells\)", r"penta_prism.*install vfray\[vtk\]"),
+    "PentaHexa.vtk": (None, r"penta_prism.*install vfray\[vtk\]"),
     "polyhedron2pieces.vtu": (None, r"reads only the first of the file's 2 pieces \(2 of 4 cells\).*vfray\[vtk\]"),
     "OpenFOAM.zip": (None, r"OpenFOAM case is read with VTK's OpenFOAM reader: install vfray\[vtk\]"),
 }
@@ -694,6 +754,15 @@ def test_corpus_openfoam_cavity_time_steps_and_a_cut_file(tmp_path):
     with pytest.raises(InputError, match=r"VTK cannot read the file: Error reading line \d+ of \S*faces: Unexpected "
                                          r"EOF"):
         load(cavity)
+
+
+def test_corpus_vtk_prisms_conform():
+    """VTK's PentaHexa.vtk: pentagonal prisms flat only to the six digits of its coordinates (refused as not convex
+    before), and hexagonal prisms near the centre collapsed to hexagonal pyramids under a top on a sphere; star-
+    shaped from their lowest vertex, they split with no overlap and no gap (the walls close on the tets' volume)."""
+    d = vinfo.describe(CORPUS / "PentaHexa.vtk", scalar="constant")
+    assert d["cells_in"] == {"penta_prism": 60, "hexa_prism": 150}
+    assert d["boundary"]["closed"] and d["boundary"]["consistent"] and d["boundary"]["rel_diff"] < 1e-12
 
 
 def test_corpus_two_zone_su2_every_zone_on_its_points():

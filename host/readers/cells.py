@@ -1,5 +1,6 @@
 """Conforming splits into tetrahedra: the 5-tet structured checkerboard, hexahedra (and voxels), wedges and
-pyramids by the lowest-id rule, prisms and convex polyhedra by fans from the lowest ids."""
+pyramids by the lowest-id rule, prisms and polyhedra star-shaped from their lowest vertex by fans from the lowest
+ids."""
 
 from __future__ import annotations
 
@@ -139,12 +140,13 @@ def split_voxels(voxels: np.ndarray) -> np.ndarray:
 
 
 def prism_faces(prisms: np.ndarray):
-    """Faces of n-gonal prisms (VTK order: bottom polygon 0..n-1, top n..2n-1 above it) as polyhedra input."""
+    """Faces of n-gonal prisms (VTK order: bottom polygon 0..n-1, top n..2n-1 above it) as polyhedra input, wound
+    alike (the bottom reversed: each edge is walked once each way), as split_polyhedra's check wants them."""
     prisms = np.asarray(prisms, np.int64)
     ncell, k = prisms.shape[0], prisms.shape[1] // 2
     i = np.arange(k)
     sides = np.stack([i, (i + 1) % k, (i + 1) % k + k, i + k], axis=1)  # (k, 4)
-    faces = [prisms[:, :k], prisms[:, k:]] + [prisms[:, s] for s in sides]
+    faces = [prisms[:, :k][:, ::-1], prisms[:, k:]] + [prisms[:, s] for s in sides]
     sizes = np.array([k, k] + [4] * k)
     conn = np.concatenate([f for f in faces], axis=1).ravel()  # cell-major: all faces of cell 0, then cell 1...
     face_cell = np.repeat(np.arange(ncell), len(sizes))
@@ -153,12 +155,17 @@ def prism_faces(prisms: np.ndarray):
 
 
 def split_polyhedra(points, face_cell, offsets, conn, cell_ids=None, *, what="polyhedron", owners=False):
-    """Convex polyhedra (faces as polygons: face f is conn[offsets[f]:offsets[f+1]] of cell face_cell[f])
-    into tets: each face fanned from its lowest id, then coned from the cell's lowest id.
+    """Polyhedra (faces as polygons: face f is conn[offsets[f]:offsets[f+1]] of cell face_cell[f]) into tets:
+    each face fanned from its lowest id, then coned from the cell's lowest id.
 
     A face's fan depends only on its ids, so the two cells sharing it cut it alike (a quad's fan is the
-    lowest-id diagonal of the hexahedron split). A non-convex cell is refused with ValueError naming it.
-    With OWNERS, (tets, the cell each came from).
+    lowest-id diagonal of the hexahedron split). The cone tiles the cell when the cell's lowest vertex sees
+    every fan triangle from inside (the cell is star-shaped from it): so for a cell whose faces are wound alike
+    (each edge walked once each way) every cone tet must have the orientation of the cell's total, and any
+    other cell must be convex (_check_split). A non-convex cell may be star-shaped from its lowest vertex (a
+    face bent on a sphere, a dent the vertex sees past); one that is not is refused with ValueError naming it,
+    since no rule on a shared face's ids alone splits it without points added (Schonhardt's prism has no
+    split into tets at all). With OWNERS, (tets, the cell each came from).
     """
     face_cell, offsets, conn = (np.asarray(a, np.int64) for a in (face_cell, offsets, conn))
     points = np.asarray(points, np.float64)
@@ -183,12 +190,31 @@ def split_polyhedra(points, face_cell, offsets, conn, cell_ids=None, *, what="po
     b = conn[start[f] + (pos[f] + j) % size[f]]
     c = conn[start[f] + (pos[f] + j + 1) % size[f]]
     tets = np.stack([cmin[face_cell[f]], a, b, c], axis=1)
-    _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_ids, what)
+    _check_split(points, face_cell, start, size, conn, f, a, b, c, cmin, ncell, cell_ids, what)
     return (tets, face_cell[f]) if owners else tets
 
 
-def _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_ids, what):
-    """Every vertex of a cell on one side of each of its face triangles' planes (to 1e-6 of the cell's size)."""
+def _wound_alike(face_cell, start, size, conn, ncell) -> np.ndarray:
+    """Per cell: are its faces wound alike, each of its edges walked once each way (repeated ids skipped)?"""
+    nxt = np.arange(1, len(conn) + 1)
+    nxt[start + size - 1] = start  # a face's last vertex is followed by its first
+    cell = np.repeat(face_cell, size)
+    keep = conn != conn[nxt]
+    fwd = np.stack([cell[keep], conn[keep], conn[nxt][keep]], axis=1)
+    rev = fwd[:, [0, 2, 1]]
+    fwd, rev = fwd[np.lexsort(fwd.T[::-1])], rev[np.lexsort(rev.T[::-1])]
+    alike = np.ones(ncell, bool)  # a cell's rows line up: both lists hold as many rows of it, sorted by cell first
+    alike[fwd[(fwd != rev).any(axis=1), 0]] = False
+    return alike
+
+
+def _check_split(points, face_cell, start, size, conn, f, a, b, c, cmin, ncell, cell_ids, what):
+    """Refuse a cell the cone from its lowest vertex would not tile (split_polyhedra). Wound alike: every cone
+    tet's apex on the inner side of its triangle, the side the cell's total orientation gives; otherwise every
+    vertex on one side of each triangle's plane (convex). Both to a tolerance: 1e-6 of the cell's size, or,
+    where that is more, 1e-5 of its largest coordinate, since coordinates stored to six significant digits
+    (VTK's legacy ASCII writer, and many others) warp a planar face by that much (VTK's own PentaHexa.vtk:
+    1.1e-6 at coordinates of 0.38); never more than 1e-2 of the cell's size."""
     vcell = np.repeat(face_cell, size)
     key = np.unique(vcell * (int(conn.max()) + 1) + conn)
     vc, vv = key // (int(conn.max()) + 1), key % (int(conn.max()) + 1)  # each cell's vertices, cell-sorted
@@ -204,12 +230,20 @@ def _check_convex(points, face_cell, start, size, conn, f, a, b, c, ncell, cell_
     d = np.einsum("ij,ij->i", points[pairs_v] - pa[pairs_t], n[pairs_t])
     seg = np.cumsum(nv[tcell]) - nv[tcell]
     lo, hi = np.minimum.reduceat(d, seg), np.maximum.reduceat(d, seg)
-    size_c = np.zeros(ncell)
+    size_c, reach = np.zeros(ncell), np.zeros(ncell)
     np.maximum.at(size_c, tcell, np.linalg.norm(pb - pa, axis=1) + np.linalg.norm(pc - pa, axis=1))
-    both = np.zeros(ncell, bool)
-    np.logical_or.at(both, tcell, (lo < -1e-6 * size_c[tcell]) & (hi > 1e-6 * size_c[tcell]))
-    if both.any():
-        bad = int(np.flatnonzero(both)[0])
+    np.maximum.at(reach, vc, np.abs(points[vv]).max(axis=1))
+    tol = np.minimum(np.maximum(1e-6 * size_c, 1e-5 * reach), 1e-2 * size_c)[tcell]
+    apex = np.einsum("ij,ij->i", points[cmin[tcell]] - pa, n)  # the cone apex above each triangle's plane
+    total = np.zeros(ncell)
+    np.add.at(total, tcell, apex * np.linalg.norm(np.cross(pb - pa, pc - pa), axis=1))  # 6 x signed volumes
+    alike = _wound_alike(face_cell, start, size, conn, ncell)
+    wrong = np.where(alike[tcell], np.sign(total[tcell]) * apex < -tol, (lo < -tol) & (hi > tol))
+    bad_cell = np.zeros(ncell, bool)
+    np.logical_or.at(bad_cell, tcell, wrong)
+    if bad_cell.any():
+        bad = int(np.flatnonzero(bad_cell)[0])
         cid = bad if cell_ids is None else int(cell_ids[bad])
-        raise ValueError(f"{what} cell {cid} is not convex ({int(both.sum())} such cells); vfray splits only "
-                         f"convex polyhedra: split it into convex cells first")
+        shape = "star-shaped from its lowest vertex" if alike[bad] else "convex (nor are its faces wound alike)"
+        raise ValueError(f"{what} cell {cid} is not {shape} ({int(bad_cell.sum())} such cells): its split into "
+                         f"tets would overlap; split it into convex cells first")

@@ -176,7 +176,7 @@ def tetrahedralize(points, arrays: dict, cells: Cells, source: str, *, lagrange=
 
 
 def _polyhedra(points, face_cell, offsets, conn, cell_ids, what, source):
-    """(tets, the cell of CELL_IDS each came from) of convex polyhedra."""
+    """(tets, the cell of CELL_IDS each came from) of polyhedra (cells.split_polyhedra)."""
     try:
         tets, local = split_polyhedra(points, face_cell, offsets, conn, cell_ids, what=what, owners=True)
         return tets, np.asarray(cell_ids, np.int64)[local]

@@ -216,7 +216,7 @@ def _read_zones(path: str, ext: str, time_step: int | None):
             name = reader.GetPatchArrayName(i)
             reader.SetPatchArrayStatus(name, int(name == "internalMesh"))
         reader.SkipZeroTimeOff()  # a case of initial fields only: those are its data
-        reader.CreateCellToPointOn()  # VTK 9.7 gives polyhedra whole: readers.cells splits the convex ones
+        reader.CreateCellToPointOn()  # VTK 9.7 gives polyhedra whole: readers.cells splits them
     times = reader.GetTimeValues() if hasattr(reader, "GetTimeValues") else None
     nsteps = times.GetNumberOfTuples() if times is not None else 0
     info = {"format": f"{'cgns' if ext in CGNS else 'openfoam'} (vtk)", "time_steps": nsteps}
