@@ -366,6 +366,30 @@ def test_openfoam_case(tmp_path, path_kind):
                 load(given)
 
 
+def test_openfoam_held_to_the_owner_note(tmp_path):
+    """blockMesh and its kin note the mesh's size in polyMesh/owner's header: VTK's count is held to it."""
+    case = _foam_case(tmp_path / "cavity")
+    owner = case / "constant" / "polyMesh" / "owner"
+    owner.write_text(owner.read_text().replace("class labelList;", 'class labelList;\n    note "nPoints: 8 nCells: 1 '
+                                                                      'nFaces: 6 nInternalFaces: 0";'))
+    m = load(case)
+    assert m.info["read"] == [{"part": "internal mesh", "cells": {"cells": 1}, "declared": {"nCells": 1}}]
+    owner.write_text(owner.read_text().replace("nCells: 1", "nCells: 2"))
+    with pytest.raises(InputError, match=r"VTK's OpenFOAM reader read 1 of the 2 cells the mesh declares "
+                                         r"\(constant/polyMesh/owner\): a short read"):
+        load(case)
+
+
+def test_legacy_vtk_held_to_its_cell_types_count(tmp_path, path_kind):
+    path = tmp_path / "short.vtk"  # CELLS says 2, CELL_TYPES 3: VTK reads 2 without a word
+    path.write_text("# vtk DataFile Version 4.2\nvtk output\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 5 float\n"
+                    "0 0 0 1 0 0 0 1 0 0 0 1 1 1 1\nCELLS 2 10\n4 0 1 2 3\n4 1 2 3 4\nCELL_TYPES 3\n10\n10\n10\n")
+    want = (r"VTK read 2 of the 3 cells the file declares: a short read" if path_kind == "vtk" else
+            r"cannot read as vtk .*install vfray\[vtk\]")
+    with pytest.raises(InputError, match=want):
+        load(path)
+
+
 # ---------------------------------------------------------------- Nastran, multi-piece .vtu, surfaces, prisms
 
 def test_nastran_4_and_10_node_ctetra(tmp_path):
