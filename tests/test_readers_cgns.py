@@ -181,3 +181,17 @@ def test_mixed_section_cut_short_is_one_line(tmp_path, no_vtk, offsets):
         f["Base/Zone/Mixed/ElementConnectivity"].create_dataset(" data", data=conn[:-2])  # the triangle's last two
     with pytest.raises(InputError, match=r"zone Zone, section Mixed: a MIXED element's node count is not its type's"):
         load(path)
+
+
+def test_arrays_of_another_location_or_length_are_named_skipped(tmp_path, no_vtk):
+    path = write_cgns(tmp_path / "t.cgns", mixed=False)
+    with h5py.File(path, "a") as f:
+        sol = _node(f["Base/Zone"], "Faces", "FlowSolution_t")
+        _node(sol, "GridLocation", "GridLocation_t", _chars("FaceCenter"), "C1")
+        _node(sol, "q", "DataArray_t", np.zeros(7), "R8")
+        sol = _node(f["Base/Zone"], "Rind", "FlowSolution_t")
+        _node(sol, "T", "DataArray_t", np.arange(12.0), "R8")  # 10 vertices and 2 rind values
+        _node(sol, "rho", "DataArray_t", np.arange(10.0), "R8")
+    m = load(path)
+    assert m.point_data["rho"].tolist() == list(range(10))
+    assert m.info["skipped_point_data"] == ["T (Vertex)", "q (FaceCenter)"]

@@ -218,7 +218,7 @@ def read(path: str, time_step: int | None = None) -> MeshData:
 
 
 def _read(f, path: str, time_step) -> MeshData:
-    points, cells, report, dropped, point_arrays, cell_arrays = [], Cells(), [], [], [], []
+    points, cells, report, dropped, point_arrays, cell_arrays, skipped = [], Cells(), [], [], [], [], []
     nverts_total = ncells_total = 0
     step_info: dict = {}
     for bname, base in _children(f, "CGNSBase_t"):
@@ -267,43 +267,47 @@ def _read(f, path: str, time_step) -> MeshData:
                 raise InputError(f"{where}: its sections hold {read_cells:,} volume cells, the zone declares "
                                  f"{ncells:,}: a short or corrupt file", path)
             sols, step_info = _solutions(zone, time_step, where, path)
-            point_arrays.append(_arrays(sols, "Vertex", nverts))
-            cell_arrays.append(_arrays(sols, "CellCenter", ncells))
+            at_points, at_cells = _arrays(sols, nverts, ncells, skipped)
+            point_arrays.append(at_points)
+            cell_arrays.append(at_cells)
             points.append(pts)
             nverts_total += nverts
             ncells_total += ncells
     if not points:
         found = ", ".join(f"{d['cells']:,} in {d['part']}" for d in dropped) or "no zones"
         raise MeshError(f"a surface-only mesh (CGNS: {found}): no volume cells to render", path)
-    pd = _joined(point_arrays)
+    pd = _joined(point_arrays, skipped)
     pts, tets, arrays, cinfo = tetrahedralize(np.concatenate(points), pd, cells, path)
     tet_cell = cinfo.pop("tet_cell")
     info = {"format": "cgns (h5py)", **cinfo, **step_info, "read": report, "zones": len(points)}
     if dropped:
         info["dropped"] = dropped
     vectors, cell_vectors = {}, {}
-    point_data, skipped = scalars_from(arrays, len(pts), vectors=vectors)
-    if skipped:
-        info["skipped_point_data"] = skipped
-    cell_data = cell_arrays_to_tets(_joined(cell_arrays), ncells_total, tet_cell, info, vectors=cell_vectors)
+    point_data, more = scalars_from(arrays, len(pts), vectors=vectors)
+    if skipped or more:
+        info["skipped_point_data"] = sorted(set(skipped + more))
+    cell_data = cell_arrays_to_tets(_joined(cell_arrays, skipped), ncells_total, tet_cell, info, vectors=cell_vectors)
     return MeshData(pts, tets, point_data, path, info, cell_data, tet_cell, vectors, cell_vectors)
 
 
-def _arrays(sols, location: str, n: int) -> dict:
-    """The numeric DataArray_t children of the solutions at LOCATION (GridLocation; Vertex if none) of length N."""
-    out = {}
+def _arrays(sols, nverts: int, ncells: int, skipped: list) -> tuple[dict, dict]:
+    """The numeric DataArray_t children of the solutions, ({at the vertices}, {at the cell centres}) (GridLocation;
+    Vertex if none); any other, of another location or length (rind planes), named in SKIPPED."""
+    out = {"Vertex": {}, "CellCenter": {}}
     for sol in sols:
-        loc = [_text(c) for _, c in _children(sol, "GridLocation_t")]
-        if (loc[0] if loc else "Vertex") != location:
-            continue
+        loc = ([_text(c) for _, c in _children(sol, "GridLocation_t")] or ["Vertex"])[0]
         for name, arr in _children(sol, "DataArray_t"):
             v = _value(arr)
-            if v is not None and v.dtype.kind in "fiu" and v.size == n:
-                out[name] = v.ravel()
-    return out
+            if loc in out and v is not None and v.dtype.kind in "fiu" and v.size == (nverts if loc == "Vertex"
+                                                                                     else ncells):
+                out[loc][name] = v.ravel()
+            else:
+                skipped.append(f"{name} ({loc})")
+    return out["Vertex"], out["CellCenter"]
 
 
-def _joined(per_zone: list) -> dict:
-    """The arrays every zone has, concatenated in zone order."""
+def _joined(per_zone: list, skipped: list) -> dict:
+    """The arrays every zone has, concatenated in zone order; those some zone lacks named in SKIPPED."""
     names = set.intersection(*(set(z) for z in per_zone)) if per_zone else set()
+    skipped += sorted({k for z in per_zone for k in z} - names)
     return {k: np.concatenate([z[k] for z in per_zone]).astype(np.float64) for k in sorted(names)}
