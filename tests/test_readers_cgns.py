@@ -56,7 +56,8 @@ def test_without_h5py_one_line_naming_the_extra(monkeypatch, no_vtk):
 def _node(parent, name, label, value=None, kind="MT"):
     """A CGNS node as the HDF5 layout stores it: a group with name, label and type, its value in ' data'."""
     g = parent.create_group(name)
-    g.attrs["name"], g.attrs["label"], g.attrs["type"] = np.bytes_(name), np.bytes_(label), np.bytes_(kind)
+    for key, text, width in (("name", name, 33), ("label", label, 33), ("type", kind, 3)):  # fixed, NUL-padded
+        g.attrs.create(key, np.array(text.encode(), f"S{width}"))
     if value is not None:
         g.create_dataset(" data", data=value)
     return g
@@ -162,9 +163,55 @@ def test_short_or_wrong_sections_are_one_line(tmp_path, no_vtk):
         load(path)
 
 
-def test_structured_zone_names_vtk(tmp_path, no_vtk):
-    with pytest.raises(InputError, match=r"structured CGNS zones are not read without VTK: install vfray\[vtk\]"):
-        load(write_cgns(tmp_path / "t.cgns", zone_type="Structured"))
+def write_structured(path, dims=(4, 3, 2)):
+    """Two structured zones (i fastest), the second shifted along x, each with a vertex and a cell-centred array."""
+    ni, nj, nk = dims
+    k, j, i = np.meshgrid(np.arange(nk), np.arange(nj), np.arange(ni), indexing="ij")
+    with h5py.File(path, "w") as f:
+        _node(f, "CGNSLibraryVersion", "CGNSLibraryVersion_t", np.array([4.4], np.float32), "R4")
+        base = _node(f, "Base", "CGNSBase_t", np.array([3, 3], np.int32), "I4")
+        for z, shift in ((1, 0.0), (2, 10.0)):
+            size = np.array([dims, [n - 1 for n in dims], [0, 0, 0]], np.int64)
+            zone = _node(base, f"Zone {z}", "Zone_t", size, "I8")
+            _node(zone, "ZoneType", "ZoneType_t", _chars("Structured"), "C1")
+            grid = _node(zone, "GridCoordinates", "GridCoordinates_t")
+            for name, c in (("X", i * 1.0 + shift), ("Y", j * 0.5), ("Z", k * 2.0)):
+                _node(grid, f"Coordinate{name}", "DataArray_t", c, "R8")
+            sol = _node(zone, "Nodes", "FlowSolution_t")
+            _node(sol, "T", "DataArray_t", (i + 10 * j + 100 * k) * 1.0, "R8")
+            sol = _node(zone, "Cells", "FlowSolution_t")
+            _node(sol, "GridLocation", "GridLocation_t", _chars("CellCenter"), "C1")
+            _node(sol, "q", "DataArray_t", np.arange((ni - 1) * (nj - 1) * (nk - 1), dtype=float).reshape(
+                nk - 1, nj - 1, ni - 1) + 1000 * z, "R8")
+    return path
+
+
+def test_structured_zones_as_vtk_reads_them(tmp_path, monkeypatch):
+    path = write_structured(tmp_path / "s.cgns")
+    with_vtk = load(path)
+    monkeypatch.setattr(vtk_reader, "available", lambda: False)
+    ours = load(path)
+    assert ours.info["cells_in"] == with_vtk.info["cells_in"] == {"hexahedron": 2 * 3 * 2 * 1}
+    np.testing.assert_array_equal(ours.points, with_vtk.points)
+    np.testing.assert_array_equal(ours.point_data["T"], with_vtk.point_data["T"])
+    assert abs(_volume(ours) - 2 * 3 * 1 * 2) < 1e-12  # each zone 3 x 1 x 2
+    q = ours.cell_data["q"][np.argsort(ours.tet_cell, kind="stable")]  # the cells in order, i fastest
+    np.testing.assert_array_equal(np.unique(q), np.r_[1000:1006, 2000:2006])
+    cell_of = ours.tet_cell
+    centre = ours.points[ours.tets].mean(axis=1)
+    first = cell_of < 6  # zone 1: 3 x 2 x 1 cells of 1 x 0.5 x 2, cell c = i + 3 j (i fastest)
+    np.testing.assert_array_equal(np.floor(centre[first, 0]) + 3 * np.floor(centre[first, 1] / 0.5), cell_of[first])
+    np.testing.assert_array_equal(q[::6], [1000, 1001, 1002, 1003, 1004, 1005, 2000, 2001, 2002, 2003, 2004, 2005])
+    assert ours.info["read"] == with_vtk.info["read"] == [
+        {"part": f"zone Zone {z}", "cells": {"structured hexahedra": 6}, "declared": {"CellSize": 6}} for z in (1, 2)]
+
+
+def test_structured_zone_sizes_that_disagree_are_one_line(tmp_path, no_vtk):
+    path = write_structured(tmp_path / "s.cgns")
+    with h5py.File(path, "a") as f:
+        f["Base/Zone 2/ data"][1, 0] = 4
+    with pytest.raises(InputError, match=r"zone Zone 2: CellSize \[4, 2, 1\] is not VertexSize \[4, 3, 2\] less one"):
+        load(path)
 
 
 def test_two_dimensional_base_is_surface_only(tmp_path, no_vtk):

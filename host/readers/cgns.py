@@ -1,6 +1,6 @@
-"""CGNS in its HDF5 layout, read with h5py (vfray[hdf5]) where VTK is not installed: every base's unstructured zones,
-each on its own points, their element sections (volume sections split into tets, the others reported dropped)
-and their flow solutions at the vertices or cell centres.
+"""CGNS in its HDF5 layout, read with h5py (vfray[hdf5]) where VTK is not installed: every base's zones, each on its
+own points, their element sections (volume sections split into tets, the others reported dropped) or, in a
+structured zone, the grid's hexahedra, and their flow solutions at the vertices or cell centres.
 
 The layout is CGNS's SIDS-to-HDF5 mapping: each node is an HDF5 group with attributes 'label', 'name' and
 'type', its value the dataset ' data' (arrays stored with their Fortran dimensions reversed). A file without
@@ -81,19 +81,24 @@ def is_labelled(path: str) -> bool:
 
 
 def sections(path: str) -> list[dict]:
-    """Each element section of each zone, from the file's own nodes: {'part', 'type', 'cells', 'volume'} (cells
-    from its ElementRange), for the reader's report and for holding VTK's count to the file's."""
+    """Each element section of each zone (and each structured zone, whose cells are its grid's), from the file's
+    own nodes: {'part', 'type', 'cells', 'volume', 'key'} (cells from its ElementRange or CellSize, as KEY says),
+    for the reader's report and for holding VTK's count to the file's."""
     import h5py
 
     out = []
     with library_errors("h5py", path), h5py.File(path, "r") as f:
         for bname, base in _children(f, "CGNSBase_t"):
             for zname, zone in _children(base, "Zone_t"):
+                structured, (_, ncells), _ = _zone_size(zone, f"zone {zname}", path)
+                if structured:
+                    out.append({"part": f"zone {zname}", "type": "structured hexahedra", "cells": ncells,
+                                "volume": int(_value(base).ravel()[0]) == 3, "key": "CellSize"})
                 for sname, sec in _children(zone, "Elements_t"):
                     code = int(_value(sec)[0])
                     lo, hi = (int(x) for x in _value(sec["ElementRange"]).ravel()[:2])
                     where = f"zone {zname}, section {sname}"
-                    out.append({"part": where, "type": _type_name(code), "cells": hi - lo + 1,
+                    out.append({"part": where, "type": _type_name(code), "cells": hi - lo + 1, "key": "ElementRange",
                                 "volume": code in _VOLUME or code in _VOLUME_OTHER
                                 or (code == _MIXED and _mixed_has_volume(sec, hi - lo + 1, where, path))})
     return out
@@ -107,7 +112,7 @@ def hold_to_sections(path: str, got: int, info: dict, reader: str) -> None:
     if got != want:
         raise InputError(f"{reader} read {got:,} of the {want:,} volume cells the file's sections declare: a short "
                          "read", path)
-    info["read"] = [{"part": s["part"], "cells": {s["type"]: s["cells"]}, "declared": {"ElementRange": s["cells"]}}
+    info["read"] = [{"part": s["part"], "cells": {s["type"]: s["cells"]}, "declared": {s["key"]: s["cells"]}}
                     for s in secs]
     info["dropped"] = [{"part": s["part"], "cells": s["cells"], "reason": "boundary section (not volume cells)"}
                        for s in secs if not s["volume"]]
@@ -187,6 +192,33 @@ def _section(sec, where: str, nverts: int, path: str) -> tuple[list, int]:
     return out, int(np.isin(types, list(_LOWER)).sum())
 
 
+def _zone_size(zone, where: str, path: str) -> tuple[bool, tuple[int, int], tuple]:
+    """(structured?, (vertices, cells), a structured zone's vertices along i, j, k) from Zone_t's value: for an
+    unstructured zone [[vertices, cells, boundary vertices]], for a structured one the rows VertexSize, CellSize
+    and VertexSizeBoundary (its Fortran columns)."""
+    ztype = ([_text(c) for _, c in _children(zone, "ZoneType_t")] or ["Unstructured"])[0]
+    size = _value(zone)
+    if ztype == "Unstructured":
+        flat = size.ravel()
+        return False, (int(flat[0]), int(flat[1])), ()
+    if ztype != "Structured":
+        raise InputError(f"{where}: zone type {ztype!r} is neither Structured nor Unstructured", path)
+    if size.ndim != 2 or size.shape != (3, 3):
+        raise InputError(f"{where}: a structured zone of {size.shape[-1]} index dimensions (3 are read)", path)
+    dims = tuple(int(n) for n in size[0])
+    if tuple(int(n) for n in size[1]) != tuple(max(n - 1, 0) for n in dims):
+        raise InputError(f"{where}: CellSize {size[1].tolist()} is not VertexSize {list(dims)} less one", path)
+    return True, (int(np.prod(dims)), int(np.prod(size[1]))), dims
+
+
+def _grid_hexahedra(ni: int, nj: int, nk: int) -> np.ndarray:
+    """The hexahedra of an ni x nj x nk vertex grid (i fastest), corners in VTK's order, cells i fastest."""
+    k, j, i = np.meshgrid(np.arange(nk - 1), np.arange(nj - 1), np.arange(ni - 1), indexing="ij")
+    base = (i + ni * (j + nj * k)).ravel()
+    layer = ni * nj
+    return base[:, None] + np.array([0, 1, ni + 1, ni, layer, layer + 1, layer + ni + 1, layer + ni])
+
+
 def _solutions(zone, time_step, where: str, path: str) -> tuple[list, dict]:
     """The FlowSolution_t nodes to read: the one ZoneIterativeData names for the time step (default the last)
     where the file has time steps, else all of them; and the step's info."""
@@ -225,11 +257,7 @@ def _read(f, path: str, time_step) -> MeshData:
         celldim = int(_value(base).ravel()[0])
         for zname, zone in _children(base, "Zone_t"):
             where = f"zone {zname}"
-            ztype = [_text(c) for _, c in _children(zone, "ZoneType_t")]
-            if ztype and ztype[0] != "Unstructured":
-                raise InputError(f"{where}: {ztype[0].lower()} CGNS zones are not read without VTK: {_VTK_HINT}", path)
-            size = _value(zone).ravel()
-            nverts, ncells = int(size[0]), int(size[1])
+            structured, (nverts, ncells), dims = _zone_size(zone, where, path)
             secs = _children(zone, "Elements_t")
             if celldim < 3:
                 dropped.append({"part": where, "cells": ncells, "reason": f"{celldim}-D base (CellDimension= "
@@ -247,6 +275,12 @@ def _read(f, path: str, time_step) -> MeshData:
             if len(pts) != nverts:
                 raise InputError(f"{where}: {len(pts):,} coordinates, the zone declares {nverts:,} vertices", path)
             read_cells = 0
+            if structured:  # its cells are the grid's: hexahedra, i fastest (as its cell-centred data)
+                cells.blocks.append((12, _grid_hexahedra(*dims) + nverts_total))
+                cells.block_ids.append(np.arange(ncells) + ncells_total)
+                report.append({"part": where, "cells": {"structured hexahedra": ncells},
+                               "declared": {"CellSize": ncells}})
+                read_cells = ncells
             for sname, sec in secs:
                 swhere = f"{where}, section {sname}"
                 blocks, lower = _section(sec, swhere, nverts, path)
