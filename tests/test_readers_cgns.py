@@ -154,8 +154,18 @@ def test_short_or_wrong_sections_are_one_line(tmp_path, no_vtk):
     path = write_cgns(tmp_path / "t.cgns", mixed=False)
     with h5py.File(path, "a") as f:
         f["Base/Zone/S2/ElementConnectivity/ data"][1] = 11
-    with pytest.raises(InputError, match=r"section S2: a TETRA_4 names vertex 11 of 10"):
+    with pytest.raises(InputError, match=r"section S2: a TETRA_4 names vertex 11, not one of the zone's 1\.\.10"):
         load(path)
+    with h5py.File(path, "a") as f:
+        f["Base/Zone/S2/ElementConnectivity/ data"][1] = 0  # CGNS numbers vertices from 1
+    with pytest.raises(InputError, match=r"section S2: a TETRA_4 names vertex 0, not one of the zone's 1\.\.10"):
+        load(path)
+    for node in ("Base/Zone/S1/ElementRange", "Base/Zone"):  # a value CGNS requires, missing
+        path = write_cgns(tmp_path / "t.cgns", mixed=False)
+        with h5py.File(path, "a") as f:
+            del f[f"{node}/ data"]
+        with pytest.raises(InputError, match=rf"/{node} has no value \(.*t\.cgns\)"):
+            load(path)
     path = write_cgns(tmp_path / "t.cgns", offsets=False)
     with h5py.File(path, "a") as f:
         f["Base/Zone/Mixed/ElementConnectivity/ data"][0] = PYRA  # the hexahedron now reads as a pyramid
@@ -242,3 +252,16 @@ def test_arrays_of_another_location_or_length_are_named_skipped(tmp_path, no_vtk
     m = load(path)
     assert m.point_data["rho"].tolist() == list(range(10))
     assert m.info["skipped_point_data"] == ["T (Vertex)", "q (FaceCenter)"]
+
+
+def test_read_in_a_child(monkeypatch, no_vtk):
+    """The HDF5 library trusts a file's metadata as netCDF-C does: the reading runs in a forked child, and a
+    crash there is one line."""
+    import os
+    import signal
+
+    from vfray.readers import cgns
+
+    monkeypatch.setattr(cgns, "_read", lambda *a: os.kill(os.getpid(), signal.SIGSEGV))
+    with pytest.raises(InputError, match=r"the HDF5 library \(reading CGNS\) crashed on the file \(signal 11"):
+        load(REAL)

@@ -90,7 +90,10 @@ def _load(path, *, q=None, mode=None, time_step=None) -> MeshData:
     if ext in havs.EXTENSIONS and havs.is_havs(source):  # other .off files are meshio's surfaces
         return havs.read(source)
     if ext in cgns.EXTENSIONS and cgns.is_hdf5(source) and cgns.available() and cgns.is_labelled(source):
-        return cgns.read(source, time_step)  # meshio 5.3 reads only the CGNS it writes itself
+        # meshio 5.3 reads only the CGNS it writes itself; the HDF5 library, like netCDF-C, is read in a child
+        if not hasattr(os, "fork"):
+            return cgns.read(source, time_step)
+        return guard.isolated(cgns.read, source, time_step, who="the HDF5 library (reading CGNS)")
     if ext not in meshio_reader.extensions():
         raise InputError(f"unknown mesh format '{ext or '(no extension)'}'; supported: {_supported()}", source)
     return meshio_reader.read(source, ext, time_step)

@@ -44,6 +44,23 @@ def _value(node):
     return None if data is None else np.asarray(data[()])
 
 
+def _need(node, child, where: str, path: str) -> np.ndarray:
+    """The value of NODE (or of its child CHILD), which CGNS requires: where it is missing, one line naming it."""
+    target = node if child is None else node.get(child)
+    v = None if target is None else _value(target)
+    if v is None or v.size == 0:
+        raise InputError(f"{where}: {node.name}{'' if child is None else '/' + child} has no value", path)
+    return v
+
+
+def _range(sec, where: str, path: str) -> tuple[int, int]:
+    """An Elements_t node's ElementRange (first, last)."""
+    r = _need(sec, "ElementRange", where, path).ravel()
+    if len(r) < 2 or r[1] < r[0] - 1:
+        raise InputError(f"{where}: ElementRange {r.tolist()} is no range", path)
+    return int(r[0]), int(r[1])
+
+
 def _text(node) -> str:
     v = _value(node)
     return "" if v is None else v.astype(np.uint8).tobytes().decode("latin-1").rstrip("\0 ").strip()
@@ -93,11 +110,11 @@ def sections(path: str) -> list[dict]:
                 structured, (_, ncells), _ = _zone_size(zone, f"zone {zname}", path)
                 if structured:
                     out.append({"part": f"zone {zname}", "type": "structured hexahedra", "cells": ncells,
-                                "volume": int(_value(base).ravel()[0]) == 3, "key": "CellSize"})
+                                "volume": int(_need(base, None, f"base {bname}", path).ravel()[0]) == 3,
+                                "key": "CellSize"})
                 for sname, sec in _children(zone, "Elements_t"):
-                    code = int(_value(sec)[0])
-                    lo, hi = (int(x) for x in _value(sec["ElementRange"]).ravel()[:2])
                     where = f"zone {zname}, section {sname}"
+                    code, (lo, hi) = int(_need(sec, None, where, path).ravel()[0]), _range(sec, where, path)
                     out.append({"part": where, "type": _type_name(code), "cells": hi - lo + 1, "key": "ElementRange",
                                 "volume": code in _VOLUME or code in _VOLUME_OTHER
                                 or (code == _MIXED and _mixed_has_volume(sec, hi - lo + 1, where, path))})
@@ -127,7 +144,7 @@ def _type_name(code: int) -> str:
 
 
 def _mixed_has_volume(sec, count: int, where: str, path: str) -> bool:
-    conn = _value(sec["ElementConnectivity"]).ravel().astype(np.int64)
+    conn = _need(sec, "ElementConnectivity", where, path).ravel().astype(np.int64)
     starts = _mixed_starts(sec, conn, count, where, path)
     return bool(np.isin(conn[starts[starts < len(conn)]], list(_VOLUME)).any())
 
@@ -137,7 +154,7 @@ def _mixed_starts(sec, conn, count: int, where: str, path: str) -> np.ndarray:
     ElementStartOffset where the file has it (CGNS 4), else found by following each element to the next. That
     chain is walked by doubling (the starts of k hops, then of 2k), so its cost is log2(count) array steps."""
     if "ElementStartOffset" in sec:
-        return _value(sec["ElementStartOffset"]).ravel().astype(np.int64)[:-1]
+        return _need(sec, "ElementStartOffset", where, path).ravel().astype(np.int64)[:-1]
     n = len(conn)
     nxt = np.arange(1, n + 1) + _NPE[np.clip(conn, 0, len(_NPE) - 1)]
     jump = np.append(np.minimum(nxt, n), n)  # position n: past the end, where every chain stops
@@ -154,8 +171,7 @@ def _mixed_starts(sec, conn, count: int, where: str, path: str) -> np.ndarray:
 
 def _section(sec, where: str, nverts: int, path: str) -> tuple[list, int]:
     """([(vtk type, (k, nodes) 0-based ids, element numbers)], lower-dimensional cells) of one Elements_t."""
-    code = int(_value(sec)[0])
-    lo, hi = (int(x) for x in _value(sec["ElementRange"]).ravel()[:2])
+    code, (lo, hi) = int(_need(sec, None, where, path).ravel()[0]), _range(sec, where, path)
     count = hi - lo + 1
     if code in _VOLUME_OTHER:
         raise InputError(f"{where}: {_VOLUME_OTHER[code]} cells are not read without VTK: {_VTK_HINT}", path)
@@ -163,7 +179,7 @@ def _section(sec, where: str, nverts: int, path: str) -> tuple[list, int]:
         return [], count
     if code not in _VOLUME and code != _MIXED:
         raise InputError(f"{where}: unknown CGNS element type {code}", path)
-    conn = _value(sec["ElementConnectivity"]).ravel().astype(np.int64)
+    conn = _need(sec, "ElementConnectivity", where, path).ravel().astype(np.int64)
     if code == _MIXED:
         starts = _mixed_starts(sec, conn, count, where, path)
         if len(starts) != count or (len(starts) and starts.max() >= len(conn)):
@@ -186,8 +202,10 @@ def _section(sec, where: str, nverts: int, path: str) -> tuple[list, int]:
     for t in np.unique(types[np.isin(types, list(_VOLUME))]):
         rows = np.flatnonzero(types == t)
         ids = conn[starts[rows][:, None] + 1 + np.arange(_VOLUME[int(t)][2])] - 1
-        if ids.min() < 0 or ids.max() >= nverts:
-            raise InputError(f"{where}: a {_VOLUME[int(t)][0]} names vertex {int(ids.max()) + 1} of {nverts}", path)
+        outside = (ids < 0) | (ids >= nverts)
+        if outside.any():
+            raise InputError(f"{where}: a {_VOLUME[int(t)][0]} names vertex {int(ids[outside][0]) + 1}, not one of "
+                             f"the zone's 1..{nverts}", path)
         out.append((_VOLUME[int(t)][1], ids, lo + rows))
     return out, int(np.isin(types, list(_LOWER)).sum())
 
@@ -197,7 +215,7 @@ def _zone_size(zone, where: str, path: str) -> tuple[bool, tuple[int, int], tupl
     unstructured zone [[vertices, cells, boundary vertices]], for a structured one the rows VertexSize, CellSize
     and VertexSizeBoundary (its Fortran columns)."""
     ztype = ([_text(c) for _, c in _children(zone, "ZoneType_t")] or ["Unstructured"])[0]
-    size = _value(zone)
+    size = _need(zone, None, where, path)
     if ztype == "Unstructured":
         flat = size.ravel()
         return False, (int(flat[0]), int(flat[1])), ()
@@ -229,7 +247,7 @@ def _solutions(zone, time_step, where: str, path: str) -> tuple[list, dict]:
         if time_step is not None:
             raise InputError(f"--time-step {time_step} is out of range: the file has 0 time steps", path)
         return list(sols.values()), {}
-    raw = _value(pointers[0])
+    raw = _need(pointers[0], None, where, path)
     names = [bytes(r.astype(np.uint8)).decode("latin-1").rstrip("\0 ") for r in raw.reshape(-1, raw.shape[-1])]
     k = len(names) - 1 if time_step is None else time_step
     if not -len(names) <= k < len(names):
@@ -254,7 +272,7 @@ def _read(f, path: str, time_step) -> MeshData:
     nverts_total = ncells_total = 0
     step_info: dict = {}
     for bname, base in _children(f, "CGNSBase_t"):
-        celldim = int(_value(base).ravel()[0])
+        celldim = int(_need(base, None, f"base {bname}", path).ravel()[0])
         for zname, zone in _children(base, "Zone_t"):
             where = f"zone {zname}"
             structured, (nverts, ncells), dims = _zone_size(zone, where, path)
@@ -271,7 +289,7 @@ def _read(f, path: str, time_step) -> MeshData:
             if any(c is None for c in xyz):
                 raise InputError(f"{where}: GridCoordinates without CoordinateX, Y and Z (only Cartesian "
                                  f"coordinates are read)", path)
-            pts = np.stack([_value(c).ravel().astype(np.float64) for c in xyz], axis=1)
+            pts = np.stack([_need(c, None, where, path).ravel().astype(np.float64) for c in xyz], axis=1)
             if len(pts) != nverts:
                 raise InputError(f"{where}: {len(pts):,} coordinates, the zone declares {nverts:,} vertices", path)
             read_cells = 0
@@ -286,7 +304,7 @@ def _read(f, path: str, time_step) -> MeshData:
                 blocks, lower = _section(sec, swhere, nverts, path)
                 got = sum(len(ids) for _, ids, _ in blocks)
                 count = got + lower
-                report.append({"part": swhere, "cells": {_type_name(int(_value(sec)[0])): count},
+                report.append({"part": swhere, "cells": {_type_name(int(_need(sec, None, swhere, path)[0])): count},
                                "declared": {"ElementRange": count}})
                 if lower:
                     dropped.append({"part": swhere, "cells": lower, "reason": "boundary section (not volume cells)"})
