@@ -5,6 +5,7 @@ is seen to be needed (and is dropped when a meshio release fixes it)."""
 
 import configparser
 import contextlib
+import hashlib
 import io
 import pathlib
 import re
@@ -365,6 +366,30 @@ def test_openfoam_case(tmp_path, path_kind):
                 load(given)
 
 
+def test_openfoam_held_to_the_owner_note(tmp_path):
+    """blockMesh and its kin note the mesh's size in polyMesh/owner's header: VTK's count is held to it."""
+    case = _foam_case(tmp_path / "cavity")
+    owner = case / "constant" / "polyMesh" / "owner"
+    owner.write_text(owner.read_text().replace("class labelList;", 'class labelList;\n    note "nPoints: 8 nCells: 1 '
+                                                                      'nFaces: 6 nInternalFaces: 0";'))
+    m = load(case)
+    assert m.info["read"] == [{"part": "internal mesh", "cells": {"cells": 1}, "declared": {"nCells": 1}}]
+    owner.write_text(owner.read_text().replace("nCells: 1", "nCells: 2"))
+    with pytest.raises(InputError, match=r"VTK's OpenFOAM reader read 1 of the 2 cells the mesh declares "
+                                         r"\(constant/polyMesh/owner\): a short read"):
+        load(case)
+
+
+def test_legacy_vtk_held_to_its_cell_types_count(tmp_path, path_kind):
+    path = tmp_path / "short.vtk"  # CELLS says 2, CELL_TYPES 3: VTK reads 2 without a word
+    path.write_text("# vtk DataFile Version 4.2\nvtk output\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 5 float\n"
+                    "0 0 0 1 0 0 0 1 0 0 0 1 1 1 1\nCELLS 2 10\n4 0 1 2 3\n4 1 2 3 4\nCELL_TYPES 3\n10\n10\n10\n")
+    want = (r"VTK read 2 of the 3 cells the file declares: a short read" if path_kind == "vtk" else
+            r"cannot read as vtk .*install vfray\[vtk\]")
+    with pytest.raises(InputError, match=want):
+        load(path)
+
+
 # ---------------------------------------------------------------- Nastran, multi-piece .vtu, surfaces, prisms
 
 def test_nastran_4_and_10_node_ctetra(tmp_path):
@@ -460,34 +485,114 @@ def test_misnamed_linear_cells_name_vtk():
         meshio_reader.convert(m, "h.vtk", ".vtk")
 
 
-def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind):
+DART = [(0, 0), (2, 0), (2, 2), (1, 0.5), (0, 2)]  # a pentagon whose vertex 3 is reflex: area 2.5
+
+
+def _dart_prisms(path, first):
+    """Two dart prisms stacked (the top of one the bottom of the other), numbered from dart vertex FIRST, as
+    a .vtu; the prisms' split is coned from each one's lowest vertex."""
     from vtkmodules.vtkCommonCore import vtkPoints
     from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
     from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
 
-    base = [(0, 0), (2, 0), (2, 2), (1, 0.5), (0, 2)]  # a dart: vertex 3 is reflex
+    ring = DART[first:] + DART[:first]
     ug, pts = vtkUnstructuredGrid(), vtkPoints()
-    for z in (0, 1):
-        for x, y in base:
+    for z in (0, 1, 2):
+        for x, y in ring:
             pts.InsertNextPoint(x, y, z)
     ug.SetPoints(pts)
-    ug.InsertNextCell(15, 10, list(range(10)))
+    for layer in (0, 1):
+        ug.InsertNextCell(15, 10, list(range(5 * layer, 5 * layer + 10)))
     w = vtkXMLUnstructuredGridWriter()
     w.SetInputData(ug)
-    w.SetFileName(str(tmp_path / "dart.vtu"))
+    w.SetFileName(str(path))
     w.Write()
-    want = r"penta_prism cell 0 is not convex" if path_kind == "vtk" else r"penta_prism.*install vfray\[vtk\]"
+    return path
+
+
+def test_nonconvex_pentagonal_prism_refused_naming_the_cell(tmp_path, path_kind):
+    """Numbered from a convex vertex, the dart's lowest vertex sees one fan triangle of its top from outside:
+    the cone would overlap, and the cell is refused (no split by the shared faces' ids alone tiles it)."""
+    want = (r"penta_prism cell 0 is not star-shaped from its lowest vertex \(2 such cells\)" if path_kind == "vtk"
+            else r"penta_prism.*install vfray\[vtk\]")
     with pytest.raises(InputError, match=want):
-        load(tmp_path / "dart.vtu")
+        load(_dart_prisms(tmp_path / "dart.vtu", 0))
+
+
+def test_nonconvex_pentagonal_prism_star_shaped_from_its_lowest_vertex(tmp_path):
+    """Numbered from its reflex vertex, the dart is star-shaped from that vertex: the fans of its faces (from each
+    face's lowest id: both prisms cut their shared face alike) coned from it fill it, conforming."""
+    from vfray import info as vinfo
+
+    path = _dart_prisms(tmp_path / "dart.vtu", 3)
+    m = load(path)
+    assert m.info["cells_in"] == {"penta_prism": 2}
+    a, b, c, d = (m.points[m.tets[:, i]] for i in range(4))
+    assert np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)).sum() / 6 == pytest.approx(2 * 2.5)
+    walls = vinfo.describe(path, scalar="constant")["boundary"]
+    assert walls["closed"] and walls["rel_diff"] < 1e-12  # no tet overlaps another, none sticks out
+
+
+def test_polyhedron_faces_wound_unlike_must_be_convex(tmp_path):
+    """A polyhedron whose faces are not wound alike has no orientation to hold its cone to: it must be convex."""
+    from vtkmodules.vtkCommonCore import vtkIdList, vtkPoints
+    from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+
+    def write(ring, name):
+        ug, pts = vtkUnstructuredGrid(), vtkPoints()
+        for z in (0, 1):
+            for x, y in ring:
+                pts.InsertNextPoint(x, y, z)
+        ug.SetPoints(pts)
+        k = len(ring)
+        faces = [list(range(k)), list(range(k, 2 * k))]  # bottom and top wound the same way: unlike
+        faces += [[i, (i + 1) % k, (i + 1) % k + k, i + k] for i in range(k)]
+        stream = vtkIdList()
+        stream.InsertNextId(len(faces))
+        for f in faces:
+            stream.InsertNextId(len(f))
+            for v in f:
+                stream.InsertNextId(v)
+        ug.InsertNextCell(42, stream)
+        w = vtkXMLUnstructuredGridWriter()
+        w.SetInputData(ug)
+        w.SetFileName(str(tmp_path / name))
+        w.Write()
+        return tmp_path / name
+
+    assert load(write([(0, 0), (2, 0), (2, 2), (0, 2)], "box.vtu")).info["cells_in"] == {"polyhedron": 1}
+    with pytest.raises(InputError, match=r"polyhedron cell 0 is not convex \(nor are its faces wound alike\)"):
+        load(write(DART, "dart.vtu"))
 
 
 # ---------------------------------------------------------------- the corpus of real files
 
 CORPUS = ROOT / "tests" / "data" / "corpus"
-CAP_BYTES = 2_000_000  # tests/data/corpus/README.md: the corpus stays under 2 MB in all
+CAP_BYTES = 3_000_000  # tests/data/corpus/README.md: the corpus stays under 3 MB in all
 ADF_CGNS = {"mesh_bend_coarse.cgns"}  # no header vfray reads without the CGNS library: checked whole by its walls
-VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10")
+VOLUME = ("tetra", "hexahedron", "wedge", "pyramid", "tetra10", "polyhedron", "penta_prism", "hexa_prism")
 SURFACE_ONLY = {"mesh_cantilever.su2", "aero_blunt_wedge_wall_test3.ex2", "annulus.msh"}
+# Files one path refuses, by design: {name: (the error with VTK, the error without)}; each error one line.
+REFUSED = {
+    "PentaHexa.vtk": (None, r"penta_prism.*install vfray\[vtk\]"),
+    "polyhedron2pieces.vtu": (None, r"reads only the first of the file's 2 pieces \(2 of 4 cells\).*vfray\[vtk\]"),
+    "OpenFOAM.zip": (None, r"OpenFOAM case is read with VTK's OpenFOAM reader: install vfray\[vtk\]"),
+}
+FILES = sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md")
+VTK_VOLUME_TYPES = (10, 11, 12, 13, 14, 15, 16, 42)  # tetra, voxel, hexahedron, wedge, pyramid, prisms, polyhedron
+
+
+def inputs(name: str, tmp_path: pathlib.Path) -> list:
+    """What `load` is given for a corpus file: the file, or for an archive of OpenFOAM cases, each case folder
+    (a folder with constant/polyMesh) unpacked under TMP_PATH."""
+    if not name.endswith(".zip"):
+        return [CORPUS / name]
+    import zipfile
+
+    with zipfile.ZipFile(CORPUS / name) as z:
+        z.extractall(tmp_path)
+    return sorted(p.parent.parent for p in tmp_path.rglob("polyMesh") if p.parent.name == "constant")
 
 
 def declared(path: pathlib.Path) -> dict:
@@ -519,6 +624,38 @@ def declared(path: pathlib.Path) -> dict:
         cards = re.findall(r"(?m)^([A-Z][A-Z0-9]*)", path.read_text(errors="replace"))
         volume = sum(c in ("CTETRA", "CHEXA", "CPENTA", "CPYRA", "CPYRAM") for c in cards)
         return {"volume": volume, "other": sum(c in nastran_to_meshio_type for c in cards) - volume}
+    if path.is_dir():  # an OpenFOAM case: the count its writer notes in polyMesh/owner ('nCells: 400')
+        note = (path / "constant" / "polyMesh" / "owner").read_bytes()[:4096]
+        return {"volume": int(re.search(rb"nCells:\s*(\d+)", note).group(1)), "other": 0}
+    if path.suffix == ".vtu":  # NumberOfCells of every <Piece>, the types from their ASCII types arrays
+        text = path.read_text()
+        total = sum(int(n) for n in re.findall(r'NumberOfCells="(\d+)"', text))
+        types = [int(t) for block in re.findall(r'Name="types"[^>]*>([^<]*)<', text) for t in block.split()]
+        assert len(types) == total
+        volume = sum(t in VTK_VOLUME_TYPES for t in types)
+        return {"volume": volume, "other": total - volume}
+    if path.suffix == ".vtk":  # legacy ASCII: CELL_TYPES n, then the n types
+        rest = path.read_text().split("CELL_TYPES", 1)[1].split()
+        types = [int(t) for t in rest[1: 1 + int(rest[0])]]
+        volume = sum(t in VTK_VOLUME_TYPES for t in types)
+        return {"volume": volume, "other": len(types) - volume}
+    if path.suffix == ".cgns":  # HDF5 layout: each Elements_t node's type code and ElementRange; each Zone_t's size
+        import h5py
+
+        out, zone_cells = {"volume": 0, "other": 0}, []
+
+        def visit(_, node):
+            label = node.attrs.get("label", b"").rstrip(b"\0 ") if isinstance(node, h5py.Group) else b""
+            if label == b"Elements_t":
+                code, (lo, hi) = int(node[" data"][0]), node["ElementRange"][" data"][:]
+                out["volume" if 10 <= code <= 19 or code == 21 else "other"] += int(hi - lo + 1)
+            elif label == b"Zone_t":
+                zone_cells.append(int(node[" data"][()].ravel()[1]))
+
+        with h5py.File(path) as f:
+            f.visititems(visit)
+        assert sum(zone_cells) == out["volume"]
+        return out
     with netCDF4.Dataset(path) as nc:
         out = {"volume": 0, "other": 0}
         for b in range(1, len(nc.dimensions["num_el_blk"]) + 1):
@@ -534,13 +671,25 @@ def test_corpus_is_small_and_recorded():
     assert sum(p.stat().st_size for p in files) < CAP_BYTES
     readme = (CORPUS / "README.md").read_text()
     for p in files:
-        row = next((ln for ln in readme.splitlines() if f"`{p.name}`" in ln), "")
+        row = next((ln for ln in readme.splitlines() if ln.startswith(f"| `{p.name}` |")), "")
         assert re.search(r"[0-9a-f]{40}", row) and "github.com/" in row, f"{p.name}: repository and commit in README"
+        digest = hashlib.sha256(p.read_bytes()).hexdigest()
+        assert f"| {p.stat().st_size} |" in row and f"`{digest}`" in row, f"{p.name}: its size and sha256 in README"
 
 
-@pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
-def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
-    path = CORPUS / name
+@pytest.mark.parametrize("name", FILES)
+def test_corpus_reads_every_cell_the_file_declares(name, path_kind, tmp_path):
+    for path in inputs(name, tmp_path):
+        _reads_every_declared_cell(path, name, path_kind)
+
+
+def _reads_every_declared_cell(path, name, path_kind):
+    refused = REFUSED.get(name, (None, None))[path_kind == "meshio"]
+    if refused:
+        with pytest.raises((InputError, MeshError), match=refused) as caught:
+            load(path)
+        assert "\n" not in str(caught.value)
+        return
     if name in ADF_CGNS:
         if path_kind == "meshio":
             with pytest.raises(InputError, match=r"CGNS file in the ADF layout.*install vfray\[vtk\]"):
@@ -565,19 +714,79 @@ def test_corpus_reads_every_cell_the_file_declares(name, path_kind):
 
 
 @pytest.mark.parametrize("fraction", [0.6, 0.99])
-@pytest.mark.parametrize("name", sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md"))
+@pytest.mark.parametrize("name", FILES)
 def test_corpus_cut_short_is_whole_or_one_line(tmp_path, name, fraction, path_kind):
-    """No silent short read: a corpus file cut short reads every volume cell it declares, or is one error line."""
+    """No silent short read: a corpus file cut short reads every volume cell it declares, or is one error line.
+    An OpenFOAM case is cut one polyMesh file at a time."""
+    if name.endswith(".zip"):
+        whole = tmp_path / "whole"
+        for case in inputs(name, whole):
+            for part in ("points", "faces", "owner", "neighbour"):
+                cut = tmp_path / part / case.name
+                shutil.copytree(case, cut)
+                data = (case / "constant" / "polyMesh" / part).read_bytes()
+                (cut / "constant" / "polyMesh" / part).write_bytes(data[: int(len(data) * fraction)])
+                _whole_or_one_line(cut, case.name, declared(case)["volume"])
+        return
     data = (CORPUS / name).read_bytes()
     cut = tmp_path / name
     cut.write_bytes(data[: int(len(data) * fraction)])
+    _whole_or_one_line(cut, name, 1288 if name in ADF_CGNS else declared(CORPUS / name)["volume"])
+
+
+def _whole_or_one_line(cut, name, want):
     try:
         m = load(cut)
-    except InputError as exc:
+    except (InputError, MeshError) as exc:
         assert "\n" not in str(exc) and name in str(exc)
         return
-    want = 1288 if name in ADF_CGNS else declared(CORPUS / name)["volume"]
     assert sum(v for k, v in m.info["cells_in"].items() if k in VOLUME) == want
+
+
+def _tet_volume(m) -> float:
+    a, b, c, d = (m.points[m.tets[:, i]] for i in range(4))
+    return float(np.abs(np.einsum("ij,ij->i", np.cross(b - a, c - a), d - a)).sum() / 6)
+
+
+def test_corpus_gmsh_physical_groups_on_some_entities():
+    """Gmsh's own benchmark: its six volumes are in physical groups, its 179 points, curves and surfaces in none."""
+    path = CORPUS / "discrete.msh"
+    with pytest.raises(ValueError, match=r"Incompatible cell data 'gmsh:physical'\. 185 cell blocks, but "
+                                         r"'gmsh:physical' has 6 blocks"):
+        _quiet(meshio.read, path)
+    m = load(path)
+    assert len(m.tets) == m.info["cells_in"]["tetra"] == 13059
+    assert m.info["ignored"] == {"vertex": 49, "line": 396, "triangle": 3008}
+
+
+def test_corpus_multi_piece_vtu():
+    path = CORPUS / "polyhedron2pieces.vtu"  # each piece: a unit cube given as a polyhedron, a pyramid on top
+    with pytest.raises(ValueError, match="Implementation assumes single set of cells"):
+        _quiet(meshio.read, path)  # meshio 5.3, on a multi-piece file with polyhedra
+    m = load(path)
+    assert m.info["cells_in"] == {"pyramid": 2, "polyhedron": 2} and abs(_tet_volume(m) - 2 * (1 + 1 / 3)) < 1e-6
+
+
+def test_corpus_openfoam_cavity_time_steps_and_a_cut_file(tmp_path):
+    cavity = next(c for c in inputs("OpenFOAM.zip", tmp_path) if c.name == "cavity")
+    m = load(cavity)
+    assert (m.info["time_step"], m.info["time_steps"]) == (5, 6) and np.ptp(m.cell_data["p"]) > 0
+    assert set(load(cavity, time_step=0).cell_data["p"]) == {0.0}  # 0/p: internalField uniform 0
+    assert abs(_tet_volume(m) - 0.1 * 0.1 * 0.01) < 1e-12  # blockMeshDict: 0.1 x 0.1 x 0.01 (convertToMeters)
+    faces = cavity / "constant" / "polyMesh" / "faces"
+    faces.write_bytes(faces.read_bytes()[:18000])
+    with pytest.raises(InputError, match=r"VTK cannot read the file: Error reading line \d+ of \S*faces: Unexpected "
+                                         r"EOF"):
+        load(cavity)
+
+
+def test_corpus_vtk_prisms_conform():
+    """VTK's PentaHexa.vtk: pentagonal prisms flat only to the six digits of its coordinates (refused as not convex
+    before), and hexagonal prisms near the centre collapsed to hexagonal pyramids under a top on a sphere; star-
+    shaped from their lowest vertex, they split with no overlap and no gap (the walls close on the tets' volume)."""
+    d = vinfo.describe(CORPUS / "PentaHexa.vtk", scalar="constant")
+    assert d["cells_in"] == {"penta_prism": 60, "hexa_prism": 150}
+    assert d["boundary"]["closed"] and d["boundary"]["consistent"] and d["boundary"]["rel_diff"] < 1e-12
 
 
 def test_corpus_two_zone_su2_every_zone_on_its_points():
