@@ -46,9 +46,18 @@
 #define VF_FRAG_CLIP_ARGS
 #define VF_FRAG_CLIP_SETUP
 #endif
+/* VF_SHADE (vfray --shade): the light, vf_shade.h's model: K = (ambient, diffuse, specular, power), N the power
+ * as an integer (-1: not one), LIGHT = (the direction the light travels, 1), or 0 for the headlight. */
+#ifdef VF_SHADE
+#define VF_FRAG_SHADE_ARGS , real4 shade_k, int shade_n, real4 shade_light
+#define VF_FRAG_SHADE_SETUP fr.shade_k = shade_k; fr.shade_n = shade_n; fr.shade_light = shade_light;
+#else
+#define VF_FRAG_SHADE_ARGS
+#define VF_FRAG_SHADE_SETUP
+#endif
 #define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
     __global real4 *frag_c, __global real *frag_z, __global int *frag_k VF_FRAG_AOV_ARGS VF_FRAG_SURF_ARGS \
-    VF_FRAG_CLIP_ARGS
+    VF_FRAG_CLIP_ARGS VF_FRAG_SHADE_ARGS
 
 /* The fragment buffers: pixel p owns slots pix_off[p] .. + pix_count[p], filled in any order. */
 typedef struct {
@@ -67,6 +76,10 @@ typedef struct {
     __constant const real4 *clip;    /* the clip planes (n, D): n.p <= D is kept */
     int n_clip;
 #endif
+#ifdef VF_SHADE
+    real4 shade_k, shade_light;      /* the light (VF_FRAG_SHADE_ARGS) */
+    int shade_n;
+#endif
 } vf_frags;
 
 /* The structs a trace kernel passes down (m, tf, fr), from VF_MESH_ARGS, VF_TF_ARGS, VF_FRAG_ARGS. */
@@ -75,7 +88,8 @@ typedef struct {
     VF_MESH_CELL_SETUP                                                                      \
     vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;                                        \
     vf_frags fr; fr.count = pix_count; fr.off = pix_off; fr.fill = pix_fill;                \
-    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP VF_FRAG_SURF_SETUP VF_FRAG_CLIP_SETUP
+    fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP VF_FRAG_SURF_SETUP VF_FRAG_CLIP_SETUP \
+    VF_FRAG_SHADE_SETUP
 
 inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_entry, int b, const vf_acc *acc)
 {
@@ -120,6 +134,11 @@ VF_INLINE bool frag_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
                           __constant const vf_camera *cam, const vf_ray *ray, int p, int b)
 {
     const real2 lim = frag_limits(fr, ray, p, cam->scale.z);
+#ifdef VF_SHADE
+    shade_vectors(ray, fr->shade_light, &w->sl, &w->sh);
+    w->sk = fr->shade_k; w->sn = fr->shade_n;
+    w->acc.shade = (real2)(R(1.0), R(0.0));
+#endif
     return walk_begin(w, m, tf, ray, lim.x, lim.y, b);
 }
 

@@ -278,6 +278,9 @@ typedef struct {
     int steps;    /* cells visited */
     vf_tf_interval iv; /* the TF interval holding the current scalar */
     real4 v;          /* (r, g, b, tau) at the current scalar: the next segment's front value */
+#ifdef VF_SHADE
+    real2 shade;      /* the current tet's (A, B): lit colour A c + B (vf_shade.h) */
+#endif
 } vf_acc;
 
 /* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */
@@ -292,7 +295,11 @@ VF_INLINE void acc_piece(vf_acc *a, real D, real4 va, real4 vb)
 #endif
     /* T is carried as a product (no exp per piece); its relative rounding, about 6e-8 a
      * piece, stays far below the image tolerance, and alpha comes from the summed depth */
+#ifdef VF_SHADE
+    a->C += a->T * (a->shade.x * (va.xyz * w.x + vb.xyz * w.y) + a->shade.y * (w.x + w.y));
+#else
     a->C += a->T * (va.xyz * w.x + vb.xyz * w.y);
+#endif
     a->T *= R(1.0) - (w.x + w.y);
     a->tau += R(0.5) * (xf + xb);
 }

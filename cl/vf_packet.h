@@ -129,6 +129,11 @@ typedef struct {
 #ifdef VF_FAR
     realP tfar;                               /* its far depth (a surface hit, the clip's end: vf_walk) */
 #endif
+#ifdef VF_SHADE
+    realP slx, sly, slz, shx, shy, shz;       /* its light and half vectors in its frame (vf_walk.sl, sh) */
+    real4 sk;                                 /* the frame's (ambient, diffuse, specular, power), its power */
+    int sn;                                   /* as an integer (vf_shade.h) */
+#endif
     realP wax, way, waz, wbx, wby, wbz, wcx, wcy, wcz;   /* perspective: A, B, C in the world (their planes) */
     realP Cr, Cg, Cb, Tr, tau;                /* vf_acc */
     intP steps;
@@ -159,6 +164,11 @@ VF_INLINE void packet_get(const vf_packet *P, int l, __constant const vf_camera 
 #ifdef VF_FAR
     w->tfar = P->tfar[l];
 #endif
+#ifdef VF_SHADE
+    w->sl = (real3)(P->slx[l], P->sly[l], P->slz[l]); w->sh = (real3)(P->shx[l], P->shy[l], P->shz[l]);
+    w->sk = P->sk; w->sn = P->sn;
+    w->acc.shade = (real2)(R(1.0), R(0.0));   /* walk_step sets it for the step it takes */
+#endif
     w->acc.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
     w->acc.T = P->Tr[l]; w->acc.tau = P->tau[l]; w->acc.steps = P->steps[l];
     w->acc.iv.k = P->k[l]; w->acc.iv.blo = P->blo[l]; w->acc.iv.bhi = P->bhi[l];
@@ -181,6 +191,10 @@ VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w, const vf_mesh *
     P->tmin[l] = w->tmin;
 #ifdef VF_FAR
     P->tfar[l] = w->tfar;
+#endif
+#ifdef VF_SHADE
+    P->slx[l] = w->sl.x; P->sly[l] = w->sl.y; P->slz[l] = w->sl.z;
+    P->shx[l] = w->sh.x; P->shy[l] = w->sh.y; P->shz[l] = w->sh.z;
 #endif
     const real4 WA = m->points[w->A], WB = m->points[w->B], WC = m->points[w->C];
     P->wax[l] = WA.x; P->way[l] = WA.y; P->waz[l] = WA.z;
@@ -255,7 +269,7 @@ VF_INLINE intP packet_weights_ok(realP p0x, realP p0y, realP p1x, realP p1y, rea
 
 /* acc_piece (vf_integrate.h) of the lanes in MASK: length D, (r, g, b, tau) linear from va to vb */
 VF_INLINE void packet_piece(vf_packet *P, intP mask, realP D, realP va_r, realP va_g, realP va_b, realP va_t,
-                            realP vb_r, realP vb_g, realP vb_b, realP vb_t)
+                            realP vb_r, realP vb_g, realP vb_b, realP vb_t, realP SA, realP SB)
 {
 #ifdef VF_PROFILE_NO_INTEGRATION   /* profiling only (scripts/profile): traversal alone, as walk_step's */
     P->tau = select(P->tau, P->tau + 1e-6f * D, mask);
@@ -270,9 +284,15 @@ VF_INLINE void packet_piece(vf_packet *P, intP mask, realP D, realP va_r, realP 
 #else
     packet_weights(xf, xb, on, &wf, &wb);
 #endif
+#ifdef VF_SHADE   /* the lit colour A c + B (vf_shade.h), as acc_piece */
+    P->Cr = select(P->Cr, P->Cr + P->Tr * (SA * (va_r * wf + vb_r * wb) + SB * (wf + wb)), on);
+    P->Cg = select(P->Cg, P->Cg + P->Tr * (SA * (va_g * wf + vb_g * wb) + SB * (wf + wb)), on);
+    P->Cb = select(P->Cb, P->Cb + P->Tr * (SA * (va_b * wf + vb_b * wb) + SB * (wf + wb)), on);
+#else
     P->Cr = select(P->Cr, P->Cr + P->Tr * (va_r * wf + vb_r * wb), on);
     P->Cg = select(P->Cg, P->Cg + P->Tr * (va_g * wf + vb_g * wb), on);
     P->Cb = select(P->Cb, P->Cb + P->Tr * (va_b * wf + vb_b * wb), on);
+#endif
     P->Tr = select(P->Tr, P->Tr * (1.0f - (wf + wb)), on);
     P->tau = select(P->tau, P->tau + 0.5f * (xf + xb), on);
 }
@@ -429,6 +449,26 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
     /* One piece per pending lane a pass, as seg_integrate's loop takes them: up to the next breakpoint
      * crossed in the direction of travel, or, once the current interval holds the exit scalar, the last
      * piece to the exit (tf_at there) -- one weights evaluation a pass for both kinds. */
+    realP SA = (realP)(1.0f), SB = (realP)(0.0f);   /* the tet's light, shade_terms (vf_shade.h) lane by lane */
+#ifdef VF_SHADE
+    if (any(go)) {
+        realP gx, gy, gz, det;
+        VF_SHADE_GRAD(realP, P->ax, P->ay, P->az, P->as, P->bx, P->by, P->bz, P->bs, P->cx, P->cy, P->cz, P->cs,
+                      dx, dy, dz, P->PDs, gx, gy, gz, det)
+        const realP gg = gx * gx + gy * gy + gz * gz;
+        const intP lit = (gg > 0.0f) & (gg < VF_INF) & (det != 0.0f);
+        const realP r = sqrt(gg);
+        realP nl, nh, sp;
+        VF_SHADE_DOTS(gx, gy, gz, P->slx, P->sly, P->slz, P->shx, P->shy, P->shz, r, nl, nh)
+        if (P->sn >= 0) {
+            VF_SHADE_POWN(realP, nh, P->sn, sp)
+        } else {
+            for (int l = 0; l < VF_PACKET; ++l) sp[l] = pow(nh[l], P->sk.w);
+        }
+        SA = select(SA, P->sk.x + P->sk.y * nl, lit);
+        SB = select(SB, P->sk.z * sp, lit);
+    }
+#endif
     realP ta = P->t_in, va_r = P->v_r, va_g = P->v_g, va_b = P->v_b, va_t = P->v_t;
     const realP ds = s_out - P->s_in, dt = t_out - P->t_in;
     __global const float *tv = (__global const float *)tf->v;
@@ -454,7 +494,7 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
             vb_b = select(vb_b, packet_gather_f(tv + 2, 4 * kb), cross);
             vb_t = select(vb_t, packet_gather_f(tv + 3, 4 * kb), cross);
         }
-        packet_piece(P, pending, tb - ta, va_r, va_g, va_b, va_t, vb_r, vb_g, vb_b, vb_t);
+        packet_piece(P, pending, tb - ta, va_r, va_g, va_b, va_t, vb_r, vb_g, vb_b, vb_t, SA, SB);
         if (any(cross)) packet_tf_enter(P, tf, cross, select(P->k - 1, P->k + 1, up));
         /* crossing lanes go on from the breakpoint; finished lanes keep the exit's value for the next step */
         ta = tb;
@@ -545,6 +585,9 @@ VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, con
      * tet 0 and vertex ids 0, so their (unused) reads stay in range. */
     vf_packet P;
     P.live = P.T = P.A = P.B = P.C = P.D = (intP)(0);
+#ifdef VF_SHADE
+    P.sk = fr->shade_k; P.sn = fr->shade_n;
+#endif
     for (int i = 0; i < VF_TET_WORDS; ++i) P.tw[i] = (uintP)(0);
     intP slow = (intP)(0), done = (intP)(-1);
     for (;;) {

@@ -23,6 +23,7 @@
 #include "vf_integrate.h"
 #include "vf_cache.h"
 #include "vf_stats.h"
+#include "vf_shade.h"
 
 /* VF_BARY: the depth and scalar where a ray crosses a face, from the face's three projected vertices
  * (px, py, pd) and the ray's edge functions against its edges (lX, lY, lD): barycentric weights; the
@@ -199,6 +200,11 @@ typedef struct {
     real t_in, s_in;   /* depth and scalar where the ray entered T */
     real tmin;         /* clip depth (perspective: the eye), in the walk's depths */
     real t_entry;      /* depth where the ray entered the mesh: the fragment's compositing order */
+#ifdef VF_SHADE
+    real3 sl, sh;      /* the light and half vectors in the ray's frame (vf_shade.h) */
+    real4 sk;          /* (ambient, diffuse, specular, power) */
+    int sn;            /* the power as an integer, -1 if it is not one */
+#endif
 #ifdef VF_FAR
     real tfar;         /* the far depth (a surface hit, the clip interval's end) in the walk's depths: the walk ends there */
 #endif
@@ -351,6 +357,9 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
      * of constant colour and extinction (exact: ea_weights with equal ends); at the face the interval
      * moves to the next tet's value, the next segment's. */
     s_out = w->s_in;
+#endif
+#ifdef VF_SHADE
+    acc->shade = shade_terms(pa, pb, pc, pd, w->sl, w->sh, w->sk, w->sn);   /* the tet's light (vf_shade.h) */
 #endif
 #ifdef VF_PROFILE_NO_INTEGRATION   /* profiling only (scripts/profile): traversal alone */
     acc->tau += R(1e-6) * (t_out - w->t_in);

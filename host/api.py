@@ -319,11 +319,15 @@ class Renderer:
             raise UsageError(f"camera must be a vfray.Camera, not {type(camera).__name__}")
         surface = self._surface(opts)
         planes = opts.clip_planes()
+        if opts.shade and self.tet_mesh.cell_scalar is not None:
+            raise UsageError("shade needs point data: a cell array is constant over each cell, with no gradient to "
+                             "shade by", "--cell-to-point makes it point data")
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
-            p.set_clip(planes)       # ... and VF_CLIP
+            p.set_look(planes, opts.shade_params())   # ... and VF_CLIP, VF_SHADE
         return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), opts.make_scheduler(), opts.max_memory,
-                         bool(opts.aov), surface=surface, clip=planes)
+                         bool(opts.aov), surface=surface, clip=planes,
+                         shade=opts.shade_params())
 
     def _surface(self, opts: RenderOptions):
         """The opaque surface of a frame (surfaces.Surface or None): SURFACE (files, arrays, trimesh objects)

@@ -1,4 +1,5 @@
-"""Clip planes (`--clip`, `--clip-box`): every ray's interval is cut exactly to what all of them keep.
+"""What each ray sees beyond the mesh and its transfer function: clip planes (`--clip`, `--clip-box`), which cut
+every ray's interval exactly to what all of them keep, and the volume's light (`--shade`, cl/vf_shade.h).
 
 A plane (nx, ny, nz, D) keeps the points with nx x + ny y + nz z <= D (ParaView's default side); a box
 (x0, y0, z0, x1, y1, z1) is its six planes, keeping its inside.  The kernels cut each ray where it crosses
@@ -73,3 +74,21 @@ class DeviceClip:
     def args(self) -> tuple:
         """VF_FRAG_CLIP_ARGS: the planes and their count."""
         return self.buf, np.int32(self.n)
+
+
+def shade_args(shade: dict | None, precision) -> tuple:
+    """VF_FRAG_SHADE_ARGS of SHADE (vfray.options.RenderOptions.shade_params; None: none): (ambient, diffuse,
+    specular, power), the power as an integer (-1 when it is not one: pow, lane by lane), and the light (its
+    unit direction of travel, 1), or zeros for the headlight."""
+    import pyopencl.cltypes as ct
+
+    if not shade:
+        return ()
+    make = ct.make_double4 if precision.double else ct.make_float4
+    p = float(shade["specular_power"])
+    n = int(p) if p == int(p) and 0 <= p <= 1 << 16 else -1
+    light = (0.0, 0.0, 0.0, 0.0)
+    if shade["light"] is not None:
+        d = np.asarray(shade["light"], np.float64)
+        light = (*(d / np.linalg.norm(d)), 1.0)
+    return (make(shade["ambient"], shade["diffuse"], shade["specular"], p), np.int32(n), make(*light))

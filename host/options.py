@@ -19,6 +19,8 @@ from .errors import UsageError
 from .image import aov_names
 from .schedulers import DEFAULT as DEFAULT_SCHEDULER
 
+SHADE_DEFAULTS = {"ambient": 0.1, "diffuse": 0.7, "specular": 0.2, "specular_power": 10.0}   # vtkVolumeProperty's
+
 
 def _field(default, flag=None, define=None, group="render", **argparse):
     return dataclasses.field(default=default, metadata={"flag": flag, "define": define, "group": group,
@@ -66,6 +68,22 @@ class RenderOptions:
                                                                "(ParaView's default side); may be given more than once")
     clip_box: tuple | None = _field(None, "--clip-box", define="VF_CLIP", group="clip", nargs=6, type=float,
                                     metavar=("X0", "Y0", "Z0", "X1", "Y1", "Z1"), help="keep the inside of the box")
+
+    # the volume's shading (cl/vf_shade.h): vtkVolumeProperty's model and defaults, a headlight unless --light
+    shade: bool = _field(False, "--shade", define="VF_SHADE", group="shade", action="store_true",
+                         help="gradient-shade the volume (vtkVolumeProperty's model: ambient, diffuse, specular; "
+                              "two-sided, white highlights): exact within each cell")
+    ambient: float | None = _field(None, "--ambient", group="shade", type=float, metavar="KA",
+                                   help=f"ambient coefficient (default {SHADE_DEFAULTS['ambient']:g})")
+    diffuse: float | None = _field(None, "--diffuse", group="shade", type=float, metavar="KD",
+                                   help=f"diffuse coefficient (default {SHADE_DEFAULTS['diffuse']:g})")
+    specular: float | None = _field(None, "--specular", group="shade", type=float, metavar="KS",
+                                    help=f"specular coefficient (default {SHADE_DEFAULTS['specular']:g})")
+    specular_power: float | None = _field(None, "--specular-power", group="shade", type=float, metavar="P",
+                                          help=f"specular power (default {SHADE_DEFAULTS['specular_power']:g})")
+    light: tuple | None = _field(None, "--light", group="shade", nargs=3, type=float, metavar=("DX", "DY", "DZ"),
+                                 help="a directional light travelling along (DX, DY, DZ) (default: a headlight "
+                                      "along each ray)")
 
     # -- making one --------------------------------------------------------------------------------------
     @classmethod
@@ -120,6 +138,7 @@ class RenderOptions:
         from .clip import check_box, check_plane
 
         fix["clip"] = tuple(check_plane(p, f"clip plane {k + 1}") for k, p in enumerate(self.clip or ()))
+        fix.update(self._checked_shade())
         if self.clip_box is not None:
             fix["clip_box"] = check_box(self.clip_box)
         out = dataclasses.replace(self, **fix)
@@ -144,6 +163,38 @@ class RenderOptions:
             params = {}
         return dataclasses.replace(self, params=tuple(sorted((k, v) for k, v in params.items() if v is not None)),
                                    **changes).checked()
+
+    def _checked_shade(self) -> dict:
+        """The shading fields normalised, or a UsageError naming the bad one."""
+        import math
+
+        out = {"shade": bool(self.shade)}
+        given = [k for k in (*SHADE_DEFAULTS, "light") if getattr(self, k) is not None]
+        if given and not self.shade:
+            raise UsageError(f"{', '.join(given)} shape the shading: add shade=True (--shade)")
+        for k in SHADE_DEFAULTS:
+            v = getattr(self, k)
+            if v is not None:
+                if not (isinstance(v, numbers.Real) and math.isfinite(v) and v >= 0):
+                    raise UsageError(f"{k} must be a finite number >= 0", repr(v))
+                out[k] = float(v)
+        if self.light is not None:
+            try:
+                d = tuple(float(c) for c in self.light)
+            except (TypeError, ValueError):
+                d = ()
+            if len(d) != 3 or not all(math.isfinite(c) for c in d) or not any(d):
+                raise UsageError("light must be a direction of three finite numbers, not zero", repr(self.light))
+            out["light"] = d
+        return out
+
+    def shade_params(self) -> dict | None:
+        """The shading the kernels take (cl/vf_shade.h): the four coefficients (defaults vtkVolumeProperty's) and
+        the light (None: the headlight); None without `shade`."""
+        if not self.shade:
+            return None
+        return {**{k: SHADE_DEFAULTS[k] if getattr(self, k) is None else getattr(self, k) for k in SHADE_DEFAULTS},
+                "light": self.light}
 
     def clip_planes(self):
         """The clip planes ((n, 4) world n.p <= D: vfray.clip.planes_of), or None without any."""

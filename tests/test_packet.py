@@ -150,7 +150,7 @@ def test_clipped_frames_are_bitwise_the_scalar_walk(dev, scheduler, fov):
     kw = {"ortho": 0.6 * float(np.max(hi - lo))} if fov is None else {"fov": fov}
     cam = Camera(eye=c + [2, 3, 12], center=c, up=(0, 1, 0), width=48, height=48, **kw)
     pipe = Pipeline(tm, dev)
-    pipe.set_clip(np.array([[0.3, -0.2, 1.0, c[2] + 0.4], [-1.0, 0.1, 0.2, -lo[0] - 1.1],
+    pipe.set_look(np.array([[0.3, -0.2, 1.0, c[2] + 0.4], [-1.0, 0.1, 0.2, -lo[0] - 1.1],
                             [0.0, 0.0, -1.0, -c[2] + 1.3]]))
     res = _render_widths(pipe, cam, _many_knots_tf(*tm.scalar_range), scheduler)
     _assert_same(res, f"clipped, {scheduler}, fov {fov}")

@@ -32,6 +32,7 @@ class FrameArgs:
     sink_bytes: int = 0       # bytes the sink holds (a whole frame in memory), counted in the band budget
     surface: object = None    # the frame's surfaces.Surface (MPI data mode sends it: other ranks hold no mesh)
     clip: object = None       # the frame's clip planes ((n, 4) world, vfray.clip.planes_of), or None
+    shade: dict | None = None  # the volume's shading (RenderOptions.shade_params), or None
 
 
 class Runner:
