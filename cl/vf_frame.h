@@ -55,9 +55,17 @@
 #define VF_FRAG_SHADE_ARGS
 #define VF_FRAG_SHADE_SETUP
 #endif
+/* VF_ISO (vfray --iso): the isovalues, vf_iso.h's table, and how many */
+#ifdef VF_ISO
+#define VF_FRAG_ISO_ARGS , __constant const real4 *iso, int n_iso
+#define VF_FRAG_ISO_SETUP fr.iso = iso; fr.n_iso = n_iso;
+#else
+#define VF_FRAG_ISO_ARGS
+#define VF_FRAG_ISO_SETUP
+#endif
 #define VF_FRAG_ARGS __global const int *pix_count, __global const int *pix_off, __global int *pix_fill, \
     __global real4 *frag_c, __global real *frag_z, __global int *frag_k VF_FRAG_AOV_ARGS VF_FRAG_SURF_ARGS \
-    VF_FRAG_CLIP_ARGS VF_FRAG_SHADE_ARGS
+    VF_FRAG_CLIP_ARGS VF_FRAG_SHADE_ARGS VF_FRAG_ISO_ARGS
 
 /* The fragment buffers: pixel p owns slots pix_off[p] .. + pix_count[p], filled in any order. */
 typedef struct {
@@ -80,6 +88,10 @@ typedef struct {
     real4 shade_k, shade_light;      /* the light (VF_FRAG_SHADE_ARGS) */
     int shade_n;
 #endif
+#ifdef VF_ISO
+    __constant const real4 *iso;     /* the isovalues (vf_iso.h) */
+    int n_iso;
+#endif
 } vf_frags;
 
 /* The structs a trace kernel passes down (m, tf, fr), from VF_MESH_ARGS, VF_TF_ARGS, VF_FRAG_ARGS. */
@@ -89,7 +101,7 @@ typedef struct {
     vf_tf tf; tf.s = tf_s; tf.v = tf_v; tf.K = tf_K;                                        \
     vf_frags fr; fr.count = pix_count; fr.off = pix_off; fr.fill = pix_fill;                \
     fr.c = frag_c; fr.z = frag_z; fr.k = frag_k; VF_FRAG_AOV_SETUP VF_FRAG_SURF_SETUP VF_FRAG_CLIP_SETUP \
-    VF_FRAG_SHADE_SETUP
+    VF_FRAG_SHADE_SETUP VF_FRAG_ISO_SETUP
 
 inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_entry, int b, const vf_acc *acc)
 {
@@ -138,6 +150,9 @@ VF_INLINE bool frag_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     shade_vectors(ray, fr->shade_light, &w->sl, &w->sh);
     w->sk = fr->shade_k; w->sn = fr->shade_n;
     w->acc.shade = (real2)(R(1.0), R(0.0));
+#endif
+#ifdef VF_ISO
+    w->iso = fr->iso; w->n_iso = fr->n_iso;
 #endif
     return walk_begin(w, m, tf, ray, lim.x, lim.y, b);
 }

@@ -271,6 +271,9 @@ VF_INLINE real2 ea_weights(real x_f, real x_b)
  * every transfer-function breakpoint it crosses, so each piece has tau and colour linear in t
  * and takes the closed-form weights above. */
 
+/* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
+#define VF_TAU_STOP R(9.21034037)
+
 typedef struct {
     real3 C;     /* premultiplied colour so far */
     real T;      /* transmittance so far (product of the pieces' zeta) */

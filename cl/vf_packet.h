@@ -129,6 +129,10 @@ typedef struct {
 #ifdef VF_FAR
     realP tfar;                               /* its far depth (a surface hit, the clip's end: vf_walk) */
 #endif
+#ifdef VF_ISO
+    __constant const real4 *iso;              /* the frame's isovalues (vf_iso.h): a lane crossing one is slow */
+    int n_iso;
+#endif
 #ifdef VF_SHADE
     realP slx, sly, slz, shx, shy, shz;       /* its light and half vectors in its frame (vf_walk.sl, sh) */
     real4 sk;                                 /* the frame's (ambient, diffuse, specular, power), its power */
@@ -163,6 +167,9 @@ VF_INLINE void packet_get(const vf_packet *P, int l, __constant const vf_camera 
     w->t_in = P->t_in[l]; w->s_in = P->s_in[l]; w->tmin = P->tmin[l]; w->t_entry = P->t_entry[l];
 #ifdef VF_FAR
     w->tfar = P->tfar[l];
+#endif
+#ifdef VF_ISO
+    w->iso = P->iso; w->n_iso = P->n_iso;
 #endif
 #ifdef VF_SHADE
     w->sl = (real3)(P->slx[l], P->sly[l], P->slz[l]); w->sh = (real3)(P->shx[l], P->shy[l], P->shz[l]);
@@ -445,6 +452,12 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
 #ifdef VF_FAR
     bad |= t_out >= P->tfar;   /* the walk ends inside this tet: walk_step cuts the segment there */
 #endif
+#ifdef VF_ISO
+    for (int i = 0; i < P->n_iso; ++i) {   /* a layer on the segment: walk_step composites it (vf_iso.h) */
+        const real V = P->iso[2 * i].x;
+        bad |= (P->s_in >= V) != (s_out >= V);
+    }
+#endif
     const intP go = live & ~bad;
     /* One piece per pending lane a pass, as seg_integrate's loop takes them: up to the next breakpoint
      * crossed in the direction of travel, or, once the current interval holds the exit scalar, the last
@@ -587,6 +600,9 @@ VF_INLINE void packet_trace(vf_source *src, __constant const vf_camera *cam, con
     P.live = P.T = P.A = P.B = P.C = P.D = (intP)(0);
 #ifdef VF_SHADE
     P.sk = fr->shade_k; P.sn = fr->shade_n;
+#endif
+#ifdef VF_ISO
+    P.iso = fr->iso; P.n_iso = fr->n_iso;
 #endif
     for (int i = 0; i < VF_TET_WORDS; ++i) P.tw[i] = (uintP)(0);
     intP slow = (intP)(0), done = (intP)(-1);

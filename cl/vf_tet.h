@@ -48,8 +48,9 @@
 #define VF_FAR
 #endif
 
-/* ln(1e4): early ray termination once alpha >= 1 - 1e-4 */
-#define VF_TAU_STOP R(9.21034037)
+#ifdef VF_ISO
+#include "vf_iso.h"
+#endif
 
 /* The crossing lies on the face: a plane evaluation outside the face's depth and scalar range
  * (a sliver's ill-conditioned normal) is not used. */
@@ -200,6 +201,10 @@ typedef struct {
     real t_in, s_in;   /* depth and scalar where the ray entered T */
     real tmin;         /* clip depth (perspective: the eye), in the walk's depths */
     real t_entry;      /* depth where the ray entered the mesh: the fragment's compositing order */
+#ifdef VF_ISO
+    __constant const real4 *iso;   /* the isovalues (vf_iso.h) */
+    int n_iso;
+#endif
 #ifdef VF_SHADE
     real3 sl, sh;      /* the light and half vectors in the ray's frame (vf_shade.h) */
     real4 sk;          /* (ambient, diffuse, specular, power) */
@@ -364,6 +369,16 @@ VF_INLINE bool walk_step(vf_walk *w, const vf_mesh *m, const vf_tf *tf, __global
 #ifdef VF_PROFILE_NO_INTEGRATION   /* profiling only (scripts/profile): traversal alone */
     acc->tau += R(1e-6) * (t_out - w->t_in);
 #else
+#ifdef VF_ISO
+    if (iso_crossed(w->iso, w->n_iso, w->s_in, s_out)) {   /* layers at the isovalues crossed (vf_iso.h) */
+#ifdef VF_SHADE
+        const real2 lit = acc->shade;
+#else
+        const real2 lit = iso_headlight(pa, pb, pc, pd);
+#endif
+        iso_integrate(tf, acc, w->iso, w->n_iso, w->t_in, w->s_in, t_out, s_out, w->tmin, lit);
+    } else
+#endif
     seg_integrate(tf, acc, w->t_in, w->s_in, t_out, s_out, w->tmin);
 #endif
 #ifdef VF_CELL_DATA

@@ -24,7 +24,7 @@ import warnings
 
 import numpy as np
 
-from . import exr, output
+from . import exr, look, output
 from . import precision as precisions
 from . import tf as tfmod
 from .camera import Camera
@@ -319,15 +319,16 @@ class Renderer:
             raise UsageError(f"camera must be a vfray.Camera, not {type(camera).__name__}")
         surface = self._surface(opts)
         planes = opts.clip_planes()
-        if opts.shade and self.tet_mesh.cell_scalar is not None:
-            raise UsageError("shade needs point data: a cell array is constant over each cell, with no gradient to "
-                             "shade by", "--cell-to-point makes it point data")
+        if (opts.shade or opts.iso) and self.tet_mesh.cell_scalar is not None:
+            raise UsageError(f"{'shade' if opts.shade else 'iso'} needs point data: a cell array is constant over "
+                             "each cell, with no gradient or crossing inside", "--cell-to-point makes it point data")
+        tf = as_tf(tf, self.tet_mesh)
+        iso = look.iso_table(opts.iso, tf, opts.iso_color, opts.iso_opacity)
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
-            p.set_look(planes, opts.shade_params())   # ... and VF_CLIP, VF_SHADE
-        return FrameArgs(camera.whole(), as_tf(tf, self.tet_mesh), opts.make_scheduler(), opts.max_memory,
-                         bool(opts.aov), surface=surface, clip=planes,
-                         shade=opts.shade_params())
+            p.set_look(planes, opts.shade_params(), iso)   # ... and VF_CLIP, VF_SHADE, VF_ISO
+        return FrameArgs(camera.whole(), tf, opts.make_scheduler(), opts.max_memory, bool(opts.aov), surface=surface,
+                         clip=planes, shade=opts.shade_params(), iso=iso)
 
     def _surface(self, opts: RenderOptions):
         """The opaque surface of a frame (surfaces.Surface or None): SURFACE (files, arrays, trimesh objects)

@@ -131,8 +131,7 @@ class Fragments:
     count: int      # fragments in the frame
     steps: object = None   # each fragment's cell steps (VF_AOV: the `steps` AOV), else None
     surf_t: object = None  # each pixel's first surface hit, the rays' far end (VF_SURFACE), else None
-    clip: tuple = ()       # the clip planes and their count (VF_CLIP: vfray.clip.DeviceClip.args)
-    shade: tuple = ()      # the light (VF_SHADE: vfray.clip.shade_args)
+    look: tuple = ()       # the clip planes, the light, the isovalues (VF_CLIP, VF_SHADE, VF_ISO: vfray.look.frag_args)
 
     def args(self, surface: bool = True) -> tuple:
         """VF_FRAG_ARGS (SURFACE False: without the rays' limits, the surface's depths and the clip planes, as
@@ -141,7 +140,7 @@ class Fragments:
         base += () if self.steps is None else (self.steps,)
         if not surface:
             return base
-        return base + ((self.surf_t,) if self.surf_t is not None else ()) + self.clip + self.shade
+        return base + ((self.surf_t,) if self.surf_t is not None else ()) + self.look
 
 
 @dataclasses.dataclass(frozen=True)

@@ -62,7 +62,7 @@ class RenderOptions:
     walls_where: str | None = _field(None, "--walls-where", define="VF_SURFACE", group="surface", metavar="EXPR",
                                      help="the boundary faces whose three vertices satisfy EXPR, ARRAY<=VALUE (also "
                                           ">=, <, >, ==)")
-    # clip planes (vfray.clip): each ray's interval cut exactly to what all of them keep
+    # clip planes (vfray.look): each ray's interval cut exactly to what all of them keep
     clip: tuple = _field((), "--clip", define="VF_CLIP", group="clip", action="append", nargs=4, type=float,
                          metavar=("NX", "NY", "NZ", "D"), help="keep the points with NX x + NY y + NZ z <= D "
                                                                "(ParaView's default side); may be given more than once")
@@ -84,6 +84,14 @@ class RenderOptions:
     light: tuple | None = _field(None, "--light", group="shade", nargs=3, type=float, metavar=("DX", "DY", "DZ"),
                                  help="a directional light travelling along (DX, DY, DZ) (default: a headlight "
                                       "along each ray)")
+
+    # isosurfaces (cl/vf_iso.h): layers at the exact crossings of the field's values
+    iso: tuple = _field((), "--iso", define="VF_ISO", group="iso", type="float_list", metavar="V[,V...]",
+                        help="isosurfaces where the field crosses each value V, exactly (at most 8)")
+    iso_color: tuple | None = _field(None, "--iso-color", group="iso", nargs=3, type=float, metavar=("R", "G", "B"),
+                                     help="in [0, 1] (default: the transfer function's colour at each V)")
+    iso_opacity: float | None = _field(None, "--iso-opacity", group="iso", type=float, metavar="O",
+                                       help="in (0, 1] (default 1: opaque; the volume behind is then hidden)")
 
     # -- making one --------------------------------------------------------------------------------------
     @classmethod
@@ -135,10 +143,11 @@ class RenderOptions:
                 raise UsageError("surface_color must be three numbers (R, G, B)", repr(self.surface_color))
             fix["surface_color"] = color
         fix["walls"] = bool(self.walls)
-        from .clip import check_box, check_plane
+        from .look import check_box, check_plane
 
         fix["clip"] = tuple(check_plane(p, f"clip plane {k + 1}") for k, p in enumerate(self.clip or ()))
         fix.update(self._checked_shade())
+        fix.update(self._checked_iso())
         if self.clip_box is not None:
             fix["clip_box"] = check_box(self.clip_box)
         out = dataclasses.replace(self, **fix)
@@ -188,6 +197,33 @@ class RenderOptions:
             out["light"] = d
         return out
 
+    def _checked_iso(self) -> dict:
+        """The isosurface fields normalised, or a UsageError naming the bad one."""
+        import math
+
+        from .look import ISO_MAX
+
+        try:
+            values = tuple(float(v) for v in ((self.iso,) if isinstance(self.iso, numbers.Real) else self.iso or ()))
+        except (TypeError, ValueError):
+            raise UsageError("iso must be numbers (the isovalues)", repr(self.iso)) from None
+        if not all(math.isfinite(v) for v in values) or len(values) > ISO_MAX:
+            raise UsageError(f"iso must be at most {ISO_MAX} finite numbers", repr(self.iso))
+        out = {"iso": values}
+        if (self.iso_color is not None or self.iso_opacity is not None) and not values:
+            raise UsageError("iso_color and iso_opacity shape isosurfaces: give iso=V (--iso V)")
+        if self.iso_color is not None:
+            c = tuple(float(v) for v in self.iso_color)
+            if len(c) != 3 or not all(0.0 <= v <= 1.0 for v in c):
+                raise UsageError("iso_color must be three numbers in [0, 1] (R, G, B)", repr(self.iso_color))
+            out["iso_color"] = c
+        if self.iso_opacity is not None:
+            o = float(self.iso_opacity)
+            if not 0.0 < o <= 1.0:
+                raise UsageError("iso_opacity must lie in (0, 1]", repr(self.iso_opacity))
+            out["iso_opacity"] = o
+        return out
+
     def shade_params(self) -> dict | None:
         """The shading the kernels take (cl/vf_shade.h): the four coefficients (defaults vtkVolumeProperty's) and
         the light (None: the headlight); None without `shade`."""
@@ -197,8 +233,8 @@ class RenderOptions:
                 "light": self.light}
 
     def clip_planes(self):
-        """The clip planes ((n, 4) world n.p <= D: vfray.clip.planes_of), or None without any."""
-        from .clip import planes_of
+        """The clip planes ((n, 4) world n.p <= D: vfray.look.planes_of), or None without any."""
+        from .look import planes_of
 
         return planes_of(self.clip, self.clip_box)
 
@@ -236,6 +272,8 @@ class RenderOptions:
                     out += [flag, str(item)]
             elif f.name == "aov":
                 out += [flag, ",".join(value)]
+            elif f.name == "iso":
+                out += [flag, ",".join(float_text(v) for v in value)]
             elif kw.get("nargs"):
                 out += [flag, *(float_text(v) for v in value)]
             else:

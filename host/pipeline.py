@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from . import blocks, clip, kernels, layout, progress, stats, surfaces
+from . import blocks, kernels, layout, look, progress, stats, surfaces
 from .camera import Camera
 from .device import Device, open_device
 from .errors import DeviceError
@@ -137,7 +137,7 @@ class Pipeline:
         self.pool = BufferPool(device)
         self.aov = False   # set by plan(): whether the frame's programs keep what its AOVs need
         self.surface = None   # a surfaces.DeviceSurface while frames draw opaque surfaces (set_surface)
-        self.clip, self.shade = None, None   # a clip.DeviceClip and the shading while frames have them (set_look)
+        self.clip = self.shade = self.iso = None   # clip planes, shading, isovalues while frames have them (set_look)
 
     def on_queue(self, device: Device) -> Pipeline:
         """This pipeline on DEVICE, another queue of its context (a SPEC named twice): the mesh uploaded once."""
@@ -149,9 +149,10 @@ class Pipeline:
         """Draw SURFACE (a surfaces.Surface, or None) in the frames that follow; uploaded once per surface."""
         self.surface = surfaces.DeviceSurface.of(surface, self, self.surface)
 
-    def set_look(self, planes=None, shade=None) -> None:
+    def set_look(self, planes=None, shade=None, iso=None) -> None:
         """From now on PLANES ((n, 4) world, keeping n.p <= D) cut every ray, SHADE (shade_params) lights it."""
-        self.clip, self.shade = clip.DeviceClip.of(planes, self, self.clip), shade
+        self.clip, self.shade = look.DeviceClip.of(planes, self, self.clip), shade
+        self.iso = look.DeviceTable.of(iso, self, self.iso)   # the isovalues (look.iso_table)
 
     def set_scalar(self, mesh) -> None:
         """MESH (this mesh with another array of the same kind) from now on: DeviceMesh.with_scalar."""
@@ -168,7 +169,7 @@ class Pipeline:
     def traits(self) -> BuildTraits:
         """The device and the defines every program is built with now."""
         on = {"VF_AOV": self.aov, "VF_SURFACE": self.surface is not None, "VF_CLIP": self.clip is not None,
-              "VF_SHADE": bool(self.shade)}   # what the frame being planned keeps (its AOVs) and draws
+              "VF_SHADE": bool(self.shade), "VF_ISO": self.iso is not None}   # what the frame keeps and draws
         return BuildTraits(self.device, {**self.defines, **{k: True for k, v in on.items() if v}})
 
     def program(self, source: str, defines: dict | None = None):
@@ -315,9 +316,8 @@ class Pipeline:
         if self.surface is not None:   # the rays' far ends: the surface's first hits
             surf_t, band.surf_c = self.surface.hits(launcher, cam_buf, camera)
             scan.frags = dataclasses.replace(scan.frags, surf_t=surf_t)
-        if self.clip is not None or self.shade:   # the rays' own limits, and their light
-            scan.frags = dataclasses.replace(scan.frags, clip=self.clip.args() if self.clip else (),
-                                             shade=clip.shade_args(self.shade, self.precision))
+        if self.clip is not None or self.shade or self.iso is not None:   # the rays' own limits, light, layers
+            scan.frags = dataclasses.replace(scan.frags, look=look.frag_args(self))
         frame = Frame(camera=camera, cam_buf=cam_buf, cam_struct=cam_host, mesh=plan.mesh, tf=plan.tf,
                       frags=scan.frags, visible=visible, visible_buf=vis_buf, bbox=scan.bbox, bbox_buf=scan.bbox_buf,
                       face_count=scan.face_count, face_count_buf=scan.face_count_buf, stats_buf=plan.stats_buf,

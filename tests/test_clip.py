@@ -1,4 +1,4 @@
-"""Clip planes (vfray.clip, cl/vf_frame.h frag_limits): each ray's interval is cut exactly to what every plane
+"""Clip planes (vfray.look, cl/vf_frame.h frag_limits): each ray's interval is cut exactly to what every plane
 keeps, so the chord a ray integrates is the clipped one.  A box of constant extinction TAU gives each pixel
 alpha = 1 - exp(-TAU L): L, recovered from alpha, is checked against the analytic chord of the clipped box, and
 whole frames against the float64 reference clipped the same way."""

@@ -32,6 +32,17 @@ def positive_int(text: str) -> int:
     return n
 
 
+def float_list(text: str) -> tuple:
+    """argparse type: comma-separated finite numbers, e.g. 0.5,1.25."""
+    try:
+        out = tuple(float(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a comma-separated list of numbers") from None
+    if not all(abs(x) < float("inf") for x in out):
+        raise argparse.ArgumentTypeError(f"must be finite numbers, not {text}")
+    return out
+
+
 def positive_float(text: str) -> float:
     """argparse type: a finite number > 0."""
     try:

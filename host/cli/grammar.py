@@ -14,8 +14,8 @@ VIEW_NAMES = ("auto", "+z", "-z", "+y", "-y", "+x", "-x", "iso")   # vfray.views
 
 
 def add_option_arguments(group, which: str) -> None:
-    """The flags of the RenderOptions fields of WHICH group ("device", "surface", "clip", "shade", "scheduler",
-    "output", "aov") on an argparse GROUP, from each field's metadata (vfray.options)."""
+    """The flags of the RenderOptions fields of WHICH group ("device", "surface", "clip", "shade", "iso",
+    "scheduler", "output", "aov") on an argparse GROUP, from each field's metadata (vfray.options)."""
     for f in dataclasses.fields(options.RenderOptions):
         meta = f.metadata
         if meta.get("group") != which or not meta.get("flag"):
@@ -74,6 +74,8 @@ def add_surface_arguments(p: argparse.ArgumentParser) -> None:
     add_option_arguments(g, "clip")   # --clip, --clip-box
     g = p.add_argument_group("Shading (the volume's, exact within each cell)")
     add_option_arguments(g, "shade")   # --shade, --ambient, --diffuse, --specular, --specular-power, --light
+    g = p.add_argument_group("Isosurfaces (exact crossings of the field, composited with the volume)")
+    add_option_arguments(g, "iso")   # --iso, --iso-color, --iso-opacity
 
 
 def add_scheduler_arguments(p: argparse.ArgumentParser) -> None:

@@ -255,7 +255,7 @@ class MpiData(Runner):
             args = _received(msg)
             for p in self.pipelines:
                 p.set_surface(args.surface)   # rank 0's, made from the whole mesh
-                p.set_look(args.clip, args.shade)
+                p.set_look(args.clip, args.shade, args.iso)
         t0 = time.perf_counter()
         if not self._faulted:
             self._faulted = True

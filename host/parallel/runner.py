@@ -31,8 +31,9 @@ class FrameArgs:
     aov: bool = False
     sink_bytes: int = 0       # bytes the sink holds (a whole frame in memory), counted in the band budget
     surface: object = None    # the frame's surfaces.Surface (MPI data mode sends it: other ranks hold no mesh)
-    clip: object = None       # the frame's clip planes ((n, 4) world, vfray.clip.planes_of), or None
+    clip: object = None       # the frame's clip planes ((n, 4) world, vfray.look.planes_of), or None
     shade: dict | None = None  # the volume's shading (RenderOptions.shade_params), or None
+    iso: object = None        # the isovalues' table (vfray.look.iso_table), or None
 
 
 class Runner:

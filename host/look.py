@@ -49,6 +49,44 @@ def planes_of(clip=(), clip_box=None) -> np.ndarray | None:
     return np.asarray(planes, np.float64).reshape(-1, 4) if planes else None
 
 
+ISO_MAX = 8   # isovalues a frame may have (VF_ISO_MAX, cl/vf_iso.h)
+
+
+def iso_table(values, tf, color=None, opacity=None) -> np.ndarray | None:
+    """vf_iso.h's table of the isovalues VALUES, two real4 each: (V, O, 0, 0) and (r, g, b, 0), the colour COLOR or
+    the transfer function TF's at V, the opacity OPACITY (default 1); None without any."""
+    if not values:
+        return None
+    v = np.asarray(values, np.float64)
+    rgb = np.broadcast_to(np.asarray(color, np.float64), (len(v), 3)) if color is not None else tf.evaluate(v)[:, :3]
+    out = np.zeros((len(v), 2, 4))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, :3] = v, 1.0 if opacity is None else float(opacity), rgb
+    return out.reshape(-1, 4)
+
+
+class DeviceTable:
+    """A small constant table on the device (the isovalues), uploaded again only when it changes."""
+
+    def __init__(self, host: np.ndarray, buf, n: int):
+        self.host, self.buf, self.n = host, buf, n
+
+    @classmethod
+    def of(cls, table, pipeline, old: DeviceTable | None = None, rows: int = 2) -> DeviceTable | None:
+        """TABLE ((n * ROWS, 4), or None) on PIPELINE's device; OLD kept while it is the same."""
+        import pyopencl as cl
+
+        if table is None:
+            return None
+        if old is not None and np.array_equal(old.host, table):
+            return old
+        host = np.ascontiguousarray(table, pipeline.precision.dtype)
+        buf = cl.Buffer(pipeline.ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
+        return cls(np.array(table), buf, len(table) // rows)
+
+    def args(self) -> tuple:
+        return self.buf, np.int32(self.n)
+
+
 class DeviceClip:
     """The clip planes on the device, in its centred frame (the mesh is held shifted: n.(p + shift) <= D)."""
 
@@ -92,3 +130,10 @@ def shade_args(shade: dict | None, precision) -> tuple:
         d = np.asarray(shade["light"], np.float64)
         light = (*(d / np.linalg.norm(d)), 1.0)
     return (make(shade["ambient"], shade["diffuse"], shade["specular"], p), np.int32(n), make(*light))
+
+
+def frag_args(pipeline) -> tuple:
+    """The trace kernels' arguments after the surface's (VF_FRAG_CLIP_ARGS, VF_FRAG_SHADE_ARGS, VF_FRAG_ISO_ARGS, in
+    cl/vf_frame.h's order) for PIPELINE's clip planes, shading and isovalues (vfray.pipeline.Pipeline.set_look)."""
+    clip, iso = pipeline.clip, pipeline.iso
+    return (clip.args() if clip else ()) + shade_args(pipeline.shade, pipeline.precision) + (iso.args() if iso else ())

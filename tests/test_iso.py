@@ -1,0 +1,116 @@
+"""Exact isosurfaces (cl/vf_iso.h, `--iso`): layers where each ray's segment crosses an isovalue of the tet's
+linear field, composited in depth order with the volume in front of and behind them.
+
+Checked against the analytic answer of a plane isosurface, the float64 reference (tests/reference_features.py,
+the same model) and, for watertightness, isovalues exactly at the vertex values of a lattice: every ray
+through it crosses such a surface once, whatever vertex, edge or face it passes through."""
+
+import numpy as np
+import pytest
+
+import reference
+import vfray
+from helpers import hex_block, reference_image
+from vfray import tf as tfmod
+from vfray.camera import Camera
+from vfray.errors import UsageError
+from vfray.options import RenderOptions
+from vfray.readers.cells import split_hexahedra
+
+TOL = 2e-4
+
+
+def _box(n=4, field=lambda p: p[:, 0], seed=3, scale=None):
+    pts, hexes = hex_block(n, n, n, seed=seed)
+    pts = pts / n if scale is None else pts * scale
+    return vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), field(pts))
+
+
+def _tf(c=(0.2, 0.4, 0.9), tau=0.8, lo=-1.0, hi=5.0):
+    return tfmod.TransferFunction(np.array([[lo, *c], [hi, *c]]), np.array([[lo, tau], [hi, tau]]))
+
+
+@pytest.mark.parametrize("scheduler", ["ray@1", "tile"])
+def test_a_plane_isosurface_is_the_analytic_answer(dev, scheduler):
+    """s = x seen along -x: the volume in front of x = V integrated, then the opaque layer, lit head-on."""
+    name, _, packet = scheduler.partition("@")
+    kw = {"packet": int(packet)} if packet else {}
+    V, tau, cv, ci = 0.37, 0.8, np.array([0.2, 0.4, 0.9]), np.array([1.0, 0.5, 0.0])
+    cam = Camera(eye=(5.0, 0.5, 0.5), center=(0.5, 0.5, 0.5), up=(0, 0, 1), width=20, height=20, ortho=0.4)
+    img = vfray.render(_box(), cam, _tf(cv, tau), iso=V, iso_color=tuple(ci), device=dev, scheduler=name, **kw)
+    front = 1 - np.exp(-tau * (1 - V))
+    expect = np.array([*(cv * front + (1 - front) * ci), 1.0])
+    assert float(np.abs(img.rgba - expect).max()) <= TOL
+
+
+@pytest.mark.parametrize("fov", [None, 35])
+def test_isosurfaces_match_the_float64_reference(dev, fov):
+    rng = np.random.default_rng(4)
+    pts, hexes = hex_block(4, 4, 4, seed=5)
+    pts = pts / 4 + 0.02 * rng.standard_normal((len(pts), 3))
+    values = np.sin(3 * pts[:, 0]) + pts[:, 1] * pts[:, 2]
+    mesh = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), values)
+    tm = mesh.prepared()
+    tf = tfmod.TransferFunction(np.array([[-1.0, 0.9, 0.2, 0.1], [0.2, 0.1, 0.9, 0.3], [1.5, 0.2, 0.3, 1.0]]),
+                                np.array([[-1.0, 0.4], [0.5, 2.0], [1.5, 0.6]]))
+    kw = dict(ortho=0.75) if fov is None else dict(fov=fov)
+    cam = Camera(eye=(2.2, -1.4, 2.9), center=(0.5, 0.5, 0.5), up=(0, 0, 1), width=40, height=36, **kw)
+    gold, plane = (1.0, 0.8, 0.1), (1.0, 0.2, 0.0, 0.7)
+    cases = [({"iso": (0.45,)}, reference.Features(iso=(reference.Iso(0.45),))),
+             ({"iso": (0.2, 0.8), "iso_opacity": 0.5, "iso_color": gold},
+              reference.Features(iso=(reference.Iso(0.2, 0.5, gold), reference.Iso(0.8, 0.5, gold)))),
+             ({"iso": (0.6,), "iso_opacity": 0.7, "shade": True, "clip": [plane]},
+              reference.Features(iso=(reference.Iso(0.6, 0.7),), shade=reference.Shade(), clip=(plane,)))]
+    for opts, features in cases:
+        img = vfray.render(mesh, cam, tf, device=dev, **opts)
+        ref = reference_image(tm, cam, tf.to_dict(), features=features)
+        assert float(np.abs(img.rgba - ref).max()) <= TOL, opts
+        assert float(np.abs(ref - reference_image(tm, cam, tf.to_dict())).max()) > 0.05   # the layer shows
+
+
+@pytest.mark.parametrize("view", [(7.3, 3.1, 5.2), (9.0, 0.0, 0.0), (6.0, 6.0, 6.0)])
+def test_isovalues_at_vertex_values_are_crossed_once(dev, view):
+    """A lattice whose field is its x coordinate, an isovalue exactly at a column of vertices, a clear volume and
+    a half-transparent layer: every ray from one side to the other has alpha 0.5 exactly, the others 0."""
+    mesh = _box(4, seed=9, scale=1.0)   # vertices at integers 0..4; s = x
+    clear = tfmod.TransferFunction(np.array([[0.0, 1, 1, 1], [4.0, 1, 1, 1]]), np.array([[0.0, 0.0], [4.0, 0.0]]))
+    c = np.array([2.0, 2.0, 2.0])
+    cam = Camera(eye=c + np.array(view), center=c, up=(0, 0, 1), width=48, height=48, ortho=3.2)
+    img = vfray.render(mesh, cam, clear, iso=2.0, iso_opacity=0.5, iso_color=(1, 1, 1), device=dev)
+    a = img.rgba[..., 3]
+    crossed = np.abs(a - 0.5) < 1e-6
+    assert np.all(crossed | (a == 0)), f"{np.count_nonzero(~(crossed | (a == 0)))} rays crossed 0 or 2+ times"
+    assert np.count_nonzero(crossed) > 200 and img.stats["lost_rays"] == 0
+
+
+def test_iso_options_are_checked(dev):
+    o = RenderOptions.of(iso=[0.5, 1.25], iso_opacity=0.3)
+    assert o.iso == (0.5, 1.25) and o.defines()["VF_ISO"] and RenderOptions.of(iso=2).iso == (2.0,)
+    assert o.argv()[o.argv().index("--iso"):] == ["--iso", "0.5,1.25", "--iso-opacity", "0.3"]
+    with pytest.raises(UsageError, match="at most 8"):
+        RenderOptions.of(iso=list(range(9)))
+    with pytest.raises(UsageError, match="iso_opacity must lie in"):
+        RenderOptions.of(iso=1, iso_opacity=0)
+    with pytest.raises(UsageError, match="give iso=V"):
+        RenderOptions.of(iso_color=(1, 0, 0))
+    pts, hexes = hex_block(2, 2, 2)
+    cells = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), cell_scalar=np.arange(48.0))
+    with pytest.raises(UsageError, match="iso needs point data"):
+        vfray.render(cells, iso=3.0, device=dev)
+
+
+def test_the_command_line_draws_isosurfaces(tmp_path, device_spec):
+    import meshio
+
+    from vfray.cli import main
+    from vfray.output import read_exr
+
+    pts, hexes = hex_block(4, 4, 4)
+    meshio.write(str(tmp_path / "box.vtu"), meshio.Mesh(pts / 4, [("tetra", split_hexahedra(hexes))],
+                                                         point_data={"f": pts[:, 0] / 4}))
+    out = tmp_path / "i.exr"
+    assert main(["render", str(tmp_path / "box.vtu"), "--scalar", "f", "--eye", "5", "0.5", "0.5", "--center",
+                 "0.5", "0.5", "0.5", "--up", "0", "0", "1", "--ortho", "0.4", "--width", "16", "--height", "16",
+                 "--iso", "0.37", "--iso-color", "1", "0.5", "0", "--shade", "--device", device_spec, "-o", str(out),
+                 "--quiet"]) == 0
+    assert float(read_exr(out)[..., 3].min()) == pytest.approx(1.0, abs=1e-6)   # the opaque layer, every pixel
