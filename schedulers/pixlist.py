@@ -15,7 +15,68 @@ from .base import Footprint, Param, SchedulerBase, Work, register
 from .packets import PACKET_PARAM, packet_width, trace_defines
 from .ray import launch_ray_list
 
-CHUNK_PIXELS = 1 << 19  # bounding-box pixels scan-converted per NumPy pass
+CHUNK_PIXELS = 1 << 18  # bounding-box pixels per NumPy pass: at most that many pairs a pass (one bigger box aside)
+CHUNK_ROWS = 1 << 14    # bounding-box rows per NumPy pass (about 260 bytes of float64 temporaries each)
+TOL = 1e-5              # the slack's relative size, about 170 float32 epsilons (edge_coefficients)
+
+
+def edge_coefficients(cam_struct, P: np.ndarray, box: np.ndarray, tol: float = TOL) -> np.ndarray:
+    """(n, 3, 3): for each face and edge k (vertex k -> k+1) the coefficients (c, c_i, c_j) of the
+    conservative edge test c + c_i i + c_j j >= 0 at pixel (i, j) of the band.
+
+    P holds the faces' vertices in the device's frame (face_vertices), BOX their pixel boxes (i0, j0,
+    i1, j1), exclusive ends, as int64.  The test is E_k >= -s_k, E_k the device's edge function
+    (ray_esign, cl/vf_camera.h) computed exactly and s_k a bound on the device's rounding of it; in
+    perspective both sides are scaled by the unnormalised ray direction's length, so no per-pixel
+    normalisation is needed."""
+    s = np.asarray(cam_struct).reshape(-1)[0]
+    o = s["origin"][:3].astype(np.float64)
+    r, u, f = (s[k][:3].astype(np.float64) for k in ("right", "up", "forward"))
+    sx, sy = float(s["scale"][0]), float(s["scale"][1])
+    W, row0, H = int(s["size"][0]), int(s["size"][2]), int(s["size"][3])
+    # the pixel centre's image-plane offsets (cam_ray) are affine in the pixel: xs = kx i + x0, ys = ky j + y0
+    kx, x0 = 2 * sx / W, sx * (1.0 / W - 1.0)
+    ky, y0 = -2 * sy / H, sy * (1.0 - (2 * row0 + 1) / H)
+    xc = kx * np.stack([box[:, 0], box[:, 2] - 1], 1) + x0          # (n, 2): the box's corner pixels
+    yc = ky * np.stack([box[:, 1], box[:, 3] - 1], 1) + y0
+    q = P - o                                                         # (n, 3 vertices, 3)
+    if s["scale"][3] == 0:
+        # Orthographic: the ray at (xs, ys) sees vertex v at (X_v - xs, Y_v - ys), so
+        # E = (X_a - xs)(Y_b - ys) - (Y_a - ys)(X_b - xs) = C + A xs + B ys.
+        X, Y = q @ r, q @ u
+        Xb, Yb = np.roll(X, -1, 1), np.roll(Y, -1, 1)
+        C, A, B = X * Yb - Y * Xb, Y - Yb, Xb - X
+        # rho: the vertex's largest distance from a ray of the box (at a corner: the distance is convex)
+        dx = np.abs(X[:, :, None] - xc[:, None, :]).max(2)
+        dy = np.abs(Y[:, :, None] - yc[:, None, :]).max(2)
+        rho = np.sqrt(dx * dx + dy * dy)
+        # the device rounds each projected coordinate (cam_project, then minus the ray's xs, ys) within a few
+        # float32 epsilons of |P - origin| + |xs| + |ys|
+        Q = np.linalg.norm(q, axis=2) + sx + sy
+        dscale = np.ones(len(P))
+    else:
+        # Perspective: the ray frame (u, v, -d) is orthonormal, so E = (q_a x q_b) . (u x v) = -(q_a x q_b) . d,
+        # d = d' / |d'|, d' = f + xs r + ys u: E |d'| = C + A xs + B ys, a sign test without normalising.
+        n = np.cross(q, np.roll(q, -1, 1))
+        C, A, B = -(n @ f), -(n @ r), -(n @ u)
+        # |d'| over the box: a convex function, so its largest value is at a corner; its smallest over the
+        # frame is at least d' . f / |f|
+        dc = f + xc[:, :, None, None] * r + yc[:, None, :, None] * u  # (n, 2, 2, 3)
+        dscale = np.linalg.norm(dc, axis=3).reshape(len(P), 4).max(1)
+        dmin = (f @ f - sx * abs(f @ r) - sy * abs(f @ u)) / np.linalg.norm(f)
+        # rho = |q x d| <= |q x d'| / dmin, q x d' convex in (xs, ys): the corners again
+        qd = np.cross(q[:, :, None, :], dc.reshape(len(P), 1, 4, 3))
+        rho = np.linalg.norm(qd, axis=3).max(2) / dmin
+        Q = np.linalg.norm(q, axis=2)                                 # rounding: a few epsilons of |q|
+    # The device's projected coordinates differ from exact ones by delta_v <= c eps32 Q_v (c about 5
+    # orthographic, 20 perspective: the ray frame's own rounding), so its edge function differs by at most
+    # sqrt(2) (delta_a rho_b + delta_b rho_a) + 2 delta_a delta_b: the slack bounds that with tol = 170 eps32,
+    # a margin of about six.  The tol^2 term also dominates the float64 rounding of the affine form (its
+    # terms are of size Q^2), so a ray the device takes is never lost (tests/test_pixlist.py: rays through
+    # vertices and along edges).
+    Qb, rb = np.roll(Q, -1, 1), np.roll(rho, -1, 1)
+    slack = tol * (Q * rb + Qb * rho + tol * Q * Qb) * dscale[:, None]
+    return np.stack([C + slack + A * x0 + B * y0, A * kx, B * ky], 2)
 
 
 def face_vertices(frame) -> np.ndarray:
@@ -25,64 +86,59 @@ def face_vertices(frame) -> np.ndarray:
     return frame.mesh.centred_points()[ids]
 
 
-def host_visible_sets(cam_struct, P: np.ndarray, bbox: np.ndarray, face_count: np.ndarray, tol: float = 1e-5):
-    """Yield (visible-face index, pixel) int32 pairs of every visible set, face by face, in chunks.
+def host_visible_sets(cam_struct, P: np.ndarray, bbox: np.ndarray, face_count: np.ndarray, tol: float = TOL):
+    """Yield (n, 2) int32 (visible-face index, pixel) pairs of every visible set, face by face, row by row, in chunks.
 
     CAM_STRUCT is the device camera (CAMERA_DTYPE), P the faces' vertices in its frame
     (face_vertices), BBOX their pixel boxes and FACE_COUNT the device scan's visible-set
-    sizes (faces with none are skipped).  Vectorised NumPy in float64 over every pixel of
-    a run of bounding boxes.  The test is conservative (edge functions >= -tol * their
-    magnitude): the device repeats the exact test on each listed ray and skips the few
-    extra ones (`rejected`), so the host never decides coverage and no ray can be lost to
-    host/device rounding differences."""
+    sizes (faces with none are skipped).  The three edge functions are affine in the pixel
+    (edge_coefficients), so each box row's covered pixels are one span, found from the
+    three edges' crossings in float64: the work is per box row and per listed pair, not per
+    box pixel.  The test is conservative (E >= -slack, a bound of the device's rounding):
+    the device repeats the exact test on each listed ray and skips the few extra ones
+    (`rejected`), so the host never decides coverage and no ray can be lost to host/device
+    rounding differences."""
     s = np.asarray(cam_struct).reshape(-1)[0]
-    origin = s["origin"][:3].astype(np.float64)
-    r, u, f = (s[k][:3].astype(np.float64) for k in ("right", "up", "forward"))
-    sx, sy = float(s["scale"][0]), float(s["scale"][1])
-    perspective = s["scale"][3] != 0
-    W, row0, H = int(s["size"][0]), int(s["size"][2]), int(s["size"][3])  # a band of a W x H frame
+    W = int(s["size"][0])
     box = np.asarray(bbox).astype(np.int64)
     bw = np.maximum(box[:, 2] - box[:, 0], 0)
-    area = bw * np.maximum(box[:, 3] - box[:, 1], 0)
-    area[np.asarray(face_count) == 0] = 0                           # the device scan found nothing there
-    cum = np.cumsum(area)
+    bh = np.maximum(box[:, 3] - box[:, 1], 0)
+    bh[(np.asarray(face_count) == 0) | (bw == 0)] = 0                 # the device scan found nothing there
+    cum_px, cum_rows = np.cumsum(bw * bh), np.cumsum(bh)
     nv = len(P)
     a = 0
     while a < nv:
-        b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + CHUNK_PIXELS, side="right"))
+        b = min(int(np.searchsorted(cum_px, (cum_px[a - 1] if a else 0) + CHUNK_PIXELS, side="right")),
+                int(np.searchsorted(cum_rows, (cum_rows[a - 1] if a else 0) + CHUNK_ROWS, side="right")))
         b = min(max(b, a + 1), nv)
-        ar = area[a:b]
-        total = int(ar.sum())
-        if total:
-            face = np.repeat(np.arange(a, b), ar)
-            starts = np.repeat(np.cumsum(ar) - ar, ar)
-            local = np.arange(total) - starts
-            i = box[face, 0] + local % bw[face]
-            j = box[face, 1] + local // bw[face]
-            x = (2 * i + 1) / W - 1.0
-            y = 1.0 - (2 * (j + row0) + 1) / H
-            if perspective:
-                d = f + (x * sx)[:, None] * r + (y * sy)[:, None] * u
-                d /= np.linalg.norm(d, axis=1, keepdims=True)
-                o = origin[None, :]
-                uu = r[None, :] - (d @ r)[:, None] * d
-                uu /= np.linalg.norm(uu, axis=1, keepdims=True)
-                vv = np.cross(uu, d)
-            else:
-                o = origin + (x * sx)[:, None] * r + (y * sy)[:, None] * u
-                uu, vv = r[None, :], u[None, :]
-            q = P[face] - o[:, None, :]                       # (n, 3 vertices, 3)
-            px = np.einsum("nvk,nk->nv", q, np.broadcast_to(uu, (total, 3)))
-            py = np.einsum("nvk,nk->nv", q, np.broadcast_to(vv, (total, 3)))
-            ok = np.ones(total, bool)
-            qn = np.linalg.norm(q, axis=2)                    # distance of each vertex from the ray origin
-            for k in range(3):                                # the three edges (a->b, b->c, c->a)
-                ax, ay, bx, by = px[:, k], py[:, k], px[:, (k + 1) % 3], py[:, (k + 1) % 3]
-                e = ax * by - ay * bx
-                # slack scaled by |a||b| (not by the products, which vanish when the edge's
-                # line passes through the ray and would make the test exact, i.e. wrong)
-                ok &= e >= -tol * (qn[:, k] * qn[:, (k + 1) % 3] + 1e-300)
-            yield face[ok].astype(np.int32), (j[ok] * W + i[ok]).astype(np.int32)
+        h = bh[a:b]
+        rows = int(h.sum())
+        if rows:
+            live = np.flatnonzero(h)
+            coef = edge_coefficients(cam_struct, P[a:b][live], box[a:b][live], tol)
+            hl = h[live]
+            fr = np.repeat(np.arange(len(live)), hl)                  # each box row's face (in `live`)
+            j = box[a + live, 1][fr] + (np.arange(rows) - np.repeat(np.cumsum(hl) - hl, hl))
+            cf = coef[fr]                                             # (rows, 3 edges, 3)
+            beta = cf[:, :, 0] + cf[:, :, 2] * j[:, None]             # edge k on this row: c_i i + beta >= 0
+            ci = cf[:, :, 1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cross = -beta / ci                                    # where the edge's half-plane begins
+            lo = np.where(ci > 0, cross, -np.inf).max(1)
+            hi = np.where(ci < 0, cross, np.inf).min(1)
+            bx = box[a + live][fr]
+            lo = np.maximum(np.ceil(lo), bx[:, 0])
+            hi = np.minimum(np.floor(hi), bx[:, 2] - 1)
+            L = hi - lo + 1
+            L[((ci == 0) & (beta < 0)).any(1)] = 0                    # an edge parallel to the row, row outside it
+            keep = L > 0
+            L, lo, j, fr = L[keep].astype(np.int64), lo[keep].astype(np.int64), j[keep], fr[keep]
+            n = int(L.sum())
+            off = np.cumsum(L) - L
+            pairs = np.empty((n, 2), np.int32)
+            pairs[:, 0] = np.repeat((a + live)[fr], L)
+            pairs[:, 1] = np.repeat(j * W + lo - off, L) + np.arange(n)
+            yield pairs
         a = b
 
 
@@ -108,10 +164,11 @@ class PixListScheduler(SchedulerBase):
 
     def footprint(self, shape):
         """Per fragment: its cell steps read back (4 bytes); per visible face: its vertices in float64 (72);
-        fixed: the double-buffered device lists of t rays (12 bytes a ray each) and the host scan of
-        CHUNK_PIXELS box pixels at a time (about 200 bytes each in float64 temporaries)."""
+        fixed: the double-buffered device lists of t rays (12 bytes a ray each) and one pass of the host
+        scan: CHUNK_ROWS box rows (about 260 bytes each in float64 temporaries) and the pairs of CHUNK_PIXELS
+        box pixels at most (8 bytes each, and 24 of integer temporaries)."""
         t = self.params["batch"] or ((1 << 16) if shape.is_cpu else 2048 * shape.compute_units)
-        return Footprint(per_fragment=4, per_face=72, fixed=2 * 12 * t + 200 * CHUNK_PIXELS)
+        return Footprint(per_fragment=4, per_face=72, fixed=2 * 12 * t + 260 * CHUNK_ROWS + 32 * CHUNK_PIXELS)
 
     def trace(self, frame) -> Work:
         dev = frame.device
@@ -133,13 +190,13 @@ class PixListScheduler(SchedulerBase):
             h0 = time.perf_counter()
             while pending_n < t and not done:              # (3) build the next pixList
                 try:
-                    fc, pc = next(gen)
+                    pairs = next(gen)
                 except StopIteration:
                     done = True
                     break
-                if fc.size:
-                    pending.append(np.stack([fc, pc], axis=1))
-                    pending_n += fc.size
+                if len(pairs):
+                    pending.append(pairs)
+                    pending_n += len(pairs)
             if not pending_n:
                 host_s += time.perf_counter() - h0
                 break

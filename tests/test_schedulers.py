@@ -157,8 +157,8 @@ def test_host_visible_sets_superset_of_the_covered_pixels(kw, monkeypatch):
     face_count[::7] = 0                                          # the device found none there: skipped
     got = set()
     monkeypatch.setattr(pixlist, "CHUNK_PIXELS", 3000)
-    for f, p in pixlist.host_visible_sets(cs, P, bbox, face_count):
-        got |= set(zip(f.tolist(), p.tolist()))
+    for pairs in pixlist.host_visible_sets(cs, P, bbox, face_count):
+        got |= set(map(tuple, pairs.tolist()))
     # brute force in float64: the ray of each pixel centre against each triangle, in the ray's own frame
     s = cs[0]
     o, r, u, fwd = (s[k][:3].astype(np.float64) for k in ("origin", "right", "up", "forward"))
