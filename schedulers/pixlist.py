@@ -40,42 +40,48 @@ def edge_coefficients(cam_struct, P: np.ndarray, box: np.ndarray, tol: float = T
     xc = kx * np.stack([box[:, 0], box[:, 2] - 1], 1) + x0          # (n, 2): the box's corner pixels
     yc = ky * np.stack([box[:, 1], box[:, 3] - 1], 1) + y0
     q = P - o                                                         # (n, 3 vertices, 3)
+    qx, qy, qz = q[:, :, 0], q[:, :, 1], q[:, :, 2]                   # (n, 3) each; `nx` below: vertex k + 1
+    Q = np.sqrt(qx * qx + qy * qy + qz * qz)
+    nxt = [1, 2, 0]
     if s["scale"][3] == 0:
         # Orthographic: the ray at (xs, ys) sees vertex v at (X_v - xs, Y_v - ys), so
         # E = (X_a - xs)(Y_b - ys) - (Y_a - ys)(X_b - xs) = C + A xs + B ys.
-        X, Y = q @ r, q @ u
-        Xb, Yb = np.roll(X, -1, 1), np.roll(Y, -1, 1)
+        X, Y = qx * r[0] + qy * r[1] + qz * r[2], qx * u[0] + qy * u[1] + qz * u[2]
+        Xb, Yb = X[:, nxt], Y[:, nxt]
         C, A, B = X * Yb - Y * Xb, Y - Yb, Xb - X
         # rho: the vertex's largest distance from a ray of the box (at a corner: the distance is convex)
-        dx = np.abs(X[:, :, None] - xc[:, None, :]).max(2)
-        dy = np.abs(Y[:, :, None] - yc[:, None, :]).max(2)
+        dx = np.maximum(np.abs(X - xc[:, :1]), np.abs(X - xc[:, 1:]))
+        dy = np.maximum(np.abs(Y - yc[:, :1]), np.abs(Y - yc[:, 1:]))
         rho = np.sqrt(dx * dx + dy * dy)
         # the device rounds each projected coordinate (cam_project, then minus the ray's xs, ys) within a few
         # float32 epsilons of |P - origin| + |xs| + |ys|
-        Q = np.linalg.norm(q, axis=2) + sx + sy
-        dscale = np.ones(len(P))
+        Q = Q + sx + sy
+        dscale = 1.0
     else:
         # Perspective: the ray frame (u, v, -d) is orthonormal, so E = (q_a x q_b) . (u x v) = -(q_a x q_b) . d,
         # d = d' / |d'|, d' = f + xs r + ys u: E |d'| = C + A xs + B ys, a sign test without normalising.
-        n = np.cross(q, np.roll(q, -1, 1))
-        C, A, B = -(n @ f), -(n @ r), -(n @ u)
-        # |d'| over the box: a convex function, so its largest value is at a corner; its smallest over the
-        # frame is at least d' . f / |f|
-        dc = f + xc[:, :, None, None] * r + yc[:, None, :, None] * u  # (n, 2, 2, 3)
-        dscale = np.linalg.norm(dc, axis=3).reshape(len(P), 4).max(1)
+        bx, by, bz = qx[:, nxt], qy[:, nxt], qz[:, nxt]
+        n = (qy * bz - qz * by, qz * bx - qx * bz, qx * by - qy * bx)  # q_a x q_b
+        C, A, B = (-(n[0] * w[0] + n[1] * w[1] + n[2] * w[2]) for w in (f, r, u))
+        # d' and the vertices' distances from the rays at the box's corners: |d'| is convex in (xs, ys), so its
+        # largest value over the box is at a corner, and so is |q x d'|'s; |d'| >= d' . f / |f| over the frame
         dmin = (f @ f - sx * abs(f @ r) - sy * abs(f @ u)) / np.linalg.norm(f)
-        # rho = |q x d| <= |q x d'| / dmin, q x d' convex in (xs, ys): the corners again
-        qd = np.cross(q[:, :, None, :], dc.reshape(len(P), 1, 4, 3))
-        rho = np.linalg.norm(qd, axis=3).max(2) / dmin
-        Q = np.linalg.norm(q, axis=2)                                 # rounding: a few epsilons of |q|
+        dscale, rho = np.zeros((len(P), 1)), np.zeros_like(Q)
+        for xs in (xc[:, :1], xc[:, 1:]):
+            for ys in (yc[:, :1], yc[:, 1:]):
+                d = [f[k] + xs * r[k] + ys * u[k] for k in range(3)]  # (n, 1) each
+                dscale = np.maximum(dscale, np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]))
+                cx, cy, cz = qy * d[2] - qz * d[1], qz * d[0] - qx * d[2], qx * d[1] - qy * d[0]
+                rho = np.maximum(rho, cx * cx + cy * cy + cz * cz)
+        rho = np.sqrt(rho) / dmin                                     # rho = |q x d| <= |q x d'| / dmin
     # The device's projected coordinates differ from exact ones by delta_v <= c eps32 Q_v (c about 5
     # orthographic, 20 perspective: the ray frame's own rounding), so its edge function differs by at most
     # sqrt(2) (delta_a rho_b + delta_b rho_a) + 2 delta_a delta_b: the slack bounds that with tol = 170 eps32,
     # a margin of about six.  The tol^2 term also dominates the float64 rounding of the affine form (its
     # terms are of size Q^2), so a ray the device takes is never lost (tests/test_pixlist.py: rays through
     # vertices and along edges).
-    Qb, rb = np.roll(Q, -1, 1), np.roll(rho, -1, 1)
-    slack = tol * (Q * rb + Qb * rho + tol * Q * Qb) * dscale[:, None]
+    Qb, rb = Q[:, nxt], rho[:, nxt]
+    slack = tol * (Q * rb + Qb * rho + tol * Q * Qb) * dscale
     return np.stack([C + slack + A * x0 + B * y0, A * kx, B * ky], 2)
 
 
@@ -120,17 +126,19 @@ def host_visible_sets(cam_struct, P: np.ndarray, bbox: np.ndarray, face_count: n
             fr = np.repeat(np.arange(len(live)), hl)                  # each box row's face (in `live`)
             j = box[a + live, 1][fr] + (np.arange(rows) - np.repeat(np.cumsum(hl) - hl, hl))
             cf = coef[fr]                                             # (rows, 3 edges, 3)
-            beta = cf[:, :, 0] + cf[:, :, 2] * j[:, None]             # edge k on this row: c_i i + beta >= 0
-            ci = cf[:, :, 1]
+            lo = box[a + live, 0][fr].astype(np.float64)
+            hi = box[a + live, 2][fr] - 1.0
             with np.errstate(divide="ignore", invalid="ignore"):
-                cross = -beta / ci                                    # where the edge's half-plane begins
-            lo = np.where(ci > 0, cross, -np.inf).max(1)
-            hi = np.where(ci < 0, cross, np.inf).min(1)
-            bx = box[a + live][fr]
-            lo = np.maximum(np.ceil(lo), bx[:, 0])
-            hi = np.minimum(np.floor(hi), bx[:, 2] - 1)
+                for k in range(3):                                    # edge k on this row: c_i i + beta >= 0
+                    beta = cf[:, k, 0] + cf[:, k, 2] * j
+                    ci = cf[:, k, 1]
+                    cross = -beta / ci                                # where the edge's half-plane begins
+                    lo = np.maximum(lo, np.where(ci > 0, cross, -np.inf))
+                    hi = np.minimum(hi, np.where(ci < 0, cross, np.inf))
+                    # an edge parallel to the rows: its row is all inside or all outside
+                    hi[(ci == 0) & (beta < 0)] = -np.inf
+            lo, hi = np.ceil(lo), np.floor(hi)
             L = hi - lo + 1
-            L[((ci == 0) & (beta < 0)).any(1)] = 0                    # an edge parallel to the row, row outside it
             keep = L > 0
             L, lo, j, fr = L[keep].astype(np.int64), lo[keep].astype(np.int64), j[keep], fr[keep]
             n = int(L.sum())
