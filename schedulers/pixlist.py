@@ -17,7 +17,7 @@ from .ray import launch_ray_list
 
 CHUNK_PIXELS = 1 << 18  # bounding-box pixels per NumPy pass: at most that many pairs a pass (one bigger box aside)
 CHUNK_ROWS = 1 << 14    # bounding-box rows per NumPy pass (about 260 bytes of float64 temporaries each)
-TOL = 1e-5              # the slack's relative size, about 170 float32 epsilons (edge_coefficients)
+TOL = 1e-5              # the slack's relative size, about 170 x 2^-24 (edge_coefficients)
 
 
 def edge_coefficients(cam_struct, P: np.ndarray, box: np.ndarray, tol: float = TOL) -> np.ndarray:
@@ -40,9 +40,9 @@ def edge_coefficients(cam_struct, P: np.ndarray, box: np.ndarray, tol: float = T
     xc = kx * np.stack([box[:, 0], box[:, 2] - 1], 1) + x0          # (n, 2): the box's corner pixels
     yc = ky * np.stack([box[:, 1], box[:, 3] - 1], 1) + y0
     q = P - o                                                         # (n, 3 vertices, 3)
-    qx, qy, qz = q[:, :, 0], q[:, :, 1], q[:, :, 2]                   # (n, 3) each; `nx` below: vertex k + 1
+    qx, qy, qz = q[:, :, 0], q[:, :, 1], q[:, :, 2]                   # (n, 3) each
     Q = np.sqrt(qx * qx + qy * qy + qz * qz)
-    nxt = [1, 2, 0]
+    nxt = [1, 2, 0]                                                   # edge k runs from vertex k to nxt[k]
     if s["scale"][3] == 0:
         # Orthographic: the ray at (xs, ys) sees vertex v at (X_v - xs, Y_v - ys), so
         # E = (X_a - xs)(Y_b - ys) - (Y_a - ys)(X_b - xs) = C + A xs + B ys.

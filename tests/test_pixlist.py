@@ -78,7 +78,7 @@ def test_a_band_lists_its_rows_of_the_frame(cam):
 
 
 def _lattice_mesh(n=6):
-    """An n^3 grid of unit-spaced points split into tets: with the cameras below many vertices lie on pixel
+    """The n^3 lattice {1/2n, 3/2n, ..}^3 split into tets: with the cameras below vertices lie on pixel
     centres and edges along pixel rows and columns, the cases where rounding decides."""
     pts, tets = meshgen.random_delaunay(np.random.default_rng(8132), n ** 3, corners=False, jitter=0.0)
     return from_arrays(pts, tets, pts[:, 0] + pts[:, 2])
@@ -91,8 +91,8 @@ def test_the_device_takes_no_ray_the_host_left_out(dev, view):
     mesh = _lattice_mesh()
     lo, hi = mesh.bounds
     c = 0.5 * (lo + hi)
-    if view == "ortho":      # pixel centres on the lattice's x and y
-        cam = Camera(eye=c + [0, 0, 5], center=c, up=(0, 1, 0), width=41, height=41, ortho=0.5 * 41 / 40)
+    if view == "ortho":      # pixels of 1/48, centred: every vertex on a pixel centre
+        cam = Camera(eye=c + [0, 0, 5], center=c, up=(0, 1, 0), width=49, height=49, ortho=49 / 96)
     elif view == "ortho-oblique":
         cam = Camera(eye=(0.14, -0.84, 0.11), center=c, up=(0, -0.85, 0.43), width=33, height=21, ortho=0.75)
     else:
@@ -108,9 +108,10 @@ def test_the_device_takes_no_ray_the_host_left_out(dev, view):
 @pytest.mark.parametrize("fov, dist, share", [(None, 1.5, 0.04), (30.0, 2.0, 0.04), (4.0, 14.0, 0.2)])
 def test_the_device_rejects_few_listed_rays(dev, fov, dist, share):
     """Small boundary faces (a 12^3 hex block, about six rays a face): the rays the host lists and the device
-    rejects stay a small SHARE of those it takes, ortho and perspective, telephoto too.  The slack is of the size
-    of |q| times the vertices' distance from the box's rays; one of the size of |q|^2 rejected 21% at fov 30 and
-    nine times the rays at fov 4."""
+    rejects stay a small SHARE of those it takes, ortho and perspective, telephoto too: the slack is of the size
+    of |q| times the vertices' distance from the box's rays, so its band around an edge is a small fraction of a
+    pixel however far the eye (a slack of the size of |q|^2 is not: its band grows with the eye's distance over
+    the face's size)."""
     pts, hexes = hex_block(12, 12, 12, seed=3)
     mesh = from_arrays(pts, split_hexahedra(hexes), pts[:, 0])
     lo, hi = mesh.bounds
