@@ -75,11 +75,18 @@ __kernel void surface_hits(__constant const vf_camera *cam, __global const real4
 }
 
 /* Per pixel: the chosen triangle's depth (the rays' far end, +inf without a hit) and its colour, lit by a
- * headlight: COLOR (ambient 0.25 + diffuse 0.75 |n . d|), either side of the surface alike. */
+ * headlight: COLOR (ambient 0.25 + diffuse 0.75 |n . d|), either side of the surface alike; under VF_SHADE by
+ * the volume's model and light (vf_shade.h: A c + B, the triangle's normal, shade_k/shade_n/shade_light as
+ * the trace kernels take them). */
+#ifdef VF_SHADE
+#define VF_SURF_SHADE_ARGS , real4 shade_k, int shade_n, real4 shade_light
+#else
+#define VF_SURF_SHADE_ARGS
+#endif
 __kernel void surface_shade(__constant const vf_camera *cam, __global const real4 *world,
                             __global const real4 *verts, __global const int4 *tris, int npix,
                             __global const int *tri_id, real4 color, __global real *surf_t,
-                            __global real4 *surf_c)
+                            __global real4 *surf_c VF_SURF_SHADE_ARGS)
 {
     const int p = get_global_id(0);
     if (p >= npix) return;
@@ -93,7 +100,22 @@ __kernel void surface_shade(__constant const vf_camera *cam, __global const real
     real t;
     if (!surf_hit(&ray, verts[tri.x], verts[tri.y], verts[tri.z], cam->scale.z, &t)) return;
     const real3 n = normalize(cross(world[tri.y].xyz - world[tri.x].xyz, world[tri.z].xyz - world[tri.x].xyz));
+#ifdef VF_SHADE
+    const real3 v = -ray.d, l = shade_light.w != R(0.0) ? -shade_light.xyz : v;   /* toward the eye, the light */
+    const real3 hv = l + v;
+    const real hn = sqrt(cam_dot(hv, hv));
+    const real nh = hn > R(0.0) ? fabs(cam_dot(n, hv)) / hn : R(0.0);
+    real sp;
+    if (shade_n >= 0) {
+        VF_SHADE_POWN(real, nh, shade_n, sp)
+    } else {
+        sp = pow(nh, shade_k.w);
+    }
+    surf_t[p] = t;
+    surf_c[p] = (real4)(color.xyz * (shade_k.x + shade_k.y * fabs(cam_dot(n, l))) + shade_k.z * sp, R(1.0));
+#else
     const real lit = R(0.25) + R(0.75) * fabs(cam_dot(n, ray.d));
     surf_t[p] = t;
     surf_c[p] = (real4)(color.xyz * lit, R(1.0));
+#endif
 }

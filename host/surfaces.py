@@ -143,8 +143,11 @@ class DeviceSurface:
         for which in (0, 1):   # the nearest depth, then the triangle that has it
             launcher.launch("surface", kernels.kernel(prog, "surface_hits"), gs, 64, cam_buf, self.world, verts,
                             self.tris, n, np.int32(which), depth, pick)
+        from .look import shade_args
+
         launcher.launch("surface", kernels.kernel(prog, "surface_shade"), -(-npix // 64) * 64, 64, cam_buf,
-                        self.world, verts, self.tris, np.int32(npix), pick, self.color, surf_t, surf_c)
+                        self.world, verts, self.tris, np.int32(npix), pick, self.color, surf_t, surf_c,
+                        *shade_args(p.shade, p.precision))   # under --shade, the volume's light (cl/vf_shade.h)
         return surf_t, surf_c
 
     def project(self, launcher, cam_buf):

@@ -140,3 +140,25 @@ def test_shading_options_are_checked(dev):
     cells = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), cell_scalar=np.arange(48.0))
     with pytest.raises(UsageError, match="shade needs point data"):
         vfray.render(cells, shade=True, device=dev)
+
+
+@pytest.mark.parametrize("light", [None, (0.4, -1.0, -0.7)])
+def test_surfaces_take_the_volumes_light_under_shade(dev, light):
+    """A surface inside the volume, lit by the same model (and its white highlight) under shade=True."""
+    rng = np.random.default_rng(8)
+    pts, hexes = hex_block(4, 4, 4, seed=4)
+    pts = pts / 4
+    values = np.sin(3 * pts[:, 0]) + pts[:, 1] + 0.01 * rng.random(len(pts))
+    mesh = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), values)
+    tm = mesh.prepared()
+    tri = np.array([[0.1, 0.1, 0.3], [0.9, 0.2, 0.6], [0.5, 0.9, 0.45]])
+    cam = Camera(eye=(1.8, -1.2, 2.6), center=(0.5, 0.5, 0.5), up=(0, 0, 1), width=40, height=36, ortho=0.7)
+    tf = tfmod.TransferFunction(np.array([[-1.0, 0.9, 0.2, 0.1], [2.0, 0.2, 0.3, 1.0]]),
+                                np.array([[-1.0, 0.5], [2.0, 1.5]]))
+    color = (0.9, 0.7, 0.3)
+    img = vfray.render(mesh, cam, tf, shade=True, light=light, surface=(tri, [[0, 1, 2]]), surface_color=color,
+                       device=dev)
+    features = reference.Features(shade=reference.Shade(light=light),
+                                  surfaces=(reference.Surface(tri, np.array([[0, 1, 2]]), color),))
+    ref = reference_image(tm, cam, tf.to_dict(), features=features)
+    assert float(np.abs(img.rgba - ref).max()) <= TOL
