@@ -138,6 +138,28 @@ def test_command_line_renders_the_view_bitwise(state, hole, tmp_path, device_spe
     assert np.array_equal(read_exr(out), np.asarray(img.rgba, np.float32))
 
 
+def test_light_and_cuts_from_the_page_render_as_the_command_line(state, hole, tmp_path, device_spec):
+    """The page's shade, isosurface and clip controls: checked, and the `vfray render` line they give renders the
+    viewer's frame bit for bit; off again, the options are the plain ones."""
+    lo, hi = state.range
+    state.set_look(shade=True, iso=0.5 * (lo + hi), clip=0.6)
+    assert state.options.shade and state.options.iso == (0.5 * (lo + hi),)
+    assert state.options.clip == ((1.0, 0.0, 0.0, 0.6),)
+    r = vfray.Renderer(state.source.load(), device_spec)
+    img = r.render(state.camera, state.transfer_function(), options=state.options)
+    out = tmp_path / "look.exr"
+    argv = state.command(str(out), device_spec)
+    assert "--shade" in argv and "--iso" in argv and "--clip" in argv
+    assert main([*argv, "--quiet"]) == 0
+    assert np.array_equal(read_exr(out), np.asarray(img.rgba, np.float32))
+    for bad in ({"iso": "nan"}, {"clip": "x"}):
+        with pytest.raises(ViewError, match="must be"):
+            state.set_look(shade=False, **{"iso": None, "clip": None, **bad})
+    state.set_look(shade=False, iso=None, clip=None)
+    assert not state.options.shade and state.options.iso == () and state.options.clip == ()
+    assert "--shade" not in state.command("x.exr")
+
+
 def test_scalar_swapped_in_place_renders_as_a_fresh_renderer(state, hole, device_spec):
     mesh = state.source.load()
     r = vfray.Renderer(mesh, device_spec)

@@ -198,6 +198,11 @@ class Viewer:
         s.change("time_step")(lambda time_step, **_: self._time_step(time_step))
         s.change("perspective")(lambda perspective, **_: self.apply(lambda v: v.projection(bool(perspective))))
         s.change("walls")(lambda walls, **_: self.apply(lambda v: v.set_options(walls=bool(walls))))
+        lo, hi = self.renderer.tet_mesh.bounds
+        s.update(shade=False, iso_on=False, iso_value=float(np.mean(view.range)), iso_lo=float(view.range[0]),
+                 iso_hi=float(view.range[1]), clip_on=False, clip_at=float((lo[0] + hi[0]) / 2), clip_lo=float(lo[0]),
+                 clip_hi=float(hi[0]))
+        s.change("shade", "iso_on", "iso_value", "clip_on", "clip_at")(self._look)
         s.change("scheduler")(lambda scheduler, **_: self.apply(lambda v: v.set_options(scheduler=scheduler)))
         s.change("precision")(lambda precision, **_: self._precision(precision))
         ctrl.view_named = lambda name: self.apply(lambda v: v.view(name, self.renderer.tet_mesh))
@@ -241,6 +246,13 @@ class Viewer:
                             v3.VBtn(name, click=(ctrl.view_named, f"['{name}']"), size="small")
                     v3.VSwitch(label="perspective", v_model=("perspective",), density="compact")
                     v3.VSwitch(label="walls", v_model=("walls",), density="compact")
+                    v3.VSwitch(label="shade", v_model=("shade",), density="compact", id="vfray-shade")
+                    v3.VSwitch(label="isosurface", v_model=("iso_on",), density="compact", id="vfray-iso")
+                    v3.VSlider(label="isovalue", v_model_number=("iso_value",), v_if="iso_on", min=("iso_lo",),
+                               max=("iso_hi",), step=("(iso_hi - iso_lo) / 200",), density="compact")
+                    v3.VSwitch(label="clip (keep x <=)", v_model=("clip_on",), density="compact", id="vfray-clip")
+                    v3.VSlider(label="clip x", v_model_number=("clip_at",), v_if="clip_on", min=("clip_lo",),
+                               max=("clip_hi",), step=("(clip_hi - clip_lo) / 200",), density="compact")
                     v3.VSelect(label="scheduler", v_model=("scheduler",), items=("schedulers",), density="compact")
                     v3.VSelect(label="precision", v_model=("precision",), items=("precisions",), density="compact",
                                id="vfray-precision")
@@ -264,6 +276,11 @@ class Viewer:
             out.update(histograms=[[float(a), float(b)] for a, b in zip(mid, y)],
                        histograms_range=[0.0, float(max(y.max(), 1.0))])
         return out
+
+    def _look(self, shade, iso_on, iso_value, clip_on, clip_at, **_) -> None:
+        """The shade, isosurface and clip controls: every value the page sent checked (ViewState.set_look)."""
+        self.apply(lambda v: v.set_look(shade=bool(shade), iso=iso_value if iso_on else None,
+                                        clip=clip_at if clip_on else None))
 
     def _cmap(self, name) -> None:
         if self.apply(lambda v: v.set_cmap(name)):

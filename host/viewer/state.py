@@ -254,6 +254,13 @@ class ViewState:
             raise ViewError(str(exc)) from None
         return self.changed()
 
+    def set_look(self, *, shade: bool, iso, clip) -> ViewState:
+        """The page's light and cuts: SHADE the volume or not; ISO an isovalue (None: no isosurface); CLIP an x
+        position (keep x <= CLIP, a plane across the mesh; None: no cut). Each a number the page sent, checked."""
+        iso = () if iso is None else (_finite(iso, "isovalue"),)
+        clip = () if clip is None else ((1.0, 0.0, 0.0, _finite(clip, "clip position")),)
+        return self.set_options(shade=bool(shade), iso=iso, clip=clip)
+
     def command(self, output: str = "view.exr", device: str | None = None) -> list[str]:
         """The `vfray render` arguments that render this frame bitwise (vfray.scene.command_line)."""
         return scene.command_line(self.source, self.camera, self.transfer_function(), self.options,
