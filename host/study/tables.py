@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from .measuring import CONTENDED_CPU
 
+# the paper's tables name a scheduler and a cache option: each cell is that pair's fastest configuration
+BEST_NOTE = ("Each cell: the scheduler and cache option's fastest configuration (over the packet widths swept; "
+             "every configuration is under \"Every configuration\").")
 TARGET = {"dataset": "blunt_fin", "size": 512, "traverse_s": 0.05, "speedup": 1.8, "bytes_per_tet": 40.0}
 
 
@@ -14,7 +17,8 @@ def _fmt_s(v) -> str:
 
 
 def _cell(results, ds, size, label, key="traverse_median_s") -> str:
-    r = _find(results, ds, size, label)
+    """The record of LABEL, or of a (scheduler, cache) pair its fastest configuration (the packet widths swept)."""
+    r = _find_best(results, ds, size, *label) if isinstance(label, tuple) else _find(results, ds, size, label)
     if r is None:
         return "–"
     mark = (" ‡" if r["lost_rays"] else "") + (" †" if r.get("contended") else "")
@@ -26,6 +30,13 @@ def _find(results, ds, size, label, units="all"):
         if (r["dataset"], int(r["size"]), r["label"], r["units"]) == (ds, int(size), label, units):
             return r
     return None
+
+
+def _find_best(results, ds, size, scheduler, cache, units="all"):
+    """The fastest single-precision record of SCHEDULER with CACHE (over its other parameters, e.g. the width)."""
+    rs = [r for r in results if (r["dataset"], int(r["size"]), r["scheduler"], r["cache"], r["units"]) ==
+          (ds, int(size), scheduler, cache, units) and r.get("precision", "single") == "single"]
+    return min(rs, key=lambda r: r["traverse_median_s"]) if rs else None
 
 
 def _sizes(results) -> list[int]:
@@ -206,12 +217,12 @@ def markdown(doc: dict) -> str:
     parts = [
         "\n".join(head),
         pair_table(doc, "VFRay-GPU vs VFRay-CPU-GPU: face vs pixlist, no cache (Table 2)",
-                   [("face", "face"), ("pixlist", "pixlist")]),
+                   [(("face", "none"), "face"), (("pixlist", "none"), "pixlist")], BEST_NOTE),
         speedup_table(doc),
         pair_table(doc, "VFRay-Cell vs VFRay-Cell-Pixel: pixlist without and with the face-buffer cache (Table 4)",
-                   [("pixlist", "pixlist"), ("pixlist+hash", "pixlist+hash")]),
+                   [(("pixlist", "none"), "pixlist"), (("pixlist", "hash"), "pixlist+hash")], BEST_NOTE),
         pair_table(doc, "VFRay-Cell-Face vs VFRay-Cell-Tile, with the cache (Table 5)",
-                   [("face+hash", "face+hash"), ("tile+hash", "tile+hash")]),
+                   [(("face", "hash"), "face+hash"), (("tile", "hash"), "tile+hash")], BEST_NOTE),
         tc,
         precision_table(doc),
         all_table(doc),
