@@ -17,9 +17,17 @@ _ODD = np.array([sum(p[i] > p[j] for i in range(3) for j in range(i + 1, 3)) % 2
 
 
 def _compact(points, tets):
-    """Drop unused vertices and renumber, so sub-meshes carry only their own points."""
-    used, inverse = np.unique(tets, return_inverse=True)
-    return np.ascontiguousarray(points[used]), inverse.reshape(tets.shape).astype(np.int64)
+    """Drop unused vertices and renumber (in place on TETS), so sub-meshes carry only their own points: each
+    kept vertex's new id is its rank among the kept (np.unique's numbering, without its sort); a whole
+    grid uses every vertex and is returned as it is."""
+    used = np.zeros(len(points), bool)
+    used[tets.ravel()] = True
+    if used.all():
+        return points, tets
+    rank = np.cumsum(used) - 1
+    for r0 in range(0, len(tets), 1 << 20):
+        tets[r0:r0 + (1 << 20)] = rank[tets[r0:r0 + (1 << 20)]]
+    return np.ascontiguousarray(points[used]), tets
 
 
 def grid_cells_mesh(keep, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
@@ -39,13 +47,14 @@ def grid_cells_mesh(keep, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
 
     ci, cj, ck = np.nonzero(keep)
     bits = np.arange(8)
-    # (cells, 8) vertex ids of each cube's corners, indexed by the corner bit pattern
-    corners = vid(ci[:, None] + (bits & 1), cj[:, None] + ((bits >> 1) & 1), ck[:, None] + ((bits >> 2) & 1))
+    # a cube's corner, by its bit pattern, is its first corner's vertex id plus a fixed offset
+    offset = vid(bits & 1, (bits >> 1) & 1, (bits >> 2) & 1)
     # positive orientation: the grid maps the unit cube by a diagonal scaling, whose sign flips the table's
     odd = _ODD ^ bool(np.prod(np.sign(np.subtract(hi, lo, dtype=np.float64))) < 0)
     kuhn = _KUHN.copy()
     kuhn[odd, 2], kuhn[odd, 3] = _KUHN[odd, 3], _KUHN[odd, 2]
-    return _compact(points, corners[:, kuhn].reshape(-1, 4))
+    tets = vid(ci, cj, ck)[:, None, None] + offset[kuhn][None]   # (cells, 6, 4): no (cells, 8) arrays
+    return _compact(points, tets.reshape(-1, 4))
 
 
 def grid_mesh(nx, ny, nz, lo=(0.0, 0.0, 0.0), hi=(1.0, 1.0, 1.0)):
