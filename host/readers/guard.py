@@ -67,8 +67,10 @@ class Messages:
 # VTK allocates what a header claims before it reads (and aborts the process when that fails), so claims
 # that no file of this size can hold are refused first: 4 bytes per item, compressed at most 10,000:1.
 _RATIO = 10_000
-_XML_COUNTS = re.compile(rb'(NumberOfPoints|NumberOfCells|NumberOfTuples|NumberOfComponents)\s*=\s*"\s*(\d+)')
-_XML_EXTENTS = re.compile(rb'((?:Whole)?Extent)\s*=\s*"([^"]*)"')
+_XML_COUNTS = re.compile(rb'(NumberOf(?:Points|Cells|Tuples|Components))\s*=\s*"\s*(\d+)')
+# Each pattern opens with a literal, which the regex engine searches for fast: an optional prefix ahead of it
+# made the search try every byte of a 4 MB header (0.1 s); "Whole" is read off the bytes before the match.
+_XML_EXTENTS = re.compile(rb'Extent\s*=\s*"([^"]*)"')
 _LEGACY_COUNTS = re.compile(rb"^(POINTS|CELLS|CELL_TYPES|POINT_DATA|CELL_DATA|OFFSETS|CONNECTIVITY|"
                             rb"POLYGONS|[XYZ]_COORDINATES|FACES|FACE_OFFSETS)[ \t]+(\d+)", re.M)
 _LEGACY_DIMS = re.compile(rb"^(DIMENSIONS)[ \t]+(\d+)[ \t]+(\d+)[ \t]+(\d+)", re.M)
@@ -101,11 +103,12 @@ def _header_claims(path: str, ext: str) -> list[tuple[int, str]]:
     head = head.split(b"<AppendedData", 1)[0]
     claims = [(_count(m[2]), f"{m[1].decode()} at byte {m.start()}") for m in _XML_COUNTS.finditer(head)]
     for m in _XML_EXTENTS.finditer(head):
-        e = m[2].split()
+        whole = head[max(m.start() - 5, 0):m.start()] == b"Whole"
+        e = m[1].split()
         if len(e) == 6 and all(re.fullmatch(rb"[-+]?\d+", v) for v in e):
             e = [-_count(v[1:]) if v[:1] == b"-" else _count(v.lstrip(b"+")) for v in e]
             claims.append((math.prod(abs(e[2 * a + 1] - e[2 * a]) + 1 for a in range(3)),
-                           f"{m[1].decode()} at byte {m.start()}"))
+                           f"{'WholeExtent' if whole else 'Extent'} at byte {m.start() - 5 * whole}"))
     return claims
 
 
