@@ -68,7 +68,7 @@ class Mesh:
                     weld: float | None = None, nan_policy: str = "error", cell_to_point: bool = False,
                     source: str = "<arrays>") -> Mesh:
         """POINTS (n, 3), TETS (m, 4) vertex indices, and SCALAR (n,) at the points or CELL_SCALAR (m,) per tet
-        (neither: uniform density)."""
+        (neither: uniform density); float64 points and int64 tets are held as given, not copied."""
         pts = np.asarray(points, np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise UsageError(f"points must have shape (n, 3), not {pts.shape}", source)
@@ -91,7 +91,8 @@ class Mesh:
                 raise UsageError(f"cell_scalar must have shape ({len(cells)},) (one value per tet), not "
                                  f"{values.shape}", source)
             cell_data[name] = values
-        raw = RawMesh(pts, cells.astype(np.int64), data, source, {"format": "arrays"}, cell_data)
+        # the caller's arrays as they are where their dtype is already the raw mesh's (no copy to hold)
+        raw = RawMesh(pts, cells.astype(np.int64, copy=False), data, source, {"format": "arrays"}, cell_data)
         return cls(raw, name if data or cell_data else CONSTANT, weld=weld, nan_policy=nan_policy,
                    cell_to_point=cell_to_point)
 

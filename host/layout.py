@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from .mesh import FACE_VERTS
+from .faces import CHUNK, FACE_VERTS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,7 +52,7 @@ def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: i
     """Pack TETS (m, 4) vertex ids and NBR (m, 4) neighbour half-faces (tet*4 + face opposite vertex i, or -1).
 
     WORDS_PER_TET forces a wider layout (tests check that every layout gives the same image)."""
-    tets = np.asarray(tets, dtype=np.int64)
+    tets = np.asarray(tets)
     m = len(tets)
     words, vbits, nbits = choose_widths(n_points, m)
     if words_per_tet is not None:
@@ -60,25 +60,41 @@ def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: i
         if words_per_tet not in wide or words_per_tet < words:
             raise ValueError(f"{words_per_tet} words per tet cannot hold this mesh (needs {words})")
         words, vbits, nbits = wide[words_per_tet]
-    order = np.argsort(tets, axis=1, kind="stable")         # slot i: the face opposite the i-th smallest id
-    other = np.asarray(nbr, dtype=np.int64) >> 2            # the neighbour tet; -1 stays -1
-    slots = np.take_along_axis(other, order, axis=1)
+    flat = np.zeros(m * words + 1, np.uint32)
+    rows = flat[: m * words].reshape(m, words)
+    for r0 in range(0, m, CHUNK):   # a chunk of tets at a time: the 64-bit temporaries stay small
+        rows[r0:r0 + CHUNK] = _pack_rows(tets[r0:r0 + CHUNK], np.asarray(nbr[r0:r0 + CHUNK]), words, vbits, nbits)
+    return PackedTets(flat, words, vbits, nbits)
+
+
+def _pack_rows(tets: np.ndarray, nbr: np.ndarray, words: int, vbits: int, nbits: int) -> np.ndarray:
+    """(k, words) uint32: the packed rows of K tets (pack_tets)."""
+    k = len(tets)
+    t = tets.astype(np.int64)
+    # slot i: the face opposite the i-th smallest id; a vertex's rank is how many of the others come before
+    # it (smaller, or equal and earlier: a stable sort's order)
+    rank = np.zeros((k, 4), np.intp)
+    for i in range(4):
+        for j in range(4):
+            if i != j:
+                rank[:, i] += (t[:, j] < t[:, i]) | ((t[:, j] == t[:, i]) & (j < i))
+    other = nbr.astype(np.int64) >> 2                  # the neighbour tet; -1 stays -1
+    slots = np.empty((k, 4), np.int64)
+    np.put_along_axis(slots, rank, other, axis=1)
     sentinel = (1 << nbits) - 1
-    slots = np.where(slots < 0, sentinel, slots)
-    xor = tets[:, 0] ^ tets[:, 1] ^ tets[:, 2] ^ tets[:, 3]
+    slots[slots < 0] = sentinel
+    xor = t[:, 0] ^ t[:, 1] ^ t[:, 2] ^ t[:, 3]
     fields = [(xor, vbits)] + [(slots[:, i], nbits) for i in range(4)]
-    out = np.zeros((m, words + 1), np.uint64)               # one spare word per row for the carry
+    out = np.zeros((k, words + 1), np.uint64)          # one spare word per row for the carry
     offset = 0
     for value, width in fields:  # five fields, each a column operation
-        k, sh = divmod(offset, 32)
+        w, sh = divmod(offset, 32)
         v = value.astype(np.uint64)
-        out[:, k] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
+        out[:, w] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
         if sh + width > 32:
-            out[:, k + 1] |= v >> np.uint64(32 - sh)
+            out[:, w + 1] |= v >> np.uint64(32 - sh)
         offset += width
-    flat = np.zeros(m * words + 1, np.uint32)
-    flat[: m * words] = out[:, :words].astype(np.uint32).reshape(-1)
-    return PackedTets(flat, words, vbits, nbits)
+    return out[:, :words].astype(np.uint32)
 
 
 def unpack_tets(p: PackedTets, m: int) -> tuple[np.ndarray, np.ndarray]:

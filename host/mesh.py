@@ -9,7 +9,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .deprecated import module_getattr
+from .edges import MIN_EDGE_RATIO, min_edge_ratio, precision_warnings  # noqa: F401 (vfray.mesh's names)
 from .errors import MeshError
+from .faces import CHUNK, EDGES, FACE_VERTS, adjacency
 from .precision import SINGLE, Precision
 from .precision import get as get_precision
 from .readers import MeshData, choose_scalar, load
@@ -18,10 +20,7 @@ from .readers.base import choose_cell_scalar
 
 __all__ = ["FACE_VERTS", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
 
-# Face i is opposite vertex i; listed counter-clockwise seen from outside for a positive tet.
-FACE_VERTS = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 NAN_POLICIES = ("error", "drop")
-_PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
 
 
 @dataclass
@@ -74,78 +73,21 @@ class TetMesh:
 def signed_volumes6(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     """det[(b-a),(c-a),(d-a)] (six times the signed volume) in float64 of the coordinates as given, float32
     ones exactly (pass TetMesh.centred: the device's, on which prepare() decides orientation)."""
-    p = np.asarray(points[:, :3]).astype(np.float64)
-    return _det6(p[np.asarray(tets)])
+    return _det6_of(np.asarray(points[:, :3]), np.asarray(tets))
 
 
-def _det6(corners: np.ndarray) -> np.ndarray:
-    a = corners[:, 0]
-    u, v, w = corners[:, 1] - a, corners[:, 2] - a, corners[:, 3] - a
-    return np.einsum("ij,ij->i", u, np.cross(v, w))
-
-
-def _face_triples(tets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sorted vertex ids (lo, mid, hi) of every half-face t*4+i."""
-    tets = tets.astype(np.int64, copy=False)
-    a, b, c = (tets[:, FACE_VERTS[:, j]].ravel() for j in range(3))
-    # min/max arithmetic sorts the triples several times faster than np.sort(axis=1)
-    lo = np.minimum(np.minimum(a, b), c)
-    hi = np.maximum(np.maximum(a, b), c)
-    return lo, a + b + c - lo - hi, hi
-
-
-def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tuple[np.ndarray, int]:
-    """Pair the half-faces of `tets` with equal vertex sets: (nbr (m,4) int64, number of unique faces).
-
-    A triangle used by more than two tets, or two tets with the same vertices, is a MeshError.
-    """
-    m = len(tets)
-    lo, mid, hi = _face_triples(tets)
-    if n_points < 2**21:  # three 21-bit ids pack into one int64 key: one argsort
-        key = (lo << 42) | (mid << 21) | hi
-        order = np.argsort(key, kind="stable")
-        sk = key[order]
-        new = np.empty(len(sk), bool)
-        new[:1] = True
-        np.not_equal(sk[1:], sk[:-1], out=new[1:])
-    else:  # ids too large to pack: lexsort on the three columns instead
-        order = np.lexsort((hi, mid, lo))
-        new = np.zeros(len(order), bool)
-        new[:1] = True
-        for col in (lo, mid, hi):
-            sc = col[order]
-            new[1:] |= sc[1:] != sc[:-1]
-    starts = np.flatnonzero(new)
-    sizes = np.diff(np.append(starts, len(order)))
-    if sizes.size and sizes.max() > 2:
-        bad = np.flatnonzero(sizes > 2)
-        s0 = starts[bad[0]]
-        hfs = np.sort(order[s0 : s0 + sizes[bad[0]]])
-        verts = (int(lo[hfs[0]]), int(mid[hfs[0]]), int(hi[hfs[0]]))
-        raise MeshError(
-            f"non-manifold mesh: face {verts} is shared by {len(hfs)} tets {[int(h) // 4 for h in hfs]} "
-            f"({len(bad)} such face{'s' if len(bad) > 1 else ''})",
-            source,
-        )
-    nbr = np.full(4 * m, -1, np.int64)
-    pairs = starts[sizes == 2]
-    h0, h1 = order[pairs], order[pairs + 1]
-    nbr[h0] = h1
-    nbr[h1] = h0
-    nbr = nbr.reshape(m, 4)
-    # Two faces of a tet span all four of its vertices, so two tets that share two faces are the
-    # same cell twice: every face of the pair would look interior, and rays would loop between them.
-    other = nbr >> 2  # the neighbour tet; -1 stays -1 on the boundary
-    dup = np.zeros(m, bool)
-    for i in range(3):
-        for j in range(i + 1, 4):
-            dup |= (other[:, i] == other[:, j]) & (other[:, i] >= 0)
-    if dup.any():
-        t = int(np.flatnonzero(dup)[0])
-        u = int(next(x for x in other[t] if x >= 0 and (other[t] == x).sum() > 1))
-        raise MeshError(f"cells {min(t, u)} and {max(t, u)} have the same four vertices "
-                        f"({int(dup.sum())} duplicated cells)", source)
-    return nbr, len(starts)
+def _det6_of(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """det[(b-a),(c-a),(d-a)] of the tets TETS of POINTS (n, 3), in float64, column by column and a chunk of
+    tets at a time (no (m, 4, 3) array): u . (v x w), each sum taken left to right."""
+    cols = [np.ascontiguousarray(points[:, k]) for k in range(3)]
+    out = np.empty(len(tets), np.float64)
+    for r0 in range(0, len(tets), CHUNK):
+        t = [tets[r0:r0 + CHUNK, j].astype(np.intp) for j in range(4)]   # index arrays converted once
+        x = [[cols[k][t[j]].astype(np.float64) for j in range(4)] for k in range(3)]
+        u, v, w = ([x[k][j] - x[k][0] for k in range(3)] for j in (1, 2, 3))
+        out[r0:r0 + CHUNK] = (u[0] * (v[1] * w[2] - v[2] * w[1]) + u[1] * (v[2] * w[0] - v[0] * w[2])
+                              + u[2] * (v[0] * w[1] - v[1] * w[0]))
+    return out
 
 
 def _as_index_array(tets, source: str) -> np.ndarray:
@@ -153,13 +95,13 @@ def _as_index_array(tets, source: str) -> np.ndarray:
     if tets.ndim != 2 or tets.shape[1] != 4:
         raise MeshError(f"tets have shape {tets.shape}, expected (m, 4)", source)
     if tets.dtype.kind in "iu":
-        return tets.astype(np.int64)
+        return tets
     if tets.dtype.kind == "f":
         bad = ~np.isfinite(tets) | (tets != np.round(tets)) if tets.size else np.zeros(tets.shape, bool)
         if bad.any():
             cell = int(np.flatnonzero(bad.any(axis=1))[0])
             raise MeshError(f"cell {cell} has a non-integer vertex index {tets[cell].tolist()}", source)
-        return tets.astype(np.int64)
+        return tets
     raise MeshError(f"tets have dtype {tets.dtype}, expected integers", source)
 
 
@@ -216,6 +158,9 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
       Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
     - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, host/data/README.md pitfall 3).
     - points no tet uses are removed, so bounds and the scalar range are those of the rendered mesh.
+
+    Memory: the int32 tets and neighbours, 8 bytes a half-face while faces are matched (vfray.faces), and
+    temporaries of a chunk of tets at a time.
     """
     src = mesh.source
     prec = get_precision(precision)
@@ -234,6 +179,7 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
     if n >= 2**31 or 4 * m >= 2**31:
         raise MeshError(f"{n:,} points / {m:,} tets do not fit the device's int32 indices", src)
     _check_indices(tets, n, src)
+    tets = tets.astype(np.int32)   # a copy: orientation swaps vertices in place, never in the caller's array
     counts = {"tets_in": m, "dropped_nan": 0, "dropped_collapsed": 0, "welded": 0}
     tets, cells, p32, v32 = _drop_nonfinite(points, values, tets, cells, name, prec, nan_policy, counts, src)
     tets, cells = _drop_collapsed(points, p32, tets, cells, weld, counts, src)
@@ -353,17 +299,18 @@ def _drop_collapsed(points, p32, tets, cells, weld: float | None, counts: dict, 
         if not weld >= 0:
             raise ValueError(f"weld tolerance must be >= 0, not {weld!r}")
         finite = np.isfinite(p32).all(axis=1)
-        rep = np.arange(n)
+        rep = np.arange(n, dtype=np.int32)
         idx = np.flatnonzero(finite)
         rep[idx] = idx[_weld(points[idx], weld)]
         counts["welded"] = int((rep != np.arange(n)).sum())
         tets = rep[tets]
     distinct = np.ones(len(tets), bool)
-    for a, b in _PAIRS:
+    for a, b in EDGES:
         distinct &= tets[:, a] != tets[:, b]
     counts["dropped_collapsed"] = int(len(tets) - distinct.sum())
-    tets = tets[distinct]
-    cells = None if cells is None else cells[distinct]
+    if counts["dropped_collapsed"]:
+        tets = tets[distinct]
+        cells = None if cells is None else cells[distinct]
     counts["dropped_cells"] = counts["dropped_nan"] + counts["dropped_collapsed"]
     if len(tets) == 0:
         raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)",
@@ -385,7 +332,7 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     pc32 = np.zeros((n, 3), prec.dtype)
     pc32[finite] = (points[finite] - shift).astype(prec.dtype)
     p64 = pc32.astype(np.float64)
-    det = _det6(p64[tets])
+    det = _det6_of(pc32, tets)
     inverted = det < 0
     tets[inverted] = tets[inverted][:, [0, 1, 3, 2]]
     counts["inverted_fixed"] = int(inverted.sum())
@@ -396,10 +343,10 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     cand = np.flatnonzero(np.abs(det) <= 1e-12 * diag**3)
     corners = p64[tets[cand]]
     zero = det[cand] == 0
-    for a, b in _PAIRS:
+    for a, b in EDGES:
         zero |= (corners[:, a] == corners[:, b]).all(axis=1)
     counts["degenerate"] = int(zero.sum())
-    warnings = _precision_warnings(points - shift, pc32, tets, used, counts, prec)
+    warnings = precision_warnings(points - shift, pc32, tets, used, counts, prec)
     return shift, pc32, cand[zero], warnings
 
 
@@ -414,71 +361,36 @@ def _adjacency_oriented(tets, n: int, flat, counts: dict, src: str):
         flip = _flat_tets_to_flip(tets, nbr, flat)
         if flip.size:
             tets[flip] = tets[flip][:, [0, 1, 3, 2]]
-            nbr, nfaces = adjacency(tets, n, src)
+            _swap_faces_2_3(nbr, flip)
         counts["degenerate_reoriented"] = int(flip.size)
     return nbr, nfaces
+
+
+def _swap_faces_2_3(nbr: np.ndarray, flip: np.ndarray) -> None:
+    """NBR after the tets FLIP swapped local vertices 2 and 3, in place: their faces 2 and 3 trade places (the
+    same vertex sets, so the pairing is the one adjacency() would find again). Half-face h becomes f(h), f
+    swapping 2 and 3 on the flipped tets; only their rows and the entries that point into them move."""
+    is_flip = np.zeros(len(nbr), bool)
+    is_flip[flip] = True
+
+    def f(h):
+        return np.where((h >= 0) & is_flip[h >> 2] & ((h & 3) >= 2), h ^ 1, h)
+
+    flat = nbr.reshape(-1)
+    own = (flip.astype(np.int64)[:, None] * 4 + np.arange(4)).ravel()
+    touched = np.unique(np.concatenate([own, flat[own][flat[own] >= 0]]))
+    values = flat[touched].copy()
+    flat[f(touched)] = f(values)
 
 
 def _drop_unused(tets, used, p32, v32, pc32, points, counts: dict):
     """6. drop unused points and renumber: (tets, p32, v32, pc32, points)."""
     counts["unused_points"] = int(len(used) - used.sum())
     if counts["unused_points"]:
-        renum = np.cumsum(used) - 1
+        renum = (np.cumsum(used) - 1).astype(np.int32)
         tets = renum[tets]
         p32, v32, pc32, points = p32[used], v32[used], pc32[used], points[used]
     return tets, p32, v32, pc32, points
-
-
-# Below this smallest edge (a fraction of the extent after centring), float32 positions no longer
-# hold the cells: an edge is then fewer than 2^7 float32 steps long (the bound tests/test_extremes.py checks).
-MIN_EDGE_RATIO = 2.0**-16
-
-
-def min_edge_ratio(precision: Precision) -> float:
-    """MIN_EDGE_RATIO for PRECISION: an edge of 2^7 steps of its mantissa (float64: 2^-45)."""
-    return 2.0 ** (7 - np.finfo(precision.dtype).nmant)
-
-
-def _precision_warnings(centred: np.ndarray, pc32: np.ndarray, tets: np.ndarray, used: np.ndarray,
-                        counts: dict, prec: Precision = SINGLE) -> list[str]:
-    """Measure the smallest edge against the extent (float64, after centring) into COUNTS; a one-line
-    warning where the precision's positions (PC32) cannot hold it. Those find the candidates fast (a tet
-    whose shortest edge is within 4x of the shortest, or one that rounding collapsed); float64 measures
-    them. Edges of length 0 in float64 are degenerate cells, counted apart."""
-    if not len(tets):
-        return []
-    limit = min_edge_ratio(prec)
-    extent = float(np.abs(centred[used]).max())
-    cols = [np.ascontiguousarray(pc32[:, k][tets].T) for k in range(3)]  # (4, m) per coordinate: fast rows
-    shortest = np.full(len(tets), np.inf, pc32.dtype)
-    collapsed = np.zeros(len(tets), bool)
-    for a, b in _PAIRS:
-        with np.errstate(over="ignore"):   # a square past float32's range is an edge far from the shortest: inf
-            l2 = sum(np.square(c[a] - c[b]) for c in cols)
-        zero = l2 == 0
-        collapsed |= zero
-        np.minimum(shortest, np.where(zero, np.inf, l2), out=shortest)
-    if not collapsed.any() and extent > 0 and float(shortest.min()) ** 0.5 >= 4 * limit * extent:
-        counts["min_edge_ratio"] = float(shortest.min()) ** 0.5 / extent  # far from the limit: the precision suffices
-        return []
-    cand = collapsed | (shortest <= 4 * shortest.min())
-    c64 = centred[tets[cand]]
-    l64 = np.stack([np.linalg.norm(c64[:, a] - c64[:, b], axis=1) for a, b in _PAIRS])
-    l64 = l64[l64 > 0]
-    if not (extent > 0 and l64.size):
-        return []
-    smallest = float(l64.min())
-    ratio = smallest / extent
-    counts["min_edge_ratio"] = ratio
-    if ratio >= limit:
-        return []
-    if prec.double:
-        return [f"the smallest edge is {ratio:.2g} of the mesh's extent ({smallest:.3g} in {extent:.3g}), below "
-                f"2^-45 = {limit:.2g}: even float64 positions cannot hold such cells, and the image may be wrong "
-                "where they are"]
-    return [f"the smallest edge is {ratio:.2g} of the mesh's extent ({smallest:.3g} in {extent:.3g}), below "
-            f"2^-16 = {limit:.2g}: float32 positions cannot hold such cells, and the image may be wrong "
-            "where they are; render with --precision double"]
 
 
 def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) -> TetMesh:
