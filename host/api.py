@@ -51,7 +51,7 @@ class Mesh:
     vfray.mesh.prepare) once per precision."""
 
     def __init__(self, raw: RawMesh, scalar: str | None = None, *, weld: float | None = None,
-                 nan_policy: str = "error", cell_to_point: bool = False):
+                 nan_policy: str = "error", cell_to_point: bool = False, order: str = "morton"):
         self.raw = raw
         cell = choose_cell_scalar(raw, scalar)
         if cell is not None:
@@ -61,14 +61,16 @@ class Mesh:
             self.scalar_name, values = choose_scalar(raw, scalar, raw.tets)
             self.scalar, self.cell_scalar = np.asarray(values, np.float64), None
         self._choice, self._weld, self._nan_policy, self._cell_to_point = scalar, weld, nan_policy, cell_to_point
+        self._order = order   # the device's memory order (vfray.mesh.prepare's order=)
         self._prepared: dict = {}
 
     @classmethod
     def from_arrays(cls, points, tets, scalar=None, *, cell_scalar=None, name: str = "scalar",
                     weld: float | None = None, nan_policy: str = "error", cell_to_point: bool = False,
-                    source: str = "<arrays>") -> Mesh:
+                    source: str = "<arrays>", order: str = "morton") -> Mesh:
         """POINTS (n, 3), TETS (m, 4) vertex indices, and SCALAR (n,) at the points or CELL_SCALAR (m,) per tet
-        (neither: uniform density); float64 points and int64 tets are held as given, not copied."""
+        (neither: uniform density); float64 points and int64 tets are held as given, not copied. ORDER: as
+        vfray.load's."""
         pts = np.asarray(points, np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise UsageError(f"points must have shape (n, 3), not {pts.shape}", source)
@@ -94,11 +96,12 @@ class Mesh:
         # the caller's arrays as they are where their dtype is already the raw mesh's (no copy to hold)
         raw = RawMesh(pts, cells.astype(np.int64, copy=False), data, source, {"format": "arrays"}, cell_data)
         return cls(raw, name if data or cell_data else CONSTANT, weld=weld, nan_policy=nan_policy,
-                   cell_to_point=cell_to_point)
+                   cell_to_point=cell_to_point, order=order)
 
     def with_scalar(self, scalar: str) -> Mesh:
         """The same mesh, read the same way, rendering array SCALAR (a name as `--scalar` takes)."""
-        return Mesh(self.raw, scalar, weld=self._weld, nan_policy=self._nan_policy, cell_to_point=self._cell_to_point)
+        return Mesh(self.raw, scalar, weld=self._weld, nan_policy=self._nan_policy, cell_to_point=self._cell_to_point,
+                    order=self._order)
 
     @property
     def points(self) -> np.ndarray:
@@ -118,7 +121,7 @@ class Mesh:
         prec = precisions.get(precision)
         if prec.name not in self._prepared:
             tm = prepare(self.raw, self._choice, weld=self._weld, nan_policy=self._nan_policy, precision=prec,
-                         cell_to_point=self._cell_to_point)
+                         cell_to_point=self._cell_to_point, order=self._order)
             self._prepared[prec.name] = tm
             if warn:
                 for line in [*self.raw.info.get("warnings", []), *tm.warnings]:
@@ -136,17 +139,19 @@ class Mesh:
 
 
 def load(source, scalar: str | None = None, *, q=None, mode=None, time_step: int | None = None,
-         weld: float | None = None, nan_policy: str = "error", cell_to_point: bool = False) -> Mesh:
+         weld: float | None = None, nan_policy: str = "error", cell_to_point: bool = False,
+         order: str = "morton") -> Mesh:
     """A Mesh from a file (any format `vfray render` reads; Q a PLOT3D solution, MODE a SLAC mode file,
     TIME_STEP an Exodus II, OpenFOAM or CGNS step) or from a meshio.Mesh; SCALAR names the point or cell array to
-    render (CELL_TO_POINT: a cell array averaged to the points)."""
+    render (CELL_TO_POINT: a cell array averaged to the points); ORDER is the device's memory order, "morton"
+    (the default: tets and points along a space-filling curve) or "input" (vfray.mesh.prepare)."""
     if hasattr(source, "cells") and hasattr(source, "points") and not isinstance(source, (str, os.PathLike)):
         from .readers.meshio_reader import convert
 
         raw = convert(source)
     else:
         raw = read_mesh(source, q=q, mode=mode, time_step=time_step)
-    return Mesh(raw, scalar, weld=weld, nan_policy=nan_policy, cell_to_point=cell_to_point)
+    return Mesh(raw, scalar, weld=weld, nan_policy=nan_policy, cell_to_point=cell_to_point, order=order)
 
 
 def _as_mesh(mesh) -> Mesh | TetMesh:

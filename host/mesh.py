@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import morton
 from .deprecated import module_getattr
 from .edges import MIN_EDGE_RATIO, min_edge_ratio, precision_warnings  # noqa: F401 (vfray.mesh's names)
 from .errors import MeshError
@@ -49,6 +50,11 @@ class TetMesh:
     # (n,) int64: the raw mesh's index of each point (unused points are dropped, so the raw point arrays of
     # other names, e.g. the walls' velocity, reach these points through it); None: the points as given
     point_ids: np.ndarray | None = None
+    # The memory order (vfray.morton): device tet k is tet tet_order[k] of the mesh in its own order (after
+    # prepare's drops), device point k its point point_order[k]; None: that order itself. What users see
+    # (Surface.half_faces, orbit digests) is told in their order through these.
+    tet_order: np.ndarray | None = None     # (m,) int32
+    point_order: np.ndarray | None = None   # (n,) int32
 
     @property
     def values(self) -> np.ndarray:
@@ -60,6 +66,42 @@ class TetMesh:
             self.positions = np.asarray(self.points[:, :3], np.float64)
             self.shift = 0.5 * (self.positions.min(axis=0) + self.positions.max(axis=0))
             self.centred = (self.positions - self.shift).astype(self.precision.dtype)
+
+    def user_half_faces(self, half_faces: np.ndarray) -> np.ndarray:
+        """HALF_FACES (t*4+i, int64) of the device order named in the mesh's own order of tets."""
+        h = np.asarray(half_faces, np.int64)
+        return h if self.tet_order is None else self.tet_order[h >> 2].astype(np.int64) * 4 + (h & 3)
+
+    def user_points(self, ids: np.ndarray) -> np.ndarray:
+        """Point IDS (int64) of the device order named in the mesh's own order of points."""
+        ids = np.asarray(ids, np.int64)
+        return ids if self.point_order is None else self.point_order[ids].astype(np.int64)
+
+    def device_points(self, ids: np.ndarray) -> np.ndarray:
+        """Point IDS (int64) of the mesh's own order named in the device's (user_points' inverse)."""
+        ids = np.asarray(ids, np.int64)
+        if self.point_order is None:
+            return ids
+        inverse = np.empty(len(self.point_order), np.int64)
+        inverse[self.point_order] = np.arange(len(self.point_order))
+        return inverse[ids]
+
+    def in_user_order(self) -> tuple:
+        """(points, tets, cell_scalar) as prepare() made them before the memory order: the arrays of the mesh's
+        own numbering (what orbit digests hash, so they do not depend on the order)."""
+        points, tets, cells = self.points, self.tets, self.cell_scalar
+        if self.point_order is not None:
+            points = np.empty_like(self.points)
+            points[self.point_order] = self.points
+            tets = self.point_order[self.tets]
+        if self.tet_order is not None:
+            rows = np.empty_like(tets)
+            rows[self.tet_order] = tets
+            tets = rows
+            if cells is not None:
+                cells = np.empty_like(self.cell_scalar)
+                cells[self.tet_order] = self.cell_scalar
+        return points, tets, cells
 
     def summary(self) -> str:
         c = self.counts
@@ -142,7 +184,8 @@ def _flat_tets_to_flip(tets: np.ndarray, nbr: np.ndarray, flat: np.ndarray) -> n
 
 
 def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = None, nan_policy: str = "error",
-            precision: str | Precision | None = None, cell_to_point: bool = False) -> TetMesh:
+            precision: str | Precision | None = None, cell_to_point: bool = False,
+            order: str = morton.DEFAULT) -> TetMesh:
     """Validate `mesh`, orient its tets and build adjacency. Errors name the file and the first offending cell or point.
 
     PRECISION (vfray.precision: single, the default, or double) is the kernels': positions are centred in
@@ -158,6 +201,8 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
       Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
     - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, host/data/README.md pitfall 3).
     - points no tet uses are removed, so bounds and the scalar range are those of the rendered mesh.
+    - ORDER "morton" (the default) renumbers tets and points along a space-filling curve (vfray.morton) for
+      the device's caches; "input" keeps the mesh's order. Images may differ at ties only.
 
     Memory: the int32 tets and neighbours, 8 bytes a half-face while faces are matched (vfray.faces), and
     temporaries of a chunk of tets at a time.
@@ -166,6 +211,8 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
     prec = get_precision(precision)
     if nan_policy not in NAN_POLICIES:
         raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, not {nan_policy!r}")
+    if order not in morton.ORDERS:
+        raise ValueError(f"order must be one of {morton.ORDERS}, not {order!r}")
     points = np.asarray(mesh.points, np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise MeshError(f"points have shape {points.shape}, expected (n, 3)", src)
@@ -188,6 +235,12 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
     shift, pc32, flat, warnings = _orient(points, p32, tets, used, counts, prec)
     nbr, nfaces = _adjacency_oriented(tets, n, flat, counts, src)
     tets, p32, v32, pc32, positions = _drop_unused(tets, used, p32, v32, pc32, points, counts)
+    point_ids, tet_new, point_new = np.flatnonzero(used), None, None
+    if order == "morton":   # 7. the memory order
+        point_new, tet_new = morton.point_order(pc32), morton.tet_order(pc32, tets)
+        tets, nbr = morton.renumber(tets, nbr, tet_new, point_new)
+        p32, v32, pc32, positions, point_ids = (a[point_new] for a in (p32, v32, pc32, positions, point_ids))
+        cells = None if cells is None else cells[tet_new]
 
     pts = np.empty((len(p32), 4), prec.dtype)
     pts[:, :3] = p32
@@ -215,7 +268,9 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
         warnings=warnings,
         precision=prec,
         cell_scalar=None if cells is None else np.ascontiguousarray(cells, dtype=prec.dtype),
-        point_ids=np.flatnonzero(used),
+        point_ids=point_ids,
+        tet_order=tet_new,
+        point_order=point_new,
     )
 
 
@@ -403,10 +458,10 @@ def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) ->
 
 
 def load_tet_mesh(path, *, q=None, mode=None, scalar=None, weld=None, nan_policy="error",
-                  precision=None) -> TetMesh:
+                  precision=None, order=morton.DEFAULT) -> TetMesh:
     """load() then prepare(): the one call the command line and the benchmarks use."""
     return prepare(load(os.fspath(path), q=q, mode=mode), scalar, weld=weld, nan_policy=nan_policy,
-                   precision=precision)
+                   precision=precision, order=order)
 
 
 __getattr__ = module_getattr("vfray.mesh", {"Mesh": ("vfray.readers.MeshData", MeshData)})

@@ -47,9 +47,11 @@ def frame_camera(base: Camera, k: int, n: int, azimuth: float = 0.0) -> Camera:
 
 def mesh_digest(tm) -> str:
     """SHA-256 of what the device renders of the prepared mesh TM: positions and scalar in its precision,
-    the shift they are centred by, the tets and the cell scalar (readers' options all end up here)."""
+    the shift they are centred by, the tets and the cell scalar (readers' options all end up here), in the
+    mesh's own numbering (TetMesh.in_user_order): the device's memory order does not change it."""
     h = hashlib.sha256()
-    for a in (tm.points, tm.shift, tm.tets, tm.cell_scalar):
+    points, tets, cells = tm.in_user_order()
+    for a in (points, tm.shift, tets, cells):
         if a is not None:
             a = np.ascontiguousarray(a)
             h.update(f"{a.dtype.str}{a.shape}".encode())

@@ -35,8 +35,9 @@ class Surface:
 
     vertices: np.ndarray    # (k, 3) float64 world positions (the device's are these minus TetMesh.shift)
     triangles: np.ndarray   # (f, 3) int64 into vertices
-    half_faces: np.ndarray  # (f,) int64: the TetMesh's boundary half-face t*4+i each triangle is
-    point_ids: np.ndarray   # (k,) int64: the TetMesh's point each vertex is
+    # in the mesh's own numbering (TetMesh.user_half_faces, user_points), whatever the device's memory order
+    half_faces: np.ndarray  # (f,) int64, sorted: the TetMesh's boundary half-face t*4+i each triangle is
+    point_ids: np.ndarray   # (k,) int64, sorted: the TetMesh's point each vertex is
     rule: str               # what chose the triangles, for messages: "boundary", "walls: ..."
 
 
@@ -47,11 +48,16 @@ def _outward(tm: TetMesh, half_faces: np.ndarray) -> np.ndarray:
 
 
 def _surface(tm: TetMesh, half_faces: np.ndarray, rule: str) -> Surface:
-    """HALF_FACES as a Surface holding only the points its triangles use (renumbered in their order in tm)."""
-    tris = _outward(tm, half_faces)
-    ids, inverse = np.unique(tris, return_inverse=True)
-    return Surface(np.ascontiguousarray(tm.positions[ids], np.float64), inverse.reshape(-1, 3).astype(np.int64),
-                   np.asarray(half_faces, np.int64), ids.astype(np.int64), rule)
+    """HALF_FACES (the device's numbering) as a Surface holding only the points its triangles use, triangles and
+    vertices in the order of the mesh's own numbering."""
+    half = np.asarray(half_faces, np.int64)
+    user = tm.user_half_faces(half)
+    by_user = np.argsort(user, kind="stable")
+    half, user = half[by_user], user[by_user]
+    tris = _outward(tm, half)
+    ids, first, inverse = np.unique(tm.user_points(tris), return_index=True, return_inverse=True)
+    return Surface(np.ascontiguousarray(tm.positions[tris.ravel()[first]], np.float64),
+                   inverse.reshape(-1, 3).astype(np.int64), user, ids.astype(np.int64), rule)
 
 
 def _prepared(mesh, precision) -> TetMesh:

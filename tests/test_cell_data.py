@@ -75,7 +75,7 @@ def test_cell_to_point_averages_the_cells(cell_mesh, dev):
     assert tm.cell_scalar is None
     cam = _cams()[0]
     img = vfray.render(mesh, cam, TF, device=dev)
-    assert float(np.abs(img.rgba - reference_image(tm, cam, TF, expect)).max()) <= TOL
+    assert float(np.abs(img.rgba - reference_image(tm, cam, TF, expect[tm.point_ids])).max()) <= TOL
 
 
 def test_a_file_s_cell_arrays_reach_their_tets(tmp_path, dev):

@@ -95,8 +95,9 @@ def test_split_every_vertex_numbering(shape, splitter, quads, tris, per_cell):
     assert tm.counts["degenerate"] == 0
     vol = signed_volume(tm)
     cell_volume = {8: 1.0, 6: 0.5, 5: 1 / 3}[k]
-    np.testing.assert_allclose(np.bincount(tm.tets.min(axis=1) // k, vol), cell_volume, rtol=1e-6)
-    boundary = np.unique(sorted_faces(tm.tets)[tm.boundary], axis=0)
+    ids = tm.point_ids[tm.tets]   # the file's vertex ids, whatever the device's memory order
+    np.testing.assert_allclose(np.bincount(ids.min(axis=1) // k, vol), cell_volume, rtol=1e-6)
+    boundary = np.unique(sorted_faces(ids)[tm.boundary], axis=0)
     assert np.array_equal(boundary, np.unique(rule_triangles(cells, quads, tris), axis=0))
 
 
@@ -213,7 +214,7 @@ def test_prisms_every_numbering_fill_and_conform(k):
     np.testing.assert_allclose(np.bincount(tets.min(axis=1) // (2 * k), _volume(pts, tets)), area, rtol=1e-9)
     tm = from_arrays(pts, tets, np.zeros(len(pts)))
     assert tm.counts["degenerate"] == 0
-    boundary = np.unique(sorted_faces(tm.tets)[tm.boundary], axis=0)
+    boundary = np.unique(sorted_faces(tm.point_ids[tm.tets])[tm.boundary], axis=0)
     sides = [(i, (i + 1) % k, (i + 1) % k + k, i + k) for i in range(k)]
     expect = [rule_triangles(cells, sides)]
     for poly in (cells[:, :k], cells[:, k:]):  # fans from each polygon's lowest id
@@ -235,7 +236,7 @@ def test_polyhedra_convex_and_not():
         assert _volume(pts, tets).sum() == pytest.approx(1.0) and len(tets) in (5, 6)
         tm = from_arrays(pts, tets, np.zeros(8))
         assert tm.counts["boundary_faces"] == 12  # the same 12 triangles split_hexahedra's rule gives
-        assert np.array_equal(np.unique(sorted_faces(tm.tets)[tm.boundary], axis=0),
+        assert np.array_equal(np.unique(sorted_faces(tm.point_ids[tm.tets])[tm.boundary], axis=0),
                               np.unique(rule_triangles(perm[None, :], HEX_QUADS), axis=0))
     dent = np.vstack([CUBE, [[0.5, 0.5, 0.4]]])
     faces = [cube[0], *cube[2:], (4, 5, 8), (5, 6, 8), (6, 7, 8), (7, 4, 8)]

@@ -35,7 +35,7 @@ def test_offset_mesh_keeps_its_cells(dev, offset):
     p0, tets, s = _grid(0.0, 1.0)
     p1, _, _ = _grid(offset, 1.0)
     m0, m1 = from_arrays(p0, tets, s), from_arrays(p1, tets, s)
-    assert m1.positions.dtype == np.float64 and np.array_equal(m1.positions, p1)
+    assert m1.positions.dtype == np.float64 and np.array_equal(m1.positions, p1[m1.point_ids])
     np.testing.assert_array_equal(m1.centred, m0.centred)
     # what rounding first would have held: far from the grid's own positions
     rounded_first = (p1.astype(np.float32).astype(np.float64) - m1.shift).astype(np.float32)
@@ -46,7 +46,7 @@ def test_offset_mesh_keeps_its_cells(dev, offset):
     img1 = render(m1, cams[1], TF, "tile", dev).image
     assert np.array_equal(img0, img1)
     f, r, u = cams[1].frame()
-    ref = reference.render_reference(m1.centred.astype(np.float64), tets, s, TF,
+    ref = reference.render_reference(m1.centred.astype(np.float64), m1.tets, s[m1.point_ids], TF,
                                      eye=cams[1].eye - m1.shift, center=cams[1].center - m1.shift, up=u,
                                      width=12, height=10, ortho_half_height=0.8)
     err = float(np.abs(img1 - ref).max())
@@ -376,7 +376,7 @@ def test_double_holds_micrometre_cells(dev):
     assert len(single.warnings) == 1 and "--precision double" in single.warnings[0]
     assert not double.warnings and double.counts["min_edge_ratio"] == pytest.approx(2e-7, rel=1e-6)
     assert double.centred.dtype == np.float64 and double.points.dtype == np.float64
-    np.testing.assert_array_equal(double.centred, p - double.shift)   # no rounding past float64
+    np.testing.assert_array_equal(double.centred, p[double.point_ids] - double.shift)   # no rounding past float64
     cam = wall_camera(double)
     ref = reference_image(double, cam, WALL_TF, points=double.positions - double.shift)
     assert ref[..., 3].max() > 0.3 and (ref[..., 3] > 0).mean() > 0.3   # the wall layer is in view and shows

@@ -1,6 +1,7 @@
 """The boundary and wall surfaces (vfray.walls): winding, closure and volume on grids whose answer is known, the
 no-slip walls of the PLOT3D datasets, `vfray surface` end to end and the boundary line of `vfray info`."""
 
+import dataclasses
 import json
 
 import meshio
@@ -101,7 +102,7 @@ def test_walls_where_reaches_the_right_points_past_dropped_ones():
     pts = np.vstack([[5.0, 5.0, 5.0], pts])
     raw = RawMesh(pts, tets + 1, {"f": pts[:, 0], "g": pts[:, 1]}, "<cube>", {})
     mesh = api.Mesh(raw, "g")
-    assert mesh.prepared().point_ids[0] == 1
+    assert sorted(mesh.prepared().point_ids) == list(range(1, len(pts)))   # raw point 0 is dropped
     v, t = walls.walls(mesh, "f<=0")
     assert len(t) == 18 and (v[:, 0] == 0).all() and len(v) == 16
     p = v[t]
@@ -110,8 +111,15 @@ def test_walls_where_reaches_the_right_points_past_dropped_ones():
     for expr, faces in (("F >= 1", 18), ("f<1", 66), ("f>0", 66), ("f==0.5", 0), ("g<=-1", 0)):
         assert len(walls.walls(mesh, expr)[1]) == faces, expr
     s = walls.surface_for(mesh, where="f<=0")
-    assert np.array_equal(s.vertices, mesh.prepared().positions[s.point_ids]) and s.rule == "walls: f <= 0"
-    assert np.array_equal(np.sort(s.half_faces), s.half_faces) and np.isin(s.half_faces, mesh.prepared().boundary).all()
+    # the surface names points and half-faces in the mesh's own order, whatever the device's memory order
+    tm = mesh.prepared()
+    assert np.array_equal(s.vertices, tm.positions[tm.device_points(s.point_ids)]) and s.rule == "walls: f <= 0"
+    assert np.array_equal(np.sort(s.half_faces), s.half_faces)
+    assert np.isin(s.half_faces, tm.user_half_faces(tm.boundary)).all()
+    before = api.Mesh(raw, "g", order="input")
+    assert np.array_equal(before.prepared().tets, tm.in_user_order()[1])
+    for a, b in zip(dataclasses.astuple(walls.surface_for(before, where="f<=0")), dataclasses.astuple(s)):
+        assert np.array_equal(a, b)
 
 
 def test_walls_of_a_velocity_vector():
@@ -168,8 +176,9 @@ def test_plot3d_walls(plot3d, name):
     s = walls.surface_for(mesh, walls=True)
     assert len(s.triangles) == WALL_FACES[name]
     speed = mesh.raw.point_data["velocity_magnitude"]
-    assert (speed[tm.point_ids[s.point_ids]] <= 1e-6 * speed[tm.point_ids].max()).all()
-    assert (speed[tm.point_ids[s.point_ids]] == 0).all()
+    raw_ids = tm.point_ids[tm.device_points(s.point_ids)]
+    assert (speed[raw_ids] <= 1e-6 * speed[tm.point_ids].max()).all()
+    assert (speed[raw_ids] == 0).all()
     c = walls.check(tm)
     assert c["closed"] and c["faces"] == len(tm.boundary)
     if name == "combustor":
