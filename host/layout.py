@@ -68,33 +68,31 @@ def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: i
 
 
 def _pack_rows(tets: np.ndarray, nbr: np.ndarray, words: int, vbits: int, nbits: int) -> np.ndarray:
-    """(k, words) uint32: the packed rows of K tets (pack_tets)."""
+    """(k, words) uint32: the packed rows of K tets (pack_tets), column by column."""
     k = len(tets)
-    t = tets.astype(np.int64)
-    # slot i: the face opposite the i-th smallest id; a vertex's rank is how many of the others come before
+    ids = [np.ascontiguousarray(tets[:, i]) for i in range(4)]
+    other = [np.ascontiguousarray(nbr[:, i]) >> 2 for i in range(4)]   # the neighbour tet; -1 stays -1
+    # slot s: the face opposite the s-th smallest id; a vertex's rank is how many of the others come before
     # it (smaller, or equal and earlier: a stable sort's order)
-    rank = np.zeros((k, 4), np.intp)
-    for i in range(4):
-        for j in range(4):
-            if i != j:
-                rank[:, i] += (t[:, j] < t[:, i]) | ((t[:, j] == t[:, i]) & (j < i))
-    other = nbr.astype(np.int64) >> 2                  # the neighbour tet; -1 stays -1
-    slots = np.empty((k, 4), np.int64)
-    np.put_along_axis(slots, rank, other, axis=1)
-    sentinel = (1 << nbits) - 1
-    slots[slots < 0] = sentinel
-    xor = t[:, 0] ^ t[:, 1] ^ t[:, 2] ^ t[:, 3]
-    fields = [(xor, vbits)] + [(slots[:, i], nbits) for i in range(4)]
-    out = np.zeros((k, words + 1), np.uint64)          # one spare word per row for the carry
+    rank = [sum(((ids[j] <= ids[i]) if j < i else (ids[j] < ids[i])).astype(np.int8) for j in range(4) if j != i)
+            for i in range(4)]
+    sentinel = np.int64((1 << nbits) - 1)
+    fields = [(ids[0] ^ ids[1] ^ ids[2] ^ ids[3], vbits)]
+    for slot in range(4):
+        v = np.full(k, -1, np.int64)
+        for i in range(4):
+            np.copyto(v, other[i], where=rank[i] == slot)
+        fields.append((np.where(v < 0, sentinel, v), nbits))
+    out = np.zeros((words + 1, k), np.uint64)          # one spare word for the carry; a row per word
     offset = 0
     for value, width in fields:  # five fields, each a column operation
         w, sh = divmod(offset, 32)
         v = value.astype(np.uint64)
-        out[:, w] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
+        out[w] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
         if sh + width > 32:
-            out[:, w + 1] |= v >> np.uint64(32 - sh)
+            out[w + 1] |= v >> np.uint64(32 - sh)
         offset += width
-    return out[:, :words].astype(np.uint32)
+    return out[:words].T.astype(np.uint32)
 
 
 def unpack_tets(p: PackedTets, m: int) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,6 @@ import re
 import numpy as np
 
 from .errors import UsageError
-from .faces import CHUNK
 
 MAX_KNOTS = 32          # colour breakpoints of a preset (the colormap sampled evenly over the range)
 DEFAULT_CMAP = "viridis"   # the default TF's colormap: perceptually uniform
@@ -35,12 +34,9 @@ def mean_chord(mesh) -> float:
     """The mean length of MESH's rays in its default ('auto') view: its volume over its orthographic
     silhouette's area (Cauchy: every ray through the silhouette, entries to exits)."""
     from . import views
+    from .mesh import signed_volumes6
 
-    positions, tets = np.asarray(mesh.positions, np.float64), np.asarray(mesh.tets)
-    six = np.empty(len(tets), np.float64)
-    for r0 in range(0, len(tets), CHUNK):   # a chunk of tets at a time: no (m, 4, 3) array
-        p = positions[tets[r0:r0 + CHUNK]]
-        six[r0:r0 + CHUNK] = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0])
+    six = signed_volumes6(np.asarray(mesh.positions, np.float64), mesh.tets)   # a chunk of tets at a time
     volume = float(np.abs(six).sum()) / 6
     tris = views.boundary_triangles(mesh)
     cell = 2 * views._radius(mesh.bounds)[1] / views.SILHOUETTE_GRID

@@ -9,8 +9,9 @@ that one case's memory is not another's.
   and the peak resident memory above what the process held with the arrays made (VmHWM after a reset of the
   peak through /proc/self/clear_refs, minus VmRSS then; the OpenCL runtime's own memory included); run twice,
   the second with a warm kernel cache;
-- traverse: Blunt Fin `paper-z` 512² with the ray scheduler, traversal seconds with the tets and points in the
-  space-filling-curve order (the default) and in the file's order, alternating, medians after a warm-up.
+- traverse: each of --datasets (default Blunt Fin) `paper-z` 512² with the ray scheduler, traversal seconds with
+  the tets and points in the space-filling-curve order (the default) and in the file's order, alternating,
+  medians after a warm-up.
 
 Peaks are Linux's VmHWM (/proc/self/status) of the child; figures, not assertions."""
 
@@ -131,9 +132,9 @@ def case_traverse(a) -> dict:
     from vfray import datasets as registry
     from vfray.study.pinned import pinned_tf
 
-    ds = registry.with_view(registry.get("blunt_fin"), "paper-z")
-    p = registry.paths(ds)
-    meshes = {order: vfray.load(p["mesh"], ds.scalar, q=p["q"], order=order) for order in ("morton", "input")}
+    ds = registry.with_view(registry.get(a.dataset), "paper-z")
+    raw = registry.load(ds).raw
+    meshes = {order: vfray.Mesh(raw, ds.scalar, order=order) for order in ("morton", "input")}
     renderers = {k: vfray.Renderer(m, a.device) for k, m in meshes.items()}
     tm = meshes["morton"].prepared()
     cam, tf = ds.view.camera(tm.bounds, a.size), pinned_tf(tm)
@@ -147,7 +148,7 @@ def case_traverse(a) -> dict:
             times[k].append(st["timings_s"]["traverse"])
             steps[k] = st["cell_steps"]
     med = {k: statistics.median(v) for k, v in times.items()}
-    return {"case": "traverse", "dataset": "blunt_fin", "view": "paper-z", "size": a.size,
+    return {"case": "traverse", "dataset": a.dataset, "view": "paper-z", "size": a.size,
             "scheduler": a.scheduler, "traverse_s": med, "all_s": times, "cell_steps": steps,
             "ratio_input_over_morton": med["input"] / med["morton"]}
 
@@ -162,6 +163,7 @@ def main() -> int:
     ap.add_argument("--size", type=int, default=None, help="pixels per side (big 1024, traverse 512)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--scheduler", default="ray")
+    ap.add_argument("--datasets", default="blunt_fin", help="the traverse case's, comma-separated (vfray.datasets)")
     ap.add_argument("--device", default=None)
     ap.add_argument("--order", default=None, help="prepare()'s order= (morton, input); default: prepare's")
     ap.add_argument("--runs", type=int, default=2, help="child runs of the big case (the last: a warm cache)")
@@ -169,6 +171,7 @@ def main() -> int:
                     help="where the .vtu is written once")
     ap.add_argument("--json", help="also write every result here")
     ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--dataset", default="blunt_fin", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
         if a.size is None:
@@ -180,9 +183,12 @@ def main() -> int:
     for case in a.cases:
         if case not in CASES:
             ap.error(f"unknown case {case} (valid: {', '.join(CASES)})")
-        for _ in range(a.runs if case == "big" else 1):
+        runs = [(k, None) for k in range(a.runs if case == "big" else 1)]
+        if case == "traverse":
+            runs = [(0, name) for name in a.datasets.split(",")]
+        for _, dataset in runs:
             args = [sys.executable, __file__, "--child", case, "--n", str(a.n), "--repeat", str(a.repeat),
-                    "--scheduler", a.scheduler, "--work", a.work]
+                    "--scheduler", a.scheduler, "--work", a.work] + (["--dataset", dataset] if dataset else [])
             for flag, value in (("--size", a.size), ("--device", a.device), ("--order", a.order)):
                 if value is not None:
                     args += [flag, str(value)]
