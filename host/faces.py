@@ -44,15 +44,17 @@ def _signature(tets: np.ndarray, half_faces: np.ndarray) -> np.ndarray:
     return out
 
 
-def _hash_words(tets: np.ndarray, ibits: int, exact: bool) -> tuple[np.ndarray, np.ndarray | None]:
-    """(words, keys), face-major (entry i*m + t is half-face t*4+i): WORDS (4m,) uint64 hold the hash of each
-    half-face's vertex set in the high 64 - IBITS bits and its index t*4+i in the low IBITS (so sorting the
-    words sorts by hash and keeps the index). With EXACT (ids below 2^21) KEYS holds each half-face's sorted
-    ids (lo, mid, hi) packed into 63 bits, the exact name of its vertex set; else None."""
+def _hash_words(tets: np.ndarray, ibits: int, vbits: int, exact: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """(words, keys), face-major (entry i*m + t is half-face t*4+i). WORDS (4m,) uint64: each half-face's
+    smallest vertex id in the top VBITS bits, a hash of its vertex set below, its index t*4+i in the low IBITS;
+    sorting them groups the faces of each vertex (neighbours in memory, when the vertices and tets are in a
+    space-filling-curve order: vfray.morton) and brings the two sides of a face together. With EXACT (ids
+    below 2^21) KEYS holds each half-face's sorted ids (lo, mid, hi) packed into 63 bits, the exact name of
+    its vertex set; else None."""
     m = len(tets)
     words = np.empty(4 * m, np.uint64)
     keys = np.empty(4 * m, np.uint64) if exact else None
-    low = np.uint64(ibits)
+    low, top = np.uint64(ibits), np.uint64(64 - vbits)
     for r0 in range(0, m, CHUNK):
         r1 = min(r0 + CHUNK, m)
         cols = [np.ascontiguousarray(tets[r0:r1, j]) for j in range(4)]   # contiguous columns: fast passes
@@ -61,31 +63,35 @@ def _hash_words(tets: np.ndarray, ibits: int, exact: bool) -> tuple[np.ndarray, 
             c64 = [c.astype(np.uint64) for c in cols]
             s1, s2, s3 = sum(c64), sum(c * c for c in c64), sum(c * c * c for c in c64)
         for i in range(4):
+            a, b, c = (cols[j] for j in FACE_VERTS[i])
+            lo = np.minimum(np.minimum(a, b), c).astype(np.uint64)
             if exact:
-                a, b, c = (cols[j] for j in FACE_VERTS[i])
-                lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
-                mid = (a + b + c - lo - hi).astype(np.uint64)   # below 3 * 2^21: no int32 overflow
-                x = (lo.astype(np.uint64) << np.uint64(42)) | (mid << np.uint64(21)) | hi.astype(np.uint64)
+                hi = np.maximum(np.maximum(a, b), c).astype(np.uint64)
+                mid = (a + b + c).astype(np.uint64) - lo - hi   # the sum below 3 * 2^21: no overflow
+                x = (lo << np.uint64(42)) | (mid << np.uint64(21)) | hi
                 keys[i * m + r0:i * m + r1] = x
-                x *= _MIX[0]
+                x = x * _MIX[0]
             else:
                 o = c64[i]
                 x = (s1 - o) * _MIX[0] + (s2 - o * o) * _MIX[1] + (s3 - o * o * o) * _MIX[2]
             x ^= x >> np.uint64(31)
             x *= _MIX[1]
             x ^= x >> np.uint64(29)
-            x >>= low
+            x >>= low + np.uint64(vbits)   # the hash's top bits, between the vertex and the index
             x <<= low
+            x |= (lo << top) if vbits else np.uint64(0)
             x |= base + np.uint64(i)
             words[i * m + r0:i * m + r1] = x
     return words, keys
 
 
-def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tuple[np.ndarray, int]:
+def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>", *, tet_names: np.ndarray | None = None,
+              point_names: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Pair the half-faces of `tets` with equal vertex sets: (nbr (m,4) int32, number of unique faces).
 
     nbr[t, i] is the neighbour's half-face u*4+j across face i of tet t, or -1 on the boundary. A triangle used by
-    more than two tets, or two tets with the same vertices, is a MeshError."""
+    more than two tets, or two tets with the same vertices, is a MeshError naming them as TET_NAMES and
+    POINT_NAMES do (the file's numbering of these tets and points; default: their indices here)."""
     tets = np.asarray(tets)
     m = len(tets)
     nh = 4 * m
@@ -93,16 +99,19 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
     if m == 0:
         return nbr.reshape(0, 4), 0
     ibits = max(int(nh - 1).bit_length(), 1)
+    vbits = max(int(n_points - 1).bit_length(), 1)
+    if 64 - ibits - vbits < 12:   # too few bits left for the hash beside the vertex: the hash alone
+        vbits = 0
     exact = n_points <= 1 << 21
-    words, keys = _hash_words(tets, ibits, exact)
+    words, keys = _hash_words(tets, ibits, vbits, exact)
     words.sort()
-    low = np.uint64(ibits)
+    index_mask = np.uint64((1 << ibits) - 1)
     same = np.empty(nh + 1, bool)   # same[j + 1]: word j and j + 1 share a hash; False at both ends
     same[0] = same[nh] = False
-    for j0 in range(0, nh - 1, 4 * CHUNK):
+    for j0 in range(0, nh - 1, 4 * CHUNK):   # equal above the index bits: their XOR is below 2^ibits
         j1 = min(j0 + 4 * CHUNK, nh - 1)
-        np.equal(words[j0 + 1:j1 + 1] >> low, words[j0:j1] >> low, out=same[j0 + 1:j1 + 1])
-    words &= np.uint64((1 << ibits) - 1)   # the half-face indices, in hash order
+        np.less_equal(words[j0 + 1:j1 + 1] ^ words[j0:j1], index_mask, out=same[j0 + 1:j1 + 1])
+    words &= index_mask   # the half-face indices, in hash order
     hf = words.view(np.int64)
     # groups of exactly two: a pair start j has same[j + 1] and neither neighbour joins it
     two = np.flatnonzero(same[1:-1] & ~same[:-2] & ~same[2:])
@@ -116,24 +125,28 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tupl
             equal[c0:c0 + CHUNK] = (_signature(tets, h0[c0:c0 + CHUNK])
                                     == _signature(tets, h1[c0:c0 + CHUNK])).all(axis=0)
     del keys
-    nbr[h0[equal]] = h1[equal]
-    nbr[h1[equal]] = h0[equal]
     pairs = int(equal.sum())
+    if pairs == len(two):   # as good as always: no masked copies
+        nbr[h0], nbr[h1] = h1, h0
+    else:
+        nbr[h0[equal]], nbr[h1[equal]] = h1[equal], h0[equal]
     # the doubtful: members of groups of three or more, and proposed pairs whose vertex sets differ
     big = same[1:] | same[:-1]
     big[two] = big[two + 1] = False
     doubt = np.concatenate([hf[big], h0[~equal], h1[~equal]])
     del h0, h1, two, equal, big, same
+    names = (np.arange(m) if tet_names is None else np.asarray(tet_names),
+             np.arange(n_points) if point_names is None else np.asarray(point_names))
     if len(doubt):
-        pairs += _match_exactly(tets, doubt, nbr, source)
+        pairs += _match_exactly(tets, doubt, nbr, source, names)
     nbr = nbr.reshape(m, 4)
-    _check_duplicates(nbr, source)
+    _check_duplicates(nbr, source, names[0])
     return nbr, nh - pairs
 
 
-def _match_exactly(tets: np.ndarray, half_faces: np.ndarray, nbr: np.ndarray, source: str) -> int:
-    """Pair HALF_FACES (those the hash left in doubt) by their vertex ids into NBR; returns the pairs made. The
-    first non-manifold face by vertex ids (lo, mid, hi) is the one an error names."""
+def _match_exactly(tets: np.ndarray, half_faces: np.ndarray, nbr: np.ndarray, source: str, names) -> int:
+    """Pair HALF_FACES (those the hash left in doubt) by their vertex ids into NBR; returns the pairs made. An
+    error names the first non-manifold face by its vertex ids (lo, mid, hi) as NAMES (tets, points) give them."""
     ids = sorted_triples(tets, half_faces)
     order = np.lexsort((ids[:, 2], ids[:, 1], ids[:, 0]))
     ids, hfs = ids[order], half_faces[order]
@@ -142,12 +155,15 @@ def _match_exactly(tets: np.ndarray, half_faces: np.ndarray, nbr: np.ndarray, so
     starts = np.flatnonzero(new)
     sizes = np.diff(np.append(starts, len(hfs)))
     if sizes.size and sizes.max() > 2:
+        tet_names, point_names = names
         bad = np.flatnonzero(sizes > 2)
-        s0 = starts[bad[0]]
-        shared = np.sort(hfs[s0:s0 + sizes[bad[0]]])
-        verts = tuple(int(v) for v in ids[s0])
+        named = np.sort(point_names[ids[starts[bad]]], axis=1)
+        first = bad[np.lexsort((named[:, 2], named[:, 1], named[:, 0]))[0]]
+        s0 = starts[first]
+        shared = np.sort(tet_names[hfs[s0:s0 + sizes[first]] >> 2])
+        verts = tuple(int(v) for v in np.sort(point_names[ids[s0]]))
         raise MeshError(
-            f"non-manifold mesh: face {verts} is shared by {len(shared)} tets {[int(h) // 4 for h in shared]} "
+            f"non-manifold mesh: face {verts} is shared by {len(shared)} tets {[int(t) for t in shared]} "
             f"({len(bad)} such face{'s' if len(bad) > 1 else ''})",
             source,
         )
@@ -157,9 +173,10 @@ def _match_exactly(tets: np.ndarray, half_faces: np.ndarray, nbr: np.ndarray, so
     return len(p)
 
 
-def _check_duplicates(nbr: np.ndarray, source: str) -> None:
+def _check_duplicates(nbr: np.ndarray, source: str, tet_names: np.ndarray) -> None:
     """Two faces of a tet span all four of its vertices, so two tets that share two faces are the same cell
-    twice: every face of the pair would look interior, and rays would loop between them."""
+    twice: every face of the pair would look interior, and rays would loop between them. The error names the
+    pair with the first tet by TET_NAMES."""
     m = len(nbr)
     dup = np.zeros(m, bool)
     for r0 in range(0, m, CHUNK):
@@ -167,8 +184,9 @@ def _check_duplicates(nbr: np.ndarray, source: str) -> None:
         for i, j in EDGES:
             dup[r0:r0 + CHUNK] |= (other[:, i] == other[:, j]) & (other[:, i] >= 0)
     if dup.any():
-        t = int(np.flatnonzero(dup)[0])
+        which = np.flatnonzero(dup)
+        t = int(which[np.argmin(tet_names[which])])
         other = nbr[t] >> 2
         u = int(next(x for x in other if x >= 0 and (other == x).sum() > 1))
-        raise MeshError(f"cells {min(t, u)} and {max(t, u)} have the same four vertices "
-                        f"({int(dup.sum())} duplicated cells)", source)
+        a, b = sorted((int(tet_names[t]), int(tet_names[u])))
+        raise MeshError(f"cells {a} and {b} have the same four vertices ({int(dup.sum())} duplicated cells)", source)

@@ -233,14 +233,14 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
     used = np.zeros(n, bool)
     used[tets.ravel()] = True
     shift, pc32, flat, warnings = _orient(points, p32, tets, used, counts, prec)
-    nbr, nfaces = _adjacency_oriented(tets, n, flat, counts, src)
-    tets, p32, v32, pc32, positions = _drop_unused(tets, used, p32, v32, pc32, points, counts)
-    point_ids, tet_new, point_new = np.flatnonzero(used), None, None
-    if order == "morton":   # 7. the memory order
-        point_new, tet_new = morton.point_order(pc32), morton.tet_order(pc32, tets)
-        tets, nbr = morton.renumber(tets, nbr, tet_new, point_new)
-        p32, v32, pc32, positions, point_ids = (a[point_new] for a in (p32, v32, pc32, positions, point_ids))
-        cells = None if cells is None else cells[tet_new]
+    tets, flat, tet_new, point_new = _renumber(tets, flat, used, pc32, order, counts)
+    point_ids = np.flatnonzero(used) if point_new is None else np.flatnonzero(used)[point_new]
+    tet_names = np.arange(len(tets)) if tet_new is None else tet_new
+    nbr, nfaces = _adjacency_oriented(tets, len(point_ids), flat, counts, src, tet_names, point_ids)
+    positions = points
+    if len(point_ids) < n or point_new is not None:   # the device's points, in its order
+        p32, v32, pc32, positions = p32[point_ids], v32[point_ids], pc32[point_ids], points[point_ids]
+    cells = None if cells is None or tet_new is None else cells[tet_new]
 
     pts = np.empty((len(p32), 4), prec.dtype)
     pts[:, :3] = p32
@@ -405,13 +405,14 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     return shift, pc32, cand[zero], warnings
 
 
-def _adjacency_oriented(tets, n: int, flat, counts: dict, src: str):
-    """5. adjacency (before compaction, so error messages carry the file's own vertex ids): (nbr, faces).
+def _adjacency_oriented(tets, n: int, flat, counts: dict, src: str, tet_names, point_names):
+    """6. adjacency: (nbr, faces); errors name tets and points as TET_NAMES and POINT_NAMES do (the file's own
+    numbering).
 
     A zero-volume tet (FLAT) has no orientation of its own, but its boundary faces must face out of the
     mesh: it is oriented (in place on TETS) so each face it shares with a proper tet winds opposite to
     that tet's."""
-    nbr, nfaces = adjacency(tets, n, src)
+    nbr, nfaces = adjacency(tets, n, src, tet_names=tet_names, point_names=point_names)
     if flat.size:
         flip = _flat_tets_to_flip(tets, nbr, flat)
         if flip.size:
@@ -438,14 +439,18 @@ def _swap_faces_2_3(nbr: np.ndarray, flip: np.ndarray) -> None:
     flat[f(touched)] = f(values)
 
 
-def _drop_unused(tets, used, p32, v32, pc32, points, counts: dict):
-    """6. drop unused points and renumber: (tets, p32, v32, pc32, points)."""
+def _renumber(tets, flat, used, pc32, order: str, counts: dict):
+    """5. the points no tet uses dropped and, with ORDER "morton", tets and points along the curve (vfray.morton),
+    in one pass over the tets: (tets, flat, tet_order, point_order). The orders are None for the mesh's own."""
     counts["unused_points"] = int(len(used) - used.sum())
-    if counts["unused_points"]:
-        renum = (np.cumsum(used) - 1).astype(np.int32)
-        tets = renum[tets]
-        p32, v32, pc32, points = p32[used], v32[used], pc32[used], points[used]
-    return tets, p32, v32, pc32, points
+    own = (np.cumsum(used) - 1).astype(np.int32)   # each used point's index among the used
+    if order == "input":
+        return (own[tets] if counts["unused_points"] else tets), flat, None, None
+    kept = pc32[used]
+    point_new = morton.point_order(kept)
+    tet_new = morton.tet_order(pc32, tets, kept.min(axis=0), kept.max(axis=0))
+    tets = morton.renumber(tets, tet_new, morton.inverse(point_new)[own])
+    return tets, morton.inverse(tet_new)[flat], tet_new, point_new
 
 
 def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) -> TetMesh:

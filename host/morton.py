@@ -67,10 +67,9 @@ def point_order(centred: np.ndarray) -> np.ndarray:
                   lo, hi)
 
 
-def tet_order(centred: np.ndarray, tets: np.ndarray) -> np.ndarray:
-    """(m,) int32: the tets along the curve through their centroids (of the device's positions), new -> old."""
-    lo, hi = centred.min(axis=0), centred.max(axis=0)
-
+def tet_order(centred: np.ndarray, tets: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(m,) int32: the tets along the curve through the box LO..HI (the points'), by their centroids (of the
+    device's positions CENTRED), new -> old."""
     cols = [np.ascontiguousarray(centred[:, k]) for k in range(3)]
 
     def codes(r0, r1, lo, scale, bits):
@@ -88,18 +87,10 @@ def inverse(order: np.ndarray) -> np.ndarray:
     return inv
 
 
-def renumber(tets: np.ndarray, nbr: np.ndarray, tet_new_old: np.ndarray, point_new_old: np.ndarray):
-    """(tets, nbr) int32 in the new numbering: row k is old tet TET_NEW_OLD[k], its vertex ids and neighbour
-    half-faces (tet * 4 + face, -1 on the boundary) renamed; each tet's local vertex order is kept, so every
-    orientation and local face index stays what prepare() decided."""
-    m = len(tets)
-    point_old_new, tet_old_new = inverse(point_new_old), inverse(tet_new_old)
-    out_t = np.empty((m, 4), np.int32)
-    out_n = np.empty((m, 4), np.int32)
-    for r0 in range(0, m, CHUNK):
-        rows = tet_new_old[r0:r0 + CHUNK]
-        out_t[r0:r0 + CHUNK] = point_old_new[tets[rows]]
-        h = nbr[rows]
-        # -1 >> 2 is -1: its lookup (the last entry) is discarded by the where
-        out_n[r0:r0 + CHUNK] = np.where(h < 0, -1, tet_old_new[h >> 2] * 4 + (h & 3))
-    return out_t, out_n
+def renumber(tets: np.ndarray, tet_new_old: np.ndarray, point_old_new: np.ndarray) -> np.ndarray:
+    """(m, 4) int32: row k is old tet TET_NEW_OLD[k] with its vertex ids renamed by POINT_OLD_NEW; each tet's
+    local vertex order is kept, so every orientation prepare() decided stays."""
+    out = np.empty((len(tet_new_old), 4), np.int32)
+    for r0 in range(0, len(out), CHUNK):
+        out[r0:r0 + CHUNK] = point_old_new[tets[tet_new_old[r0:r0 + CHUNK]]]
+    return out
