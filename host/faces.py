@@ -95,9 +95,8 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>", *, tet_
     tets = np.asarray(tets)
     m = len(tets)
     nh = 4 * m
-    nbr = np.full(nh, -1, np.int32)
     if m == 0:
-        return nbr.reshape(0, 4), 0
+        return np.zeros((0, 4), np.int32), 0
     ibits = max(int(nh - 1).bit_length(), 1)
     vbits = max(int(n_points - 1).bit_length(), 1)
     if 64 - ibits - vbits < 12:   # too few bits left for the hash beside the vertex: the hash alone
@@ -113,28 +112,35 @@ def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>", *, tet_
         np.less_equal(words[j0 + 1:j1 + 1] ^ words[j0:j1], index_mask, out=same[j0 + 1:j1 + 1])
     words &= index_mask   # the half-face indices, in hash order
     hf = words.view(np.int64)
-    # groups of exactly two: a pair start j has same[j + 1] and neither neighbour joins it
+    # groups of exactly two: a pair start j has same[j + 1] and neither neighbour joins it; the members of
+    # larger groups are doubtful. The arrays go as soon as they are read: this is the peak of prepare()
     two = np.flatnonzero(same[1:-1] & ~same[:-2] & ~same[2:])
-    h0, h1 = hf[two], hf[two + 1]
-    equal = np.ones(len(two), bool)
-    for c0 in range(0, len(two), CHUNK):   # the hash proposes, the vertex ids decide
+    big = same[1:] | same[:-1]
+    del same
+    big[two] = big[two + 1] = False
+    doubt = [hf[big]]
+    del big
+    h0, h1 = np.empty(len(two), np.int32), np.empty(len(two), np.int32)   # half-face ids fit int32 (prepare)
+    for c0 in range(0, len(two), CHUNK):
+        h0[c0:c0 + CHUNK], h1[c0:c0 + CHUNK] = hf[two[c0:c0 + CHUNK]], hf[two[c0:c0 + CHUNK] + 1]
+    del two, hf, words
+    equal = np.ones(len(h0), bool)
+    for c0 in range(0, len(h0), CHUNK):   # the hash proposes, the vertex ids decide
+        a, b = h0[c0:c0 + CHUNK].astype(np.int64), h1[c0:c0 + CHUNK].astype(np.int64)
         if exact:   # keys are face-major: half-face h = t*4+i sits at i*m + t
-            a, b = h0[c0:c0 + CHUNK], h1[c0:c0 + CHUNK]
             equal[c0:c0 + CHUNK] = keys[(a & 3) * m + (a >> 2)] == keys[(b & 3) * m + (b >> 2)]
         else:
-            equal[c0:c0 + CHUNK] = (_signature(tets, h0[c0:c0 + CHUNK])
-                                    == _signature(tets, h1[c0:c0 + CHUNK])).all(axis=0)
+            equal[c0:c0 + CHUNK] = (_signature(tets, a) == _signature(tets, b)).all(axis=0)
     del keys
+    nbr = np.full(nh, -1, np.int32)
     pairs = int(equal.sum())
-    if pairs == len(two):   # as good as always: no masked copies
+    if pairs == len(h0):   # as good as always: no masked copies
         nbr[h0], nbr[h1] = h1, h0
-    else:
+    else:   # pairs whose vertex sets differ are doubtful too
         nbr[h0[equal]], nbr[h1[equal]] = h1[equal], h0[equal]
-    # the doubtful: members of groups of three or more, and proposed pairs whose vertex sets differ
-    big = same[1:] | same[:-1]
-    big[two] = big[two + 1] = False
-    doubt = np.concatenate([hf[big], h0[~equal], h1[~equal]])
-    del h0, h1, two, equal, big, same
+        doubt += [h0[~equal], h1[~equal]]
+    del h0, h1, equal
+    doubt = np.concatenate(doubt).astype(np.int64)
     names = (np.arange(m) if tet_names is None else np.asarray(tet_names),
              np.arange(n_points) if point_names is None else np.asarray(point_names))
     if len(doubt):

@@ -25,6 +25,7 @@ class PackedTets:
     """The packed tets and the compile-time parameters the kernels read them with."""
 
     words: np.ndarray   # (ntets * words_per_tet + 1,) uint32; one trailing word so a field read never leaves the buffer
+                        # (None once uploaded: Pipeline.layout keeps the parameters, the device the words)
     words_per_tet: int
     vbits: int          # bits of the XOR field (enough for the largest vertex id)
     nbits: int          # bits of each neighbour field; all ones: no neighbour (a boundary face)

@@ -116,7 +116,7 @@ class Pipeline:
         points = device_points(mesh)
         packed = layout.pack_tets(mesh.tets, mesh.nbr, len(points), words_per_tet=tet_words)
         bface = layout.boundary_table(mesh.tets, mesh.boundary)
-        self.layout = packed
+        self.layout = dataclasses.replace(packed, words=None)   # its words live on the device from here on
         cells = None if mesh.cell_scalar is None else np.ascontiguousarray(mesh.cell_scalar, self.precision.dtype)
         self.device_mesh_bytes = (points.nbytes + packed.words.nbytes + bface.nbytes
                                   + (0 if cells is None else cells.nbytes))
