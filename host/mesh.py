@@ -303,6 +303,8 @@ def _scalar(mesh: MeshData, scalar: str | None, tets: np.ndarray, cell_to_point:
 
 def _check_indices(tets: np.ndarray, n: int, src: str) -> None:
     """1. indices in range: the first bad cell, by index, is what the user needs to find."""
+    if tets.size and 0 <= tets.min() and tets.max() < n:   # as good as always: no (m, 4) masks
+        return
     bad = ((tets < 0) | (tets >= n)).any(axis=1)
     if bad.any():
         cell = int(np.flatnonzero(bad)[0])

@@ -248,7 +248,10 @@ def choose_scalar(mesh: MeshData, scalar: str | None, tets=None) -> tuple[str, n
     tets = np.asarray(mesh.tets if tets is None else tets)
     flat = tets.ravel().astype(np.int64, copy=False) if tets.dtype.kind in "iu" else np.zeros(0, np.int64)
     used = np.zeros(n, bool)
-    used[flat[(flat >= 0) & (flat < n)]] = True
+    if flat.size and 0 <= flat.min() and flat.max() < n:   # all in range (as good as always): no masked copy
+        used[flat] = True
+    else:
+        used[flat[(flat >= 0) & (flat < n)]] = True
     const = {k: _constant_over(mesh.point_data[k], used) for k in names}
     varying = [k for k in names if const[k] is None]
     folded = [k for k in names if scalar is not None and k.lower() == scalar.lower()]
