@@ -121,11 +121,11 @@ def signed_volumes6(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
 def _det6_of(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     """det[(b-a),(c-a),(d-a)] of the tets TETS of POINTS (n, 3), in float64, column by column and a chunk of
     tets at a time (no (m, 4, 3) array): u . (v x w), each sum taken left to right."""
-    cols = [np.ascontiguousarray(points[:, k]) for k in range(3)]
+    cols = [np.ascontiguousarray(points[:, k], dtype=np.float64) for k in range(3)]   # gathered as float64
     out = np.empty(len(tets), np.float64)
     for r0 in range(0, len(tets), CHUNK):
         t = [tets[r0:r0 + CHUNK, j].astype(np.intp) for j in range(4)]   # index arrays converted once
-        x = [[cols[k][t[j]].astype(np.float64) for j in range(4)] for k in range(3)]
+        x = [[cols[k][t[j]] for j in range(4)] for k in range(3)]
         u, v, w = ([x[k][j] - x[k][0] for k in range(3)] for j in (1, 2, 3))
         out[r0:r0 + CHUNK] = (u[0] * (v[1] * w[2] - v[2] * w[1]) + u[1] * (v[2] * w[0] - v[0] * w[2])
                               + u[2] * (v[0] * w[1] - v[1] * w[0]))
