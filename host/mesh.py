@@ -132,6 +132,11 @@ def _det6_of(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     return out
 
 
+def _finite_rows(a: np.ndarray) -> np.ndarray:
+    """(n,) bool: the rows of the (n, 3) array A with three finite values (column by column: fast)."""
+    return np.isfinite(a[:, 0]) & np.isfinite(a[:, 1]) & np.isfinite(a[:, 2])
+
+
 def _as_index_array(tets, source: str) -> np.ndarray:
     tets = np.asarray(tets)
     if tets.ndim != 2 or tets.shape[1] != 4:
@@ -204,7 +209,7 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
     - ORDER "morton" (the default) renumbers tets and points along a space-filling curve (vfray.morton) for
       the device's caches; "input" keeps the mesh's order. Images may differ at ties only.
 
-    Memory: the int32 tets and neighbours, 8 bytes a half-face while faces are matched (vfray.faces), and
+    Memory: the int32 tets and neighbours, 16 bytes a half-face while faces are matched (vfray.faces), and
     temporaries of a chunk of tets at a time.
     """
     src = mesh.source
@@ -259,7 +264,7 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
         scalar_name=name,
         scalar_range=((float(pts[:, 3].min()), float(pts[:, 3].max())) if cells is None
                       else (float(cells.min()), float(cells.max()))),
-        bounds=np.array([points[used].min(axis=0), points[used].max(axis=0)], np.float64),
+        bounds=np.array(morton.box(positions), np.float64),
         counts=counts,
         source=src,
         shift=shift,
@@ -323,7 +328,7 @@ def _drop_nonfinite(points, values, tets, cells, name: str, prec: Precision, nan
     with np.errstate(over="ignore", invalid="ignore"):  # overflow to inf is caught below: the device sees these
         p32 = points.astype(prec.dtype)
         v32 = values.astype(prec.dtype)
-    nonfinite = ~(np.isfinite(p32).all(axis=1) & np.isfinite(v32)) & used
+    nonfinite = ~(_finite_rows(p32) & np.isfinite(v32)) & used
     if cells is not None:
         with np.errstate(over="ignore"):
             bad = ~np.isfinite(cells.astype(prec.dtype))
@@ -355,7 +360,7 @@ def _drop_collapsed(points, p32, tets, cells, weld: float | None, counts: dict, 
     if weld is not None:
         if not weld >= 0:
             raise ValueError(f"weld tolerance must be >= 0, not {weld!r}")
-        finite = np.isfinite(p32).all(axis=1)
+        finite = _finite_rows(p32)
         rep = np.arange(n, dtype=np.int32)
         idx = np.flatnonzero(finite)
         rep[idx] = idx[_weld(points[idx], weld)]
@@ -383,8 +388,8 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     (float32 unless double): rounding first would throw away the cells of a mesh far from the origin (at
     1e4 sizes out, float32 keeps 1e-3 of a size). pc32, not p32, is what the device holds."""
     n = len(points)
-    finite = np.isfinite(p32).all(axis=1)
-    lo64, hi64 = points[used].min(axis=0), points[used].max(axis=0)
+    finite = _finite_rows(p32)
+    lo64, hi64 = morton.box(points[used])
     shift = 0.5 * (lo64 + hi64)
     pc32 = np.zeros((n, 3), prec.dtype)
     pc32[finite] = (points[finite] - shift).astype(prec.dtype)
@@ -396,7 +401,8 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     # Zero volume means det exactly 0 or two coincident corners: with b == c the rounded triple
     # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, host/data/README.md pitfall 2). That
     # rounding error is below 1e-12 * diagonal^3, so only cells under that bound need the check.
-    diag = float(np.linalg.norm(p64[used].max(axis=0) - p64[used].min(axis=0)))
+    lo, hi = morton.box(p64[used])
+    diag = float(np.linalg.norm(hi - lo))
     cand = np.flatnonzero(np.abs(det) <= 1e-12 * diag**3)
     corners = p64[tets[cand]]
     zero = det[cand] == 0
@@ -450,7 +456,7 @@ def _renumber(tets, flat, used, pc32, order: str, counts: dict):
         return (own[tets] if counts["unused_points"] else tets), flat, None, None
     kept = pc32[used]
     point_new = morton.point_order(kept)
-    tet_new = morton.tet_order(pc32, tets, kept.min(axis=0), kept.max(axis=0))
+    tet_new = morton.tet_order(pc32, tets, *morton.box(kept))
     tets = morton.renumber(tets, tet_new, morton.inverse(point_new)[own])
     return tets, morton.inverse(tet_new)[flat], tet_new, point_new
 

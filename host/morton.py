@@ -16,6 +16,12 @@ DEFAULT = "morton"
 CHUNK = 1 << 20   # rows per chunk: the temporaries stay a few tens of MB at any mesh size
 _AXIS_BITS = 21   # bits per axis of a full 63-bit code
 
+def box(xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lower and upper corners of the (k, 3) positions XYZ, column by column (NumPy reduces a short last
+    axis about 25 times slower)."""
+    return (np.array([xyz[:, k].min() for k in range(3)]), np.array([xyz[:, k].max() for k in range(3)]))
+
+
 def _spread_table(bits: int) -> np.ndarray:
     """(2^BITS,) uint64: each BITS-bit integer with its bit k moved to bit 3k."""
     q = np.arange(1 << bits, dtype=np.uint64)
@@ -61,7 +67,7 @@ def _order(codes_of, k: int, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 def point_order(centred: np.ndarray) -> np.ndarray:
     """(n,) int32: the points (the device's positions CENTRED) along the curve, new -> old."""
-    lo, hi = centred.min(axis=0), centred.max(axis=0)
+    lo, hi = box(centred)
     cols = [centred[:, k] for k in range(3)]
     return _order(lambda r0, r1, lo, scale, bits: _codes([c[r0:r1] for c in cols], lo, scale, bits), len(centred),
                   lo, hi)
