@@ -1,10 +1,11 @@
 """Face matching: the half-faces of a tet mesh paired by their vertex sets (vfray.mesh.prepare's adjacency).
 
-The pairing sorts one 64-bit word per half-face: a hash of its three vertex ids above the half-face's own
-index, so one in-place np.sort (no argsort, no 64-bit key array beside it) brings the two sides of each
-interior face together. A hash can collide, so every pair it proposes is checked against the vertex ids,
-and what the hash leaves doubtful (groups of other than two, pairs whose ids differ) is matched again
-exactly. Memory: the 8-byte word per half-face and the int32 result, whatever the mesh's size."""
+The pairing sorts one 64-bit word per half-face: its smallest vertex id, a hash of its vertex set and its own
+index t*4+i, so one in-place np.sort (no argsort) brings the two sides of each interior face together,
+vertex by vertex. A hash can collide, so every pair it proposes is checked against the face's exact key
+(its sorted vertex ids packed into 63 bits; beyond 2^21 ids their sum, sum of squares and largest), and what
+the hash leaves doubtful (groups of other than two, pairs whose ids differ) is matched again exactly.
+Memory: 16 bytes per half-face (the word and the key) and the int32 result, whatever the mesh's size."""
 
 from __future__ import annotations
 
