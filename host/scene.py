@@ -27,12 +27,13 @@ class MeshSource:
     weld: float | None = None
     nan_policy: str = "error"
     cell_to_point: bool = False
+    order: str = "morton"   # the device's memory order (vfray.load's order=)
 
     def load(self):
         from .api import load
 
         return load(self.path, self.scalar, q=self.q, mode=self.mode, time_step=self.time_step, weld=self.weld,
-                    nan_policy=self.nan_policy, cell_to_point=self.cell_to_point)
+                    nan_policy=self.nan_policy, cell_to_point=self.cell_to_point, order=self.order)
 
     def argv(self) -> list[str]:
         out = [os.fspath(self.path)]
@@ -46,6 +47,8 @@ class MeshSource:
             out += ["--nan-policy", self.nan_policy]
         if self.cell_to_point:
             out.append("--cell-to-point")
+        if self.order != "morton":
+            out += ["--mesh-order", self.order]
         return out
 
 

@@ -9,6 +9,7 @@ import vfray
 from helpers import TOL, reference_image
 from vfray import morton, walls
 from vfray.camera import Camera
+from vfray.errors import UsageError
 from vfray.mesh import from_arrays
 from vfray.orbit import mesh_digest
 from vfray.pipeline import render_prepared
@@ -96,3 +97,16 @@ def test_both_orders_render_the_reference(dev):
         res = render_prepared(tm, cam, tf, "ray", dev)
         assert res.stats["lost_rays"] == 0 and res.image[..., 3].max() > 0.2
         assert float(np.abs(res.image - reference_image(tm, cam, TF)).max()) <= TOL
+
+
+def test_the_command_line_takes_the_order():
+    from vfray.cli import build_parser
+    from vfray.scene import MeshSource
+
+    parse = build_parser().parse_args
+    assert parse(["render", "m.vtu"]).mesh_order == "morton"
+    assert MeshSource("m.vtu").argv() == ["m.vtu"]
+    argv = MeshSource("m.vtu", order="input").argv()
+    assert argv == ["m.vtu", "--mesh-order", "input"] and parse(["render", *argv]).mesh_order == "input"
+    with pytest.raises(UsageError, match="--mesh-order: invalid choice: 'hilbert'"):
+        parse(["render", "m.vtu", "--mesh-order", "hilbert"])

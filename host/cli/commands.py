@@ -144,7 +144,8 @@ def load_scene(args, comm=None) -> Scene:
     t0 = time.perf_counter()
     raw = load(args.mesh, q=args.q, mode=args.mode, time_step=args.time_step)
     t1 = time.perf_counter()
-    mesh = api.Mesh(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy, cell_to_point=args.cell_to_point)
+    mesh = api.Mesh(raw, args.scalar, weld=args.weld, nan_policy=args.nan_policy, cell_to_point=args.cell_to_point,
+                    order=args.mesh_order)
     tet = mesh.prepared(prec, warn=False)   # its warnings are printed below, as lines of the command
     for line in notes(raw):
         _log(args, f"vfray: {line}")
@@ -300,7 +301,7 @@ def cmd_view(args) -> int:
     _, _, tet, tf, renderer, _ = load_scene(args)
     camera = Camera.view(tet, args.view or "auto", args.width, args.height, fov=args.fov)
     source = MeshSource(args.mesh, args.scalar, args.q, args.mode, args.time_step, args.weld, args.nan_policy,
-                        args.cell_to_point)
+                        args.cell_to_point, args.mesh_order)
     handle = viewer.serve(renderer, source, camera, tf, opts, host=args.host, port=args.port,
                           open_browser=not args.no_browser, warn=False)
     print(f"vfray: viewing {args.mesh} at {handle.url} (Ctrl-C stops)", flush=True)

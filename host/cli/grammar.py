@@ -46,6 +46,9 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--weld", type=float, metavar="TOL", help="merge vertices closer than TOL")
     g.add_argument("--nan-policy", choices=("error", "drop"), default="error",
                    help="NaN/inf in points or scalars: refuse (default) or drop the cells touching them")
+    g.add_argument("--mesh-order", choices=("morton", "input"), default="morton",
+                   help="the device's memory order of tets and points: along a Morton curve (default) or as the "
+                        "file gives them (images may differ where ties are broken)")
     g = p.add_argument_group("Transfer function")
     g.add_argument("--tf", metavar="TF.json", help='{"color": [[s,r,g,b],...], "extinction": [[s,tau],...]} in a '
                    "file or inline (an argument starting with '{'), or a ParaView colormap preset (FILE.json#NAME "
