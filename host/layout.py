@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from .mesh import FACE_VERTS
+from .faces import CHUNK, FACE_VERTS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -25,6 +25,7 @@ class PackedTets:
     """The packed tets and the compile-time parameters the kernels read them with."""
 
     words: np.ndarray   # (ntets * words_per_tet + 1,) uint32; one trailing word so a field read never leaves the buffer
+                        # (None once uploaded: Pipeline.layout keeps the parameters, the device the words)
     words_per_tet: int
     vbits: int          # bits of the XOR field (enough for the largest vertex id)
     nbits: int          # bits of each neighbour field; all ones: no neighbour (a boundary face)
@@ -52,7 +53,7 @@ def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: i
     """Pack TETS (m, 4) vertex ids and NBR (m, 4) neighbour half-faces (tet*4 + face opposite vertex i, or -1).
 
     WORDS_PER_TET forces a wider layout (tests check that every layout gives the same image)."""
-    tets = np.asarray(tets, dtype=np.int64)
+    tets = np.asarray(tets)
     m = len(tets)
     words, vbits, nbits = choose_widths(n_points, m)
     if words_per_tet is not None:
@@ -60,25 +61,39 @@ def pack_tets(tets: np.ndarray, nbr: np.ndarray, n_points: int, words_per_tet: i
         if words_per_tet not in wide or words_per_tet < words:
             raise ValueError(f"{words_per_tet} words per tet cannot hold this mesh (needs {words})")
         words, vbits, nbits = wide[words_per_tet]
-    order = np.argsort(tets, axis=1, kind="stable")         # slot i: the face opposite the i-th smallest id
-    other = np.asarray(nbr, dtype=np.int64) >> 2            # the neighbour tet; -1 stays -1
-    slots = np.take_along_axis(other, order, axis=1)
-    sentinel = (1 << nbits) - 1
-    slots = np.where(slots < 0, sentinel, slots)
-    xor = tets[:, 0] ^ tets[:, 1] ^ tets[:, 2] ^ tets[:, 3]
-    fields = [(xor, vbits)] + [(slots[:, i], nbits) for i in range(4)]
-    out = np.zeros((m, words + 1), np.uint64)               # one spare word per row for the carry
+    flat = np.zeros(m * words + 1, np.uint32)
+    rows = flat[: m * words].reshape(m, words)
+    for r0 in range(0, m, CHUNK):   # a chunk of tets at a time: the 64-bit temporaries stay small
+        rows[r0:r0 + CHUNK] = _pack_rows(tets[r0:r0 + CHUNK], np.asarray(nbr[r0:r0 + CHUNK]), words, vbits, nbits)
+    return PackedTets(flat, words, vbits, nbits)
+
+
+def _pack_rows(tets: np.ndarray, nbr: np.ndarray, words: int, vbits: int, nbits: int) -> np.ndarray:
+    """(k, words) uint32: the packed rows of K tets (pack_tets), column by column."""
+    k = len(tets)
+    ids = [np.ascontiguousarray(tets[:, i]) for i in range(4)]
+    other = [np.ascontiguousarray(nbr[:, i]) >> 2 for i in range(4)]   # the neighbour tet; -1 stays -1
+    # slot s: the face opposite the s-th smallest id; a vertex's rank is how many of the others come before
+    # it (smaller, or equal and earlier: a stable sort's order)
+    rank = [sum(((ids[j] <= ids[i]) if j < i else (ids[j] < ids[i])).astype(np.int8) for j in range(4) if j != i)
+            for i in range(4)]
+    sentinel = np.int64((1 << nbits) - 1)
+    fields = [(ids[0] ^ ids[1] ^ ids[2] ^ ids[3], vbits)]
+    for slot in range(4):
+        v = np.full(k, -1, np.int64)
+        for i in range(4):
+            np.copyto(v, other[i], where=rank[i] == slot)
+        fields.append((np.where(v < 0, sentinel, v), nbits))
+    out = np.zeros((words + 1, k), np.uint64)          # one spare word for the carry; a row per word
     offset = 0
     for value, width in fields:  # five fields, each a column operation
-        k, sh = divmod(offset, 32)
+        w, sh = divmod(offset, 32)
         v = value.astype(np.uint64)
-        out[:, k] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
+        out[w] |= (v << np.uint64(sh)) & np.uint64(0xFFFFFFFF)
         if sh + width > 32:
-            out[:, k + 1] |= v >> np.uint64(32 - sh)
+            out[w + 1] |= v >> np.uint64(32 - sh)
         offset += width
-    flat = np.zeros(m * words + 1, np.uint32)
-    flat[: m * words] = out[:, :words].astype(np.uint32).reshape(-1)
-    return PackedTets(flat, words, vbits, nbits)
+    return out[:words].T.astype(np.uint32)
 
 
 def unpack_tets(p: PackedTets, m: int) -> tuple[np.ndarray, np.ndarray]:

@@ -8,8 +8,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import morton
 from .deprecated import module_getattr
+from .edges import MIN_EDGE_RATIO, min_edge_ratio, precision_warnings  # noqa: F401 (vfray.mesh's names)
 from .errors import MeshError
+from .faces import CHUNK, EDGES, FACE_VERTS, adjacency
 from .precision import SINGLE, Precision
 from .precision import get as get_precision
 from .readers import MeshData, choose_scalar, load
@@ -18,10 +21,7 @@ from .readers.base import choose_cell_scalar
 
 __all__ = ["FACE_VERTS", "TetMesh", "prepare", "from_arrays", "load_tet_mesh", "adjacency", "signed_volumes6"]
 
-# Face i is opposite vertex i; listed counter-clockwise seen from outside for a positive tet.
-FACE_VERTS = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
 NAN_POLICIES = ("error", "drop")
-_PAIRS = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
 
 
 @dataclass
@@ -50,6 +50,11 @@ class TetMesh:
     # (n,) int64: the raw mesh's index of each point (unused points are dropped, so the raw point arrays of
     # other names, e.g. the walls' velocity, reach these points through it); None: the points as given
     point_ids: np.ndarray | None = None
+    # The memory order (vfray.morton): device tet k is tet tet_order[k] of the mesh in its own order (after
+    # prepare's drops), device point k its point point_order[k]; None: that order itself. What users see
+    # (Surface.half_faces, orbit digests) is told in their order through these.
+    tet_order: np.ndarray | None = None     # (m,) int32
+    point_order: np.ndarray | None = None   # (n,) int32
 
     @property
     def values(self) -> np.ndarray:
@@ -61,6 +66,42 @@ class TetMesh:
             self.positions = np.asarray(self.points[:, :3], np.float64)
             self.shift = 0.5 * (self.positions.min(axis=0) + self.positions.max(axis=0))
             self.centred = (self.positions - self.shift).astype(self.precision.dtype)
+
+    def user_half_faces(self, half_faces: np.ndarray) -> np.ndarray:
+        """HALF_FACES (t*4+i, int64) of the device order named in the mesh's own order of tets."""
+        h = np.asarray(half_faces, np.int64)
+        return h if self.tet_order is None else self.tet_order[h >> 2].astype(np.int64) * 4 + (h & 3)
+
+    def user_points(self, ids: np.ndarray) -> np.ndarray:
+        """Point IDS (int64) of the device order named in the mesh's own order of points."""
+        ids = np.asarray(ids, np.int64)
+        return ids if self.point_order is None else self.point_order[ids].astype(np.int64)
+
+    def device_points(self, ids: np.ndarray) -> np.ndarray:
+        """Point IDS (int64) of the mesh's own order named in the device's (user_points' inverse)."""
+        ids = np.asarray(ids, np.int64)
+        if self.point_order is None:
+            return ids
+        inverse = np.empty(len(self.point_order), np.int64)
+        inverse[self.point_order] = np.arange(len(self.point_order))
+        return inverse[ids]
+
+    def in_user_order(self) -> tuple:
+        """(points, tets, cell_scalar) as prepare() made them before the memory order: the arrays of the mesh's
+        own numbering (what orbit digests hash, so they do not depend on the order)."""
+        points, tets, cells = self.points, self.tets, self.cell_scalar
+        if self.point_order is not None:
+            points = np.empty_like(self.points)
+            points[self.point_order] = self.points
+            tets = self.point_order[self.tets]
+        if self.tet_order is not None:
+            rows = np.empty_like(tets)
+            rows[self.tet_order] = tets
+            tets = rows
+            if cells is not None:
+                cells = np.empty_like(self.cell_scalar)
+                cells[self.tet_order] = self.cell_scalar
+        return points, tets, cells
 
     def summary(self) -> str:
         c = self.counts
@@ -74,78 +115,26 @@ class TetMesh:
 def signed_volumes6(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     """det[(b-a),(c-a),(d-a)] (six times the signed volume) in float64 of the coordinates as given, float32
     ones exactly (pass TetMesh.centred: the device's, on which prepare() decides orientation)."""
-    p = np.asarray(points[:, :3]).astype(np.float64)
-    return _det6(p[np.asarray(tets)])
+    return _det6_of(np.asarray(points[:, :3]), np.asarray(tets))
 
 
-def _det6(corners: np.ndarray) -> np.ndarray:
-    a = corners[:, 0]
-    u, v, w = corners[:, 1] - a, corners[:, 2] - a, corners[:, 3] - a
-    return np.einsum("ij,ij->i", u, np.cross(v, w))
+def _det6_of(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
+    """det[(b-a),(c-a),(d-a)] of the tets TETS of POINTS (n, 3), in float64, column by column and a chunk of
+    tets at a time (no (m, 4, 3) array): u . (v x w), each sum taken left to right."""
+    cols = [np.ascontiguousarray(points[:, k], dtype=np.float64) for k in range(3)]   # gathered as float64
+    out = np.empty(len(tets), np.float64)
+    for r0 in range(0, len(tets), CHUNK):
+        t = [tets[r0:r0 + CHUNK, j].astype(np.intp) for j in range(4)]   # index arrays converted once
+        x = [[cols[k][t[j]] for j in range(4)] for k in range(3)]
+        u, v, w = ([x[k][j] - x[k][0] for k in range(3)] for j in (1, 2, 3))
+        out[r0:r0 + CHUNK] = (u[0] * (v[1] * w[2] - v[2] * w[1]) + u[1] * (v[2] * w[0] - v[0] * w[2])
+                              + u[2] * (v[0] * w[1] - v[1] * w[0]))
+    return out
 
 
-def _face_triples(tets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Sorted vertex ids (lo, mid, hi) of every half-face t*4+i."""
-    tets = tets.astype(np.int64, copy=False)
-    a, b, c = (tets[:, FACE_VERTS[:, j]].ravel() for j in range(3))
-    # min/max arithmetic sorts the triples several times faster than np.sort(axis=1)
-    lo = np.minimum(np.minimum(a, b), c)
-    hi = np.maximum(np.maximum(a, b), c)
-    return lo, a + b + c - lo - hi, hi
-
-
-def adjacency(tets: np.ndarray, n_points: int, source: str = "<arrays>") -> tuple[np.ndarray, int]:
-    """Pair the half-faces of `tets` with equal vertex sets: (nbr (m,4) int64, number of unique faces).
-
-    A triangle used by more than two tets, or two tets with the same vertices, is a MeshError.
-    """
-    m = len(tets)
-    lo, mid, hi = _face_triples(tets)
-    if n_points < 2**21:  # three 21-bit ids pack into one int64 key: one argsort
-        key = (lo << 42) | (mid << 21) | hi
-        order = np.argsort(key, kind="stable")
-        sk = key[order]
-        new = np.empty(len(sk), bool)
-        new[:1] = True
-        np.not_equal(sk[1:], sk[:-1], out=new[1:])
-    else:  # ids too large to pack: lexsort on the three columns instead
-        order = np.lexsort((hi, mid, lo))
-        new = np.zeros(len(order), bool)
-        new[:1] = True
-        for col in (lo, mid, hi):
-            sc = col[order]
-            new[1:] |= sc[1:] != sc[:-1]
-    starts = np.flatnonzero(new)
-    sizes = np.diff(np.append(starts, len(order)))
-    if sizes.size and sizes.max() > 2:
-        bad = np.flatnonzero(sizes > 2)
-        s0 = starts[bad[0]]
-        hfs = np.sort(order[s0 : s0 + sizes[bad[0]]])
-        verts = (int(lo[hfs[0]]), int(mid[hfs[0]]), int(hi[hfs[0]]))
-        raise MeshError(
-            f"non-manifold mesh: face {verts} is shared by {len(hfs)} tets {[int(h) // 4 for h in hfs]} "
-            f"({len(bad)} such face{'s' if len(bad) > 1 else ''})",
-            source,
-        )
-    nbr = np.full(4 * m, -1, np.int64)
-    pairs = starts[sizes == 2]
-    h0, h1 = order[pairs], order[pairs + 1]
-    nbr[h0] = h1
-    nbr[h1] = h0
-    nbr = nbr.reshape(m, 4)
-    # Two faces of a tet span all four of its vertices, so two tets that share two faces are the
-    # same cell twice: every face of the pair would look interior, and rays would loop between them.
-    other = nbr >> 2  # the neighbour tet; -1 stays -1 on the boundary
-    dup = np.zeros(m, bool)
-    for i in range(3):
-        for j in range(i + 1, 4):
-            dup |= (other[:, i] == other[:, j]) & (other[:, i] >= 0)
-    if dup.any():
-        t = int(np.flatnonzero(dup)[0])
-        u = int(next(x for x in other[t] if x >= 0 and (other[t] == x).sum() > 1))
-        raise MeshError(f"cells {min(t, u)} and {max(t, u)} have the same four vertices "
-                        f"({int(dup.sum())} duplicated cells)", source)
-    return nbr, len(starts)
+def _finite_rows(a: np.ndarray) -> np.ndarray:
+    """(n,) bool: the rows of the (n, 3) array A with three finite values (column by column: fast)."""
+    return np.isfinite(a[:, 0]) & np.isfinite(a[:, 1]) & np.isfinite(a[:, 2])
 
 
 def _as_index_array(tets, source: str) -> np.ndarray:
@@ -153,13 +142,13 @@ def _as_index_array(tets, source: str) -> np.ndarray:
     if tets.ndim != 2 or tets.shape[1] != 4:
         raise MeshError(f"tets have shape {tets.shape}, expected (m, 4)", source)
     if tets.dtype.kind in "iu":
-        return tets.astype(np.int64)
+        return tets
     if tets.dtype.kind == "f":
         bad = ~np.isfinite(tets) | (tets != np.round(tets)) if tets.size else np.zeros(tets.shape, bool)
         if bad.any():
             cell = int(np.flatnonzero(bad.any(axis=1))[0])
             raise MeshError(f"cell {cell} has a non-integer vertex index {tets[cell].tolist()}", source)
-        return tets.astype(np.int64)
+        return tets
     raise MeshError(f"tets have dtype {tets.dtype}, expected integers", source)
 
 
@@ -200,7 +189,8 @@ def _flat_tets_to_flip(tets: np.ndarray, nbr: np.ndarray, flat: np.ndarray) -> n
 
 
 def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = None, nan_policy: str = "error",
-            precision: str | Precision | None = None, cell_to_point: bool = False) -> TetMesh:
+            precision: str | Precision | None = None, cell_to_point: bool = False,
+            order: str = morton.DEFAULT) -> TetMesh:
     """Validate `mesh`, orient its tets and build adjacency. Errors name the file and the first offending cell or point.
 
     PRECISION (vfray.precision: single, the default, or double) is the kernels': positions are centred in
@@ -216,11 +206,18 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
       Fin's thinnest real cells (det 1.7e-8) sit close to 1e-12 * diagonal^3 (1.45e-8).
     - weld=TOL merges points closer than TOL (never by default: LOX Post's seam, host/data/README.md pitfall 3).
     - points no tet uses are removed, so bounds and the scalar range are those of the rendered mesh.
+    - ORDER "morton" (the default) renumbers tets and points along a space-filling curve (vfray.morton) for
+      the device's caches; "input" keeps the mesh's order. Images may differ at ties only.
+
+    Memory: the int32 tets and neighbours, 16 bytes a half-face while faces are matched (vfray.faces), and
+    temporaries of a chunk of tets at a time.
     """
     src = mesh.source
     prec = get_precision(precision)
     if nan_policy not in NAN_POLICIES:
         raise ValueError(f"nan_policy must be one of {NAN_POLICIES}, not {nan_policy!r}")
+    if order not in morton.ORDERS:
+        raise ValueError(f"order must be one of {morton.ORDERS}, not {order!r}")
     points = np.asarray(mesh.points, np.float64)
     if points.ndim != 2 or points.shape[1] != 3:
         raise MeshError(f"points have shape {points.shape}, expected (n, 3)", src)
@@ -234,14 +231,21 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
     if n >= 2**31 or 4 * m >= 2**31:
         raise MeshError(f"{n:,} points / {m:,} tets do not fit the device's int32 indices", src)
     _check_indices(tets, n, src)
+    tets = tets.astype(np.int32)   # a copy: orientation swaps vertices in place, never in the caller's array
     counts = {"tets_in": m, "dropped_nan": 0, "dropped_collapsed": 0, "welded": 0}
     tets, cells, p32, v32 = _drop_nonfinite(points, values, tets, cells, name, prec, nan_policy, counts, src)
     tets, cells = _drop_collapsed(points, p32, tets, cells, weld, counts, src)
     used = np.zeros(n, bool)
     used[tets.ravel()] = True
     shift, pc32, flat, warnings = _orient(points, p32, tets, used, counts, prec)
-    nbr, nfaces = _adjacency_oriented(tets, n, flat, counts, src)
-    tets, p32, v32, pc32, positions = _drop_unused(tets, used, p32, v32, pc32, points, counts)
+    tets, flat, tet_new, point_new = _renumber(tets, flat, used, pc32, order, counts)
+    point_ids = np.flatnonzero(used) if point_new is None else np.flatnonzero(used)[point_new]
+    tet_names = np.arange(len(tets)) if tet_new is None else tet_new
+    nbr, nfaces = _adjacency_oriented(tets, len(point_ids), flat, counts, src, tet_names, point_ids)
+    positions = points
+    if len(point_ids) < n or point_new is not None:   # the device's points, in its order
+        p32, v32, pc32, positions = p32[point_ids], v32[point_ids], pc32[point_ids], points[point_ids]
+    cells = None if cells is None or tet_new is None else cells[tet_new]
 
     pts = np.empty((len(p32), 4), prec.dtype)
     pts[:, :3] = p32
@@ -260,7 +264,7 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
         scalar_name=name,
         scalar_range=((float(pts[:, 3].min()), float(pts[:, 3].max())) if cells is None
                       else (float(cells.min()), float(cells.max()))),
-        bounds=np.array([points[used].min(axis=0), points[used].max(axis=0)], np.float64),
+        bounds=np.array(morton.box(positions), np.float64),
         counts=counts,
         source=src,
         shift=shift,
@@ -269,7 +273,9 @@ def prepare(mesh: MeshData, scalar: str | None = None, *, weld: float | None = N
         warnings=warnings,
         precision=prec,
         cell_scalar=None if cells is None else np.ascontiguousarray(cells, dtype=prec.dtype),
-        point_ids=np.flatnonzero(used),
+        point_ids=point_ids,
+        tet_order=tet_new,
+        point_order=point_new,
     )
 
 
@@ -302,6 +308,8 @@ def _scalar(mesh: MeshData, scalar: str | None, tets: np.ndarray, cell_to_point:
 
 def _check_indices(tets: np.ndarray, n: int, src: str) -> None:
     """1. indices in range: the first bad cell, by index, is what the user needs to find."""
+    if tets.size and 0 <= tets.min() and tets.max() < n:   # as good as always: no (m, 4) masks
+        return
     bad = ((tets < 0) | (tets >= n)).any(axis=1)
     if bad.any():
         cell = int(np.flatnonzero(bad)[0])
@@ -320,7 +328,7 @@ def _drop_nonfinite(points, values, tets, cells, name: str, prec: Precision, nan
     with np.errstate(over="ignore", invalid="ignore"):  # overflow to inf is caught below: the device sees these
         p32 = points.astype(prec.dtype)
         v32 = values.astype(prec.dtype)
-    nonfinite = ~(np.isfinite(p32).all(axis=1) & np.isfinite(v32)) & used
+    nonfinite = ~(_finite_rows(p32) & np.isfinite(v32)) & used
     if cells is not None:
         with np.errstate(over="ignore"):
             bad = ~np.isfinite(cells.astype(prec.dtype))
@@ -352,18 +360,19 @@ def _drop_collapsed(points, p32, tets, cells, weld: float | None, counts: dict, 
     if weld is not None:
         if not weld >= 0:
             raise ValueError(f"weld tolerance must be >= 0, not {weld!r}")
-        finite = np.isfinite(p32).all(axis=1)
-        rep = np.arange(n)
+        finite = _finite_rows(p32)
+        rep = np.arange(n, dtype=np.int32)
         idx = np.flatnonzero(finite)
         rep[idx] = idx[_weld(points[idx], weld)]
         counts["welded"] = int((rep != np.arange(n)).sum())
         tets = rep[tets]
     distinct = np.ones(len(tets), bool)
-    for a, b in _PAIRS:
+    for a, b in EDGES:
         distinct &= tets[:, a] != tets[:, b]
     counts["dropped_collapsed"] = int(len(tets) - distinct.sum())
-    tets = tets[distinct]
-    cells = None if cells is None else cells[distinct]
+    if counts["dropped_collapsed"]:
+        tets = tets[distinct]
+        cells = None if cells is None else cells[distinct]
     counts["dropped_cells"] = counts["dropped_nan"] + counts["dropped_collapsed"]
     if len(tets) == 0:
         raise MeshError(f"no cells left after dropping {counts['dropped_cells']:,} (NaN points or collapsed cells)",
@@ -379,106 +388,77 @@ def _orient(points, p32, tets, used, counts: dict, prec: Precision):
     (float32 unless double): rounding first would throw away the cells of a mesh far from the origin (at
     1e4 sizes out, float32 keeps 1e-3 of a size). pc32, not p32, is what the device holds."""
     n = len(points)
-    finite = np.isfinite(p32).all(axis=1)
-    lo64, hi64 = points[used].min(axis=0), points[used].max(axis=0)
+    finite = _finite_rows(p32)
+    lo64, hi64 = morton.box(points[used])
     shift = 0.5 * (lo64 + hi64)
     pc32 = np.zeros((n, 3), prec.dtype)
     pc32[finite] = (points[finite] - shift).astype(prec.dtype)
     p64 = pc32.astype(np.float64)
-    det = _det6(p64[tets])
+    det = _det6_of(pc32, tets)
     inverted = det < 0
     tets[inverted] = tets[inverted][:, [0, 1, 3, 2]]
     counts["inverted_fixed"] = int(inverted.sum())
     # Zero volume means det exactly 0 or two coincident corners: with b == c the rounded triple
     # product can come out as +-1e-20 instead of 0 (Blunt Fin's collapsed edge, host/data/README.md pitfall 2). That
     # rounding error is below 1e-12 * diagonal^3, so only cells under that bound need the check.
-    diag = float(np.linalg.norm(p64[used].max(axis=0) - p64[used].min(axis=0)))
+    lo, hi = morton.box(p64[used])
+    diag = float(np.linalg.norm(hi - lo))
     cand = np.flatnonzero(np.abs(det) <= 1e-12 * diag**3)
     corners = p64[tets[cand]]
     zero = det[cand] == 0
-    for a, b in _PAIRS:
+    for a, b in EDGES:
         zero |= (corners[:, a] == corners[:, b]).all(axis=1)
     counts["degenerate"] = int(zero.sum())
-    warnings = _precision_warnings(points - shift, pc32, tets, used, counts, prec)
+    warnings = precision_warnings(points - shift, pc32, tets, used, counts, prec)
     return shift, pc32, cand[zero], warnings
 
 
-def _adjacency_oriented(tets, n: int, flat, counts: dict, src: str):
-    """5. adjacency (before compaction, so error messages carry the file's own vertex ids): (nbr, faces).
+def _adjacency_oriented(tets, n: int, flat, counts: dict, src: str, tet_names, point_names):
+    """6. adjacency: (nbr, faces); errors name tets and points as TET_NAMES and POINT_NAMES do (the file's own
+    numbering).
 
     A zero-volume tet (FLAT) has no orientation of its own, but its boundary faces must face out of the
     mesh: it is oriented (in place on TETS) so each face it shares with a proper tet winds opposite to
     that tet's."""
-    nbr, nfaces = adjacency(tets, n, src)
+    nbr, nfaces = adjacency(tets, n, src, tet_names=tet_names, point_names=point_names)
     if flat.size:
         flip = _flat_tets_to_flip(tets, nbr, flat)
         if flip.size:
             tets[flip] = tets[flip][:, [0, 1, 3, 2]]
-            nbr, nfaces = adjacency(tets, n, src)
+            _swap_faces_2_3(nbr, flip)
         counts["degenerate_reoriented"] = int(flip.size)
     return nbr, nfaces
 
 
-def _drop_unused(tets, used, p32, v32, pc32, points, counts: dict):
-    """6. drop unused points and renumber: (tets, p32, v32, pc32, points)."""
+def _swap_faces_2_3(nbr: np.ndarray, flip: np.ndarray) -> None:
+    """NBR after the tets FLIP swapped local vertices 2 and 3, in place: their faces 2 and 3 trade places (the
+    same vertex sets, so the pairing is the one adjacency() would find again). Half-face h becomes f(h), f
+    swapping 2 and 3 on the flipped tets; only their rows and the entries that point into them move."""
+    is_flip = np.zeros(len(nbr), bool)
+    is_flip[flip] = True
+
+    def f(h):
+        return np.where((h >= 0) & is_flip[h >> 2] & ((h & 3) >= 2), h ^ 1, h)
+
+    flat = nbr.reshape(-1)
+    own = (flip.astype(np.int64)[:, None] * 4 + np.arange(4)).ravel()
+    touched = np.unique(np.concatenate([own, flat[own][flat[own] >= 0]]))
+    values = flat[touched].copy()
+    flat[f(touched)] = f(values)
+
+
+def _renumber(tets, flat, used, pc32, order: str, counts: dict):
+    """5. the points no tet uses dropped and, with ORDER "morton", tets and points along the curve (vfray.morton),
+    in one pass over the tets: (tets, flat, tet_order, point_order). The orders are None for the mesh's own."""
     counts["unused_points"] = int(len(used) - used.sum())
-    if counts["unused_points"]:
-        renum = np.cumsum(used) - 1
-        tets = renum[tets]
-        p32, v32, pc32, points = p32[used], v32[used], pc32[used], points[used]
-    return tets, p32, v32, pc32, points
-
-
-# Below this smallest edge (a fraction of the extent after centring), float32 positions no longer
-# hold the cells: an edge is then fewer than 2^7 float32 steps long (the bound tests/test_extremes.py checks).
-MIN_EDGE_RATIO = 2.0**-16
-
-
-def min_edge_ratio(precision: Precision) -> float:
-    """MIN_EDGE_RATIO for PRECISION: an edge of 2^7 steps of its mantissa (float64: 2^-45)."""
-    return 2.0 ** (7 - np.finfo(precision.dtype).nmant)
-
-
-def _precision_warnings(centred: np.ndarray, pc32: np.ndarray, tets: np.ndarray, used: np.ndarray,
-                        counts: dict, prec: Precision = SINGLE) -> list[str]:
-    """Measure the smallest edge against the extent (float64, after centring) into COUNTS; a one-line
-    warning where the precision's positions (PC32) cannot hold it. Those find the candidates fast (a tet
-    whose shortest edge is within 4x of the shortest, or one that rounding collapsed); float64 measures
-    them. Edges of length 0 in float64 are degenerate cells, counted apart."""
-    if not len(tets):
-        return []
-    limit = min_edge_ratio(prec)
-    extent = float(np.abs(centred[used]).max())
-    cols = [np.ascontiguousarray(pc32[:, k][tets].T) for k in range(3)]  # (4, m) per coordinate: fast rows
-    shortest = np.full(len(tets), np.inf, pc32.dtype)
-    collapsed = np.zeros(len(tets), bool)
-    for a, b in _PAIRS:
-        with np.errstate(over="ignore"):   # a square past float32's range is an edge far from the shortest: inf
-            l2 = sum(np.square(c[a] - c[b]) for c in cols)
-        zero = l2 == 0
-        collapsed |= zero
-        np.minimum(shortest, np.where(zero, np.inf, l2), out=shortest)
-    if not collapsed.any() and extent > 0 and float(shortest.min()) ** 0.5 >= 4 * limit * extent:
-        counts["min_edge_ratio"] = float(shortest.min()) ** 0.5 / extent  # far from the limit: the precision suffices
-        return []
-    cand = collapsed | (shortest <= 4 * shortest.min())
-    c64 = centred[tets[cand]]
-    l64 = np.stack([np.linalg.norm(c64[:, a] - c64[:, b], axis=1) for a, b in _PAIRS])
-    l64 = l64[l64 > 0]
-    if not (extent > 0 and l64.size):
-        return []
-    smallest = float(l64.min())
-    ratio = smallest / extent
-    counts["min_edge_ratio"] = ratio
-    if ratio >= limit:
-        return []
-    if prec.double:
-        return [f"the smallest edge is {ratio:.2g} of the mesh's extent ({smallest:.3g} in {extent:.3g}), below "
-                f"2^-45 = {limit:.2g}: even float64 positions cannot hold such cells, and the image may be wrong "
-                "where they are"]
-    return [f"the smallest edge is {ratio:.2g} of the mesh's extent ({smallest:.3g} in {extent:.3g}), below "
-            f"2^-16 = {limit:.2g}: float32 positions cannot hold such cells, and the image may be wrong "
-            "where they are; render with --precision double"]
+    own = (np.cumsum(used) - 1).astype(np.int32)   # each used point's index among the used
+    if order == "input":
+        return (own[tets] if counts["unused_points"] else tets), flat, None, None
+    kept = pc32[used]
+    point_new = morton.point_order(kept)
+    tet_new = morton.tet_order(pc32, tets, *morton.box(kept))
+    tets = morton.renumber(tets, tet_new, morton.inverse(point_new)[own])
+    return tets, morton.inverse(tet_new)[flat], tet_new, point_new
 
 
 def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) -> TetMesh:
@@ -491,10 +471,10 @@ def from_arrays(points, tets, scalar, name: str = "scalar", **prepare_kwargs) ->
 
 
 def load_tet_mesh(path, *, q=None, mode=None, scalar=None, weld=None, nan_policy="error",
-                  precision=None) -> TetMesh:
+                  precision=None, order=morton.DEFAULT) -> TetMesh:
     """load() then prepare(): the one call the command line and the benchmarks use."""
     return prepare(load(os.fspath(path), q=q, mode=mode), scalar, weld=weld, nan_policy=nan_policy,
-                   precision=precision)
+                   precision=precision, order=order)
 
 
 __getattr__ = module_getattr("vfray.mesh", {"Mesh": ("vfray.readers.MeshData", MeshData)})

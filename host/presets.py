@@ -34,10 +34,10 @@ def mean_chord(mesh) -> float:
     """The mean length of MESH's rays in its default ('auto') view: its volume over its orthographic
     silhouette's area (Cauchy: every ray through the silhouette, entries to exits)."""
     from . import views
+    from .mesh import signed_volumes6
 
-    p = np.asarray(mesh.positions, np.float64)[np.asarray(mesh.tets, np.int64)]
-    volume = float(np.abs(np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]),
-                                    p[:, 3] - p[:, 0])).sum()) / 6
+    six = signed_volumes6(np.asarray(mesh.positions, np.float64), mesh.tets)   # a chunk of tets at a time
+    volume = float(np.abs(six).sum()) / 6
     tris = views.boundary_triangles(mesh)
     cell = 2 * views._radius(mesh.bounds)[1] / views.SILHOUETTE_GRID
     area = views.silhouette_area(tris, *views.VIEWS[views.auto_view(mesh)], cell)
