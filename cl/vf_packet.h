@@ -551,6 +551,18 @@ VF_COLD bool source_next(vf_source *src, __constant const vf_camera *cam, const 
                          const vf_frags *fr, __global int *stats, vf_walk *w, int4 *q);
 void source_done(vf_source *src, int tag, int steps);
 
+/* For source_next: pixel P's RAY entered into W through face HF (frag_enter); false when nothing of its walk is
+ * integrated, its empty fragment then written and booked to TAG */
+VF_INLINE bool source_enter(vf_source *src, int tag, __constant const vf_camera *cam, const vf_mesh *m,
+                            const vf_tf *tf, const vf_frags *fr, __global int *stats, vf_walk *w, const vf_ray *ray,
+                            int p, int hf)
+{
+    if (frag_enter(w, m, tf, fr, cam, ray, p, hf)) return true;
+    frag_write(fr, stats, p, w->t_entry, hf, &w->acc);
+    source_done(src, tag, 0);
+    return false;
+}
+
 /* lane L's ray has ended: its fragment (frag_trace's), and its cell steps to its source */
 VF_INLINE void packet_finish(const vf_packet *P, int l, const vf_frags *fr, __global int *stats, vf_source *src)
 {

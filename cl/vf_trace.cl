@@ -69,11 +69,7 @@ VF_COLD bool source_next(vf_source *s, __constant const vf_camera *cam, const vf
         real4 A, B, C;
         mesh_face_points(m, hf, &A, &B, &C);
         if (!ray_enters_face(&ray, A, B, C)) { atomic_inc(&stats[VF_STAT_REJECTED]); s->work[k] = 0; continue; }
-        if (!frag_enter(w, m, tf, fr, cam, &ray, pr.y, hf)) {   /* nothing to integrate: its empty fragment */
-            frag_write(fr, stats, pr.y, w->t_entry, hf, &w->acc);
-            source_done(s, k, 0);
-            continue;
-        }
+        if (!source_enter(s, k, cam, m, tf, fr, stats, w, &ray, pr.y, hf)) continue;
         *q = (int4)(k, hf, pr.y, 0);
         return true;
     }

@@ -76,11 +76,7 @@ VF_COLD bool source_next(vf_source *s, __constant const vf_camera *cam, const vf
         const vf_ray ray = cam_ray(cam, i, j);
         if (!ray_enters_face(&ray, s->A, s->B, s->C)) continue;
         const int p = j * cam->size.x + i;
-        if (!frag_enter(w, m, tf, fr, cam, &ray, p, s->hf)) {   /* nothing to integrate: its empty fragment */
-            frag_write(fr, stats, p, w->t_entry, s->hf, &w->acc);
-            source_done(s, s->v, 0);
-            continue;
-        }
+        if (!source_enter(s, s->v, cam, m, tf, fr, stats, w, &ray, p, s->hf)) continue;
         *q = (int4)(s->v, s->hf, p, 0);
         return true;
     }

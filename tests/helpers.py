@@ -67,3 +67,24 @@ def hex_block(nx, ny, nz, seed=None):
         new_pts[perm] = pts
         pts, hexes = new_pts, perm[hexes]
     return pts, hexes
+
+
+def wavy_box_scene(seed, ext, fov=None):
+    """The scene the light-and-cuts tests compare with the float64 reference: the unit box of 4^3 jittered hexes
+    (split into tets, vertex ids shuffled by SEED) with a field of curved isosurfaces, a three-knot colour map
+    with extinction knots EXT (three values), and an oblique camera, orthographic or at a FOV. Returns the
+    vfray.Mesh, its prepared TetMesh, the TransferFunction and the Camera."""
+    import vfray
+    from vfray import tf as tfmod
+    from vfray.camera import Camera
+    from vfray.readers.cells import split_hexahedra
+
+    rng = np.random.default_rng(seed)
+    pts, hexes = hex_block(4, 4, 4, seed=seed)
+    pts = pts / 4 + 0.02 * rng.standard_normal((len(pts), 3))
+    mesh = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), np.sin(3 * pts[:, 0]) + pts[:, 1] * pts[:, 2])
+    tf = tfmod.TransferFunction(np.array([[-1.0, 0.9, 0.2, 0.1], [0.2, 0.1, 0.9, 0.3], [1.5, 0.2, 0.3, 1.0]]),
+                                np.array([[-1.0, ext[0]], [0.5, ext[1]], [1.5, ext[2]]]))
+    kw = dict(ortho=0.75) if fov is None else dict(fov=fov)
+    cam = Camera(eye=(2.2, -1.4, 2.9), center=(0.5, 0.5, 0.5), up=(0, 0, 1), width=40, height=36, **kw)
+    return mesh, mesh.prepared(), tf, cam

@@ -10,7 +10,7 @@ import pytest
 
 import reference
 import vfray
-from helpers import hex_block, reference_image
+from helpers import hex_block, reference_image, wavy_box_scene
 from vfray import tf as tfmod
 from vfray.camera import Camera
 from vfray.errors import UsageError
@@ -86,16 +86,7 @@ def test_perspective_rays_each_take_their_own_headlight(dev):
 
 @pytest.mark.parametrize("fov", [None, 35])
 def test_shaded_frames_match_the_float64_reference(dev, fov):
-    rng = np.random.default_rng(5)
-    pts, hexes = hex_block(4, 4, 4, seed=1)
-    pts = pts / 4 + 0.02 * rng.standard_normal((len(pts), 3))
-    values = np.sin(3 * pts[:, 0]) + pts[:, 1] * pts[:, 2]
-    mesh = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), values)
-    tm = mesh.prepared()
-    tf = tfmod.TransferFunction(np.array([[-1.0, 0.9, 0.2, 0.1], [0.2, 0.1, 0.9, 0.3], [1.5, 0.2, 0.3, 1.0]]),
-                                np.array([[-1.0, 0.6], [0.5, 3.0], [1.5, 1.0]]))
-    kw = dict(ortho=0.75) if fov is None else dict(fov=fov)
-    cam = Camera(eye=(2.2, -1.4, 2.9), center=(0.5, 0.5, 0.5), up=(0, 0, 1), width=40, height=36, **kw)
+    mesh, tm, tf, cam = wavy_box_scene(1, (0.6, 3.0, 1.0), fov)
     for opts in ({}, {"light": (0.3, 1.0, -0.6), "specular_power": 7.5, "ambient": 0.2}):
         img = vfray.render(mesh, cam, tf, shade=True, device=dev, **opts)
         shade = reference.Shade(**{k: v for k, v in opts.items()})
