@@ -77,3 +77,19 @@ def test_scheduler_help_says_what_auto_picks_here(device_spec):
     assert p.returncode == 0, p.stderr
     assert "auto: The fastest scheduler" in p.stdout and "auto here" in p.stdout
     assert "1024x1024 on " in p.stdout and ("tile (a CPU" in p.stdout or "ray (a GPU" in p.stdout)
+
+
+def test_the_summary_line_and_stats_name_the_scheduler_used(tmp_path, device_spec, capsys):
+    import json
+
+    import meshio
+
+    from vfray.cli import main
+
+    pts, tets = meshgen.block_with_hole(n=6, nz=3)
+    meshio.write(str(tmp_path / "m.vtu"), meshio.Mesh(pts, [("tetra", tets)], point_data={"f": pts[:, 0]}))
+    assert main(["render", str(tmp_path / "m.vtu"), "--width", "96", "--height", "80", "--device", device_spec,
+                 "-o", str(tmp_path / "o.exr"), "--stats", str(tmp_path / "s.json")]) == 0
+    st = json.loads((tmp_path / "s.json").read_text())
+    used = st["scheduler_stats"]["scheduler"]
+    assert st["scheduler"] == f"auto({used})" and f", auto({used}): traverse" in capsys.readouterr().err

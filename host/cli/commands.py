@@ -245,7 +245,8 @@ def cmd_render(args) -> int:
     ts = stats["timings_s"]
     _log(args, f"vfray: {tet.summary()}")
     where = " + ".join(d["name"] for d in stats["devices"]) if "devices" in stats else device.name
-    _log(args, f"vfray: {out} {camera.width}x{camera.height} on {where}, {scheduler.label()}: "
+    used = stats.get("scheduler") or scheduler.label()   # the scheduler `auto` picked, as --stats names it
+    _log(args, f"vfray: {out} {camera.width}x{camera.height} on {where}, {used}: "
                f"traverse {ts['traverse']:.3f} s, total {ts['total']:.3f} s, {stats['rays']} rays, "
                f"{stats['cell_steps']} cell steps ({stats['steps_per_s'] / 1e6:.1f} M/s)")
     return 0
