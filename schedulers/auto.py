@@ -1,17 +1,18 @@
 """`auto` (the default): the scheduler the study measured fastest for the device and the frame, by one rule.
 
 The rule (`pick`) is the only place that knows which distributor suits which device.  Its figures come from
-the study (docs/results.md, "Which scheduler `auto` picks"): on Intel's OpenCL CPU runtime every scheduler but
-`pixlist` runs the same packet walk (cl/vf_packet.h), and `tile` was the fastest or within noise of it on
-every view measured (Blunt Fin, LOX Post, combustor `paper-z` at 512² and LOX Post at 2048², `cube-1m` at
-1024², Blunt Fin `iso` orthographic and at a 30° field of view), with the smallest buffers (no ray list:
-`ray` keeps 16 bytes per fragment, so large frames need more bands).  A frame with fewer tile sets than
-four times the device's compute units leaves cores idle (a set is one work-group): there `face`, whose runs of
-visible faces spread over every core, was 1.2x faster (Blunt Fin at 32² and 64²).  PoCL runs the same packet
-kernels; it is assumed to follow Intel's runtime (it cannot build on the machine the study ran on).  No GPU
-was measured: the rule assumes `ray`, one ray per work-item with the list built on the device, which is
-the seed's VFRay-CPU-GPU distribution (one pixel per thread), faster on its GPU than one visible face per
-thread at every size (seed §7.2, Table 2: divergence and load imbalance).
+the study (docs/results.md, "Which scheduler `auto` picks"): on Intel's OpenCL CPU runtime every scheduler runs
+the same packet walk (cl/vf_packet.h), and `pixlist` (the host lists each visible face's covered pixels as row
+spans, the device walks them in that order) was the fastest or within 3 % of it on every view measured:
+Blunt Fin, LOX Post and the combustor `paper-z` at 512² and 1024², Blunt Fin oblique, `iso` and `iso` at a
+30° field of view, `cube-1m` at 1024² (where `ray` led by 3 %); `tile` was up to 1.42x slower (perspective),
+`ray` up to 1.25x.  A frame with fewer tile sets than four times the device's compute units (32² and 64² on
+two) is a millisecond's work: there `face`, whose runs of visible faces spread over every core, was the
+fastest, by 0.1-0.3 ms.  PoCL runs the same packet kernels; it is assumed to follow Intel's runtime (it
+cannot build on the machine the study ran on).  No GPU was measured: the rule assumes `ray`, one ray per
+work-item with the list built on the device, the seed's one-pixel-per-thread distribution (VFRay-CPU-GPU,
+faster on its GPU than one visible face per thread at every size: seed §7.2, Table 2) without a host list
+to copy.
 """
 
 from __future__ import annotations
@@ -40,15 +41,15 @@ def pick(shape: FrameShape, params: dict, is_gpu: bool) -> tuple[str, str]:
     if n < SMALL_FRAME_SETS_PER_UNIT * shape.compute_units:
         return "face", (f"a CPU, a small frame: {n} tile set(s) for {shape.compute_units} compute units; "
                         "runs of visible faces keep every core busy")
-    return "tile", "a CPU: the study's fastest (docs/results.md)"
+    return "pixlist", "a CPU: the study's fastest (docs/results.md)"
 
 
 @register
 class AutoScheduler(SchedulerBase):
-    """The fastest scheduler for the device and the frame, by the study's rule (`tile` on a CPU, `ray` on a GPU).
+    """The fastest scheduler for the device and the frame, by the study's rule (`pixlist` on a CPU, `ray` on a GPU).
 
     Each band is traced by the scheduler `pick` names; parameters go to it (`tiles=` or `sets=` choose
-    `tile`).  `--stats` and the summary line name the one used: `auto(tile)`."""
+    `tile`).  `--stats` and the summary line name the one used: `auto(pixlist)`."""
 
     name = "auto"
     PARAMS = ()   # every other scheduler's (all_params below): they pass to the one picked
