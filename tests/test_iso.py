@@ -105,3 +105,22 @@ def test_the_command_line_draws_isosurfaces(tmp_path, device_spec):
                  "--iso", "0.37", "--iso-color", "1", "0.5", "0", "--shade", "--device", device_spec, "-o", str(out),
                  "--quiet"]) == 0
     assert float(read_exr(out)[..., 3].min()) == pytest.approx(1.0, abs=1e-6)   # the opaque layer, every pixel
+
+
+def test_light_and_cuts_together_in_double_precision_and_with_aovs(dev):
+    """Every feature at once in float64 kernels, with the AOVs: the float64 reference to 1e-6, the depth AOV
+    still the first entry into the mesh (clips and layers do not move it), on two queues of the device too."""
+    if not dev.has_fp64:
+        pytest.skip("the device has no cl_khr_fp64: float64 kernels cannot build (the float32 tests cover it)")
+    mesh, tm, tf, cam = wavy_box_scene(3, (0.5, 2.5, 0.8), 30)
+    plane = (1.0, 0.2, 0.0, 0.7)
+    opts = dict(iso=(0.6,), iso_opacity=0.7, shade=True, clip=[plane], aov=("depth",))
+    img = vfray.render(mesh, cam, tf, device=dev, precision="double", **opts)
+    features = reference.Features(iso=(reference.Iso(0.6, 0.7),), shade=reference.Shade(), clip=(plane,))
+    ref = reference_image(mesh.prepared("double"), cam, tf.to_dict(), features=features)
+    assert float(np.abs(img.rgba - ref).max()) <= 1e-6
+    plain = vfray.render(mesh, cam, tf, device=dev, precision="double", aov=("depth",))
+    assert np.array_equal(img.depth, plain.depth)
+    look = {k: v for k, v in opts.items() if k != "aov"}
+    two = vfray.render(mesh, cam, tf, device=[dev, dev], **look)   # two queues of the device, each a share of rows
+    assert np.array_equal(two.rgba, vfray.render(mesh, cam, tf, device=dev, **look).rgba)
