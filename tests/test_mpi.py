@@ -96,7 +96,9 @@ def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, devi
     """--distribute data: rank 0 cuts the mesh into N parts (each rank holds about 1/N of the tets, its part
     alone), the ranks' fragments composited by the blocks' owners: within 1e-5 of one process, no ray lost at
     the seams; on the tunnel mesh in perspective, with a sphere inside whose far limits reach every rank and a
-    clip plane every rank cuts its rays with."""
+    clip plane every rank cuts its rays with, the volume shaded and a half-transparent isosurface drawn (an
+    opaque one ends a ray only in the part that holds it: the ranks behind still walk theirs, so the cell
+    steps would no longer be one process's)."""
     import trimesh
 
     extra = []
@@ -105,21 +107,21 @@ def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, devi
         mesh_args = [str(bf / "bluntfinxyz.bin"), "--q", str(bf / "bluntfinq.bin")]
         mesh = vfray.load(mesh_args[0], q=mesh_args[2])
         cam = vfray.Camera.view(mesh, "auto", 64, 48)
-        surface, clip = None, ()
+        surface, clip, look = None, (), {}
     else:
         ball = trimesh.creation.icosphere(subdivisions=2, radius=0.15)
         ball.apply_translation((0.5, 0.3, 0.5))
         ball.export(tmp_path / "ball.stl")
-        surface, clip = tmp_path / "ball.stl", [(1.0, 0.0, 0.2, 0.7)]
+        surface, clip, look = tmp_path / "ball.stl", [(1.0, 0.0, 0.2, 0.7)], {"shade": True, "iso": 0.6, "iso_opacity": 0.5}
         mesh_args = [str(tunnels), "--view", "iso", "--fov", "35"]
-        extra = ["--surface", str(surface), "--clip", "1", "0", "0.2", "0.7"]
+        extra = ["--surface", str(surface), "--clip", "1", "0", "0.2", "0.7", "--shade", "--iso", "0.6", "--iso-opacity", "0.5"]
         mesh = vfray.load(tunnels)
         cam = vfray.Camera.view(mesh, "iso", 64, 48, fov=35.0)
     out = tmp_path / "o.exr"
     r = _mpirun(n, [*mesh_args, *extra, "--width", "64", "--height", "48", "--distribute", "data", "-o", str(out),
                     "--stats", str(tmp_path / "s.json"), "--device", device_spec, "--quiet"])
     assert r.returncode == 0, r.stderr
-    one = vfray.render(mesh, cam, device=dev, surface=surface, clip=clip)
+    one = vfray.render(mesh, cam, device=dev, surface=surface, clip=clip, **look)
     assert np.abs(read_exr(out) - one.rgba).max() < 1e-5
     st = json.loads((tmp_path / "s.json").read_text())
     m = len(mesh.prepared().tets)
