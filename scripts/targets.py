@@ -4,16 +4,14 @@ configurations interleaved per round (ROUNDS x REPEAT timed renders after a warm
 paper-z with shading, an isosurface and a clip against the plain frame.
 
     scripts/targets [ROUNDS [REPEAT [DATASETS]]]     (default 3 2 blunt_fin,lox_post,combustor,cube-1m)"""
+
 import statistics
 import sys
 import time
 import warnings
 
-warnings.simplefilter("ignore")
-import numpy as np
-
-import vfray.look as look
 from vfray import datasets as D
+from vfray import look
 from vfray import schedulers as S
 from vfray.camera import Camera
 from vfray.device import open_device
@@ -21,62 +19,83 @@ from vfray.options import RenderOptions
 from vfray.pipeline import Pipeline
 from vfray.study.pinned import pinned_tf
 
-rounds = int(sys.argv[1]) if len(sys.argv) > 1 else 3
-repeat = int(sys.argv[2]) if len(sys.argv) > 2 else 2
-which = sys.argv[3].split(",") if len(sys.argv) > 3 else None
-dev = open_device(None)
-CONF = ["ray", "tile", "face", "pixlist", "auto"]
-def cams(key, mesh):
-    lo, hi = mesh.bounds; c = 0.5 * (lo + hi); r = float(np.linalg.norm(hi - lo))
-    out = {}
+SCHEDULERS = ["ray", "tile", "face", "pixlist", "auto"]
+# Blunt Fin oblique: the view the ParaView comparison of docs/results.md used
+OBLIQUE = dict(eye=(11.6, -8.3, 13.3), center=(3.2869, 4.1728, 2.8621), up=(0, 0, 1), width=512, height=512, ortho=7.0)
+
+
+def cameras(key, mesh) -> dict:
     if key == "cube-1m":
-        out["fixed 1024"] = D.camera(key, mesh.bounds, 1024)
-    else:
-        out["paper-z 512"] = D.with_view(D.get(key), "paper-z").view.camera(mesh.bounds, 512)
+        return {"fixed 1024": D.camera(key, mesh.bounds, 1024)}
+    out = {"paper-z 512": D.with_view(D.get(key), "paper-z").view.camera(mesh.bounds, 512)}
     if key == "blunt_fin":
-        out["oblique 512"] = Camera(eye=(11.6, -8.3, 13.3), center=(3.2869, 4.1728, 2.8621), up=(0, 0, 1), width=512, height=512, ortho=7.0)
-        iso = Camera.view(mesh, "iso", 512, 512)
-        out["iso 512"] = iso
-        out["iso fov30 512"] = Camera.view(mesh, "iso", 512, 512, fov=30.0)
+        out.update({"oblique 512": Camera(**OBLIQUE), "iso 512": Camera.view(mesh, "iso", 512, 512),
+                    "iso fov30 512": Camera.view(mesh, "iso", 512, 512, fov=30.0)})
     return out
-def run(pipe, cam, tf, names):
-    res = {n: ([], []) for n in names}; st = {}
-    for n in names:
-        s = S.create(n); pipe.warm_build(s); pipe.render(cam, tf, s)
-    for _ in range(rounds):
+
+
+def timed(pipe, cam, tf, rounds, repeat, names, before=None) -> dict:
+    """name -> (traverse median, total median, last stats); BEFORE(name) runs before each of its renders."""
+    runs = {n: ([], []) for n in names}
+    last = {}
+    for r in range(rounds + 1):   # round 0: the builds and a warm-up
         for n in names:
-            for _ in range(repeat):
-                r = pipe.render(cam, tf, S.create(n)).stats
-                res[n][0].append(r["timings_s"]["traverse"]); res[n][1].append(r["timings_s"]["total"]); st[n] = r
-    return {n: (statistics.median(a), statistics.median(b), st[n]) for n, (a, b) in res.items()}
-print(f"device {dev.name}; load {open('/proc/loadavg').read().split()[:3]}; {time.strftime('%H:%M:%S')}", flush=True)
-for key in ("blunt_fin", "lox_post", "combustor", "cube-1m"):
-    if which and key not in which: continue
-    mesh = D.load_prepared(key); tf = pinned_tf(mesh); pipe = Pipeline(mesh, dev)
-    for cn, cam in cams(key, mesh).items():
-        out = run(pipe, cam, tf, CONF)
-        best = min(v[0] for v in out.values()); bestf = min(v[1] for v in out.values())
-        for n, (t, f, st) in out.items():
-            sched = n + ("(" + st["scheduler_stats"].get("scheduler", "") + ")" if n == "auto" else "")
-            print(f"{key:10s} {cn:14s} {sched:12s} traverse {t*1e3:8.1f} ms x{t/best:4.2f}  frame {f*1e3:8.1f} ms x{f/bestf:4.2f}  "
-                  f"{st['cell_steps']/t/1e6:6.1f} Msteps/s lost {st['lost_rays']}", flush=True)
-    if key == "blunt_fin":
-        cam = cams(key, mesh)["paper-z 512"]
-        lo_, hi_ = mesh.scalar_range; c = 0.5 * (mesh.bounds[0] + mesh.bounds[1])
-        variants = {"plain": RenderOptions.of(), "shade": RenderOptions.of(shade=True),
-                    "shade+iso": RenderOptions.of(shade=True, iso=(lo_ + 0.4 * (hi_ - lo_),), iso_opacity=0.5),
-                    "shade+iso+clip": RenderOptions.of(shade=True, iso=(lo_ + 0.4 * (hi_ - lo_),), iso_opacity=0.5, clip=[(1.0, 0.0, 0.0, float(c[0]))])}
-        res = {k: ([], []) for k in variants}
-        for rnd in range(rounds + 1):
-            for k, o in variants.items():
+            if before:
+                before(n)
+            for _ in range(1 if r == 0 else repeat):
+                st = pipe.render(cam, tf, S.create(names[n] if isinstance(names, dict) else n)).stats
+                if r:
+                    runs[n][0].append(st["timings_s"]["traverse"])
+                    runs[n][1].append(st["timings_s"]["total"])
+                    last[n] = st
+    return {n: (statistics.median(a), statistics.median(b), last[n]) for n, (a, b) in runs.items()}
+
+
+def features(mesh, tf, cam):
+    """Blunt Fin paper-z with the light and cuts against the plain frame (under auto)."""
+    lo, hi = mesh.scalar_range
+    x = float(0.5 * (mesh.bounds[0][0] + mesh.bounds[1][0]))
+    iso = dict(shade=True, iso=(lo + 0.4 * (hi - lo),), iso_opacity=0.5)
+    return {"plain": RenderOptions.of(), "shade": RenderOptions.of(shade=True), "shade+iso": RenderOptions.of(**iso),
+            "shade+iso+clip": RenderOptions.of(**iso, clip=[(1.0, 0.0, 0.0, x)])}
+
+
+def main(argv) -> None:
+    warnings.simplefilter("ignore")   # the datasets' load-time notes
+    rounds = int(argv[0]) if argv else 3
+    repeat = int(argv[1]) if len(argv) > 1 else 2
+    keys = argv[2].split(",") if len(argv) > 2 else ["blunt_fin", "lox_post", "combustor", "cube-1m"]
+    dev = open_device(None)
+    print(f"device {dev.name}; load {open('/proc/loadavg').read().split()[:3]}; {time.strftime('%H:%M:%S')}",
+          flush=True)
+    for key in keys:
+        mesh = D.load_prepared(key)
+        tf = pinned_tf(mesh)
+        pipe = Pipeline(mesh, dev)
+        for view, cam in cameras(key, mesh).items():
+            out = timed(pipe, cam, tf, rounds, repeat, SCHEDULERS)
+            best, bestf = min(v[0] for v in out.values()), min(v[1] for v in out.values())
+            for n, (t, f, st) in out.items():
+                used = f"auto({st['scheduler_stats'].get('scheduler')})" if n == "auto" else n
+                print(f"{key:10s} {view:14s} {used:14s} traverse {t * 1e3:8.1f} ms x{t / best:4.2f}  frame "
+                      f"{f * 1e3:8.1f} ms x{f / bestf:4.2f}  {st['cell_steps'] / t / 1e6:6.1f} Msteps/s  "
+                      f"lost {st['lost_rays']}", flush=True)
+        if key == "blunt_fin":
+            variants = features(mesh, tf, cameras(key, mesh)["paper-z 512"])
+
+            def use(name):
+                o = variants[name]
                 pipe.set_look(o.clip_planes(), o.shade_params(), look.iso_table(o.iso, tf, o.iso_color, o.iso_opacity))
-                if rnd == 0:
-                    s = S.create("auto"); pipe.warm_build(s); pipe.render(cam, tf, s); continue
-                for _ in range(repeat):
-                    r = pipe.render(cam, tf, S.create("auto")).stats
-                    res[k][0].append(r["timings_s"]["traverse"]); res[k][1].append(r["timings_s"]["total"])
-        pipe.set_look()
-        b0, f0 = statistics.median(res["plain"][0]), statistics.median(res["plain"][1])
-        for k, (a, b) in res.items():
-            print(f"{key:10s} paper-z 512    auto {k:15s} traverse {statistics.median(a)*1e3:7.1f} ms x{statistics.median(a)/b0:4.2f}  frame {statistics.median(b)*1e3:7.1f} ms x{statistics.median(b)/f0:4.2f}", flush=True)
-print(f"load {open('/proc/loadavg').read().split()[:3]}; {time.strftime('%H:%M:%S')}")
+
+            out = timed(pipe, cameras(key, mesh)["paper-z 512"], tf, rounds, repeat, dict.fromkeys(variants, "auto"),
+                        use)
+            pipe.set_look()
+            t0, f0 = out["plain"][0], out["plain"][1]
+            for n, (t, f, _st) in out.items():
+                print(f"{key:10s} paper-z 512    auto {n:15s} traverse {t * 1e3:7.1f} ms x{t / t0:4.2f}  frame "
+                      f"{f * 1e3:7.1f} ms x{f / f0:4.2f}", flush=True)
+    print(f"load {open('/proc/loadavg').read().split()[:3]}; {time.strftime('%H:%M:%S')}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -112,9 +112,11 @@ def test_data_mode_equals_one_process(n, case, tunnels, data_dir, tmp_path, devi
         ball = trimesh.creation.icosphere(subdivisions=2, radius=0.15)
         ball.apply_translation((0.5, 0.3, 0.5))
         ball.export(tmp_path / "ball.stl")
-        surface, clip, look = tmp_path / "ball.stl", [(1.0, 0.0, 0.2, 0.7)], {"shade": True, "iso": 0.6, "iso_opacity": 0.5}
+        surface, clip = tmp_path / "ball.stl", [(1.0, 0.0, 0.2, 0.7)]
+        look = {"shade": True, "iso": 0.6, "iso_opacity": 0.5}
         mesh_args = [str(tunnels), "--view", "iso", "--fov", "35"]
-        extra = ["--surface", str(surface), "--clip", "1", "0", "0.2", "0.7", "--shade", "--iso", "0.6", "--iso-opacity", "0.5"]
+        extra = ["--surface", str(surface), "--clip", "1", "0", "0.2", "0.7", "--shade", "--iso", "0.6",
+                 "--iso-opacity", "0.5"]
         mesh = vfray.load(tunnels)
         cam = vfray.Camera.view(mesh, "iso", 64, 48, fov=35.0)
     out = tmp_path / "o.exr"
