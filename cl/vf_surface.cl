@@ -21,9 +21,30 @@ VF_INLINE uint surf_key(real t)
     return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
 }
 
+/* VF_CLIP: a surface is hit only where the clip planes keep it (the planes as the trace kernels take them,
+ * vf_frame.h): the ray's point at depth t, o + t d, must satisfy n.p <= D for every plane. */
+#ifdef VF_CLIP
+#define VF_SURF_CLIP_ARGS , __constant const real4 *clip, int n_clip
+#define VF_SURF_CLIP_PASS , clip, n_clip
+#define VF_SURF_CLIP_PARAM , __constant const real4 *clip, int n_clip
+VF_INLINE bool surf_kept(const vf_ray *ray, real t, __constant const real4 *clip, int n_clip)
+{
+    for (int i = 0; i < n_clip; ++i) {
+        const real4 P = clip[i];
+        if (cam_dot(P.xyz, ray->o) + t * cam_dot(P.xyz, ray->d) > P.w) return false;
+    }
+    return true;
+}
+#else
+#define VF_SURF_CLIP_ARGS
+#define VF_SURF_CLIP_PASS
+#define VF_SURF_CLIP_PARAM
+#endif
+
 /* The hit of the ray with triangle (A, B, C) (ray-frame vertices: projected for orthographic frames,
- * world for perspective ones): true and its depth where the ray crosses it in front of TMIN. */
-VF_INLINE bool surf_hit(const vf_ray *ray, real4 A, real4 B, real4 C, real tmin, real *t)
+ * world for perspective ones): true and its depth where the ray crosses it in front of TMIN (and, with
+ * VF_CLIP, where the clip planes keep it). */
+VF_INLINE bool surf_hit(const vf_ray *ray, real4 A, real4 B, real4 C, real tmin, real *t VF_SURF_CLIP_PARAM)
 {
     const vf_pv pa = ray_project(ray, A), pb = ray_project(ray, B), pc = ray_project(ray, C);
     real eAB, eBC, eCA;
@@ -31,6 +52,9 @@ VF_INLINE bool surf_hit(const vf_ray *ray, real4 A, real4 B, real4 C, real tmin,
     if (!((sAB == 1 && sBC == 1 && sCA == 1) || (sAB == -1 && sBC == -1 && sCA == -1))) return false;
     real s;
     VF_BARY(pa, pb, pc, eBC, eCA, eAB, *t, s);
+#ifdef VF_CLIP
+    if (!surf_kept(ray, *t, clip, n_clip)) return false;
+#endif
     return *t > tmin;
 }
 
@@ -55,7 +79,7 @@ VF_INLINE int4 surf_box(__constant const vf_camera *cam, __global const real4 *w
  * key, the lowest such triangle id (atomic_min: deterministic whatever the scheduling). */
 __kernel void surface_hits(__constant const vf_camera *cam, __global const real4 *world,
                            __global const real4 *verts, __global const int4 *tris, int ntri, int pick,
-                           __global uint *depth_bits, __global int *tri_id)
+                           __global uint *depth_bits, __global int *tri_id VF_SURF_CLIP_ARGS)
 {
     const int k = get_global_id(0);
     if (k >= ntri) return;
@@ -68,7 +92,7 @@ __kernel void surface_hits(__constant const vf_camera *cam, __global const real4
             const int p = j * W + i;
             const vf_ray ray = cam_ray(cam, i, j);
             real t;
-            if (!surf_hit(&ray, A, B, C, cam->scale.z, &t)) continue;
+            if (!surf_hit(&ray, A, B, C, cam->scale.z, &t VF_SURF_CLIP_PASS)) continue;
             if (!pick) atomic_min(&depth_bits[p], surf_key(t));
             else if (surf_key(t) == depth_bits[p]) atomic_min(&tri_id[p], k);
         }
@@ -86,7 +110,7 @@ __kernel void surface_hits(__constant const vf_camera *cam, __global const real4
 __kernel void surface_shade(__constant const vf_camera *cam, __global const real4 *world,
                             __global const real4 *verts, __global const int4 *tris, int npix,
                             __global const int *tri_id, real4 color, __global real *surf_t,
-                            __global real4 *surf_c VF_SURF_SHADE_ARGS)
+                            __global real4 *surf_c VF_SURF_SHADE_ARGS VF_SURF_CLIP_ARGS)
 {
     const int p = get_global_id(0);
     if (p >= npix) return;
@@ -98,7 +122,7 @@ __kernel void surface_shade(__constant const vf_camera *cam, __global const real
     const vf_ray ray = cam_ray(cam, p % W, p / W);
     const int4 tri = tris[k];
     real t;
-    if (!surf_hit(&ray, verts[tri.x], verts[tri.y], verts[tri.z], cam->scale.z, &t)) return;
+    if (!surf_hit(&ray, verts[tri.x], verts[tri.y], verts[tri.z], cam->scale.z, &t VF_SURF_CLIP_PASS)) return;
     const real3 n = normalize(cross(world[tri.y].xyz - world[tri.x].xyz, world[tri.z].xyz - world[tri.x].xyz));
 #ifdef VF_SHADE
     const real3 v = -ray.d, l = shade_light.w != R(0.0) ? -shade_light.xyz : v;   /* toward the eye, the light */

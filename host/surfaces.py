@@ -140,14 +140,15 @@ class DeviceSurface:
         verts = projected_buf if projected_buf is not None else self.world
         n = np.int32(self.n_tris)
         gs = -(-max(self.n_tris, 1) // 64) * 64
+        cut = p.clip.args() if p.clip is not None else ()   # only what the clip planes keep is hit (VF_CLIP)
         for which in (0, 1):   # the nearest depth, then the triangle that has it
             launcher.launch("surface", kernels.kernel(prog, "surface_hits"), gs, 64, cam_buf, self.world, verts,
-                            self.tris, n, np.int32(which), depth, pick)
+                            self.tris, n, np.int32(which), depth, pick, *cut)
         from .look import shade_args
 
         launcher.launch("surface", kernels.kernel(prog, "surface_shade"), -(-npix // 64) * 64, 64, cam_buf,
                         self.world, verts, self.tris, np.int32(npix), pick, self.color, surf_t, surf_c,
-                        *shade_args(p.shade, p.precision))   # under --shade, the volume's light (cl/vf_shade.h)
+                        *shade_args(p.shade, p.precision), *cut)   # under --shade, the volume's light (vf_shade.h)
         return surf_t, surf_c
 
     def project(self, launcher, cam_buf):

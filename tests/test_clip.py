@@ -126,3 +126,22 @@ def test_the_command_line_clips_as_the_library_does(tmp_path, device_spec):
                  "--quiet"]) == 0
     img = read_exr(out)
     assert abs(float(_chords(img)[10, 12]) - 0.6) <= CHORD_TOL
+
+
+@pytest.mark.parametrize("fov", [None, 40])
+def test_clip_planes_cut_surfaces_too(dev, fov):
+    """Where the planes cut a surface away, the rays go on through the volume behind it (the float64 reference
+    clips both alike)."""
+    from helpers import wavy_box_scene
+
+    mesh, tm, tf, cam = wavy_box_scene(2, (0.5, 2.0, 0.8), fov)
+    tri = np.array([[0.05, 0.1, 0.3], [0.95, 0.15, 0.65], [0.5, 0.95, 0.45]])
+    plane = (1.0, 0.3, 0.0, 0.6)
+    img = Renderer(mesh, dev).render(cam, tf, clip=[plane], surface=(tri, [[0, 1, 2]]), surface_color=(0.9, 0.8, 0.2))
+    features = reference.Features(clip=(plane,), surfaces=(reference.Surface(tri, np.array([[0, 1, 2]]),
+                                                                               (0.9, 0.8, 0.2)),))
+    ref = reference_image(tm, cam, tf.to_dict(), features=features)
+    assert float(np.abs(img.rgba - ref).max()) <= 2e-4
+    uncut = reference_image(tm, cam, tf.to_dict(), features=reference.Features(
+        surfaces=(reference.Surface(tri, np.array([[0, 1, 2]]), (0.9, 0.8, 0.2)),)))
+    assert float(np.abs(ref - uncut).max()) > 0.1   # the cut shows
