@@ -22,8 +22,8 @@
 #define VF_TF_ARGS __global const real *tf_s, __global const real4 *tf_v, int tf_K
 /* VF_AOV (only when an image asks for its AOVs, vfray.api): each fragment also keeps its cell steps, frag_n. */
 #ifdef VF_AOV
-#define VF_FRAG_AOV_ARGS , __global int *frag_n
-#define VF_FRAG_AOV_SETUP fr.n = frag_n;
+#define VF_FRAG_AOV_ARGS , __global int *frag_n, __global real *frag_h
+#define VF_FRAG_AOV_SETUP fr.n = frag_n; fr.h = frag_h;
 #else
 #define VF_FRAG_AOV_ARGS
 #define VF_FRAG_AOV_SETUP
@@ -76,6 +76,7 @@ typedef struct {
     __global int *k;                 /* the external face: breaks depth ties */
 #ifdef VF_AOV
     __global int *n;                 /* the fragment's cell steps (the `steps` AOV) */
+    __global real *h;                /* its first opaque layer's depth (the `hit` AOV; +inf: none) */
 #endif
 #ifdef VF_SURFACE
     __global const real *surf_t;     /* the pixel's first surface hit: the rays' far end */
@@ -115,6 +116,7 @@ inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_en
     fr->k[idx] = b;
 #ifdef VF_AOV
     fr->n[idx] = acc->steps;
+    fr->h[idx] = acc->hit;
 #endif
 }
 

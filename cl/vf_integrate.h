@@ -284,6 +284,10 @@ typedef struct {
 #ifdef VF_SHADE
     real2 shade;      /* the current tet's (A, B): lit colour A c + B (vf_shade.h) */
 #endif
+#ifdef VF_AOV
+    real hit;         /* the `hit` AOV: the depth of the first opaque layer (vf_iso.h), +inf while none */
+    real hit_off;     /* what turns the walk's depths into the ray's own (perspective walks re-base them) */
+#endif
 } vf_acc;
 
 /* One piece of length D with tau and colour linear from va to vb: exact (Williams-Max). */

@@ -64,6 +64,9 @@ VF_COLD void iso_integrate(const vf_tf *tf, vf_acc *a, __constant const real4 *i
             a->C += a->T * (O * (light.x * c + light.y));
             a->T *= R(1.0) - O;
             a->tau += O < R(1.0) ? -log1p(-O) : VF_INF;
+#ifdef VF_AOV
+            if (O >= R(1.0) && !(a->hit < VF_INF)) a->hit = tb + a->hit_off;   /* the first opaque hit */
+#endif
         }
         if (a->tau >= VF_TAU_STOP) return;
         t0 = tb; s0 = V;

@@ -129,6 +129,9 @@ typedef struct {
 #ifdef VF_FAR
     realP tfar;                               /* its far depth (a surface hit, the clip's end: vf_walk) */
 #endif
+#ifdef VF_AOV
+    realP hit, hit_off;                       /* vf_acc's (a layer's hit: taken by walk_step, lane by lane) */
+#endif
 #ifdef VF_ISO
     __constant const real4 *iso;              /* the frame's isovalues (vf_iso.h): a lane crossing one is slow */
     int n_iso;
@@ -168,6 +171,9 @@ VF_INLINE void packet_get(const vf_packet *P, int l, __constant const vf_camera 
 #ifdef VF_FAR
     w->tfar = P->tfar[l];
 #endif
+#ifdef VF_AOV
+    w->acc.hit = P->hit[l]; w->acc.hit_off = P->hit_off[l];
+#endif
 #ifdef VF_ISO
     w->iso = P->iso; w->n_iso = P->n_iso;
 #endif
@@ -198,6 +204,9 @@ VF_INLINE void packet_put(vf_packet *P, int l, const vf_walk *w, const vf_mesh *
     P->tmin[l] = w->tmin;
 #ifdef VF_FAR
     P->tfar[l] = w->tfar;
+#endif
+#ifdef VF_AOV
+    P->hit[l] = w->acc.hit; P->hit_off[l] = w->acc.hit_off;
 #endif
 #ifdef VF_SHADE
     P->slx[l] = w->sl.x; P->sly[l] = w->sl.y; P->slz[l] = w->sl.z;
@@ -569,6 +578,9 @@ VF_INLINE void packet_finish(const vf_packet *P, int l, const vf_frags *fr, __gl
     vf_acc a;
     a.C = (real3)(P->Cr[l], P->Cg[l], P->Cb[l]);
     a.T = P->Tr[l]; a.tau = P->tau[l]; a.steps = P->steps[l];
+#ifdef VF_AOV
+    a.hit = P->hit[l];
+#endif
     frag_write(fr, stats, P->pix[l], P->t_entry[l], P->hf[l], &a);
     source_done(src, P->q[l], a.steps);
 }

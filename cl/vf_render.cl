@@ -150,18 +150,21 @@ __kernel void offsets_write(int npix, int chunk, __global const int *pix_count, 
 /* Final compositing.  One work-item per pixel.  Sorts the pixel's fragments by entry
  * depth (ties by face id, so the image does not depend on scheduling order) and
  * composites them front to back; alpha accumulates as a sum so faint pixels keep
- * their precision.  With VF_AOV also the first entry's depth (+inf: no fragment) and the
- * pixel's cell steps over all its fragments. */
+ * their precision.  With VF_AOV also the first entry's depth (+inf: no fragment), the
+ * pixel's cell steps over all its fragments, and its first opaque hit (an opaque isosurface, or the surface
+ * behind the fragments; +inf: none). */
 #ifdef VF_AOV
-#define VF_COMPOSITE_AOV_IN , __global const int *frag_n
-#define VF_COMPOSITE_AOV_OUT , __global real *depth, __global int *steps
+#define VF_COMPOSITE_AOV_IN , __global const int *frag_n, __global const real *frag_h
+#define VF_COMPOSITE_AOV_OUT , __global real *depth, __global int *steps, __global real *hit
 #else
 #define VF_COMPOSITE_AOV_IN
 #define VF_COMPOSITE_AOV_OUT
 #endif
 /* VF_SURFACE: the pixel's surface colour (rgb, 1 where a surface is hit, else 0), composited behind the
  * fragments, which ended at it (VTK's intermixed geometry). */
-#ifdef VF_SURFACE
+#if defined(VF_SURFACE) && defined(VF_AOV)   /* and its depth: a surface is a hit (the `hit` AOV) */
+#define VF_COMPOSITE_SURF , __global const real4 *surf_c, __global const real *surf_t
+#elif defined(VF_SURFACE)
 #define VF_COMPOSITE_SURF , __global const real4 *surf_c
 #else
 #define VF_COMPOSITE_SURF
@@ -210,7 +213,12 @@ __kernel void composite(int npix, __global const int *pix_count, __global const 
 #ifdef VF_AOV
     if (filled == 0) depth[p] = VF_INF;
     int s = 0;
-    for (int q = 0; q < filled; ++q) s += frag_n[off + q];
+    real h = VF_INF;   /* the first opaque hit: the nearest of the fragments' layers (disjoint along the ray) */
+    for (int q = 0; q < filled; ++q) { s += frag_n[off + q]; h = fmin(h, frag_h[off + q]); }
+#ifdef VF_SURFACE
+    if (sc.w > R(0.0)) h = fmin(h, surf_t[p]);   /* ... or the surface behind them */
+#endif
     steps[p] = s;
+    hit[p] = h;
 #endif
 }

@@ -281,6 +281,10 @@ VF_INLINE void walk_enter(vf_walk *w, const vf_mesh *m, const vf_tf *tf, const v
     w->t_in = t_in; w->s_in = s_in; w->tmin = tmin;
     w->acc.C = (real3)(R(0.0));
     w->acc.T = R(1.0);
+#ifdef VF_AOV
+    w->acc.hit = VF_INF;
+    w->acc.hit_off = ray0->projected ? R(0.0) : w->t_entry;
+#endif
     w->acc.tau = R(0.0);
     tf_enter(tf, &w->acc.iv, tf_locate(tf, s_in));
     w->acc.v = tf_at(&w->acc.iv, s_in);

@@ -30,7 +30,7 @@ from . import tf as tfmod
 from .camera import Camera
 from .errors import UsageError
 from .frame import WholeFrame
-from .image import AOVS, Image, exr_extras
+from .image import AOVS, FLOAT_AOVS, Image, exr_extras
 from .mesh import TetMesh, prepare
 from .options import RenderOptions
 from .parallel import FrameArgs
@@ -441,7 +441,7 @@ class Renderer:
         attrs = {**self.attributes(sched), **(attributes or {})}
         if names:
             attrs["vfray_aov"] = ",".join(names)
-        extra = [(AOVS[a], exr.FLOAT if a == "depth" else exr.UINT) for a in names]
+        extra = [(AOVS[a], exr.FLOAT if a in FLOAT_AOVS else exr.UINT) for a in names]
 
         def write(row0, rows, aovs=None):
             streams.write(row0, rows, exr_extras(aovs, names) if names else None)

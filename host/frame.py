@@ -130,6 +130,7 @@ class Fragments:
     face: object    # visible (external) face, an index into the bface table (depth ties)
     count: int      # fragments in the frame
     steps: object = None   # each fragment's cell steps (VF_AOV: the `steps` AOV), else None
+    hits: object = None    # each fragment's first opaque layer's depth (VF_AOV: the `hit` AOV), else None
     surf_t: object = None  # each pixel's first surface hit, the rays' far end (VF_SURFACE), else None
     look: tuple = ()       # the clip planes, the light, the isovalues (VF_CLIP, VF_SHADE, VF_ISO: vfray.look.frag_args)
 
@@ -137,7 +138,7 @@ class Fragments:
         """VF_FRAG_ARGS (SURFACE False: without the rays' limits, the surface's depths and the clip planes, as
         the compositing takes them)."""
         base = (self.pix_count, self.pix_off, self.pix_fill, self.color, self.depth, self.face)
-        base += () if self.steps is None else (self.steps,)
+        base += () if self.steps is None else (self.steps, self.hits)
         if not surface:
             return base
         return base + ((self.surf_t,) if self.surf_t is not None else ()) + self.look
@@ -235,13 +236,13 @@ class Frame:
 
 class WholeFrame:
     """A frame held whole in memory, filled band by band (`keep` is the bands' sink): the (H, W, 4) image and,
-    with AOV, its depth, steps and fragments; `nbytes` is what it holds (the budget's sink bytes)."""
+    with AOV, its depth, steps, fragments and hit; `nbytes` is what it holds (the budget's sink bytes)."""
 
     def __init__(self, camera: Camera, dtype, aov: bool = False):
         H, W = camera.height, camera.width
         self.image = np.empty((H, W, 4), dtype)
         self.aovs = {"depth": np.empty((H, W), dtype), "steps": np.empty((H, W), np.uint32),
-                     "fragments": np.empty((H, W), np.uint32)} if aov else None
+                     "fragments": np.empty((H, W), np.uint32), "hit": np.empty((H, W), dtype)} if aov else None
         self.nbytes = self.image.nbytes + (sum(a.nbytes for a in self.aovs.values()) if aov else 0)
 
     def keep(self, row0: int, rows, extra=None) -> None:

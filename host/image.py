@@ -13,8 +13,10 @@ from .errors import UsageError
 
 # Arbitrary output variables a render adds when asked (`aov=`, `--aov`), and their EXR channels: depth (FLOAT:
 # distance along the ray to the first entry into the mesh, from the eye, or from the eye's plane in orthographic
-# views; +inf where no ray enters), steps (UINT: cell steps per pixel), fragments (UINT: entries into the mesh).
-AOVS = {"depth": "Z", "steps": "steps", "fragments": "fragments"}
+# views; +inf where no ray enters), steps (UINT: cell steps per pixel), fragments (UINT: entries into the mesh),
+# hit (FLOAT: the same distance to the first opaque hit, an opaque isosurface or a surface; +inf where none).
+AOVS = {"depth": "Z", "steps": "steps", "fragments": "fragments", "hit": "hit"}
+FLOAT_AOVS = ("depth", "hit")
 
 
 def aov_names(aov) -> tuple:
@@ -30,7 +32,7 @@ def exr_extras(aovs: dict | None, names) -> dict:
     """The EXR channels of the AOVs NAMES from a render's arrays (depth as float32 Z)."""
     if not names:
         return {}
-    return {AOVS[a]: (np.asarray(aovs[a], np.float32) if a == "depth" else aovs[a]) for a in names}
+    return {AOVS[a]: (np.asarray(aovs[a], np.float32) if a in FLOAT_AOVS else aovs[a]) for a in names}
 
 
 @dataclasses.dataclass
@@ -44,6 +46,7 @@ class Image:
     depth: np.ndarray | None = None       # (H, W) with aov "depth": see AOVS
     steps: np.ndarray | None = None       # (H, W) uint32 with aov "steps"
     fragments: np.ndarray | None = None   # (H, W) uint32 with aov "fragments"
+    hit: np.ndarray | None = None         # (H, W) with aov "hit": see AOVS
 
     @property
     def aov(self) -> tuple:

@@ -49,7 +49,8 @@ class RenderOptions:
     aov: tuple = _field((), "--aov", define="VF_AOV", group="aov", metavar="LIST",
                         help="output variables added to the EXR as channels of their own: depth (Z, FLOAT: "
                              "distance to the first entry into the mesh), steps (UINT: cell steps per pixel), "
-                             "fragments (UINT: entries)")
+                             "fragments (UINT: entries), hit (FLOAT: distance to the first opaque hit, an "
+                             "opaque isosurface or a surface)")
     # files (the flag), or from Python also a (vertices, triangles) pair, a trimesh object or a list of them
     surface: object = _field(None, "--surface", define="VF_SURFACE", group="surface", action="append",
                              metavar="FILE", help="a surface trimesh reads (STL, OBJ, PLY, OFF, glTF); may be given "

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from . import blocks, kernels, layout, look, progress, stats, surfaces
+from . import blocks, composite, kernels, layout, look, progress, stats, surfaces
 from .camera import Camera
 from .device import Device, open_device
 from .errors import DeviceError
@@ -27,7 +27,7 @@ class RenderResult:
     image: np.ndarray   # (H, W, 4) premultiplied RGBA, row 0 on top, in the precision's dtype (float32 or float64)
     stats: dict
     work: Work          # what the scheduler's work units did (per-unit cell steps and pixels)
-    aovs: dict | None = None   # with aov: "depth" (H, W) reals, "steps" and "fragments" (H, W) uint32
+    aovs: dict | None = None   # with aov: "depth" and "hit" (H, W) reals, "steps" and "fragments" (H, W) uint32
 
 
 @dataclasses.dataclass
@@ -328,41 +328,16 @@ class Pipeline:
         return band
 
     def finish_band(self, plan: FramePlan, band: _Band):
-        """The band's compositing, its image read back, and (with the plan's AOVs) its depth (from the eye, or
-        the eye's plane in orthographic frames; +inf where no ray enters), steps and fragments: (image, None
-        or a dict of (rows, W) arrays)."""
-        t0 = time.perf_counter()
-        W = plan.camera.width
-        npix = W * band.rows
-        image_buf, aov_bufs = self.compositing(band.launcher, band.scan.frags, npix, plan.stats_buf, plan.aov,
-                                               band.surf_c)
-        t1 = time.perf_counter()
-        image = np.empty((band.rows, W, 4), self.precision.dtype)
-        band.launcher.read("readback", image, image_buf)
-        extra = None
-        if plan.aov:
-            depth = np.empty((band.rows, W), self.precision.dtype)
-            steps = np.empty((band.rows, W), np.int32)
-            frags = np.empty((band.rows, W), np.int32)
-            band.launcher.read("readback", depth, aov_bufs[0])
-            band.launcher.read("readback", steps, aov_bufs[1])
-            band.launcher.read("readback", frags, band.scan.frags.pix_count)
-            extra = {"depth": depth + self.depth_offset(plan.camera), "steps": steps.astype(np.uint32),
-                     "fragments": frags.astype(np.uint32)}
-        band.timings.update(composite=t1 - t0, readback=time.perf_counter() - t1)
+        """The band's compositing, image and AOVs read back (vfray.composite.finish), its timings and launches."""
+        image, extra, (t_composite, t_readback) = composite.finish(self, plan, band)
+        band.timings.update(composite=t_composite, readback=t_readback)
         band.device_s, band.launches = band.launcher.device_seconds(), collections.Counter(band.launcher.counts)
         band.launcher = None
         return image, extra
 
     def depth_offset(self, camera: Camera) -> float:
-        """What turns the kernels' entry depths into the depth AOV: perspective rays measure from the eye
-        already; orthographic ones from the plane the camera struct moved behind the mesh, so add its
-        distance from the eye's plane."""
-        if camera.perspective:
-            return 0.0
-        s = self.camera_struct(camera)[0]
-        f = np.asarray(s["forward"][:3], np.float64)
-        return float((np.asarray(s["origin"][:3], np.float64) + self.device_mesh.shift - camera.eye) @ f)
+        """What turns the kernels' depths into the depth AOVs (vfray.composite.depth_offset)."""
+        return composite.depth_offset(self, camera)
 
     def projection(self, launcher, camera: Camera, cam_buf) -> DeviceMesh:
         """The mesh the frame's traversal reads: in orthographic frames every vertex projected once
@@ -451,7 +426,8 @@ class Pipeline:
                           color=pool.pooled("frag_c", self.precision.vec4_bytes * nf),
                           depth=pool.pooled("frag_z", self.precision.real_bytes * nf),
                           face=pool.pooled("frag_k", 4 * nf), count=n_frags,
-                          steps=pool.pooled("frag_n", 4 * nf) if self.aov else None)
+                          steps=pool.pooled("frag_n", 4 * nf) if self.aov else None,
+                          hits=pool.pooled("frag_h", self.precision.real_bytes * nf) if self.aov else None)
         self.queue.finish()
         return _Scan(bbox, bbox_buf, face_count, face_count_buf, int(totals[1]), int(totals[2]), n_frags, frags)
 
@@ -461,19 +437,6 @@ class Pipeline:
         sched_stats = scheduler.statistics(work, frame)
         self.queue.finish()
         return work, sched_stats
-
-    def compositing(self, launcher, frags: Fragments, npix: int, stats_buf, aov: bool = False, surf_c=None):
-        """Each pixel's fragments sorted by depth and composited front to back (non-convex meshes); with AOV
-        also the first entry's depth and the cell steps per pixel. Returns (image, (depth, steps) or None)."""
-        image_buf = self.pool.pooled("image", self.precision.vec4_bytes * npix)
-        out = (self.pool.pooled("aov_depth", self.precision.real_bytes * npix),
-               self.pool.pooled("aov_steps", 4 * npix)) if aov else ()
-        launcher.launch("composite", kernels.kernel(self.program("vf_render.cl"), "composite"), _round(npix, 64), 64,
-                        np.int32(npix), *frags.args(surface=False), image_buf, stats_buf, *out,
-                        *(() if surf_c is None else (surf_c,)))
-        self.queue.finish()
-        return image_buf, (out or None)
-
 
 def _round(n: int, m: int) -> int:
     return -(-max(n, 1) // m) * m

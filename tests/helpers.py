@@ -18,11 +18,12 @@ def configs():
     return [(name, cache) for name in S.distributors() for cache in ("none", "hash")]
 
 
-def reference_image(tm, cam, tf, values=None, points=None, features=None):
+def reference_image(tm, cam, tf, values=None, points=None, features=None, aov=False):
     """The float64 reference image of prepared mesh TM through camera CAM, in the device's centred frame (the
     camera moved by TM.shift): POINTS its positions (default: the device's own, TM.centred), VALUES one per
     point or, for cell data, one per tet (default: TM.values); FEATURES (reference.Features, world coordinates:
-    moved into the frame here) shading, isosurfaces, clip planes and surfaces."""
+    moved into the frame here) shading, isosurfaces, clip planes and surfaces; AOV: (rgba, depth, hit), the
+    distances from the eye (its plane, orthographic) to the first entry and the first opaque hit."""
     f, r, u = cam.frame()
     kw = {"ortho_half_height": cam.ortho} if cam.ortho is not None else {"fov_deg": cam.fov}
     pts = tm.centred if points is None else points
@@ -30,7 +31,7 @@ def reference_image(tm, cam, tf, values=None, points=None, features=None):
     return reference.render_reference(np.asarray(pts, np.float64), tm.tets, np.asarray(vals, np.float64), tf,
                                       eye=cam.eye - tm.shift, center=cam.center - tm.shift, up=u,
                                       width=cam.width, height=cam.height,
-                                      features=None if features is None else features.moved(tm.shift), **kw)
+                                      features=None if features is None else features.moved(tm.shift), aov=aov, **kw)
 
 
 def assert_image_close(img, ref, tol, tmp_path, name="image"):

@@ -124,3 +124,19 @@ def test_light_and_cuts_together_in_double_precision_and_with_aovs(dev):
     look = {k: v for k, v in opts.items() if k != "aov"}
     two = vfray.render(mesh, cam, tf, device=[dev, dev], **look)   # two queues of the device, each a share of rows
     assert np.array_equal(two.rgba, vfray.render(mesh, cam, tf, device=dev, **look).rgba)
+
+
+@pytest.mark.parametrize("fov", [None, 30])
+def test_the_hit_aov_is_the_exact_crossing(dev, fov):
+    """`hit`: the depth of the first opaque hit, against the float64 reference's exact crossing (1e-5 of the
+    extent), over the same pixels; `depth` keeps its meaning (the first entry into the mesh)."""
+    mesh, tm, tf, cam = wavy_box_scene(6, (0.3, 1.0, 0.4), fov)
+    img = vfray.render(mesh, cam, tf, iso=(0.55,), aov=("depth", "hit"), device=dev)
+    rgba, depth, hit = reference_image(tm, cam, tf.to_dict(), features=reference.Features(iso=(reference.Iso(0.55),)),
+                                       aov=True)
+    assert float(np.abs(img.rgba - rgba).max()) <= TOL
+    seen = np.isfinite(hit)
+    assert 0 < seen.sum() < seen.size and np.array_equal(np.isfinite(img.hit), seen)
+    assert float(np.abs(img.hit[seen] - hit[seen]).max()) <= 1e-5 * np.sqrt(3)
+    assert np.array_equal(img.depth, vfray.render(mesh, cam, tf, aov=("depth",), device=dev).depth)
+    assert float(np.abs(img.depth[np.isfinite(depth)] - depth[np.isfinite(depth)]).max()) <= 1e-5 * np.sqrt(3)
