@@ -3,12 +3,15 @@
  * Along a segment the scalar is linear, so it meets V at one computable depth.  A vertex at or above V counts
  * as above (VTK's marching-tets test); a segment starts with the scalar the one before it ended with (the walk
  * carries it), so a ray through a vertex, edge or face whose value is exactly V crosses it once, never twice or
- * not at all.  Each crossing is a layer of opacity O and colour c (premultiplied O c, optical depth -log(1-O),
+ * not at all.  Interpolated at a vertex of value V, a scalar comes out within rounding of V, on either side
+ * (a perspective ray through a lattice vertex crossed three times): so "above" is s >= V - tol, tol a few
+ * float32 roundings of the field's magnitude (the table's third number), and every value within rounding of
+ * V counts as V.  Each crossing is a layer of opacity O and colour c (premultiplied O c, optical depth -log(1-O),
  * so an opaque one ends the ray), composited between the volume in front of it and the volume behind it, both
  * integrated exactly.  Its light: the tet's gradient as normal, the volume's model under VF_SHADE (A c + B,
  * vf_shade.h), else the surfaces' headlight (0.25 + 0.75 |n.d|, vf_surface.cl).
  *
- * The table: per isovalue two real4, (V, O, 0, 0) and (r, g, b, 0), at most VF_ISO_MAX of them. */
+ * The table: per isovalue two real4, (V, O, tol, 0) and (r, g, b, 0), at most VF_ISO_MAX of them. */
 #ifndef VF_ISO_H
 #define VF_ISO_H
 #pragma OPENCL FP_CONTRACT OFF
@@ -33,7 +36,10 @@ VF_INLINE real2 iso_headlight(vf_pv pa, vf_pv pb, vf_pv pc, vf_pv pd)
 VF_INLINE bool iso_crossed(__constant const real4 *iso, int n, real s0, real s1)
 {
     bool any_ = false;
-    for (int i = 0; i < n; ++i) any_ |= (s0 >= iso[2 * i].x) != (s1 >= iso[2 * i].x);
+    for (int i = 0; i < n; ++i) {
+        const real V = iso[2 * i].x - iso[2 * i].z;   /* above: s >= V - tol */
+        any_ |= (s0 >= V) != (s1 >= V);
+    }
     return any_;
 }
 
@@ -49,8 +55,8 @@ VF_COLD void iso_integrate(const vf_tf *tf, vf_acc *a, __constant const real4 *i
         int best = -1;
         real tb = t1;
         for (int i = 0; i < n; ++i) {
-            const real V = iso[2 * i].x;
-            if (done[i] || (s0 >= V) == (s1 >= V)) continue;
+            const real V = iso[2 * i].x, Vt = V - iso[2 * i].z;
+            if (done[i] || (s0 >= Vt) == (s1 >= Vt)) continue;
             const real tc = s1 != s0 ? clamp(t0 + (t1 - t0) * ((V - s0) / (s1 - s0)), t0, t1) : t0;
             if (best < 0 || tc < tb) { best = i; tb = tc; }
         }

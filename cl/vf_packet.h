@@ -463,7 +463,7 @@ VF_INLINE void packet_step(vf_packet *P, const vf_mesh *m, const vf_tf *tf, floa
 #endif
 #ifdef VF_ISO
     for (int i = 0; i < P->n_iso; ++i) {   /* a layer on the segment: walk_step composites it (vf_iso.h) */
-        const real V = P->iso[2 * i].x;
+        const real V = P->iso[2 * i].x - P->iso[2 * i].z;   /* vf_iso.h's "above" */
         bad |= (P->s_in >= V) != (s_out >= V);
     }
 #endif

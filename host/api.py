@@ -329,7 +329,8 @@ class Renderer:
             raise UsageError(f"{'shade' if opts.shade else 'iso'} needs point data: a cell array is constant over "
                              "each cell, with no gradient or crossing inside", "--cell-to-point makes it point data")
         tf = as_tf(tf, self.tet_mesh)
-        iso = look.iso_table(opts.iso, tf, opts.iso_color, opts.iso_opacity)
+        lo, hi = self.tet_mesh.scalar_range
+        iso = look.iso_table(opts.iso, tf, opts.iso_color, opts.iso_opacity, max(abs(lo), abs(hi), hi - lo))
         for p in self.pipelines:
             p.set_surface(surface)   # before the programs are built: VF_SURFACE
             p.set_look(planes, opts.shade_params(), iso)   # ... and VF_CLIP, VF_SHADE, VF_ISO

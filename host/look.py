@@ -52,15 +52,20 @@ def planes_of(clip=(), clip_box=None) -> np.ndarray | None:
 ISO_MAX = 8   # isovalues a frame may have (VF_ISO_MAX, cl/vf_iso.h)
 
 
-def iso_table(values, tf, color=None, opacity=None) -> np.ndarray | None:
-    """vf_iso.h's table of the isovalues VALUES, two real4 each: (V, O, 0, 0) and (r, g, b, 0), the colour COLOR or
-    the transfer function TF's at V, the opacity OPACITY (default 1); None without any."""
+ISO_TOL = 2.0 ** -18   # the isovalues' tie tolerance per unit of the field's magnitude (cl/vf_iso.h)
+
+
+def iso_table(values, tf, color=None, opacity=None, scale: float = 1.0) -> np.ndarray | None:
+    """vf_iso.h's table of the isovalues VALUES, two real4 each: (V, O, tol, 0) and (r, g, b, 0), the colour COLOR
+    or the transfer function TF's at V, the opacity OPACITY (default 1), tol ISO_TOL of SCALE (the field's
+    magnitude: values within rounding of V count as V); None without any."""
     if not values:
         return None
     v = np.asarray(values, np.float64)
     rgb = np.broadcast_to(np.asarray(color, np.float64), (len(v), 3)) if color is not None else tf.evaluate(v)[:, :3]
     out = np.zeros((len(v), 2, 4))
     out[:, 0, 0], out[:, 0, 1], out[:, 1, :3] = v, 1.0 if opacity is None else float(opacity), rgb
+    out[:, 0, 2] = ISO_TOL * max(float(scale), *np.abs(v), np.finfo(np.float64).tiny)
     return out.reshape(-1, 4)
 
 

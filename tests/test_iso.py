@@ -59,19 +59,47 @@ def test_isosurfaces_match_the_float64_reference(dev, fov):
         assert float(np.abs(ref - reference_image(tm, cam, tf.to_dict())).max()) > 0.05   # the layer shows
 
 
+def _crossed_once(dev, view, fov=None, field=lambda p: p[:, 0], value=2.0, size=48):
+    mesh = _box(4, seed=9, scale=1.0, field=field)   # vertices at integers 0..4
+    clear = tfmod.TransferFunction(np.array([[-9.0, 1, 1, 1], [9.0, 1, 1, 1]]), np.array([[-9.0, 0.0], [9.0, 0.0]]))
+    c = np.array([2.0, 2.0, 2.0])
+    kw = dict(ortho=3.2) if fov is None else dict(fov=fov)
+    up = (0, 1, 0) if abs(view[0]) + abs(view[1]) == 0 else (0, 0, 1)
+    cam = Camera(eye=c + np.array(view), center=c, up=up, width=size, height=size, **kw)
+    return vfray.render(mesh, cam, clear, iso=value, iso_opacity=0.5, iso_color=(1, 1, 1), device=dev)
+
+
 @pytest.mark.parametrize("view", [(7.3, 3.1, 5.2), (9.0, 0.0, 0.0), (6.0, 6.0, 6.0)])
 def test_isovalues_at_vertex_values_are_crossed_once(dev, view):
     """A lattice whose field is its x coordinate, an isovalue exactly at a column of vertices, a clear volume and
     a half-transparent layer: every ray from one side to the other has alpha 0.5 exactly, the others 0."""
-    mesh = _box(4, seed=9, scale=1.0)   # vertices at integers 0..4; s = x
-    clear = tfmod.TransferFunction(np.array([[0.0, 1, 1, 1], [4.0, 1, 1, 1]]), np.array([[0.0, 0.0], [4.0, 0.0]]))
-    c = np.array([2.0, 2.0, 2.0])
-    cam = Camera(eye=c + np.array(view), center=c, up=(0, 0, 1), width=48, height=48, ortho=3.2)
-    img = vfray.render(mesh, cam, clear, iso=2.0, iso_opacity=0.5, iso_color=(1, 1, 1), device=dev)
+    img = _crossed_once(dev, view)
     a = img.rgba[..., 3]
     crossed = np.abs(a - 0.5) < 1e-6
     assert np.all(crossed | (a == 0)), f"{np.count_nonzero(~(crossed | (a == 0)))} rays crossed 0 or 2+ times"
     assert np.count_nonzero(crossed) > 200 and img.stats["lost_rays"] == 0
+
+
+SWEEP_VIEWS = [(9.0, 0.0, 0.0), (0.0, 9.0, 0.0), (0.0, 0.0, 9.0), (6.0, 6.0, 0.0), (6.0, 0.0, 6.0), (6.0, 6.0, 6.0),
+               (5.0, -5.0, 5.0), (7.3, 3.1, 5.2), (3.0, 9.0, 1e-7), (9.0, 1e-9, 1e-9)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fov", [None, 25, 70])
+@pytest.mark.parametrize("view", SWEEP_VIEWS)
+@pytest.mark.parametrize("field", ["x", "x+y", "x+y+z"])
+def test_watertight_sweep_over_degenerate_views(dev, view, fov, field):
+    """The tie rule over views along the lattice's axes, face diagonals and body diagonals, orthographic and
+    perspective, for fields whose isovalue passes through vertices, edges and faces: 0 rays lost or doubled."""
+    grad = {"x": (1, 0, 0), "x+y": (1, 1, 0), "x+y+z": (1, 1, 1)}[field]
+    f = lambda p: p @ np.asarray(grad, np.float64)   # noqa: E731
+    img = _crossed_once(dev, view, fov, f, 2.0 * sum(grad), size=64)
+    a = img.rgba[..., 3]
+    bad = ~((np.abs(a - 0.5) < 1e-6) | (a == 0))
+    assert not bad.any(), f"{int(bad.sum())} rays crossed 0 or 2+ times"
+    assert img.stats["lost_rays"] == 0
+    if abs(np.dot(view, grad)) > 1e-3 * np.linalg.norm(view):   # else the eye (or every ray) lies in the level
+        assert np.count_nonzero(a) > 100                          # set through the centre: nothing crosses it
 
 
 def test_iso_options_are_checked(dev):
