@@ -103,7 +103,7 @@ __kernel void surface_hits(__constant const vf_camera *cam, __global const real4
  * the volume's model and light (vf_shade.h: A c + B, the triangle's normal, shade_k/shade_n/shade_light as
  * the trace kernels take them). */
 #ifdef VF_SHADE
-#define VF_SURF_SHADE_ARGS , real4 shade_k, int shade_n, real4 shade_light
+#define VF_SURF_SHADE_ARGS , real4 shade_k, int shade_n, real4 shade_light, __global const real4 *vnormals, int smooth
 #else
 #define VF_SURF_SHADE_ARGS
 #endif
@@ -123,8 +123,19 @@ __kernel void surface_shade(__constant const vf_camera *cam, __global const real
     const int4 tri = tris[k];
     real t;
     if (!surf_hit(&ray, verts[tri.x], verts[tri.y], verts[tri.z], cam->scale.z, &t VF_SURF_CLIP_PASS)) return;
-    const real3 n = normalize(cross(world[tri.y].xyz - world[tri.x].xyz, world[tri.z].xyz - world[tri.x].xyz));
+    real3 n = normalize(cross(world[tri.y].xyz - world[tri.x].xyz, world[tri.z].xyz - world[tri.x].xyz));
 #ifdef VF_SHADE
+    if (smooth) {   /* the vertices' own normals, weighted by the hit's barycentric coordinates (surf_hit's) */
+        const vf_pv pa = ray_project(&ray, verts[tri.x]), pb = ray_project(&ray, verts[tri.y]),
+                    pc = ray_project(&ray, verts[tri.z]);
+        real eAB, eBC, eCA;
+        ray_esign(pa, pb, &eAB); ray_esign(pb, pc, &eBC); ray_esign(pc, pa, &eCA);
+        const real S = eAB + eBC + eCA;
+        const real3 m = S != R(0.0)
+            ? (eBC * vnormals[tri.x].xyz + eCA * vnormals[tri.y].xyz + eAB * vnormals[tri.z].xyz) / S
+            : vnormals[tri.x].xyz;
+        if (cam_dot(m, m) > R(0.0)) n = normalize(m);
+    }
     const real3 v = -ray.d, l = shade_light.w != R(0.0) ? -shade_light.xyz : v;   /* toward the eye, the light */
     const real3 hv = l + v;
     const real hn = sqrt(cam_dot(hv, hv));

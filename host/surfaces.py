@@ -20,12 +20,15 @@ DEFAULT_COLOR = (0.85, 0.85, 0.82)   # a light warm grey: reads against viridis'
 
 @dataclasses.dataclass
 class Surface:
-    """Triangles in world coordinates (float64 (n, 3) vertices, (f, 3) vertex indices) and their colour."""
+    """Triangles in world coordinates (float64 (n, 3) vertices, (f, 3) vertex indices) and their colour; NORMALS
+    (n, 3) per vertex where the surface has its own (a file's, a trimesh's): `--shade` interpolates them across
+    each triangle (smooth shading), else each triangle's flat normal."""
 
     vertices: np.ndarray
     triangles: np.ndarray
     color: tuple = DEFAULT_COLOR
     sources: tuple = ()
+    normals: np.ndarray | None = None
 
     def __post_init__(self):
         self.vertices = np.asarray(self.vertices, np.float64).reshape(-1, 3)
@@ -34,6 +37,11 @@ class Surface:
             raise InputError("surface triangle indices out of range", ", ".join(self.sources) or "<arrays>")
         if not np.isfinite(self.vertices).all():
             raise InputError("surface vertices are not finite", ", ".join(self.sources) or "<arrays>")
+        if self.normals is not None:
+            self.normals = np.asarray(self.normals, np.float64).reshape(-1, 3)
+            if len(self.normals) != len(self.vertices) or not np.isfinite(self.normals).all():
+                raise InputError("surface normals must be finite, one per vertex",
+                                 ", ".join(self.sources) or "<arrays>")
         color = tuple(float(c) for c in self.color)
         if len(color) != 3 or not all(0.0 <= c <= 1.0 for c in color):
             raise UsageError("--surface-color takes R G B in [0, 1]", " ".join(map(str, self.color)))
@@ -49,9 +57,11 @@ class Surface:
         if not parts:
             return cls(np.zeros((0, 3)), np.zeros((0, 3), np.int64), color)
         base = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
+        normals = (np.concatenate([p.normals for p in parts]) if all(p.normals is not None for p in parts)
+                   else None)   # smooth only where every part has its normals
         return cls(np.concatenate([p.vertices for p in parts]),
                    np.concatenate([p.triangles + b for p, b in zip(parts, base)]), color,
-                   tuple(s for p in parts for s in p.sources))
+                   tuple(s for p in parts for s in p.sources), normals)
 
 
 def read(path, color=DEFAULT_COLOR) -> Surface:
@@ -63,14 +73,27 @@ def read(path, color=DEFAULT_COLOR) -> Surface:
     if not os.path.isfile(path):
         raise InputError("surface file not found", path)
     try:
-        loaded = trimesh.load(path, force="mesh", process=False)
+        loaded = trimesh.load(path, process=False)   # one mesh keeps the file's normals; a scene is joined
+        if not isinstance(loaded, trimesh.Trimesh):
+            loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:   # trimesh raises what its loaders raise: one line, naming the file
         raise InputError(f"cannot read surface: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}",
                          path) from None
     faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), np.int64)
     if faces.ndim != 2 or faces.shape[1] != 3 or not len(faces):
         raise InputError("surface has no triangles", path)
-    return Surface(np.asarray(loaded.vertices, np.float64), faces, color, (path,))
+    return Surface(np.asarray(loaded.vertices, np.float64), faces, color, (path,), _own_normals(loaded))
+
+
+def _own_normals(mesh) -> np.ndarray | None:
+    """A trimesh's vertex normals where it holds its own (read from its file, or given to it), else None: trimesh
+    computes them on demand otherwise, which would be no more than flat shading averaged."""
+    cache = getattr(mesh, "_cache", None)
+    try:
+        has = cache is not None and "vertex_normals" in cache
+    except TypeError:   # a trimesh whose cache does not say
+        has = False
+    return np.asarray(mesh.vertex_normals, np.float64) if has else None
 
 
 def as_surface(spec, color=DEFAULT_COLOR) -> Surface | None:
@@ -83,7 +106,7 @@ def as_surface(spec, color=DEFAULT_COLOR) -> Surface | None:
     if isinstance(spec, (str, os.PathLike)):
         return read(spec, color)
     if hasattr(spec, "vertices") and hasattr(spec, "faces"):
-        return Surface(np.asarray(spec.vertices), np.asarray(spec.faces), color, ("<trimesh>",))
+        return Surface(np.asarray(spec.vertices), np.asarray(spec.faces), color, ("<trimesh>",), _own_normals(spec))
     if isinstance(spec, tuple) and len(spec) == 2 and not isinstance(spec[0], (str, os.PathLike)):
         return Surface(spec[0], spec[1], color)
     if isinstance(spec, (list, tuple)):
@@ -108,6 +131,11 @@ class DeviceSurface:
         mf = cl.mem_flags
         ctx = pipeline.ctx
         self.world = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=world)
+        normals = np.zeros_like(world)   # the vertices' own normals (smooth shading under --shade), else zeros
+        if surface.normals is not None:
+            normals[:len(surface.vertices), :3] = surface.normals
+        self.normals = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=normals)
+        self.smooth = np.int32(surface.normals is not None)
         self.tris = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=tris)
         self.n_vertices, self.n_tris = len(surface.vertices), len(surface)
         self.nbytes = world.nbytes + tris.nbytes
@@ -148,7 +176,7 @@ class DeviceSurface:
 
         launcher.launch("surface", kernels.kernel(prog, "surface_shade"), -(-npix // 64) * 64, 64, cam_buf,
                         self.world, verts, self.tris, np.int32(npix), pick, self.color, surf_t, surf_c,
-                        *shade_args(p.shade, p.precision), *cut)   # under --shade, the volume's light (vf_shade.h)
+                        *shade_args(p.shade, p.precision), *((self.normals, self.smooth) if p.shade else ()), *cut)
         return surf_t, surf_c
 
     def project(self, launcher, cam_buf):

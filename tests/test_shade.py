@@ -153,3 +153,33 @@ def test_surfaces_take_the_volumes_light_under_shade(dev, light):
                                   surfaces=(reference.Surface(tri, np.array([[0, 1, 2]]), color),))
     ref = reference_image(tm, cam, tf.to_dict(), features=features)
     assert float(np.abs(img.rgba - ref).max()) <= TOL
+
+
+def test_a_surface_with_its_own_normals_is_shaded_smooth(dev, tmp_path):
+    """A sphere written with its vertex normals (OBJ `vn`): under shade=True they are interpolated across each
+    triangle (against the float64 reference's smooth surface), where the flat one shows its facets."""
+    import trimesh
+
+    rng = np.random.default_rng(8)
+    pts, hexes = hex_block(4, 4, 4, seed=4)
+    pts = pts / 4
+    mesh = vfray.Mesh.from_arrays(pts, split_hexahedra(hexes), np.sin(3 * pts[:, 0]) + 0.01 * rng.random(len(pts)))
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.3)
+    ball.apply_translation((0.5, 0.5, 0.5))
+    normals = (ball.vertices - 0.5) / np.linalg.norm(ball.vertices - 0.5, axis=1, keepdims=True)
+    path = tmp_path / "ball.obj"
+    trimesh.Trimesh(ball.vertices, ball.faces, vertex_normals=normals, process=False).export(path)
+    cam = Camera(eye=(1.8, -1.2, 2.6), center=(0.5, 0.5, 0.5), up=(0, 0, 1), width=40, height=36, ortho=0.7)
+    tf = tfmod.TransferFunction(np.array([[-1.0, 0.9, 0.2, 0.1], [2.0, 0.2, 0.3, 1.0]]),
+                                np.array([[-1.0, 0.3], [2.0, 0.8]]))
+    img = vfray.render(mesh, cam, tf, shade=True, surface=str(path), device=dev)
+    v, t = np.asarray(ball.vertices), np.asarray(ball.faces)
+    smooth = reference.Features(shade=reference.Shade(), surfaces=(reference.Surface(v, t, normals=normals),))
+    flat = reference.Features(shade=reference.Shade(), surfaces=(reference.Surface(v, t),))
+    ref = reference_image(mesh.prepared(), cam, tf.to_dict(), features=smooth)
+    assert float(np.abs(img.rgba - ref).max()) <= TOL
+    assert float(np.abs(ref - reference_image(mesh.prepared(), cam, tf.to_dict(), features=flat)).max()) > 0.02
+    plain = vfray.render(mesh, cam, tf, surface=str(path), device=dev)   # without shade: today's flat headlight
+    ref_plain = reference_image(mesh.prepared(), cam, tf.to_dict(), features=reference.Features(
+        surfaces=(reference.Surface(v, t),)))
+    assert float(np.abs(plain.rgba - ref_plain).max()) <= TOL
