@@ -579,7 +579,8 @@ REFUSED = {
     "polyhedron2pieces.vtu": (None, r"reads only the first of the file's 2 pieces \(2 of 4 cells\).*vfray\[vtk\]"),
     "OpenFOAM.zip": (None, r"OpenFOAM case is read with VTK's OpenFOAM reader: install vfray\[vtk\]"),
 }
-FILES = sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md")
+HEAVY = ".h5"  # an XDMF file's heavy data: read through the .xdmf beside it, never on its own
+FILES = sorted(p.name for p in CORPUS.iterdir() if p.name != "README.md" and p.suffix != HEAVY)
 VTK_VOLUME_TYPES = (10, 11, 12, 13, 14, 15, 16, 42)  # tetra, voxel, hexahedron, wedge, pyramid, prisms, polyhedron
 
 
@@ -639,6 +640,16 @@ def declared(path: pathlib.Path) -> dict:
         types = [int(t) for t in rest[1: 1 + int(rest[0])]]
         volume = sum(t in VTK_VOLUME_TYPES for t in types)
         return {"volume": volume, "other": len(types) - volume}
+    if path.suffix == ".xdmf":  # a Topology's NumberOfElements: the last step's, in a temporal collection
+        import xml.etree.ElementTree as ET
+
+        grid = ET.parse(path).getroot().find("Domain").find("Grid")
+        if grid.get("CollectionType") == "Temporal":
+            grid = grid.findall("Grid")[-1]
+        topo = grid.find("Topology")
+        n = int(topo.get("NumberOfElements"))
+        volume = topo.get("TopologyType") in ("Tetrahedron", "Hexahedron", "Wedge", "Pyramid")
+        return {"volume": n if volume else 0, "other": 0 if volume else n}
     if path.suffix == ".cgns":  # HDF5 layout: each Elements_t node's type code and ElementRange; each Zone_t's size
         import h5py
 
@@ -731,6 +742,8 @@ def test_corpus_cut_short_is_whole_or_one_line(tmp_path, name, fraction, path_ki
     data = (CORPUS / name).read_bytes()
     cut = tmp_path / name
     cut.write_bytes(data[: int(len(data) * fraction)])
+    for heavy in CORPUS.glob(f"{cut.stem}*{HEAVY}"):  # the XML cut, its heavy data whole beside it
+        shutil.copy(heavy, tmp_path)
     _whole_or_one_line(cut, name, 1288 if name in ADF_CGNS else declared(CORPUS / name)["volume"])
 
 
@@ -757,6 +770,23 @@ def test_corpus_gmsh_physical_groups_on_some_entities():
     m = load(path)
     assert len(m.tets) == m.info["cells_in"]["tetra"] == 13059
     assert m.info["ignored"] == {"vertex": 49, "line": 396, "triangle": 3008}
+
+
+def test_corpus_dolfinx_time_series_xdmf():
+    """dolfinx's XDMFFile output: five steps of a temporal collection, each repeating the 3,072-tet mesh;
+    meshio 5.3's read() stops at the collection, vfray reads the last step (the mesh and its f_5)."""
+    import h5py
+
+    path = CORPUS / "no_checkpoint.xdmf"
+    with pytest.raises(meshio.ReadError, match="Unknown section 'Grid'"):  # meshio.read() prints it, then exits
+        _quiet(meshio.xdmf.read, path)
+    m = load(path)
+    assert m.info["time_steps"] == 5 and m.info["time_step"] == 4
+    assert len(m.tets) == m.info["cells_in"]["tetra"] == 3072 and len(m.points) == 729
+    with h5py.File(CORPUS / "no_checkpoint.h5") as f:
+        want = f["VisualisationVector/4"][:, 0]
+        assert not np.array_equal(want, f["VisualisationVector/0"][:, 0])  # the steps differ: the last is read
+    assert np.array_equal(m.point_data["f_5"], want)
 
 
 def test_corpus_multi_piece_vtu():

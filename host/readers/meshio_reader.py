@@ -154,6 +154,33 @@ def _needs(path: str, ext: str) -> str | None:
     return None
 
 
+def _xdmf_series(path: str):
+    """An XDMF file whose Domain holds a temporal collection (dolfinx's and FEniCS's XDMFFile write one grid per
+    time step in it): meshio 5.3's read() stops at the collection ('Unknown section 'Grid''), its
+    TimeSeriesReader reads it. The last step, as for Exodus; a step's own Topology and Geometry where it has
+    them (dolfinx repeats the mesh in every step), else the file's mesh grid (meshio's layout). None when the
+    file holds no temporal collection. Returns (meshio.Mesh, {'time_steps': n, 'time_step': k})."""
+    import xml.etree.ElementTree as ET
+
+    from meshio import Mesh
+    from meshio.xdmf import TimeSeriesReader
+
+    domain = ET.parse(path).getroot().find("Domain")
+    grids = [] if domain is None else domain.findall("Grid")
+    if not any(g.get("GridType") == "Collection" and g.get("CollectionType") == "Temporal" for g in grids):
+        return None
+    with TimeSeriesReader(path) as r:
+        if r.num_steps == 0:
+            raise InputError("the XDMF time series holds no time step", path)
+        k = r.num_steps - 1
+        if r.collection[k].find("Topology") is not None and r.collection[k].find("Geometry") is not None:
+            r.mesh_grid = r.collection[k]
+        points, cells = r.read_points_cells()
+        _, point_data, cell_data = r.read_data(k)
+    return Mesh(points, cells, point_data=point_data, cell_data=cell_data), {"time_steps": r.num_steps,
+                                                                             "time_step": k}
+
+
 _VTK_HINT = "; VTK's own reader reads more of these files: install vfray[vtk] (pip install 'vfray[vtk]')"
 
 
@@ -186,6 +213,9 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     # itself is fetched outside the loop, so if it moves that fails loudly, not as "cannot read".
     readers = _reader_table()
     m, errors, notes, dropped = None, [], [], []
+    series = _xdmf_series(path) if ext in (".xdmf", ".xmf") else None
+    if series:
+        m, formats = series[0], []
     for fmt in formats:
         # meshio prints its own warnings (and logs them); keep them for our one-line messages
         out, err = io.StringIO(), io.StringIO()
@@ -217,6 +247,8 @@ def _read(path: str, ext: str, time_step: int | None) -> MeshData:
     if dropped:  # parts of the file meshio never saw: listed as read (the file holds them), then as dropped
         mesh.info["read"] += [{"part": d["part"], "cells": {d["part"].split()[0]: d["cells"]}} for d in dropped]
         mesh.info["dropped"] = mesh.info.get("dropped", []) + dropped
+    if series:
+        mesh.info.update(series[1])
     return mesh
 
 
