@@ -789,6 +789,28 @@ def test_corpus_dolfinx_time_series_xdmf():
     assert np.array_equal(m.point_data["f_5"], want)
 
 
+def test_xdmf_meshio_time_series_last_step(tmp_path, path_kind, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # meshio's TimeSeriesWriter puts the .h5 in the working folder
+    path = tmp_path / "series.xdmf"  # meshio's layout: one mesh grid, the steps' arrays in the collection
+    with meshio.xdmf.TimeSeriesWriter(path) as w:
+        w.write_points_cells(np.eye(4, 3), [("tetra", [[0, 1, 2, 3]])])
+        for t in (0.0, 1.0):
+            w.write_data(t, point_data={"T": np.arange(4.0) + t})
+    m = load(path)
+    assert (m.info["time_steps"], m.info["time_step"]) == (2, 1) and m.point_data["T"].tolist() == [1, 2, 3, 4]
+
+
+def test_xdmf_empty_time_series_is_one_line(tmp_path, path_kind):
+    path = tmp_path / "empty.xdmf"  # meshio's layout: the collection, then the mesh grid
+    path.write_text('<Xdmf Version="3.0"><Domain><Grid Name="ts" GridType="Collection" CollectionType="Temporal">'
+                    '</Grid><Grid Name="mesh" GridType="Uniform"><Geometry GeometryType="XYZ"><DataItem '
+                    'DataType="Float" Dimensions="4 3" Format="XML">0 0 0 1 0 0 0 1 0 0 0 1</DataItem></Geometry>'
+                    '<Topology TopologyType="Tetrahedron" NumberOfElements="1"><DataItem DataType="Int" '
+                    'Dimensions="1 4" Format="XML">0 1 2 3</DataItem></Topology></Grid></Domain></Xdmf>')
+    with pytest.raises(InputError, match=r"the XDMF time series holds no time step \(.*empty\.xdmf\)"):
+        load(path)
+
+
 def test_corpus_multi_piece_vtu():
     path = CORPUS / "polyhedron2pieces.vtu"  # each piece: a unit cube given as a polyhedron, a pyramid on top
     with pytest.raises(ValueError, match="Implementation assumes single set of cells"):

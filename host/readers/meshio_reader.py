@@ -155,11 +155,11 @@ def _needs(path: str, ext: str) -> str | None:
 
 
 def _xdmf_series(path: str):
-    """An XDMF file whose Domain holds a temporal collection (dolfinx's and FEniCS's XDMFFile write one grid per
-    time step in it): meshio 5.3's read() stops at the collection ('Unknown section 'Grid''), its
-    TimeSeriesReader reads it. The last step, as for Exodus; a step's own Topology and Geometry where it has
-    them (dolfinx repeats the mesh in every step), else the file's mesh grid (meshio's layout). None when the
-    file holds no temporal collection. Returns (meshio.Mesh, {'time_steps': n, 'time_step': k})."""
+    """An XDMF file whose Domain holds a temporal collection (dolfinx's XDMFFile writes one grid per time step in it,
+    tests/data/corpus/no_checkpoint.xdmf): meshio 5.3's read() stops at the collection ('Unknown section 'Grid''),
+    its TimeSeriesReader reads it. The last step, as for Exodus; a step's own Topology and Geometry where it has
+    them (dolfinx repeats the mesh in every step), else the file's mesh grid (meshio's layout). None when the file
+    holds no temporal collection. Returns (meshio.Mesh, {'time_steps': n, 'time_step': k})."""
     import xml.etree.ElementTree as ET
 
     from meshio import Mesh
