@@ -99,7 +99,7 @@ VF_INLINE bool face_plane_exit(const vf_ray *ray, __global const real4 *points, 
  *                            (no VF_CACHE_SHARED), tagged t and flushed;
  *   VF_CACHE_RETAG(t)        a new visible set: entries of other tags count as flushed;
  *   VF_CACHE_CLOSE           adds this work-item's hits and misses to cache_stats.
- * VF_CACHE_PARAM / VF_CACHE_ARG pass `cache` down to tet_trace. */
+ * VF_CACHE_PARAM / VF_CACHE_ARG pass `cache` down to walk_step (frag_trace, vf_frame.h). */
 #if VF_CACHE_SIZE == 0
 
 #define VF_CACHE_PARAM

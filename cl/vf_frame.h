@@ -20,7 +20,8 @@
 #define VF_MESH_CELL_SETUP
 #endif
 #define VF_TF_ARGS __global const real *tf_s, __global const real4 *tf_v, int tf_K
-/* VF_AOV (only when an image asks for its AOVs, vfray.api): each fragment also keeps its cell steps, frag_n. */
+/* VF_AOV (only when an image asks for its AOVs, vfray.api): each fragment also keeps its cell steps, frag_n, and
+ * its first opaque layer's depth, frag_h (+inf: none). */
 #ifdef VF_AOV
 #define VF_FRAG_AOV_ARGS , __global int *frag_n, __global real *frag_h
 #define VF_FRAG_AOV_SETUP fr.n = frag_n; fr.h = frag_h;
