@@ -2,11 +2,12 @@
 
 The rule (`pick`) is the only place that knows which distributor suits which device.  Its figures come from
 the study (docs/results.md, "Which scheduler `auto` picks"): on Intel's OpenCL CPU runtime every scheduler runs
-the same packet walk (cl/vf_packet.h), and `pixlist` (the host lists each visible face's covered pixels as row
-spans, the device walks them in that order) was the fastest or within 3 % of it on every view measured:
-Blunt Fin, LOX Post and the combustor `paper-z` at 512² and 1024², Blunt Fin oblique, `iso` and `iso` at a
-30° field of view, `cube-1m` at 1024² (where `ray` led by 3 %); `tile` was up to 1.42x slower (perspective),
-`ray` up to 1.25x.  A frame with fewer tile sets than four times the device's compute units (32² and 64² on
+the same packet walk (cl/vf_packet.h), and `tile` was within 1.10x of the fastest on the `paper-z` views of
+Blunt Fin, LOX Post and the combustor and on `cube-1m` at 1024² (1.02 / 1.01 / 1.07 / 1.10), holding no per-ray
+buffers: it keeps a 16384² frame within `--max-memory 1.5G` (1.45 GB), where the ray-list schedulers `ray` and
+`pixlist` overshot it by 1-3 % (tests/test_blocks.py).  `pixlist` is the faster one in perspective (1.42x
+`tile` at a 30° field of view: docs/results.md says why); the rule takes it once its lists are budgeted in
+full.  A frame with fewer tile sets than four times the device's compute units (32² and 64² on
 two) is a millisecond's work: there `face`, whose runs of visible faces spread over every core, was the
 fastest, by 0.1-0.3 ms.  PoCL runs the same packet kernels; it is assumed to follow Intel's runtime (it
 cannot build on the machine the study ran on).  No GPU was measured: the rule assumes `ray`, one ray per
@@ -41,15 +42,15 @@ def pick(shape: FrameShape, params: dict, is_gpu: bool) -> tuple[str, str]:
     if n < SMALL_FRAME_SETS_PER_UNIT * shape.compute_units:
         return "face", (f"a CPU, a small frame: {n} tile set(s) for {shape.compute_units} compute units; "
                         "runs of visible faces keep every core busy")
-    return "pixlist", "a CPU: the study's fastest (docs/results.md)"
+    return "tile", "a CPU: within 1.1x of the fastest, and within any --max-memory (docs/results.md)"
 
 
 @register
 class AutoScheduler(SchedulerBase):
-    """The fastest scheduler for the device and the frame, by the study's rule (`pixlist` on a CPU, `ray` on a GPU).
+    """The fastest scheduler for the device and the frame, by the study's rule (`tile` on a CPU, `ray` on a GPU).
 
     Each band is traced by the scheduler `pick` names; parameters go to it (`tiles=` or `sets=` choose
-    `tile`).  `--stats` and the summary line name the one used: `auto(pixlist)`."""
+    `tile`).  `--stats` and the summary line name the one used: `auto(tile)`."""
 
     name = "auto"
     PARAMS = ()   # every other scheduler's (all_params below): they pass to the one picked

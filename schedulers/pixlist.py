@@ -171,12 +171,13 @@ class PixListScheduler(SchedulerBase):
         return [("vf_trace.cl", trace_defines(self, traits))]
 
     def footprint(self, shape):
-        """Per fragment: its cell steps read back (4 bytes); per visible face: its vertices in float64 (72);
+        """Per fragment: its cell steps read back list by list and joined at the end (4 bytes each, twice, for a
+        moment; a listed ray the device rejects counts as one); per visible face: its vertices in float64 (72);
         fixed: the double-buffered device lists of t rays (12 bytes a ray each) and one pass of the host
         scan: CHUNK_ROWS box rows (about 260 bytes each in float64 temporaries) and the pairs of CHUNK_PIXELS
         box pixels at most (8 bytes each, and 24 of integer temporaries)."""
         t = self.params["batch"] or ((1 << 16) if shape.is_cpu else 2048 * shape.compute_units)
-        return Footprint(per_fragment=4, per_face=72, fixed=2 * 12 * t + 260 * CHUNK_ROWS + 32 * CHUNK_PIXELS)
+        return Footprint(per_fragment=8, per_face=72, fixed=2 * 12 * t + 260 * CHUNK_ROWS + 32 * CHUNK_PIXELS)
 
     def trace(self, frame) -> Work:
         dev = frame.device
@@ -230,7 +231,9 @@ class PixListScheduler(SchedulerBase):
         work = np.concatenate(work_host) if work_host else np.zeros(0, np.int32)
         exposed = max(0.0, wall - busy)
         hidden = min(host_s, max(0.0, host_s - exposed))
-        return Work("work-item (one ray)", work, np.ones(len(work), np.int32), k,
+        work_host.clear()   # the joined copy alone from here
+        # one pixel per work unit: a read-only view, no array of ones as long as the frame's rays
+        return Work("work-item (one ray)", work, np.broadcast_to(np.int32(1), work.shape), k,
                     {"pixlist_size": t, "packet": packet_width(self, frame.traits), "host_s": host_s, "device_s": busy,
                      "wall_s": wall, "host_hidden_s": hidden,
                      "overlap": hidden / host_s if host_s > 0 else 0.0})

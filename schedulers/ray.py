@@ -68,5 +68,6 @@ class RayScheduler(SchedulerBase):
             launch_ray_list(self, frame, pairs_buf, start, min(batch, n - start), work_buf, group=group)
         frame.wait("traverse")
         work = self.read_work(frame, work_buf, n)
-        return Work("work-item (one ray)", work, np.ones(n, np.int32), frame.launches("traverse"),
+        # one pixel per work unit: a read-only view, no array of ones as long as the frame's rays
+        return Work("work-item (one ray)", work, np.broadcast_to(np.int32(1), work.shape), frame.launches("traverse"),
                     {"packet": packet_width(self, frame.traits)})

@@ -67,7 +67,7 @@ def test_the_api_from_a_fresh_interpreter(tmp_path, device_spec):
     assert p.returncode == 0, p.stderr[-3000:]
     out = json.loads((tmp_path / "out.json").read_text())
     # the default scheduler is auto, which names the one it picked (tests/test_auto.py has its rule)
-    assert out["img"] in ("auto(pixlist)", "auto(face)", "auto(ray)") and out["lost"] == 0
+    assert out["img"] in ("auto(tile)", "auto(face)", "auto(ray)") and out["lost"] == 0
     assert out["stats"]["scheduler"] == "auto(tile[tiles=2])" and out["stats"]["lost_rays"] == 0   # tiles= picks tile
     assert out["stats"]["precision"] == "single" and out["stats"]["vfray_version"] == vfray.__version__
     ref = reference_image(vfray.Mesh.from_arrays(pts, tets, s).prepared(), _camera(), TF)
@@ -85,14 +85,14 @@ def test_the_api_from_a_fresh_interpreter(tmp_path, device_spec):
 
 def test_defaults_are_the_command_lines(dev, device_spec, tmp_path):
     """render() with no camera or TF: the command line's default camera (512 x 512, the 'auto' view of the
-    whole mesh), its default TF, scheduler auto (pixlist on a CPU for 512²); the same image `vfray render` writes."""
+    whole mesh), its default TF, scheduler auto (tile on a CPU for 512²); the same image `vfray render` writes."""
     from vfray.cli import main
     from vfray.output import read_exr
 
     pts, tets, s = _grid()
     mesh = vfray.Mesh.from_arrays(pts, tets, s)
     img = vfray.render(mesh, device=dev)
-    expect = "auto(pixlist)" if dev.is_cpu else "auto(ray)"
+    expect = "auto(tile)" if dev.is_cpu else "auto(ray)"
     assert img.rgba.shape == (512, 512, 4) and img.stats["scheduler"] == expect
     assert img.stats["camera"] == vfray.Camera.view(mesh).describe()
     tf = vfray.TransferFunction.default(mesh)

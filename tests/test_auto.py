@@ -22,11 +22,11 @@ def _shape(size, units=2, cpu=True):
 
 
 def test_the_rule_on_a_cpu_and_a_gpu():
-    assert pick(_shape(1024), {}, is_gpu=False)[0] == "pixlist"
-    assert pick(_shape(512, units=16), {}, is_gpu=False)[0] == "pixlist"            # 256 sets for 16 units
+    assert pick(_shape(1024), {}, is_gpu=False)[0] == "tile"
+    assert pick(_shape(512, units=16), {}, is_gpu=False)[0] == "tile"            # 256 sets for 16 units
     # a small frame: fewer tile sets than four per compute unit leaves cores idle; faces spread over them
     assert tile_sets(_shape(64)) == 4 and pick(_shape(64), {}, is_gpu=False)[0] == "face"
-    assert tile_sets(_shape(128)) == 16 and pick(_shape(128), {}, is_gpu=False)[0] == "pixlist"
+    assert tile_sets(_shape(128)) == 16 and pick(_shape(128), {}, is_gpu=False)[0] == "tile"
     assert pick(_shape(256, units=32), {}, is_gpu=False)[0] == "face"            # 64 sets for 32 units
     name, why = pick(_shape(1024, cpu=False), {}, is_gpu=True)
     assert name == "ray" and "not measured" in why
@@ -44,7 +44,7 @@ def test_a_parameter_only_tile_takes_chooses_tile(params):
 
 def test_shared_parameters_pass_to_the_picked_scheduler():
     sched = S.create("auto", face_cache="hash", packet=4, group=3).chosen(_shape(1024), is_gpu=False)
-    assert sched.name == "pixlist" and sched.cached and sched.params["packet"] == 4 and sched.params["group"] == 3
+    assert sched.name == "tile" and sched.cached and sched.params["packet"] == 4 and sched.params["group"] == 3
     # a parameter the picked one does not take is left out, not an error
     assert S.create("auto", tiles=0, batch=7).chosen(_shape(64), is_gpu=False).name == "face"
 
@@ -66,7 +66,7 @@ def test_a_frame_through_auto_is_the_picked_schedulers_and_names_it(dev, size):
     got = pipe.render(cam, tf, auto)
     expect, _why = pick(FrameShape.of(cam, 0, dev), {}, not dev.is_cpu)
     assert got.stats["scheduler_stats"]["scheduler"] == expect and auto.label() == f"auto({expect})"
-    assert expect == ("face" if size == 16 else "pixlist") or not dev.is_cpu
+    assert expect == ("face" if size == 16 else "tile") or not dev.is_cpu
     same = pipe.render(cam, tf, S.create(expect))
     assert np.array_equal(got.image, same.image, equal_nan=True) and got.stats["lost_rays"] == 0
 
@@ -76,7 +76,7 @@ def test_scheduler_help_says_what_auto_picks_here(device_spec):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "auto: The fastest scheduler" in p.stdout and "auto here" in p.stdout
-    assert "1024x1024 on " in p.stdout and ("pixlist (a CPU" in p.stdout or "ray (a GPU" in p.stdout)
+    assert "1024x1024 on " in p.stdout and ("tile (a CPU" in p.stdout or "ray (a GPU" in p.stdout)
 
 
 def test_the_summary_line_and_stats_name_the_scheduler_used(tmp_path, device_spec, capsys):
