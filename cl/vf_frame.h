@@ -122,25 +122,35 @@ inline void frag_write(const vf_frags *fr, __global int *stats, int p, real t_en
 }
 
 /* The depths of pixel p's RAY that are integrated, in its original depths: from the frame's clip depth TMIN
- * to the pixel's first surface hit (VF_SURFACE), both cut to what every clip plane keeps (VF_CLIP: the
- * points n.p <= D; the ray's points are o + t d, so each plane bounds t on one side, or keeps all or
- * nothing of a ray parallel to it). */
+ * to the pixel's first surface hit (VF_SURFACE), both cut to what every clip plane keeps (VF_CLIP,
+ * clip_interval). */
+#ifdef VF_CLIP
+/* LIM (lo, hi) cut to the depths of RAY that all N planes of CLIP keep: its points are o + t d, so each plane
+ * bounds t on one side, or keeps all or nothing of a ray parallel to it.  The surfaces' hits are kept by the
+ * same test (vf_surface.cl), so a surface and the volume are cut alike. */
+VF_INLINE real2 clip_interval(__constant const real4 *clip, int n, const vf_ray *ray, real2 lim)
+{
+    for (int i = 0; i < n; ++i) {
+        const real4 P = clip[i];
+        const real a = cam_dot(P.xyz, ray->d), b = P.w - cam_dot(P.xyz, ray->o);
+        if (a > R(0.0)) lim.y = fmin(lim.y, b / a);
+        else if (a < R(0.0)) lim.x = fmax(lim.x, b / a);
+        else if (b < R(0.0)) lim.y = -VF_INF;
+    }
+    return lim;
+}
+#endif
+
 VF_INLINE real2 frag_limits(const vf_frags *fr, const vf_ray *ray, int p, real tmin)
 {
-    real lo = tmin, hi = VF_INF;
+    real2 lim = (real2)(tmin, VF_INF);
 #ifdef VF_SURFACE
-    hi = fr->surf_t[p];
+    lim.y = fr->surf_t[p];
 #endif
 #ifdef VF_CLIP
-    for (int i = 0; i < fr->n_clip; ++i) {
-        const real4 P = fr->clip[i];
-        const real a = cam_dot(P.xyz, ray->d), b = P.w - cam_dot(P.xyz, ray->o);
-        if (a > R(0.0)) hi = fmin(hi, b / a);
-        else if (a < R(0.0)) lo = fmax(lo, b / a);
-        else if (b < R(0.0)) hi = -VF_INF;
-    }
+    lim = clip_interval(fr->clip, fr->n_clip, ray, lim);
 #endif
-    return (real2)(lo, hi);
+    return lim;
 }
 
 /* Enter pixel p's ray into the mesh through visible (external) face b, limited as frag_limits says; false

@@ -21,20 +21,12 @@ VF_INLINE uint surf_key(real t)
     return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
 }
 
-/* VF_CLIP: a surface is hit only where the clip planes keep it (the planes as the trace kernels take them,
- * vf_frame.h): the ray's point at depth t, o + t d, must satisfy n.p <= D for every plane. */
+/* VF_CLIP: a surface is hit only where the clip planes keep it, the depths clip_interval (vf_frame.h) gives
+ * the ray's volume too, from the planes as the trace kernels take them. */
 #ifdef VF_CLIP
 #define VF_SURF_CLIP_ARGS , __constant const real4 *clip, int n_clip
 #define VF_SURF_CLIP_PASS , clip, n_clip
 #define VF_SURF_CLIP_PARAM , __constant const real4 *clip, int n_clip
-VF_INLINE bool surf_kept(const vf_ray *ray, real t, __constant const real4 *clip, int n_clip)
-{
-    for (int i = 0; i < n_clip; ++i) {
-        const real4 P = clip[i];
-        if (cam_dot(P.xyz, ray->o) + t * cam_dot(P.xyz, ray->d) > P.w) return false;
-    }
-    return true;
-}
 #else
 #define VF_SURF_CLIP_ARGS
 #define VF_SURF_CLIP_PASS
@@ -53,7 +45,8 @@ VF_INLINE bool surf_hit(const vf_ray *ray, real4 A, real4 B, real4 C, real tmin,
     real s;
     VF_BARY(pa, pb, pc, eBC, eCA, eAB, *t, s);
 #ifdef VF_CLIP
-    if (!surf_kept(ray, *t, clip, n_clip)) return false;
+    const real2 kept = clip_interval(clip, n_clip, ray, (real2)(-VF_INF, VF_INF));
+    if (!(*t >= kept.x && *t <= kept.y)) return false;
 #endif
     return *t > tmin;
 }

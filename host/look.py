@@ -70,7 +70,8 @@ def iso_table(values, tf, color=None, opacity=None, scale: float = 1.0) -> np.nd
 
 
 class DeviceTable:
-    """A small constant table on the device (the isovalues), uploaded again only when it changes."""
+    """A small constant table on the device (the clip planes, one row each; the isovalues, two), uploaded again
+    only when it changes; `args` is its VF_FRAG_*_ARGS pair: the table and its count."""
 
     def __init__(self, host: np.ndarray, buf, n: int):
         self.host, self.buf, self.n = host, buf, n
@@ -92,31 +93,14 @@ class DeviceTable:
         return self.buf, np.int32(self.n)
 
 
-class DeviceClip:
-    """The clip planes on the device, in its centred frame (the mesh is held shifted: n.(p + shift) <= D)."""
-
-    def __init__(self, planes: np.ndarray, buf, n: int):
-        self.planes, self.buf, self.n = planes, buf, n
-
-    @classmethod
-    def of(cls, planes, pipeline, old: DeviceClip | None = None) -> DeviceClip | None:
-        """PLANES ((n, 4) world, or None) on PIPELINE's device; OLD is kept while the planes are the same."""
-        import pyopencl as cl
-
-        if planes is None:
-            return None
-        planes = np.asarray(planes, np.float64)
-        if old is not None and np.array_equal(old.planes, planes):
-            return old
-        dev = planes.copy()
-        dev[:, 3] -= planes[:, :3] @ np.asarray(pipeline.device_mesh.shift, np.float64)
-        host = np.ascontiguousarray(dev, pipeline.precision.dtype)
-        buf = cl.Buffer(pipeline.ctx, cl.mem_flags.READ_ONLY | cl.mem_flags.COPY_HOST_PTR, hostbuf=host)
-        return cls(planes, buf, len(planes))
-
-    def args(self) -> tuple:
-        """VF_FRAG_CLIP_ARGS: the planes and their count."""
-        return self.buf, np.int32(self.n)
+def device_planes(planes, shift) -> np.ndarray | None:
+    """PLANES ((n, 4) world, keeping n.p <= D; None: none) in the device's centred frame, where the mesh is held
+    shifted by SHIFT: n.(p + shift) <= D."""
+    if planes is None:
+        return None
+    out = np.array(planes, np.float64).reshape(-1, 4)
+    out[:, 3] -= out[:, :3] @ np.asarray(shift, np.float64)
+    return out
 
 
 def shade_args(shade: dict | None, precision) -> tuple:

@@ -151,8 +151,8 @@ class Pipeline:
 
     def set_look(self, planes=None, shade=None, iso=None) -> None:
         """From now on PLANES ((n, 4) world, keeping n.p <= D) cut every ray, SHADE (shade_params) lights it."""
-        self.clip, self.shade = look.DeviceClip.of(planes, self, self.clip), shade
-        self.iso = look.DeviceTable.of(iso, self, self.iso)   # the isovalues (look.iso_table)
+        self.clip = look.DeviceTable.of(look.device_planes(planes, self.device_mesh.shift), self, self.clip, rows=1)
+        self.shade, self.iso = shade, look.DeviceTable.of(iso, self, self.iso)   # the isovalues: look.iso_table
 
     def set_scalar(self, mesh) -> None:
         """MESH (this mesh with another array of the same kind) from now on: DeviceMesh.with_scalar."""
@@ -334,10 +334,6 @@ class Pipeline:
         band.device_s, band.launches = band.launcher.device_seconds(), collections.Counter(band.launcher.counts)
         band.launcher = None
         return image, extra
-
-    def depth_offset(self, camera: Camera) -> float:
-        """What turns the kernels' depths into the depth AOVs (vfray.composite.depth_offset)."""
-        return composite.depth_offset(self, camera)
 
     def projection(self, launcher, camera: Camera, cam_buf) -> DeviceMesh:
         """The mesh the frame's traversal reads: in orthographic frames every vertex projected once
